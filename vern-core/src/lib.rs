@@ -1,0 +1,59 @@
+//! # vern-core
+//!
+//! The shared vocabulary of VERN-rs, the Rust implementation of VERN (vegetation-aware robot
+//! navigation, Sathyamoorthy et al.), and the trait seams through which a robot stack composes
+//! its crates.
+//!
+//! - Frames and poses: [`Odom`], the egocentric cost-map frame [`Costmap`], [`Point2`],
+//!   [`Pose2`], [`Transform2`] (REP-103 axes, SI units).
+//! - Velocities: [`Twist2`] `(vx, vy, wz)`.
+//! - Vegetation: [`VegetationClass`] with [`VegetationClass::is_pliable`].
+//! - Tiles: [`TileGrid`] (default 2 x 2, the paper's Q1..Q4), [`TileClassification`]
+//!   (class, distance, confidence kappa), [`TileRegion`].
+//! - Grids: [`Grid<T>`] and [`GridGeometry`], laid out as `nav_msgs/OccupancyGrid`, with
+//!   [`GridGeometry::cell_of`] returning `None` off the map and an OccupancyGrid export.
+//! - Seams: [`TileClassifier`], [`LocalPlanner`], [`RecoveryBehavior`].
+//!
+//! It depends on `nalgebra` and `thiserror` only.
+//!
+//! # Examples
+//! ```
+//! use nalgebra::Point2 as P;
+//! use vern_core::{Grid, GridGeometry, Odom, Point2, Pose2};
+//!
+//! // A 10 m x 10 m egocentric grid at 5 cm, and a robot at (2, 1) facing +y in odom.
+//! let mut grid = Grid::new(GridGeometry::centered(200, 200, 0.05)?, 0.0f32);
+//! let pose: Pose2<Odom> = Pose2::new(2.0, 1.0, std::f64::consts::FRAC_PI_2);
+//! // An obstacle at (2, 3) in odom is 2 m straight ahead of the robot.
+//! let obstacle_c = pose.frame_to_costmap().apply(Point2::new(2.0, 3.0));
+//! let cell = grid.geometry().cell_of(obstacle_c.coords()).expect("on the map");
+//! *grid.get_mut(cell).unwrap() = 100.0;
+//! assert_eq!(grid.value_at(P::new(2.0, 0.0)), Some(&100.0));
+//! # Ok::<(), vern_core::Error>(())
+//! ```
+//!
+//! # Features
+//! None: the crate has no optional parts.
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+mod class;
+mod error;
+mod frame;
+mod grid;
+mod image;
+mod seam;
+mod tile;
+mod velocity;
+
+pub use class::{ParseClassError, VegetationClass};
+pub use error::{BoxError, Error, Result};
+pub use frame::{Costmap, Frame, Odom, Point2, Pose2, Transform2, wrap_angle};
+pub use grid::{Cell, Grid, GridGeometry, OccupancyValue};
+pub use image::RgbImageView;
+pub use seam::{
+    Command, Frozen, LocalPlanner, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
+    RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier,
+};
+pub use tile::{PixelRect, TileClassification, TileGrid, TileRegion};
+pub use velocity::Twist2;

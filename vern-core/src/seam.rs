@@ -1,0 +1,198 @@
+//! The trait seams through which a robot stack composes VERN's crates.
+//!
+//! Each trait has one required method, the rest provided, and is object-safe, so a stack can
+//! hold `Box<dyn LocalPlanner>` and swap any part for its own. Signatures use vern-core types
+//! only (never a tensor type), so a classifier or planner from another stack plugs in without
+//! pulling in VERN's dependencies. Outcomes are values, not errors: a planner that finds no
+//! admissible velocity returns `Ok(Plan::Frozen(..))`; `Err` is kept for malformed input.
+
+use crate::error::Result;
+use crate::frame::{Costmap, Odom, Point2, Pose2};
+use crate::grid::Grid;
+use crate::image::RgbImageView;
+use crate::tile::{TileClassification, TileGrid, TileRegion};
+use crate::velocity::Twist2;
+
+/// Labels the tiles of a camera image with a vegetation class, distance and confidence.
+///
+/// # Examples
+/// A classifier that calls every tile grass, as a stand-in during bring-up:
+/// ```
+/// use vern_core::*;
+/// struct AllGrass;
+/// impl TileClassifier for AllGrass {
+///     fn classify_into(
+///         &mut self,
+///         _image: RgbImageView<'_>,
+///         tiles: TileGrid,
+///         out: &mut Vec<TileClassification>,
+///     ) -> Result<()> {
+///         out.clear();
+///         out.extend((0..tiles.len()).map(|_| TileClassification::certain(VegetationClass::DenseGrass)));
+///         Ok(())
+///     }
+/// }
+/// let px = vec![0u8; 8 * 8 * 3];
+/// let mut c: Box<dyn TileClassifier> = Box::new(AllGrass);
+/// let tiles = c.classify(RgbImageView::new(8, 8, &px)?, TileGrid::QUADRANTS)?;
+/// assert_eq!(tiles.len(), 4);
+/// # Ok::<(), vern_core::Error>(())
+/// ```
+pub trait TileClassifier {
+    /// Classifies every tile of `tiles` in `image`, writing one entry a tile, in tile order,
+    /// into `out` (cleared first).
+    ///
+    /// # Errors
+    /// The classifier's own error, wrapped with [`Error::component`](crate::Error::component),
+    /// or a vern-core error for an image the tile grid cannot cut.
+    fn classify_into(
+        &mut self,
+        image: RgbImageView<'_>,
+        tiles: TileGrid,
+        out: &mut Vec<TileClassification>,
+    ) -> Result<()>;
+
+    /// As [`TileClassifier::classify_into`], into a new vector.
+    ///
+    /// # Errors
+    /// As [`TileClassifier::classify_into`].
+    fn classify(&mut self, image: RgbImageView<'_>, tiles: TileGrid) -> Result<Vec<TileClassification>> {
+        let mut out = Vec::with_capacity(tiles.len());
+        self.classify_into(image, tiles, &mut out)?;
+        Ok(out)
+    }
+}
+
+/// What a local planner is given each control cycle.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanRequest<'a> {
+    /// The vegetation-aware cost map `C_VA` in the egocentric frame (costs in `[0, 100]`,
+    /// `INFINITY` for unsafe cells).
+    pub costmap: &'a Grid<f32>,
+    /// The goal in the egocentric frame, m.
+    pub goal: Point2<Costmap>,
+    /// The robot's current velocity, robot frame.
+    pub velocity: Twist2,
+    /// The tiles' regions of the cost map, for cautious navigation (may be empty).
+    pub regions: &'a [TileRegion],
+}
+
+/// The velocity a planner chose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// The command, robot frame.
+    pub twist: Twist2,
+    /// The objective value of the chosen sample (lower is better).
+    pub cost: f64,
+    /// The factor the velocity space was scaled by this cycle (1 when not cautious).
+    pub scale: f64,
+}
+
+/// Why a planner found no admissible velocity (`V_r` empty): counts of the samples it tried.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Frozen {
+    /// Velocity samples tried (`V_s ∩ V_d`).
+    pub candidates: usize,
+    /// Samples whose swept footprint touched a lethal cell.
+    pub lethal: usize,
+    /// Samples too fast to brake before the first lethal cell.
+    pub braking: usize,
+}
+
+/// The outcome of one planning cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Plan {
+    /// Drive with this command.
+    Move(Command),
+    /// No admissible velocity: the robot is freezing. Never disguised as a zero command.
+    Frozen(Frozen),
+}
+
+/// A local planner: turns a cost map, a goal and the current velocity into a command.
+pub trait LocalPlanner {
+    /// Plans one control cycle.
+    ///
+    /// # Errors
+    /// Malformed input only (a NaN goal, a cost map that does not match the planner's
+    /// configuration); freezing is `Ok(Plan::Frozen(..))`.
+    fn plan(&mut self, request: &PlanRequest<'_>) -> Result<Plan>;
+
+    /// The rollout of the last chosen command, in the egocentric frame of that cycle (empty
+    /// when the planner does not keep one or was frozen).
+    fn rollout(&self) -> &[Pose2<Costmap>] {
+        &[]
+    }
+
+    /// Forgets state carried between cycles (cautious limits, warm starts).
+    fn reset(&mut self) {}
+}
+
+/// The adverse phenomena of the paper that stop a robot in vegetation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Phenomenon {
+    /// `V_r` is empty, or the robot has made no progress (stuck or oscillating).
+    Freezing,
+    /// A non-zero command while the odom pose does not change.
+    Entrapment,
+    /// The robot touched a non-pliable obstacle.
+    Collision,
+}
+
+/// What a recovery behaviour is given each cycle while it runs.
+#[derive(Clone, Copy, Debug)]
+pub struct RecoveryRequest<'a> {
+    /// Time, s (monotonic).
+    pub time: f64,
+    /// The robot's pose in odom.
+    pub pose: Pose2<Odom>,
+    /// The navigation goal in odom.
+    pub goal: Point2<Odom>,
+    /// The vegetation-aware cost map `C_VA`, egocentric, for this pose.
+    pub costmap: &'a Grid<f32>,
+    /// Cells costing less than this are free or pliable (traversable); others are not.
+    pub traversable_below: f32,
+    /// The phenomenon that started the recovery.
+    pub phenomenon: Phenomenon,
+}
+
+/// Why a recovery behaviour gave up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecoveryFailure {
+    /// No remembered safe point is reachable through free or pliable cells.
+    NoReachableSafePoint,
+    /// Every candidate timed out.
+    TimedOut,
+    /// The behaviour cannot act on this robot (for example it needs sideways motion).
+    Unsupported,
+}
+
+/// One step of a recovery behaviour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RecoveryStep {
+    /// Drive with this command, robot frame.
+    Command(Twist2),
+    /// Recovered: planning may resume.
+    Done,
+    /// This behaviour does not apply here; a chain moves on to the next one.
+    NotApplicable,
+    /// The behaviour failed; the caller decides what comes next.
+    Failed(RecoveryFailure),
+}
+
+/// A recovery behaviour, run while the robot is frozen, entrapped or after a collision.
+pub trait RecoveryBehavior {
+    /// Runs one cycle of the behaviour.
+    ///
+    /// # Errors
+    /// Malformed input only (a NaN pose, a cost map that cannot be read); a failed recovery is
+    /// `Ok(RecoveryStep::Failed(..))`.
+    fn step(&mut self, request: &RecoveryRequest<'_>) -> Result<RecoveryStep>;
+
+    /// A short name for logs and reports.
+    fn name(&self) -> &str {
+        "recovery"
+    }
+
+    /// Forgets the state of a recovery in progress.
+    fn reset(&mut self) {}
+}
