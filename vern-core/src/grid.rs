@@ -57,7 +57,10 @@ impl GridGeometry {
         if width == 0 || height == 0 {
             return Err(Error::EmptyGrid { width, height });
         }
-        if width.checked_mul(height).is_none() || width > i32::MAX as usize || height > i32::MAX as usize {
+        if width.checked_mul(height).is_none()
+            || width > i32::MAX as usize
+            || height > i32::MAX as usize
+        {
             return Err(Error::GridTooLarge { width, height });
         }
         if !resolution.is_finite() || resolution <= 0.0 {
@@ -183,7 +186,8 @@ impl GridGeometry {
     /// The row-major index of `cell`, `None` off the grid.
     #[inline]
     pub fn index(&self, cell: Cell) -> Option<usize> {
-        self.contains(cell).then(|| cell.row * self.width + cell.col)
+        self.contains(cell)
+            .then(|| cell.row * self.width + cell.col)
     }
 
     /// The cell at row-major index `i`, `None` past the end.

@@ -56,7 +56,11 @@ pub trait TileClassifier {
     ///
     /// # Errors
     /// As [`TileClassifier::classify_into`].
-    fn classify(&mut self, image: RgbImageView<'_>, tiles: TileGrid) -> Result<Vec<TileClassification>> {
+    fn classify(
+        &mut self,
+        image: RgbImageView<'_>,
+        tiles: TileGrid,
+    ) -> Result<Vec<TileClassification>> {
         let mut out = Vec::with_capacity(tiles.len());
         self.classify_into(image, tiles, &mut out)?;
         Ok(out)

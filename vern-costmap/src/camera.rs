@@ -1,0 +1,195 @@
+//! A pinhole camera mounted on the robot.
+//!
+//! The optical frame is z forward, x right, y down; the camera's pose maps optical-frame
+//! points into the robot frame (REP-103: x forward, y left, z up).
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+use crate::error::{CostmapError, Result, positive};
+use crate::homography::Homography;
+
+/// Pinhole intrinsics: focal lengths and principal point in pixels, and the image size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PinholeIntrinsics {
+    /// Focal length along u (columns), px.
+    pub fx: f64,
+    /// Focal length along v (rows), px.
+    pub fy: f64,
+    /// Principal point, column, px.
+    pub cx: f64,
+    /// Principal point, row, px.
+    pub cy: f64,
+    /// Image width, px.
+    pub width: u32,
+    /// Image height, px.
+    pub height: u32,
+}
+
+impl Default for PinholeIntrinsics {
+    /// 640 x 480 with a 90 degree horizontal field of view (fx = fy = 320 px).
+    fn default() -> Self {
+        Self {
+            fx: 320.0,
+            fy: 320.0,
+            cx: 320.0,
+            cy: 240.0,
+            width: 640,
+            height: 480,
+        }
+    }
+}
+
+impl PinholeIntrinsics {
+    /// The calibration matrix `K`.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
+    }
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] naming the field: a focal length that is not finite and
+    /// positive, a principal point that is not finite, an empty image.
+    pub fn validate(&self) -> Result<()> {
+        positive("fx", self.fx)?;
+        positive("fy", self.fy)?;
+        crate::error::finite("cx", self.cx)?;
+        crate::error::finite("cy", self.cy)?;
+        if self.width == 0 || self.height == 0 {
+            return Err(CostmapError::InvalidConfig {
+                field: "width/height",
+                value: 0.0,
+                reason: "image must have at least one pixel",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A pinhole camera: intrinsics, its pose in the robot frame and the range beyond which its
+/// ground footprint is clipped.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    intrinsics: PinholeIntrinsics,
+    pose: Isometry3<f64>,
+    max_range: f64,
+}
+
+impl Default for Camera {
+    /// The default intrinsics, 0.3 m ahead of the robot's centre at 0.6 m, looking forward and
+    /// pitched 20 degrees down, clipped at 5 m: the horizon lies at row 124 of 480, so every
+    /// tile of the 2 x 2 grid sees ground (the top tiles from 1.9 to 5 m ahead, the bottom ones
+    /// from 0.7 to 1.9 m).
+    fn default() -> Self {
+        Self::forward(
+            PinholeIntrinsics::default(),
+            [0.3, 0.0, 0.6],
+            20f64.to_radians(),
+            5.0,
+        )
+        .expect("the default camera is valid")
+    }
+}
+
+impl Camera {
+    /// A camera with `intrinsics`, whose optical frame is placed in the robot frame by `pose`
+    /// (optical -> robot), clipped at `max_range` metres of ground distance from the point below
+    /// it.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for invalid intrinsics, a pose that is not finite, a
+    /// camera at or below the ground (`z <= 0`) or a `max_range` that is not finite and positive.
+    pub fn new(
+        intrinsics: PinholeIntrinsics,
+        pose: Isometry3<f64>,
+        max_range: f64,
+    ) -> Result<Self> {
+        intrinsics.validate()?;
+        positive("max_range", max_range)?;
+        let t = pose.translation.vector;
+        if !(t.iter().all(|v| v.is_finite()) && pose.rotation.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err(CostmapError::InvalidConfig {
+                field: "pose",
+                value: f64::NAN,
+                reason: "camera pose must be finite",
+            });
+        }
+        positive("camera height (pose z)", t.z)?;
+        Ok(Self {
+            intrinsics,
+            pose,
+            max_range,
+        })
+    }
+
+    /// A camera at `position` (robot frame, m) looking along the robot's x axis, pitched down by
+    /// `pitch` radians, clipped at `max_range` metres.
+    ///
+    /// # Errors
+    /// As [`Camera::new`].
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_costmap::{Camera, PinholeIntrinsics};
+    /// let cam = Camera::forward(PinholeIntrinsics::default(), [0.0, 0.0, 1.0], 0.5, 8.0)?;
+    /// // The principal point looks at the ground 1 / tan(0.5) m ahead.
+    /// let g = cam.homography().map(320.0, 240.0).unwrap();
+    /// assert!((g.x - 1.0 / 0.5f64.tan()).abs() < 1e-9 && g.y.abs() < 1e-9);
+    /// # Ok::<(), vern_costmap::CostmapError>(())
+    /// ```
+    pub fn forward(
+        intrinsics: PinholeIntrinsics,
+        position: [f64; 3],
+        pitch: f64,
+        max_range: f64,
+    ) -> Result<Self> {
+        Self::looking(intrinsics, position, 0.0, pitch, max_range)
+    }
+
+    /// A camera at `position` (robot frame, m) whose optical axis has heading `yaw` and is
+    /// pitched down by `pitch` (rad), clipped at `max_range`.
+    ///
+    /// # Errors
+    /// As [`Camera::new`].
+    pub fn looking(
+        intrinsics: PinholeIntrinsics,
+        position: [f64; 3],
+        yaw: f64,
+        pitch: f64,
+        max_range: f64,
+    ) -> Result<Self> {
+        crate::error::finite("yaw", yaw)?;
+        crate::error::finite("pitch", pitch)?;
+        // Columns: the optical x (right), y (down) and z (forward) axes in the robot frame.
+        let level = Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), pitch)
+            * Rotation3::from_matrix_unchecked(level);
+        let pose = Isometry3::from_parts(
+            Translation3::new(position[0], position[1], position[2]),
+            UnitQuaternion::from_rotation_matrix(&r),
+        );
+        Self::new(intrinsics, pose, max_range)
+    }
+
+    /// The intrinsics.
+    pub fn intrinsics(&self) -> &PinholeIntrinsics {
+        &self.intrinsics
+    }
+
+    /// The optical frame's pose in the robot frame (optical -> robot).
+    pub fn pose(&self) -> &Isometry3<f64> {
+        &self.pose
+    }
+
+    /// The clipping range, m of ground distance from the point below the camera.
+    pub fn max_range(&self) -> f64 {
+        self.max_range
+    }
+
+    /// The ground-plane homography of this camera.
+    pub fn homography(&self) -> Homography {
+        Homography::from_camera(self)
+    }
+}

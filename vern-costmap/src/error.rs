@@ -1,0 +1,115 @@
+//! The error type of vern-costmap.
+
+/// Everything that can go wrong while building a cost map.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CostmapError {
+    /// A vern-core type rejected its input (grid geometry, tile grid, ranges).
+    #[error(transparent)]
+    Core(#[from] vern_core::Error),
+    /// The clear() weights break one of the paper's constraints.
+    #[error(
+        "clear() weights break {constraint}: w_s = {w_s}, w_d = {w_d}, w_npv = {w_npv}, b_npv = {b_npv}"
+    )]
+    InvalidWeights {
+        /// The constraint broken, as the paper writes it (`0 < w_s < w_d`, ...).
+        constraint: &'static str,
+        /// Sparse-grass weight.
+        w_s: f32,
+        /// Dense-grass weight.
+        w_d: f32,
+        /// Non-pliable weight.
+        w_npv: f32,
+        /// Non-pliable bias.
+        b_npv: f32,
+    },
+    /// A configuration value is out of its valid range (NaN included).
+    #[error("{field} = {value} is invalid: {reason}")]
+    InvalidConfig {
+        /// The field, by name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+    /// A PointCloud2-style buffer whose layout cannot hold its fields.
+    #[error(
+        "point cloud layout invalid: point_step {point_step}, x/y/z offsets {x_offset}/{y_offset}/{z_offset} (each field needs 4 bytes inside the step)"
+    )]
+    CloudLayout {
+        /// Bytes per point.
+        point_step: usize,
+        /// Offset of x, bytes.
+        x_offset: usize,
+        /// Offset of y, bytes.
+        y_offset: usize,
+        /// Offset of z, bytes.
+        z_offset: usize,
+    },
+    /// A PointCloud2-style buffer whose length is not a multiple of the point step.
+    #[error("point cloud buffer of {len} bytes is not a whole number of {point_step}-byte points")]
+    TruncatedCloud {
+        /// Buffer length, bytes.
+        len: usize,
+        /// Bytes per point.
+        point_step: usize,
+    },
+    /// A grid handed in does not match the geometry the cost map was built for.
+    #[error("grid mismatch: expected {expected}, got {got}")]
+    GeometryMismatch {
+        /// The expected geometry.
+        expected: String,
+        /// The geometry received.
+        got: String,
+    },
+    /// The number of tile classifications does not match the tile grid.
+    #[error("expected {expected} tile classifications (one a tile), got {got}")]
+    TileCount {
+        /// Tiles in the grid.
+        expected: usize,
+        /// Classifications given.
+        got: usize,
+    },
+    /// Writing a picture failed.
+    #[error(transparent)]
+    Image(#[from] image::ImageError),
+}
+
+/// `Result` with [`CostmapError`] as its default error.
+pub type Result<T, E = CostmapError> = std::result::Result<T, E>;
+
+/// Checks that `value` is finite and `> 0`.
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(CostmapError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite and > 0",
+        })
+    }
+}
+
+/// Checks that `value` is finite.
+pub(crate) fn finite(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(CostmapError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite",
+        })
+    }
+}
+
+impl From<CostmapError> for vern_core::Error {
+    fn from(e: CostmapError) -> Self {
+        match e {
+            CostmapError::Core(e) => e,
+            other => vern_core::Error::component(other),
+        }
+    }
+}

@@ -1,0 +1,79 @@
+//! # vern-costmap
+//!
+//! The vegetation-aware cost map of VERN (Sathyamoorthy et al., Sec. V): a robot in tall grass
+//! sees grass everywhere in its lidar; this crate lowers the cost of pliable vegetation (grass)
+//! and keeps non-pliable vegetation (bushes, trees) expensive, using the classifier's labels
+//! of the camera's image tiles.
+//!
+//! The pipeline, one frame:
+//! 1. [`LidarSlicer`]: a point cloud (or three 2D scans) in the robot frame -> [`Slices`]
+//!    `C_low`, `C_mid`, `C_high` ({0, 100}); `C_crit` is their sum ({0, ..., 300}).
+//! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
+//!    image tile sees, computed once.
+//! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
+//!    of each tile's class, confidence and height, the [`ClassMemory`] for cells outside the
+//!    camera's view, and unsafe spots -> `C_VA` in `[0, 100]` plus `INFINITY`.
+//! 4. [`Picture`]: any layer to PNG with one [`ColorScale`].
+//!
+//! # Examples
+//! ```
+//! use vern_core::*;
+//! use vern_costmap::*;
+//!
+//! let geometry = GridGeometry::centered(200, 200, 0.05)?; // 10 m x 10 m at 5 cm
+//! let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+//! let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry)?;
+//! let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
+//! let mut slices = Slices::new(geometry);
+//!
+//! // Grass 2.5 m ahead on the left, a tree trunk 2.5 m ahead on the right.
+//! let cloud = [[2.5, 0.5, 0.3], [2.5, 0.5, 0.7], [2.5, -0.5, 0.3], [2.5, -0.5, 0.7], [2.5, -0.5, 2.0]];
+//! slicer.slice(&cloud, &mut slices)?;
+//! let tiles = [
+//!     TileClassification::new(VegetationClass::DenseGrass, 0.1, 0.9)?, // Q1, top-left
+//!     TileClassification::new(VegetationClass::Tree, 0.1, 0.9)?,       // Q2, top-right
+//!     TileClassification::certain(VegetationClass::SparseGrass),       // Q3
+//!     TileClassification::certain(VegetationClass::SparseGrass),       // Q4
+//! ];
+//! let c_va = costmap.update(&FrameInput {
+//!     slices: &slices,
+//!     tiles: Some(&tiles),
+//!     pose: Pose2::default(),
+//!     time: 0.0,
+//!     unsafe_spots: &[],
+//! })?;
+//! let grass = *c_va.value_at(nalgebra::Point2::new(2.5, 0.5)).unwrap();
+//! let tree = *c_va.value_at(nalgebra::Point2::new(2.5, -0.5)).unwrap();
+//! let lethal = ClearWeights::default().lethal_threshold();
+//! assert!(grass < lethal && tree >= lethal);
+//! # Ok::<(), vern_costmap::CostmapError>(())
+//! ```
+//!
+//! # Features
+//! None yet: PNG output (the `image` crate with only its `png` codec) is always built.
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+mod camera;
+mod clear;
+mod error;
+mod footprint;
+mod height;
+mod homography;
+mod memory;
+mod render;
+mod slices;
+mod vegetation;
+
+pub use camera::{Camera, PinholeIntrinsics};
+pub use clear::ClearWeights;
+pub use error::{CostmapError, Result};
+pub use footprint::{FootprintStatus, TileFootprints};
+pub use height::{CRIT_MAX, tile_height};
+pub use homography::Homography;
+pub use memory::{ClassMemory, Remembered};
+pub use render::{ColorScale, Picture};
+pub use slices::{
+    Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,
+};
+pub use vegetation::{CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap};

@@ -1,0 +1,573 @@
+//! Lidar slices `C_low`, `C_mid`, `C_high` and the critical-obstacle map `C_crit`
+//! (VERN, Sec. V-A, Eqs. 1-2).
+//!
+//! Points of a cloud in the robot frame (or three 2D scans) are binned by height into three
+//! bands, below, at and above the lidar's mount height, and counted per cell; a cell of a band
+//! is 100 when at least `min_hits` points fall in it, else 0. `C_crit` is the sum of the three
+//! maps, in {0, 100, 200, 300}. Points that are NaN or infinite, that lie on the robot's own
+//! body or inside the lidar's minimum range, or that fall off the grid or outside every band
+//! are skipped and counted in [`SliceStats`]; they never mark a cell. Only marking is done, no
+//! ray-traced clearing, so rings that share azimuths never erase each other's returns.
+
+use nalgebra::Point2;
+use vern_core::{Grid, GridGeometry};
+
+use crate::error::{CostmapError, Result, finite};
+
+/// A height band `[z_min, z_max)` in the robot frame, m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Band {
+    /// Lowest height, inclusive, m.
+    pub z_min: f32,
+    /// Highest height, exclusive, m.
+    pub z_max: f32,
+}
+
+impl Band {
+    /// The band `[z_min, z_max)`.
+    pub const fn new(z_min: f32, z_max: f32) -> Self {
+        Self { z_min, z_max }
+    }
+
+    /// `true` when `z` lies in the band.
+    #[inline]
+    pub fn contains(&self, z: f32) -> bool {
+        z >= self.z_min && z < self.z_max
+    }
+}
+
+/// The robot's own body and the lidar's blind zone, whose points are dropped before slicing
+/// (as Nav2 clears the footprint).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfFilter {
+    /// Half the body's length along x, m (default: `0.55`, a Spot-sized body).
+    pub half_length: f32,
+    /// Half the body's width along y, m (default: `0.25`).
+    pub half_width: f32,
+    /// The body's height: points over the footprint below it are the robot, m (default: `0.9`).
+    pub height: f32,
+    /// The lidar's position in the robot frame, m (default: `[0.0, 0.0, 0.6]`).
+    pub sensor: [f32; 3],
+    /// The lidar's minimum range: nearer points are dropped, m (default: `0.3`).
+    pub min_range: f32,
+}
+
+impl Default for SelfFilter {
+    fn default() -> Self {
+        Self {
+            half_length: 0.55,
+            half_width: 0.25,
+            height: 0.9,
+            sensor: [0.0, 0.0, 0.6],
+            min_range: 0.3,
+        }
+    }
+}
+
+impl SelfFilter {
+    /// A filter that drops nothing.
+    pub const NONE: SelfFilter = SelfFilter {
+        half_length: 0.0,
+        half_width: 0.0,
+        height: 0.0,
+        sensor: [0.0, 0.0, 0.0],
+        min_range: 0.0,
+    };
+
+    /// `true` when the point is the robot itself or too close to the lidar.
+    #[inline]
+    pub fn drops(&self, x: f32, y: f32, z: f32) -> bool {
+        let on_body = x.abs() <= self.half_length && y.abs() <= self.half_width && z <= self.height;
+        let (dx, dy, dz) = (x - self.sensor[0], y - self.sensor[1], z - self.sensor[2]);
+        on_body || dx * dx + dy * dy + dz * dz < self.min_range * self.min_range
+    }
+}
+
+/// How points become the three slices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SliceConfig {
+    /// Band of `C_low`, below the lidar, m (default: `[0.05, 0.5)`: a 0.1-0.5 m bush shows here
+    /// only; ground returns below 5 cm are not obstacles).
+    pub low: Band,
+    /// Band of `C_mid`, at the lidar's height, m (default: `[0.5, 0.8)` around a 0.6 m mount:
+    /// tall grass and everything taller).
+    pub mid: Band,
+    /// Band of `C_high`, above the lidar, m (default: `[1.55, 3.0)`: above the tallest grass, so
+    /// only trees, people and walls show here).
+    pub high: Band,
+    /// Points of a band in a cell that make it an obstacle (default: `1`).
+    pub min_hits: u16,
+    /// The robot's body and the lidar's blind zone (default: [`SelfFilter::default`]).
+    pub self_filter: SelfFilter,
+}
+
+impl Default for SliceConfig {
+    fn default() -> Self {
+        Self {
+            low: Band::new(0.05, 0.5),
+            mid: Band::new(0.5, 0.8),
+            high: Band::new(1.55, 3.0),
+            min_hits: 1,
+            self_filter: SelfFilter::default(),
+        }
+    }
+}
+
+impl SliceConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] naming the field: a band that is not finite or has
+    /// `z_min >= z_max`, `min_hits` of 0, a self filter with a negative or NaN size.
+    pub fn validate(&self) -> Result<()> {
+        for (name, band) in [("low", self.low), ("mid", self.mid), ("high", self.high)] {
+            finite(name, band.z_min as f64)?;
+            finite(name, band.z_max as f64)?;
+            if band.z_min >= band.z_max {
+                return Err(CostmapError::InvalidConfig {
+                    field: name,
+                    value: band.z_min as f64,
+                    reason: "band needs z_min < z_max",
+                });
+            }
+        }
+        if self.min_hits == 0 {
+            return Err(CostmapError::InvalidConfig {
+                field: "min_hits",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        let f = &self.self_filter;
+        for (name, v) in [
+            ("self_filter.half_length", f.half_length),
+            ("self_filter.half_width", f.half_width),
+            ("self_filter.min_range", f.min_range),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return Err(CostmapError::InvalidConfig {
+                    field: name,
+                    value: v as f64,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        finite("self_filter.height", f.height as f64)?;
+        for v in f.sensor {
+            finite("self_filter.sensor", v as f64)?;
+        }
+        Ok(())
+    }
+}
+
+/// What happened to the points of one slicing call.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SliceStats {
+    /// Points (or scan rays) handed in.
+    pub points: usize,
+    /// Skipped: a coordinate (or range) was NaN or infinite, or a range was outside the scan's
+    /// limits.
+    pub non_finite: usize,
+    /// Skipped: on the robot's body or inside the lidar's minimum range.
+    pub self_filtered: usize,
+    /// Skipped: outside every band (ground returns, overhanging canopy above the high band).
+    pub out_of_band: usize,
+    /// Skipped: off the grid.
+    pub out_of_grid: usize,
+    /// Counted into a band's cell.
+    pub used: usize,
+}
+
+/// The three binary slices of one frame, {0, 100} each, on one geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Slices {
+    /// `C_low`: obstacles of every height.
+    pub low: Grid<f32>,
+    /// `C_mid`: obstacles at the lidar's height.
+    pub mid: Grid<f32>,
+    /// `C_high`: obstacles above it.
+    pub high: Grid<f32>,
+}
+
+impl Slices {
+    /// Three empty slices of `geometry`.
+    pub fn new(geometry: GridGeometry) -> Self {
+        let empty = Grid::new(geometry, 0.0);
+        Self {
+            low: empty.clone(),
+            mid: empty.clone(),
+            high: empty,
+        }
+    }
+
+    /// The geometry the slices share.
+    pub fn geometry(&self) -> &GridGeometry {
+        self.low.geometry()
+    }
+
+    /// `C_crit = C_high + C_mid + C_low` cell by cell, into `out`.
+    ///
+    /// # Errors
+    /// [`CostmapError::GeometryMismatch`] when `out` or a slice has another geometry.
+    pub fn crit_into(&self, out: &mut Grid<f32>) -> Result<()> {
+        for g in [&self.mid, &self.high, &*out] {
+            if g.geometry() != self.low.geometry() {
+                return Err(CostmapError::GeometryMismatch {
+                    expected: self.low.geometry().to_string(),
+                    got: g.geometry().to_string(),
+                });
+            }
+        }
+        for (((c, l), m), h) in out
+            .data_mut()
+            .iter_mut()
+            .zip(self.low.data())
+            .zip(self.mid.data())
+            .zip(self.high.data())
+        {
+            *c = l + m + h;
+        }
+        Ok(())
+    }
+
+    /// `C_crit` as a new grid.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Cell, GridGeometry};
+    /// let mut s = vern_costmap::Slices::new(GridGeometry::centered(4, 4, 0.5).unwrap());
+    /// for layer in [&mut s.low, &mut s.mid, &mut s.high] {
+    ///     *layer.get_mut(Cell::new(1, 1)).unwrap() = 100.0;
+    /// }
+    /// assert_eq!(s.crit().get(Cell::new(1, 1)), Some(&300.0));
+    /// ```
+    pub fn crit(&self) -> Grid<f32> {
+        let mut out = Grid::new(*self.low.geometry(), 0.0);
+        // Same geometry by construction.
+        let _ = self.crit_into(&mut out);
+        out
+    }
+}
+
+/// A borrowed PointCloud2-style buffer: `point_step` bytes a point, little- or big-endian
+/// `f32` x, y, z at the given byte offsets, in the robot frame.
+#[derive(Clone, Copy, Debug)]
+pub struct PointCloud2View<'a> {
+    data: &'a [u8],
+    point_step: usize,
+    offsets: [usize; 3],
+    big_endian: bool,
+}
+
+impl<'a> PointCloud2View<'a> {
+    /// Wraps `data` (`sensor_msgs/PointCloud2`'s `data`, `point_step`, the `offset` of the x, y
+    /// and z fields, and `is_bigendian`).
+    ///
+    /// # Errors
+    /// [`CostmapError::CloudLayout`] when a field does not fit inside the step;
+    /// [`CostmapError::TruncatedCloud`] when the buffer is not a whole number of points.
+    ///
+    /// # Examples
+    /// ```
+    /// // Two points of 16 bytes: x, y, z, intensity.
+    /// let mut data = Vec::new();
+    /// for p in [[1.0f32, 0.0, 0.3, 9.0], [2.0, 1.0, 0.7, 9.0]] {
+    ///     for v in p { data.extend_from_slice(&v.to_le_bytes()); }
+    /// }
+    /// let cloud = vern_costmap::PointCloud2View::new(&data, 16, [0, 4, 8], false).unwrap();
+    /// assert_eq!(cloud.len(), 2);
+    /// assert_eq!(cloud.point(1), Some([2.0, 1.0, 0.7]));
+    /// ```
+    pub fn new(
+        data: &'a [u8],
+        point_step: usize,
+        offsets: [usize; 3],
+        big_endian: bool,
+    ) -> Result<Self> {
+        let fits = offsets
+            .iter()
+            .all(|&o| o.checked_add(4).is_some_and(|end| end <= point_step));
+        if point_step == 0 || !fits {
+            return Err(CostmapError::CloudLayout {
+                point_step,
+                x_offset: offsets[0],
+                y_offset: offsets[1],
+                z_offset: offsets[2],
+            });
+        }
+        if data.len() % point_step != 0 {
+            return Err(CostmapError::TruncatedCloud {
+                len: data.len(),
+                point_step,
+            });
+        }
+        Ok(Self {
+            data,
+            point_step,
+            offsets,
+            big_endian,
+        })
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.data.len() / self.point_step
+    }
+
+    /// `true` when the cloud holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+
+    /// Point `i` as `[x, y, z]`, `None` past the end.
+    pub fn point(&self, i: usize) -> Option<[f32; 3]> {
+        let start = i.checked_mul(self.point_step)?;
+        let p = self.data.get(start..start + self.point_step)?;
+        let read = |o: usize| {
+            let b = [p[o], p[o + 1], p[o + 2], p[o + 3]];
+            if self.big_endian {
+                f32::from_be_bytes(b)
+            } else {
+                f32::from_le_bytes(b)
+            }
+        };
+        Some([
+            read(self.offsets[0]),
+            read(self.offsets[1]),
+            read(self.offsets[2]),
+        ])
+    }
+
+    /// The points in order.
+    pub fn points(&self) -> impl Iterator<Item = [f32; 3]> + '_ {
+        (0..self.len()).filter_map(move |i| self.point(i))
+    }
+}
+
+/// A borrowed 2D laser scan in a plane parallel to the ground (`sensor_msgs/LaserScan`), with
+/// the scanner's position in the robot frame.
+#[derive(Clone, Copy, Debug)]
+pub struct LaserScan<'a> {
+    /// Ranges, m; NaN, infinite ("no return") and out-of-limit values are skipped.
+    pub ranges: &'a [f32],
+    /// Angle of the first ray, rad, counter-clockwise from x.
+    pub angle_min: f32,
+    /// Angle between rays, rad.
+    pub angle_increment: f32,
+    /// Shortest valid range, m.
+    pub range_min: f32,
+    /// Longest valid range, m.
+    pub range_max: f32,
+    /// The scanner's position in the robot frame, m; z is the scan plane's height.
+    pub origin: [f32; 3],
+}
+
+/// Bins points into the three slices: counts per band and cell, reused from frame to frame.
+#[derive(Clone, Debug)]
+pub struct LidarSlicer {
+    config: SliceConfig,
+    geometry: GridGeometry,
+    counts: [Vec<u16>; 3],
+}
+
+impl LidarSlicer {
+    /// A slicer for `geometry` (the egocentric grid, centred on the robot).
+    ///
+    /// # Errors
+    /// As [`SliceConfig::validate`].
+    pub fn new(config: SliceConfig, geometry: GridGeometry) -> Result<Self> {
+        config.validate()?;
+        let n = geometry.len();
+        Ok(Self {
+            config,
+            geometry,
+            counts: [vec![0; n], vec![0; n], vec![0; n]],
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &SliceConfig {
+        &self.config
+    }
+
+    /// The grid geometry.
+    pub fn geometry(&self) -> &GridGeometry {
+        &self.geometry
+    }
+
+    /// Slices `points` (`[x, y, z]`, robot frame, m) into `out`.
+    ///
+    /// # Errors
+    /// [`CostmapError::GeometryMismatch`] when `out` has another geometry; bad points are never
+    /// an error, they are skipped and counted.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::GridGeometry;
+    /// use vern_costmap::{LidarSlicer, SliceConfig, Slices};
+    /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
+    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    /// let mut slices = Slices::new(geometry);
+    /// // A bush 2 m ahead (0.3 m), a tree trunk 3 m ahead (seen at three heights), a NaN.
+    /// let cloud = [[2.0, 0.0, 0.3], [3.0, 1.0, 0.3], [3.0, 1.0, 0.7], [3.0, 1.0, 2.0], [f32::NAN, 0.0, 0.3]];
+    /// let stats = slicer.slice(&cloud, &mut slices)?;
+    /// assert_eq!((stats.used, stats.non_finite), (4, 1));
+    /// let crit = slices.crit();
+    /// assert_eq!(crit.value_at(nalgebra::Point2::new(2.0, 0.0)), Some(&100.0));
+    /// assert_eq!(crit.value_at(nalgebra::Point2::new(3.0, 1.0)), Some(&300.0));
+    /// # Ok::<(), vern_costmap::CostmapError>(())
+    /// ```
+    pub fn slice(&mut self, points: &[[f32; 3]], out: &mut Slices) -> Result<SliceStats> {
+        self.slice_iter(points.iter().copied(), out)
+    }
+
+    /// Slices the points of a PointCloud2-style buffer into `out`.
+    ///
+    /// # Errors
+    /// As [`LidarSlicer::slice`].
+    pub fn slice_cloud2(
+        &mut self,
+        cloud: &PointCloud2View<'_>,
+        out: &mut Slices,
+    ) -> Result<SliceStats> {
+        self.slice_iter(cloud.points(), out)
+    }
+
+    /// Slices points from any iterator into `out`.
+    ///
+    /// # Errors
+    /// As [`LidarSlicer::slice`].
+    pub fn slice_iter(
+        &mut self,
+        points: impl IntoIterator<Item = [f32; 3]>,
+        out: &mut Slices,
+    ) -> Result<SliceStats> {
+        self.check(out)?;
+        self.clear_counts();
+        let mut stats = SliceStats::default();
+        let cfg = self.config;
+        for [x, y, z] in points {
+            stats.points += 1;
+            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                stats.non_finite += 1;
+                continue;
+            }
+            if cfg.self_filter.drops(x, y, z) {
+                stats.self_filtered += 1;
+                continue;
+            }
+            let band = if cfg.low.contains(z) {
+                0
+            } else if cfg.mid.contains(z) {
+                1
+            } else if cfg.high.contains(z) {
+                2
+            } else {
+                stats.out_of_band += 1;
+                continue;
+            };
+            match self.geometry.index_of(Point2::new(x as f64, y as f64)) {
+                Some(i) => {
+                    let c = &mut self.counts[band][i];
+                    *c = c.saturating_add(1);
+                    stats.used += 1;
+                }
+                None => stats.out_of_grid += 1,
+            }
+        }
+        self.threshold(out);
+        Ok(stats)
+    }
+
+    /// Slices three 2D scans, one a band: `low` marks `C_low`, `mid` marks `C_mid`, `high` marks
+    /// `C_high` (each scan's plane is taken to be in its band, whatever its origin's z).
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for a scan whose `angle_min` or `angle_increment` is not
+    /// finite, or whose limits are NaN; [`CostmapError::GeometryMismatch`] as
+    /// [`LidarSlicer::slice`]. Bad ranges are skipped and counted.
+    pub fn slice_scans(
+        &mut self,
+        low: &LaserScan<'_>,
+        mid: &LaserScan<'_>,
+        high: &LaserScan<'_>,
+        out: &mut Slices,
+    ) -> Result<SliceStats> {
+        self.check(out)?;
+        for scan in [low, mid, high] {
+            finite("angle_min", scan.angle_min as f64)?;
+            finite("angle_increment", scan.angle_increment as f64)?;
+            if scan.range_min.is_nan() || scan.range_max.is_nan() {
+                return Err(CostmapError::InvalidConfig {
+                    field: "range_min/range_max",
+                    value: f64::NAN,
+                    reason: "scan limits must not be NaN",
+                });
+            }
+            for v in scan.origin {
+                finite("scan origin", v as f64)?;
+            }
+        }
+        self.clear_counts();
+        let mut stats = SliceStats::default();
+        let filter = self.config.self_filter;
+        for (band, scan) in [low, mid, high].into_iter().enumerate() {
+            for (k, &r) in scan.ranges.iter().enumerate() {
+                stats.points += 1;
+                // `inf` is "no return": skipped, like NaN and out-of-limit ranges.
+                if !(r.is_finite() && r >= scan.range_min && r <= scan.range_max) {
+                    stats.non_finite += 1;
+                    continue;
+                }
+                let a = scan.angle_min as f64 + k as f64 * scan.angle_increment as f64;
+                let x = scan.origin[0] as f64 + r as f64 * a.cos();
+                let y = scan.origin[1] as f64 + r as f64 * a.sin();
+                if filter.drops(x as f32, y as f32, scan.origin[2]) {
+                    stats.self_filtered += 1;
+                    continue;
+                }
+                match self.geometry.index_of(Point2::new(x, y)) {
+                    Some(i) => {
+                        let c = &mut self.counts[band][i];
+                        *c = c.saturating_add(1);
+                        stats.used += 1;
+                    }
+                    None => stats.out_of_grid += 1,
+                }
+            }
+        }
+        self.threshold(out);
+        Ok(stats)
+    }
+
+    fn check(&self, out: &Slices) -> Result<()> {
+        for g in [&out.low, &out.mid, &out.high] {
+            if *g.geometry() != self.geometry {
+                return Err(CostmapError::GeometryMismatch {
+                    expected: self.geometry.to_string(),
+                    got: g.geometry().to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn clear_counts(&mut self) {
+        for c in &mut self.counts {
+            c.fill(0);
+        }
+    }
+
+    fn threshold(&self, out: &mut Slices) {
+        let min = self.config.min_hits;
+        for (counts, layer) in self
+            .counts
+            .iter()
+            .zip([&mut out.low, &mut out.mid, &mut out.high])
+        {
+            for (v, &c) in layer.data_mut().iter_mut().zip(counts) {
+                *v = if c >= min { 100.0 } else { 0.0 };
+            }
+        }
+    }
+}

@@ -1,0 +1,398 @@
+//! The vegetation-aware cost map `C_VA` (VERN, Sec. V-B, Eq. 5):
+//! `C_VA(Q^C_i) = C_low(Q^C_i) * clear(kappa_i, h_i) / clear_max`.
+//!
+//! Per frame: `C_crit` from the slices; the height `h_i` of each tile over its footprint's
+//! obstacle cells; `clear()` of each tile's class, confidence and height, divided by the global
+//! maximum `clear_max` (so costs keep their order across frames); cells that no tile sees take
+//! the class the [class memory](crate::ClassMemory) remembers for them, and cells never
+//! classified keep `C_low`. Unsafe spots, kept in odom by the recovery behaviour, are drawn as
+//! `INFINITY` after transforming them into the egocentric frame.
+
+use vern_core::{Grid, Odom, Point2, Pose2, TileClassification, TileRegion};
+
+use crate::clear::ClearWeights;
+use crate::error::{CostmapError, Result, positive};
+use crate::footprint::TileFootprints;
+use crate::height::height_of_mean;
+use crate::memory::ClassMemory;
+use crate::slices::Slices;
+
+/// How `C_VA` is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VegetationConfig {
+    /// The clear() weights (default: [`ClearWeights::default`]).
+    pub weights: ClearWeights,
+    /// Use the tiles' heights; `false` sets `h = 0` everywhere, the paper's "without height"
+    /// ablation (default: `true`).
+    pub use_height: bool,
+    /// Seconds after which a remembered class fades; `None` turns the class memory off
+    /// (default: `Some(20.0)`).
+    pub memory_fade_s: Option<f64>,
+}
+
+impl Default for VegetationConfig {
+    fn default() -> Self {
+        Self {
+            weights: ClearWeights::default(),
+            use_height: true,
+            memory_fade_s: Some(20.0),
+        }
+    }
+}
+
+/// A spot the robot froze or was entrapped at, kept in odom and drawn as lethal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnsafeSpot {
+    /// Centre, odom, m.
+    pub at: Point2<Odom>,
+    /// Radius of the lethal disc, m.
+    pub radius: f64,
+}
+
+/// What one frame of the cost map needs.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameInput<'a> {
+    /// This frame's lidar slices (on the footprints' geometry).
+    pub slices: &'a Slices,
+    /// This frame's tile classifications, one a tile, or `None` when the camera gave none; then
+    /// only the class memory clears the map.
+    pub tiles: Option<&'a [TileClassification]>,
+    /// The robot's pose in odom.
+    pub pose: Pose2<Odom>,
+    /// Time, s (for the memory's fading).
+    pub time: f64,
+    /// Unsafe spots in odom.
+    pub unsafe_spots: &'a [UnsafeSpot],
+}
+
+/// Counts of one frame of `C_VA`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CostmapStats {
+    /// Cells with `C_low > 0`.
+    pub obstacle_cells: usize,
+    /// Obstacle cells cleared by a tile seen this frame.
+    pub classified_now: usize,
+    /// Obstacle cells cleared by the class memory.
+    pub from_memory: usize,
+    /// Obstacle cells that keep `C_low` (never classified, or faded).
+    pub unclassified: usize,
+    /// Cells set to `INFINITY` by unsafe spots.
+    pub unsafe_cells: usize,
+}
+
+/// Builds the vegetation-aware cost map frame by frame, reusing its buffers.
+#[derive(Clone, Debug)]
+pub struct VegetationCostmap {
+    config: VegetationConfig,
+    footprints: TileFootprints,
+    /// Cell centres (egocentric, m) of each footprint's cells, in the order of its indices.
+    centres: Vec<Vec<[f64; 2]>>,
+    memory: Option<ClassMemory>,
+    crit: Grid<f32>,
+    va: Grid<f32>,
+    heights: Vec<f32>,
+    factors: Vec<f32>,
+    sums: Vec<(f64, u32)>,
+    regions: Vec<TileRegion>,
+    regions_current: bool,
+    occupied: Vec<u32>,
+    stats: CostmapStats,
+}
+
+impl VegetationCostmap {
+    /// A cost-map builder over `footprints` (which fix the camera, the tile grid and the grid
+    /// geometry).
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for a `memory_fade_s` that is not finite and positive.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::*;
+    /// use vern_costmap::*;
+    /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
+    /// let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry)?;
+    /// let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
+    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    /// let mut slices = Slices::new(geometry);
+    /// // Tall grass 3 m ahead, seen by the top tiles as dense grass with confidence 0.9.
+    /// slicer.slice(&[[3.0, 0.2, 0.3], [3.0, 0.2, 0.7]], &mut slices)?;
+    /// let tiles = [TileClassification::new(VegetationClass::DenseGrass, 0.1, 0.9)?; 4];
+    /// let c_va = costmap.update(&FrameInput {
+    ///     slices: &slices, tiles: Some(&tiles), pose: Pose2::default(), time: 0.0, unsafe_spots: &[],
+    /// })?;
+    /// let cost = *c_va.value_at(nalgebra::Point2::new(3.0, 0.2)).unwrap();
+    /// assert!(cost > 0.0 && cost < ClearWeights::default().lethal_threshold());
+    /// # Ok::<(), vern_costmap::CostmapError>(())
+    /// ```
+    pub fn new(config: VegetationConfig, footprints: TileFootprints) -> Result<Self> {
+        let geometry = *footprints.geometry();
+        let memory = match config.memory_fade_s {
+            Some(fade) => {
+                positive("memory_fade_s", fade)?;
+                // An odom-aligned window that holds the egocentric grid at any heading.
+                let side = ((geometry.width().max(geometry.height()) as f64)
+                    * core::f64::consts::SQRT_2)
+                    .ceil() as usize
+                    + 2;
+                Some(ClassMemory::new(geometry.resolution(), side, fade)?)
+            }
+            None => None,
+        };
+        let n_tiles = footprints.tiles().len();
+        let centres = (0..n_tiles)
+            .map(|t| {
+                footprints
+                    .cells(t)
+                    .filter_map(|c| geometry.cell_center(c))
+                    .map(|p| [p.x, p.y])
+                    .collect()
+            })
+            .collect();
+        let regions = (0..n_tiles)
+            .map(|t| TileRegion {
+                tile: t,
+                class: vern_core::VegetationClass::Tree,
+                cost: 100.0,
+                kappa: 0.0,
+                cells: footprints.cells(t).collect(),
+            })
+            .collect();
+        Ok(Self {
+            config,
+            centres,
+            memory,
+            crit: Grid::new(geometry, 0.0),
+            va: Grid::new(geometry, 0.0),
+            heights: vec![0.0; n_tiles],
+            factors: vec![1.0; n_tiles],
+            sums: vec![(0.0, 0); n_tiles],
+            regions,
+            regions_current: false,
+            occupied: Vec::with_capacity(geometry.len()),
+            stats: CostmapStats::default(),
+            footprints,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &VegetationConfig {
+        &self.config
+    }
+
+    /// The tile footprints.
+    pub fn footprints(&self) -> &TileFootprints {
+        &self.footprints
+    }
+
+    /// The class memory, `None` when turned off.
+    pub fn memory(&self) -> Option<&ClassMemory> {
+        self.memory.as_ref()
+    }
+
+    /// Forgets the class memory (after a relocalisation, say).
+    pub fn clear_memory(&mut self) {
+        if let Some(m) = &mut self.memory {
+            m.clear();
+        }
+    }
+
+    /// `C_VA` of the last frame.
+    pub fn costmap(&self) -> &Grid<f32> {
+        &self.va
+    }
+
+    /// `C_crit` of the last frame.
+    pub fn crit(&self) -> &Grid<f32> {
+        &self.crit
+    }
+
+    /// The tiles' heights `h_i` of the last frame (0 when `use_height` is off).
+    pub fn heights(&self) -> &[f32] {
+        &self.heights
+    }
+
+    /// The tiles' regions of the last frame, for cautious navigation; empty when the last frame
+    /// had no classifications.
+    pub fn regions(&self) -> &[TileRegion] {
+        if self.regions_current {
+            &self.regions
+        } else {
+            &[]
+        }
+    }
+
+    /// Counts of the last frame.
+    pub fn stats(&self) -> CostmapStats {
+        self.stats
+    }
+
+    /// The lethal threshold of `C_VA` derived from the weights.
+    pub fn lethal_threshold(&self) -> f32 {
+        self.config.weights.lethal_threshold()
+    }
+
+    /// Builds `C_VA` for one frame and returns it.
+    ///
+    /// # Errors
+    /// [`CostmapError::GeometryMismatch`] when the slices are not on the footprints' geometry;
+    /// [`CostmapError::TileCount`] when the classifications do not match the tile grid;
+    /// [`CostmapError::InvalidConfig`] for a non-finite pose or time.
+    pub fn update(&mut self, input: &FrameInput<'_>) -> Result<&Grid<f32>> {
+        let geometry = *self.footprints.geometry();
+        if *input.slices.geometry() != geometry {
+            return Err(CostmapError::GeometryMismatch {
+                expected: geometry.to_string(),
+                got: input.slices.geometry().to_string(),
+            });
+        }
+        if let Some(t) = input.tiles {
+            if t.len() != self.footprints.tiles().len() {
+                return Err(CostmapError::TileCount {
+                    expected: self.footprints.tiles().len(),
+                    got: t.len(),
+                });
+            }
+        }
+        if !input.pose.is_finite() {
+            return Err(CostmapError::InvalidConfig {
+                field: "pose",
+                value: f64::NAN,
+                reason: "robot pose must be finite",
+            });
+        }
+        crate::error::finite("time", input.time)?;
+        input.slices.crit_into(&mut self.crit)?;
+        let low = input.slices.low.data();
+        let crit = self.crit.data();
+
+        // Obstacle cells, and per tile the sum of C_crit over them.
+        self.occupied.clear();
+        self.occupied.extend(
+            low.iter()
+                .enumerate()
+                .filter(|(_, v)| **v > 0.0)
+                .map(|(i, _)| i as u32),
+        );
+        self.sums.fill((0.0, 0));
+        for &i in &self.occupied {
+            if let Some(t) = self.footprints.tile_of_index(i as usize) {
+                let s = &mut self.sums[t];
+                s.0 += crit[i as usize] as f64;
+                s.1 += 1;
+            }
+        }
+        let weights = self.config.weights;
+        for (t, &(sum, n)) in self.sums.iter().enumerate() {
+            self.heights[t] = if self.config.use_height {
+                height_of_mean(sum, n)
+            } else {
+                0.0
+            };
+            if let Some(tiles) = input.tiles {
+                let c = tiles[t];
+                self.factors[t] = weights.factor(c.class, c.kappa, self.heights[t]);
+                let r = &mut self.regions[t];
+                r.class = c.class;
+                r.kappa = c.kappa;
+                r.cost = self.factors[t] * 100.0;
+            }
+        }
+        self.regions_current = input.tiles.is_some();
+
+        // Memory: what the tiles see now is remembered at its odom position.
+        let (px, py, (sin, cos)) = (input.pose.x, input.pose.y, input.pose.yaw.sin_cos());
+        if let (Some(memory), Some(tiles)) = (&mut self.memory, input.tiles) {
+            for (t, centres) in self.centres.iter().enumerate() {
+                let (c, h) = (tiles[t], self.heights[t]);
+                for &[x, y] in centres {
+                    memory.record_xy(
+                        px + cos * x - sin * y,
+                        py + sin * x + cos * y,
+                        c.class,
+                        c.kappa,
+                        h,
+                        input.time,
+                    );
+                }
+            }
+        }
+
+        // C_VA: C_low scaled by the tile's clear() factor, the remembered one, or kept.
+        let mut stats = CostmapStats {
+            obstacle_cells: self.occupied.len(),
+            ..CostmapStats::default()
+        };
+        let va = self.va.data_mut();
+        va.copy_from_slice(low);
+        let use_height = self.config.use_height;
+        for &i in &self.occupied {
+            let i = i as usize;
+            let current = input.tiles.and(self.footprints.tile_of_index(i));
+            let factor = match current {
+                Some(t) => {
+                    stats.classified_now += 1;
+                    self.factors[t]
+                }
+                None => {
+                    let remembered = self.memory.as_ref().and_then(|m| {
+                        let (col, row) =
+                            ((i % geometry.width()) as f64, (i / geometry.width()) as f64);
+                        let x = geometry.origin().x + (col + 0.5) * geometry.resolution();
+                        let y = geometry.origin().y + (row + 0.5) * geometry.resolution();
+                        m.lookup_xy(px + cos * x - sin * y, py + sin * x + cos * y, input.time)
+                    });
+                    match remembered {
+                        Some(r) => {
+                            stats.from_memory += 1;
+                            weights.factor(
+                                r.class,
+                                r.kappa,
+                                if use_height { r.height } else { 0.0 },
+                            )
+                        }
+                        None => {
+                            stats.unclassified += 1;
+                            1.0
+                        }
+                    }
+                }
+            };
+            va[i] = low[i] * factor;
+        }
+
+        // Unsafe spots: lethal discs, transformed into the egocentric frame.
+        let to_c = input.pose.frame_to_costmap();
+        let res = geometry.resolution();
+        for spot in input.unsafe_spots {
+            if !spot.at.is_finite() || !spot.radius.is_finite() || spot.radius < 0.0 {
+                continue;
+            }
+            let c = to_c.apply(spot.at);
+            let r = spot.radius.max(0.5 * res);
+            let (ox, oy) = (geometry.origin().x, geometry.origin().y);
+            let col0 = ((c.x - r - ox) / res).floor().max(0.0);
+            let row0 = ((c.y - r - oy) / res).floor().max(0.0);
+            let col1 = ((c.x + r - ox) / res).ceil().min(geometry.width() as f64);
+            let row1 = ((c.y + r - oy) / res).ceil().min(geometry.height() as f64);
+            if !(col0 < col1 && row0 < row1) {
+                continue;
+            }
+            for row in row0 as usize..row1 as usize {
+                for col in col0 as usize..col1 as usize {
+                    let x = ox + (col as f64 + 0.5) * res - c.x;
+                    let y = oy + (row as f64 + 0.5) * res - c.y;
+                    if x * x + y * y <= r * r {
+                        let v = &mut va[row * geometry.width() + col];
+                        if *v != f32::INFINITY {
+                            stats.unsafe_cells += 1;
+                            *v = f32::INFINITY;
+                        }
+                    }
+                }
+            }
+        }
+        self.stats = stats;
+        Ok(&self.va)
+    }
+}
