@@ -1,0 +1,159 @@
+//! Class memory: a robot walking through dense grass keeps the grass around it pliable,
+//! although the camera sees only the wedge ahead.
+
+use nalgebra::Point2 as P;
+use vern_core::*;
+use vern_costmap::*;
+
+/// A tiny deterministic generator for the test's grass returns.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Grass returns of a dense patch (a disc at `centre` of `radius`, 1 m tall) seen from a robot at
+/// `pose`: random points inside the patch within 4 m, in the robot frame.
+fn grass_cloud(pose: Pose2<Odom>, centre: (f64, f64), radius: f64, rng: &mut Lcg) -> Vec<[f32; 3]> {
+    let to_c = pose.frame_to_costmap();
+    let mut cloud = Vec::new();
+    for _ in 0..6000 {
+        let (r, a) = (4.0 * rng.next().sqrt(), rng.next() * core::f64::consts::TAU);
+        let (x, y) = (pose.x + r * a.cos(), pose.y + r * a.sin());
+        if (x - centre.0).hypot(y - centre.1) > radius {
+            continue;
+        }
+        let p = to_c.apply(Point2::new(x, y));
+        cloud.push([p.x as f32, p.y as f32, (0.06 + 0.9 * rng.next()) as f32]);
+    }
+    cloud
+}
+
+fn run(memory_fade_s: Option<f64>) -> Vec<(usize, usize)> {
+    let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let footprints =
+        TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
+    let config = VegetationConfig {
+        memory_fade_s,
+        ..VegetationConfig::default()
+    };
+    let mut costmap = VegetationCostmap::new(config, footprints).unwrap();
+    let lethal = costmap.lethal_threshold();
+    let mut slices = Slices::new(geometry);
+    let mut rng = Lcg(7);
+    let tiles = [TileClassification::new(VegetationClass::DenseGrass, 0.2, 0.8).unwrap(); 4];
+    let (centre, radius) = ((8.0, 0.0), 5.0);
+    let mut per_frame = Vec::new();
+    // Walk from x = 0 to x = 12 along a slightly curving line at 0.1 m a frame, 10 frames a second.
+    for k in 0..120 {
+        let x = k as f64 * 0.1;
+        let pose = Pose2::new(x, 0.3 * (x / 3.0).sin(), 0.1 * (x / 3.0).cos());
+        let cloud = grass_cloud(pose, centre, radius, &mut rng);
+        slicer.slice(&cloud, &mut slices).unwrap();
+        let va = costmap
+            .update(&FrameInput {
+                slices: &slices,
+                tiles: Some(&tiles),
+                pose,
+                time: k as f64 * 0.1,
+                unsafe_spots: &[],
+            })
+            .unwrap();
+        let inside = (pose.x - centre.0).hypot(pose.y - centre.1) < radius - 1.5;
+        if !inside {
+            continue;
+        }
+        // Beside and behind the robot: outside the camera's wedge, within 1.5 m.
+        let (mut obstacles, mut lethal_cells) = (0, 0);
+        for (i, &v) in va.data().iter().enumerate() {
+            let c = geometry.cell_center(geometry.cell(i).unwrap()).unwrap();
+            let near = c.coords.norm() < 1.5 && c.x < 0.6;
+            if near && slices.low.data()[i] > 0.0 {
+                obstacles += 1;
+                if v >= lethal {
+                    lethal_cells += 1;
+                }
+            }
+        }
+        assert!(
+            obstacles > 50,
+            "the grass around the robot is seen by the lidar"
+        );
+        per_frame.push((obstacles, lethal_cells));
+    }
+    assert!(per_frame.len() > 20);
+    per_frame
+}
+
+#[test]
+fn dense_grass_around_the_robot_stays_pliable_while_inside() {
+    for (obstacles, lethal) in run(Some(20.0)) {
+        // Every cell there was seen by the camera on the way in (measured: none stays lethal);
+        // allow a sliver of 2% at the edges of what was seen.
+        assert!(
+            lethal * 50 <= obstacles,
+            "{lethal} of {obstacles} cells lethal"
+        );
+    }
+}
+
+#[test]
+fn without_memory_the_same_grass_is_lethal() {
+    // The control: without memory, grass outside the camera's view keeps C_low, an obstacle,
+    // and the robot would freeze.
+    for (obstacles, lethal) in run(None) {
+        assert!(
+            lethal * 2 > obstacles,
+            "{lethal} of {obstacles} cells lethal"
+        );
+    }
+}
+
+#[test]
+fn memory_fades() {
+    let geometry = GridGeometry::centered(100, 100, 0.05).unwrap();
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let fp = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
+    let config = VegetationConfig {
+        memory_fade_s: Some(2.0),
+        ..VegetationConfig::default()
+    };
+    let mut costmap = VegetationCostmap::new(config, fp).unwrap();
+    let mut slices = Slices::new(geometry);
+    let tiles = [TileClassification::certain(VegetationClass::SparseGrass); 4];
+    // Frame 0: grass 2 m ahead is seen and classified.
+    slicer.slice(&[[2.0, 0.0, 0.3]], &mut slices).unwrap();
+    let frame = |time, tiles| FrameInput {
+        slices: &slices,
+        tiles,
+        pose: Pose2::default(),
+        time,
+        unsafe_spots: &[],
+    };
+    let v0 = *costmap
+        .update(&frame(0.0, Some(&tiles)))
+        .unwrap()
+        .value_at(P::new(2.0, 0.0))
+        .unwrap();
+    assert!(v0 < 10.0);
+    // Later frames without classification: remembered, then faded.
+    let v1 = *costmap
+        .update(&frame(1.5, None))
+        .unwrap()
+        .value_at(P::new(2.0, 0.0))
+        .unwrap();
+    assert_eq!(v1, v0);
+    assert_eq!(costmap.stats().from_memory, 1);
+    let v2 = *costmap
+        .update(&frame(2.5, None))
+        .unwrap()
+        .value_at(P::new(2.0, 0.0))
+        .unwrap();
+    assert_eq!(v2, 100.0);
+}
