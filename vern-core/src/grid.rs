@@ -33,6 +33,7 @@ pub struct GridGeometry {
     width: usize,
     height: usize,
     resolution: f64,
+    inv_resolution: f64,
     origin: Point2<f64>,
 }
 
@@ -76,6 +77,7 @@ impl GridGeometry {
             width,
             height,
             resolution,
+            inv_resolution: 1.0 / resolution,
             origin,
         })
     }
@@ -146,8 +148,8 @@ impl GridGeometry {
     /// infinite coordinate.
     #[inline]
     pub fn cell_of(&self, point: Point2<f64>) -> Option<Cell> {
-        let fx = (point.x - self.origin.x) / self.resolution;
-        let fy = (point.y - self.origin.y) / self.resolution;
+        let fx = (point.x - self.origin.x) * self.inv_resolution;
+        let fy = (point.y - self.origin.y) * self.inv_resolution;
         // NaN fails both comparisons, so it never reaches the cast.
         if fx >= 0.0 && fx < self.width as f64 && fy >= 0.0 && fy < self.height as f64 {
             Some(Cell::new(fx as usize, fy as usize))

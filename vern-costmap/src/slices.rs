@@ -367,7 +367,8 @@ pub struct LaserScan<'a> {
 pub struct LidarSlicer {
     config: SliceConfig,
     geometry: GridGeometry,
-    counts: [Vec<u16>; 3],
+    /// Hits per band and cell, band-major.
+    counts: Vec<u16>,
 }
 
 impl LidarSlicer {
@@ -381,7 +382,7 @@ impl LidarSlicer {
         Ok(Self {
             config,
             geometry,
-            counts: [vec![0; n], vec![0; n], vec![0; n]],
+            counts: vec![0; 3 * n],
         })
     }
 
@@ -444,11 +445,32 @@ impl LidarSlicer {
     ) -> Result<SliceStats> {
         self.check(out)?;
         self.clear_counts();
-        let mut stats = SliceStats::default();
         let cfg = self.config;
+        let g = self.geometry;
+        let (ox, oy, inv) = (g.origin().x, g.origin().y, 1.0 / g.resolution());
+        let (w, h, n) = (g.width() as f64, g.height() as f64, g.len());
+        let mut stats = SliceStats::default();
         for [x, y, z] in points {
             stats.points += 1;
-            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            // Most points of a cloud are ground or no-return (NaN): the band test comes first
+            // and sends them off the hot path; NaN fails every comparison.
+            let band = if cfg.low.contains(z) {
+                0
+            } else if cfg.mid.contains(z) {
+                n
+            } else if cfg.high.contains(z) {
+                2 * n
+            } else {
+                if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                    stats.non_finite += 1;
+                } else if cfg.self_filter.drops(x, y, z) {
+                    stats.self_filtered += 1;
+                } else {
+                    stats.out_of_band += 1;
+                }
+                continue;
+            };
+            if !(x.is_finite() && y.is_finite()) {
                 stats.non_finite += 1;
                 continue;
             }
@@ -456,23 +478,14 @@ impl LidarSlicer {
                 stats.self_filtered += 1;
                 continue;
             }
-            let band = if cfg.low.contains(z) {
-                0
-            } else if cfg.mid.contains(z) {
-                1
-            } else if cfg.high.contains(z) {
-                2
+            let fx = (x as f64 - ox) * inv;
+            let fy = (y as f64 - oy) * inv;
+            if fx >= 0.0 && fx < w && fy >= 0.0 && fy < h {
+                let c = &mut self.counts[band + fy as usize * g.width() + fx as usize];
+                *c = c.saturating_add(1);
+                stats.used += 1;
             } else {
-                stats.out_of_band += 1;
-                continue;
-            };
-            match self.geometry.index_of(Point2::new(x as f64, y as f64)) {
-                Some(i) => {
-                    let c = &mut self.counts[band][i];
-                    *c = c.saturating_add(1);
-                    stats.used += 1;
-                }
-                None => stats.out_of_grid += 1,
+                stats.out_of_grid += 1;
             }
         }
         self.threshold(out);
@@ -528,7 +541,7 @@ impl LidarSlicer {
                 }
                 match self.geometry.index_of(Point2::new(x, y)) {
                     Some(i) => {
-                        let c = &mut self.counts[band][i];
+                        let c = &mut self.counts[band * self.geometry.len() + i];
                         *c = c.saturating_add(1);
                         stats.used += 1;
                     }
@@ -553,17 +566,16 @@ impl LidarSlicer {
     }
 
     fn clear_counts(&mut self) {
-        for c in &mut self.counts {
-            c.fill(0);
-        }
+        self.counts.fill(0);
     }
 
     fn threshold(&self, out: &mut Slices) {
         let min = self.config.min_hits;
-        for (counts, layer) in self
-            .counts
-            .iter()
-            .zip([&mut out.low, &mut out.mid, &mut out.high])
+        let n = self.geometry.len();
+        for (counts, layer) in
+            self.counts
+                .chunks_exact(n)
+                .zip([&mut out.low, &mut out.mid, &mut out.high])
         {
             for (v, &c) in layer.data_mut().iter_mut().zip(counts) {
                 *v = if c >= min { 100.0 } else { 0.0 };

@@ -14,7 +14,7 @@ use crate::clear::ClearWeights;
 use crate::error::{CostmapError, Result, positive};
 use crate::footprint::TileFootprints;
 use crate::height::height_of_mean;
-use crate::memory::ClassMemory;
+use crate::memory::{ClassMemory, MEMORY_HEIGHT_MAX, quantise};
 use crate::slices::Slices;
 
 /// How `C_VA` is built.
@@ -267,13 +267,7 @@ impl VegetationCostmap {
         let crit = self.crit.data();
 
         // Obstacle cells, and per tile the sum of C_crit over them.
-        self.occupied.clear();
-        self.occupied.extend(
-            low.iter()
-                .enumerate()
-                .filter(|(_, v)| **v > 0.0)
-                .map(|(i, _)| i as u32),
-        );
+        collect_obstacles(low, &mut self.occupied);
         self.sums.fill((0.0, 0));
         for &i in &self.occupied {
             if let Some(t) = self.footprints.tile_of_index(i as usize) {
@@ -303,17 +297,14 @@ impl VegetationCostmap {
         // Memory: what the tiles see now is remembered at its odom position.
         let (px, py, (sin, cos)) = (input.pose.x, input.pose.y, input.pose.yaw.sin_cos());
         if let (Some(memory), Some(tiles)) = (&mut self.memory, input.tiles) {
+            let seen = memory.relative(input.time);
             for (t, centres) in self.centres.iter().enumerate() {
-                let (c, h) = (tiles[t], self.heights[t]);
+                let c = tiles[t];
+                let kappa = quantise(c.kappa, 1.0);
+                let h = quantise(self.heights[t], MEMORY_HEIGHT_MAX);
                 for &[x, y] in centres {
-                    memory.record_xy(
-                        px + cos * x - sin * y,
-                        py + sin * x + cos * y,
-                        c.class,
-                        c.kappa,
-                        h,
-                        input.time,
-                    );
+                    let (ox, oy) = (px + cos * x - sin * y, py + sin * x + cos * y);
+                    memory.record_xy(ox, oy, c.class, kappa, h, seen);
                 }
             }
         }
@@ -394,5 +385,51 @@ impl VegetationCostmap {
         }
         self.stats = stats;
         Ok(&self.va)
+    }
+}
+
+/// The row-major indices of the cells with a positive value, into `out` (cleared first). Chunks
+/// of 16 cells are tested at once, since most of a cost map is free.
+fn collect_obstacles(low: &[f32], out: &mut Vec<u32>) {
+    out.clear();
+    let mut base = 0u32;
+    let mut chunks = low.chunks_exact(16);
+    for chunk in &mut chunks {
+        // Any set bit other than the sign: a non-zero value.
+        if chunk
+            .iter()
+            .fold(0u32, |a, v| a | (v.to_bits() & 0x7fff_ffff))
+            != 0
+        {
+            for (k, v) in chunk.iter().enumerate() {
+                if *v > 0.0 {
+                    out.push(base + k as u32);
+                }
+            }
+        }
+        base += 16;
+    }
+    for (k, v) in chunks.remainder().iter().enumerate() {
+        if *v > 0.0 {
+            out.push(base + k as u32);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn obstacles_collected_in_every_chunk_position() {
+        let mut low = vec![0.0f32; 37];
+        for i in [0, 15, 16, 17, 31, 32, 36] {
+            low[i] = 100.0;
+        }
+        low[5] = -0.0;
+        low[6] = -3.0;
+        let mut out = Vec::new();
+        collect_obstacles(&low, &mut out);
+        assert_eq!(out, vec![0, 15, 16, 17, 31, 32, 36]);
     }
 }

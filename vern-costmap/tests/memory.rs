@@ -148,7 +148,8 @@ fn memory_fades() {
         .unwrap()
         .value_at(P::new(2.0, 0.0))
         .unwrap();
-    assert_eq!(v1, v0);
+    // Confidence and height are remembered to 1/65535 of their range.
+    assert!((v1 - v0).abs() < 1e-3, "{v1} vs {v0}");
     assert_eq!(costmap.stats().from_memory, 1);
     let v2 = *costmap
         .update(&frame(2.5, None))
