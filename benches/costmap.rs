@@ -1,2 +1,109 @@
-//! Bench of the cost-map pipeline (filled in with vern-costmap).
-fn main() {}
+//! The cost-map pipeline on a VLP-16-sized cloud (16 rings x 1800 points) and a 10 m x 10 m
+//! grid at 0.05 m (200 x 200 cells): slicing, `C_crit`, `C_VA` with four tile footprints and
+//! class memory, and all of it in one frame.
+//!
+//! ```text
+//! cargo bench --bench costmap
+//! ```
+
+#![allow(missing_docs)] // criterion_group! generates undocumented items.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use vern::demo::{DemoLidar, DemoScene, SplitMix64};
+use vern_core::{
+    Grid, GridGeometry, Odom, Point2, Pose2, TileClassification, TileGrid, VegetationClass,
+};
+use vern_costmap::{
+    Camera, FrameInput, LidarSlicer, SliceConfig, Slices, TileFootprints, UnsafeSpot,
+    VegetationConfig, VegetationCostmap,
+};
+
+/// A denser scene than the example's: grass all around, trees and bushes, so that many rays
+/// return within the grid.
+fn scene() -> DemoScene {
+    let mut scene = DemoScene::example();
+    use vern::demo::SceneObject as O;
+    scene.objects.extend([
+        O::grass([-2.0, -2.5], 1.5, 1.2, true),
+        O::grass([0.5, 3.0], 1.2, 0.8, false),
+        O::tree([-3.5, 3.5], 0.35, 8.0),
+        O::tree([2.0, -4.0], 0.25, 5.0),
+        O::bush([-1.0, -1.2], 0.4, 0.3),
+    ]);
+    scene
+}
+
+fn costmap_bench(c: &mut Criterion) {
+    let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
+    let cloud = scene().scan(&DemoLidar::default(), &mut SplitMix64::new(11));
+    assert_eq!(cloud.len(), 16 * 1800);
+    let camera = Camera::default();
+    let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry).unwrap();
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slices = Slices::new(geometry);
+    let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints).unwrap();
+    let tiles = [
+        TileClassification::new(VegetationClass::DenseGrass, 0.1, 0.8).unwrap(),
+        TileClassification::new(VegetationClass::Tree, 0.1, 0.8).unwrap(),
+        TileClassification::new(VegetationClass::Bush, 0.1, 0.8).unwrap(),
+        TileClassification::new(VegetationClass::SparseGrass, 0.1, 0.8).unwrap(),
+    ];
+    let spots = [UnsafeSpot {
+        at: Point2::<Odom>::new(-1.5, 0.5),
+        radius: 0.4,
+    }];
+    let pose = Pose2::new(0.0, 0.0, 0.0);
+    let mut g = c.benchmark_group("costmap");
+
+    g.bench_function("slice_vlp16", |b| {
+        b.iter(|| slicer.slice(black_box(&cloud), &mut slices).unwrap())
+    });
+    slicer.slice(&cloud, &mut slices).unwrap();
+    let mut crit = Grid::new(geometry, 0.0f32);
+    g.bench_function("crit", |b| {
+        b.iter(|| slices.crit_into(black_box(&mut crit)).unwrap())
+    });
+    let mut time = 0.0;
+    g.bench_function("c_va", |b| {
+        b.iter(|| {
+            time += 0.1;
+            let input = FrameInput {
+                slices: &slices,
+                tiles: Some(&tiles),
+                pose,
+                time,
+                unsafe_spots: &spots,
+            };
+            costmap.update(black_box(&input)).map(|_| ()).unwrap()
+        })
+    });
+    // One whole frame: cloud -> three slices -> C_crit -> C_VA (moving pose, memory on).
+    let mut k = 0u32;
+    g.bench_function("frame_vlp16_to_c_va", |b| {
+        b.iter(|| {
+            k += 1;
+            let pose = Pose2::new(0.01 * k as f64, 0.0, 0.001 * k as f64);
+            slicer.slice(black_box(&cloud), &mut slices).unwrap();
+            let input = FrameInput {
+                slices: &slices,
+                tiles: Some(&tiles),
+                pose,
+                time: k as f64 * 0.1,
+                unsafe_spots: &spots,
+            };
+            costmap.update(&input).map(|_| ()).unwrap()
+        })
+    });
+    // The once-per-camera cost, for scale.
+    g.bench_function("footprints_compute", |b| {
+        b.iter(|| {
+            TileFootprints::compute(black_box(&camera), TileGrid::QUADRANTS, &geometry).unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, costmap_bench);
+criterion_main!(benches);

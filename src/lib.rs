@@ -1,7 +1,30 @@
 //! # vern
 //!
-//! VERN-rs: vegetation-aware navigation for legged robots. This facade re-exports the crates of
-//! the workspace.
+//! VERN-rs: vegetation-aware navigation for legged robots, after VERN (Sathyamoorthy, Weerakoon,
+//! Guan, Russell, Conover, Pusey, Manocha). A legged robot pushes through tall grass, goes
+//! around bushes and trees, and gets itself out when it freezes or is caught.
+//!
+//! This facade re-exports the workspace's crates:
+//! - [`vern_core`]: frames, poses, velocities, vegetation classes, tiles, grids and the seams;
+//! - [`vern_costmap`]: lidar slices, `C_crit`, the camera homography, tile footprints,
+//!   `clear()` and the vegetation-aware cost map `C_VA`;
+//!
+//! and adds [`demo`], a small deterministic scene with a VLP-16-like lidar for examples and
+//! benches.
+//!
+//! # Examples
+//! ```
+//! use vern::demo::{DemoLidar, DemoScene, SplitMix64};
+//! let cloud = DemoScene::example().scan(&DemoLidar::default(), &mut SplitMix64::new(1));
+//! assert_eq!(cloud.len(), 16 * 1800);
+//! ```
+//!
+//! # Features
+//! None yet.
 #![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+pub mod demo;
 
 pub use vern_core;
+pub use vern_costmap;

@@ -1,0 +1,155 @@
+//! Builds the vegetation-aware cost map of a small scene and writes its layers as PNGs.
+//!
+//! The scene (robot at the centre, facing right in the pictures): dense grass ahead on the
+//! left, a tree ahead on the right, a bush near on the left, sparse grass near on the right and
+//! a bush behind the robot that the camera cannot see. A VLP-16-like lidar scans it; the four
+//! image quadrants get fixed classifications (what a classifier would say); the pipeline
+//! writes `c_low.png`, `c_mid.png`, `c_high.png`, `c_crit.png` and `c_va.png` (tile footprints
+//! outlined in blue, the robot in black), and `layers.png`, all five side by side.
+//!
+//! ```text
+//! cargo run --release --example costmap_scene [-- --out DIR]
+//! ```
+
+use std::path::PathBuf;
+
+use image::RgbImage;
+use vern::demo::{DemoLidar, DemoScene, SplitMix64};
+use vern_core::{GridGeometry, Pose2, TileClassification, TileGrid, VegetationClass};
+use vern_costmap::{
+    Camera, ColorScale, FrameInput, LidarSlicer, Picture, SliceConfig, Slices, TileFootprints,
+    VegetationConfig, VegetationCostmap,
+};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut out = PathBuf::from("out/costmap_scene");
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--out" => out = args.next().ok_or("--out needs a folder")?.into(),
+            "-h" | "--help" => {
+                println!("usage: costmap_scene [--out DIR]   (default: out/costmap_scene)");
+                return Ok(());
+            }
+            other => return Err(format!("unknown argument {other:?} (try --help)").into()),
+        }
+    }
+    std::fs::create_dir_all(&out)?;
+
+    // 10 m x 10 m around the robot at 5 cm; the default camera; the paper's 2 x 2 quadrants.
+    let geometry = GridGeometry::centered(200, 200, 0.05)?;
+    let camera = Camera::default();
+    let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry)?;
+    let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    let mut slices = Slices::new(geometry);
+
+    let scene = DemoScene::example();
+    let cloud = scene.scan(&DemoLidar::default(), &mut SplitMix64::new(7));
+    let stats = slicer.slice(&cloud, &mut slices)?;
+
+    // What a classifier would say of Q1..Q4 (class, distance d_i, kappa = exp(-2 d_i)).
+    let tiles = [
+        TileClassification::from_distance(VegetationClass::DenseGrass, 0.12, 2.0)?,
+        TileClassification::from_distance(VegetationClass::Tree, 0.08, 2.0)?,
+        TileClassification::from_distance(VegetationClass::Bush, 0.15, 2.0)?,
+        TileClassification::from_distance(VegetationClass::SparseGrass, 0.30, 2.0)?,
+    ];
+    costmap.update(&FrameInput {
+        slices: &slices,
+        tiles: Some(&tiles),
+        pose: Pose2::default(),
+        time: 0.0,
+        unsafe_spots: &[],
+    })?;
+
+    let scale = ColorScale::from_weights(&costmap.config().weights);
+    let k = 2;
+    let mut pictures = vec![
+        ("c_low", Picture::from_layer(&slices.low, 100.0, &scale, k)),
+        ("c_mid", Picture::from_layer(&slices.mid, 100.0, &scale, k)),
+        (
+            "c_high",
+            Picture::from_layer(&slices.high, 100.0, &scale, k),
+        ),
+        (
+            "c_crit",
+            Picture::from_layer(costmap.crit(), 300.0, &scale, k),
+        ),
+    ];
+    let mut va = Picture::from_layer(costmap.costmap(), 100.0, &scale, k);
+    for t in 0..TileGrid::QUADRANTS.len() {
+        va.outline(costmap.footprints().cell_indices(t), [40, 90, 220]);
+    }
+    va.mark(nalgebra::Point2::new(0.0, 0.0), 0.2, [0, 0, 0]);
+    pictures.push(("c_va", va));
+    for (name, p) in &pictures {
+        p.save(out.join(format!("{name}.png")))?;
+    }
+    // All five side by side, 8 px apart.
+    let (w, h) = pictures[0].1.image().dimensions();
+    let gap = 8;
+    let n = pictures.len() as u32;
+    let mut strip = RgbImage::from_pixel(n * w + (n - 1) * gap, h, image::Rgb([255, 255, 255]));
+    for (i, (_, p)) in pictures.iter().enumerate() {
+        image::imageops::replace(&mut strip, p.image(), (i as u32 * (w + gap)) as i64, 0);
+    }
+    strip.save(out.join("layers.png"))?;
+
+    println!(
+        "cloud: {} points, {} used, {} no return, {} self, {} out of band, {} off grid",
+        stats.points,
+        stats.used,
+        stats.non_finite,
+        stats.self_filtered,
+        stats.out_of_band,
+        stats.out_of_grid
+    );
+    let s = costmap.stats();
+    println!(
+        "C_VA: {} obstacle cells, {} cleared by the tiles, {} keep C_low, lethal threshold {:.1}",
+        s.obstacle_cells,
+        s.classified_now,
+        s.unclassified,
+        costmap.lethal_threshold()
+    );
+    for (t, r) in costmap.regions().iter().enumerate() {
+        println!(
+            "{}: {:<12} kappa {:.2}  h {:.2} rad  cost {:5.1}  ({} cells, truth under its centre: {})",
+            TileGrid::QUADRANTS.label(t),
+            r.class.name(),
+            r.kappa,
+            costmap.heights()[t],
+            r.cost,
+            r.cells.len(),
+            footprint_truth(&scene, &geometry, &r.cells),
+        );
+    }
+    println!(
+        "wrote {}/{{c_low,c_mid,c_high,c_crit,c_va,layers}}.png",
+        out.display()
+    );
+    Ok(())
+}
+
+/// The true class of the scene at the centroid of a footprint, for the printout.
+fn footprint_truth(
+    scene: &DemoScene,
+    geometry: &GridGeometry,
+    cells: &[vern_core::Cell],
+) -> String {
+    let mut counts = [0usize; 4];
+    for c in cells {
+        if let Some(p) = geometry.cell_center(*c) {
+            if let Some(class) = scene.class_at(p.x, p.y) {
+                counts[class.index()] += 1;
+            }
+        }
+    }
+    match (0..4).max_by_key(|&i| counts[i]).filter(|&i| counts[i] > 0) {
+        Some(i) => VegetationClass::from_index(i)
+            .map_or("-", |c| c.name())
+            .to_string(),
+        None => "free".to_string(),
+    }
+}
