@@ -28,3 +28,8 @@ pub mod demo;
 
 pub use vern_core;
 pub use vern_costmap;
+
+/// The README's code, compiled and run as a doc test so that it stays true.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
