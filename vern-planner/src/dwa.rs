@@ -1,0 +1,519 @@
+//! The Dynamic Window Approach (Fox, Burgard and Thrun, "The Dynamic Window Approach to
+//! Collision Avoidance", 1997) over a vegetation-aware cost map, with VERN's objective (Sec. III-C
+//! and V-C: `Q = sigma(g1 head + g2 obs + g3 vel)`, `obs` the sum of `C_VA` along the rollout) and
+//! its cautious navigation (`V_s` scaled by the confidence of the tiles the chosen rollout
+//! crosses).
+//!
+//! One cycle: the dynamic window from the current velocity; its samples; each rolled out with
+//! the footprint swept over the cost map; admissibility (no lethal cell touched, and Fox's
+//! braking rule `v <= sqrt(2 dist brake)`); the critics; the cheapest admissible sample. No
+//! admissible sample is freezing, returned as [`Plan::Frozen`], never as a zero command.
+
+use vern_core::{
+    Cell, Command, Costmap, Frozen, Grid, LocalPlanner, Plan, PlanRequest, Pose2, TileRegion,
+    Twist2, wrap_angle,
+};
+
+use crate::config::{Critic, DwaConfig, Form, Sampling};
+use crate::error::{PlannerError, Result};
+use crate::obstacles::ObstacleField;
+use crate::rollout::roll_out;
+use crate::window::DynamicWindow;
+
+const N_CRITICS: usize = 4;
+
+fn critic_index(c: Critic) -> usize {
+    match c {
+        Critic::Heading => 0,
+        Critic::Obstacle => 1,
+        Critic::Clearance => 2,
+        Critic::Velocity => 3,
+    }
+}
+
+/// What the last cycle did, for logs and tests.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CycleStats {
+    /// The window of this cycle.
+    pub window: Option<DynamicWindow>,
+    /// Samples tried.
+    pub samples: usize,
+    /// Samples admissible (`V_r`).
+    pub admissible: usize,
+    /// Samples whose footprint touched a lethal cell or left the map.
+    pub lethal: usize,
+    /// Samples too fast to stop before a lethal cell.
+    pub braking: usize,
+    /// Lethal cells in the cost map.
+    pub lethal_cells: usize,
+    /// The velocity-space scale used this cycle.
+    pub scale: f64,
+    /// The scale the next cycle will use (caution from this cycle's rollout).
+    pub next_scale: f64,
+}
+
+/// The Dynamic Window planner. Buffers are kept between cycles: a steady-state cycle allocates
+/// nothing.
+#[derive(Clone, Debug)]
+pub struct DwaPlanner {
+    cfg: DwaConfig,
+    circles: Vec<(f64, f64)>,
+    weights: [f64; N_CRITICS],
+    enabled: [bool; N_CRITICS],
+    steps: usize,
+    scale: f64,
+    samples: Vec<Twist2>,
+    states: Vec<Pose2<Costmap>>,
+    best: Vec<Pose2<Costmap>>,
+    best_len: usize,
+    raw: Vec<[f64; N_CRITICS]>,
+    candidates: Vec<usize>,
+    field: ObstacleField,
+    probe: Probe,
+    stats: CycleStats,
+}
+
+impl DwaPlanner {
+    /// A planner with `cfg`.
+    ///
+    /// # Errors
+    /// As [`DwaConfig::validate`].
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::*;
+    /// use vern_planner::{DwaConfig, DwaPlanner};
+    /// let mut planner = DwaPlanner::new(DwaConfig::default())?;
+    /// let costmap = Grid::new(GridGeometry::centered(100, 100, 0.05)?, 0.0f32);
+    /// let plan = planner.plan(&PlanRequest {
+    ///     costmap: &costmap,
+    ///     goal: Point2::new(3.0, 0.0),
+    ///     velocity: Twist2::ZERO,
+    ///     regions: &[],
+    /// })?;
+    /// let Plan::Move(cmd) = plan else { panic!("free space: not frozen") };
+    /// assert!(cmd.twist.vx > 0.0 && cmd.twist.vx <= 0.1 + 1e-9); // one period of acceleration
+    /// # Ok::<(), vern_core::Error>(())
+    /// ```
+    pub fn new(cfg: DwaConfig) -> Result<Self> {
+        cfg.validate()?;
+        let mut weights = [0.0; N_CRITICS];
+        let mut enabled = [false; N_CRITICS];
+        for c in &cfg.critics {
+            let i = critic_index(c.critic);
+            weights[i] += c.weight;
+            enabled[i] = true;
+        }
+        let steps = cfg.steps();
+        let max_samples = max_samples(&cfg);
+        Ok(Self {
+            circles: cfg.footprint.circles(),
+            weights,
+            enabled,
+            steps,
+            scale: 1.0,
+            samples: Vec::with_capacity(max_samples),
+            states: vec![Pose2::default(); steps],
+            best: vec![Pose2::default(); steps],
+            best_len: 0,
+            raw: Vec::with_capacity(max_samples),
+            candidates: Vec::with_capacity(max_samples),
+            field: ObstacleField::default(),
+            probe: Probe::new(&cfg.footprint.circles(), steps),
+            stats: CycleStats::default(),
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DwaConfig {
+        &self.cfg
+    }
+
+    /// What the last cycle did.
+    pub fn stats(&self) -> CycleStats {
+        self.stats
+    }
+
+    /// The velocity-space scale the next cycle will use (1 unless cautious).
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// Plans one cycle. See [`LocalPlanner::plan`]; this is the same with the planner's own
+    /// error type.
+    ///
+    /// # Errors
+    /// [`PlannerError::InvalidGoal`], [`PlannerError::InvalidVelocity`] for non-finite input;
+    /// [`PlannerError::InvalidCost`] for a cost map holding NaN or negative values.
+    pub fn plan_cycle(&mut self, req: &PlanRequest<'_>) -> Result<Plan> {
+        if !req.goal.is_finite() {
+            return Err(PlannerError::InvalidGoal {
+                x: req.goal.x,
+                y: req.goal.y,
+            });
+        }
+        let v = req.velocity;
+        if !v.is_finite() {
+            return Err(PlannerError::InvalidVelocity {
+                vx: v.vx,
+                vy: v.vy,
+                wz: v.wz,
+            });
+        }
+        let scale = self.scale;
+        let window = DynamicWindow::new(&self.cfg, v, scale);
+        window.samples(&self.cfg, &mut self.samples);
+        let queries = self.samples.len() * (self.steps + 1) * self.circles.len();
+        let lethal_cells = self
+            .field
+            .build(req.costmap, self.cfg.lethal_threshold, queries)?;
+
+        self.raw.clear();
+        self.candidates.clear();
+        let (mut lethal, mut braking) = (0, 0);
+        let start_d2 = footprint_clear(&self.circles, &self.field, req.costmap, Pose2::default());
+        for (k, &twist) in self.samples.iter().enumerate() {
+            roll_out(twist, self.cfg.dt, &mut self.states);
+            match evaluate(
+                &self.cfg,
+                &self.circles,
+                &self.field,
+                &mut self.probe,
+                req,
+                twist,
+                &self.states,
+                start_d2,
+                &self.enabled,
+            ) {
+                Verdict::Lethal => lethal += 1,
+                Verdict::Braking => braking += 1,
+                Verdict::Admissible(raw) => {
+                    self.raw.push(raw);
+                    self.candidates.push(k);
+                }
+            }
+        }
+        self.stats = CycleStats {
+            window: Some(window),
+            samples: self.samples.len(),
+            admissible: self.candidates.len(),
+            lethal,
+            braking,
+            lethal_cells,
+            scale,
+            next_scale: scale,
+        };
+        if self.candidates.is_empty() {
+            self.best_len = 0;
+            self.scale = 1.0;
+            self.stats.next_scale = 1.0;
+            return Ok(Plan::Frozen(Frozen {
+                candidates: self.samples.len(),
+                lethal,
+                braking,
+            }));
+        }
+
+        // The objective, each term normalised over the candidates (the paper's sigma) or raw.
+        let mut lo = [f64::INFINITY; N_CRITICS];
+        let mut hi = [f64::NEG_INFINITY; N_CRITICS];
+        if self.cfg.normalize {
+            for r in &self.raw {
+                for i in 0..N_CRITICS {
+                    lo[i] = lo[i].min(r[i]);
+                    hi[i] = hi[i].max(r[i]);
+                }
+            }
+        }
+        let (mut best_k, mut best_q) = (0usize, f64::INFINITY);
+        for (c, r) in self.raw.iter().enumerate() {
+            let mut q = 0.0;
+            for i in 0..N_CRITICS {
+                if !self.enabled[i] {
+                    continue;
+                }
+                let term = if self.cfg.normalize {
+                    let span = hi[i] - lo[i];
+                    if span > 0.0 {
+                        (r[i] - lo[i]) / span
+                    } else {
+                        0.0
+                    }
+                } else {
+                    r[i]
+                };
+                q += self.weights[i] * term;
+            }
+            let better = if self.cfg.prefer_later_ties {
+                q <= best_q
+            } else {
+                q < best_q
+            };
+            if better || c == 0 {
+                best_k = c;
+                best_q = q;
+            }
+        }
+        let chosen = self.samples[self.candidates[best_k]];
+        roll_out(chosen, self.cfg.dt, &mut self.best);
+        self.best_len = self.steps;
+
+        // Cautious navigation for the next cycle.
+        let next = cautious_scale(&self.cfg, req.costmap, req.regions, &self.best);
+        self.scale = next;
+        self.stats.next_scale = next;
+
+        let mut twist = chosen;
+        if let Some(stall) = self.cfg.stall {
+            if chosen.vx.abs() < stall.speed_below && v.vx.abs() < stall.speed_below {
+                twist.wz = stall.yaw_rate;
+            }
+        }
+        Ok(Plan::Move(Command {
+            twist,
+            cost: best_q,
+            scale,
+        }))
+    }
+}
+
+enum Verdict {
+    Lethal,
+    Braking,
+    Admissible([f64; N_CRITICS]),
+}
+
+/// The squared distance (m^2) from the robot's centre at `pose` to the nearest lethal cell, or
+/// `None` when a circle of the footprint touches a lethal cell or the pose is off the map.
+#[inline]
+fn footprint_clear(
+    circles: &[(f64, f64)],
+    field: &ObstacleField,
+    costmap: &Grid<f32>,
+    pose: Pose2<Costmap>,
+) -> Option<f32> {
+    costmap
+        .geometry()
+        .index_of(nalgebra::Point2::new(pose.x, pose.y))?;
+    // A circle footprint needs no heading; a rectangle's circles turn with the robot.
+    let (s, c) = if circles.iter().any(|&(off, _)| off != 0.0) {
+        pose.yaw.sin_cos()
+    } else {
+        (0.0, 1.0)
+    };
+    let mut centre = None;
+    for &(off, r) in circles {
+        let d2 = field.dist2(pose.x + off * c, pose.y + off * s);
+        if d2 <= (r * r) as f32 {
+            return None;
+        }
+        if off == 0.0 {
+            centre = Some(d2);
+        }
+    }
+    Some(centre.unwrap_or_else(|| field.dist2(pose.x, pose.y)))
+}
+
+/// Per-cycle scratch of the rollout checks: query points and their distances.
+#[derive(Clone, Debug, Default)]
+struct Probe {
+    /// The footprint's circles, plus the centre when no circle sits there: `(offset, r^2)`,
+    /// `r^2 < 0` for a probe that only measures.
+    circles: Vec<(f64, f32)>,
+    /// Which of `circles` is the centre.
+    centre: usize,
+    qx: Vec<f32>,
+    qy: Vec<f32>,
+    qd: Vec<f32>,
+}
+
+impl Probe {
+    fn new(footprint: &[(f64, f64)], steps: usize) -> Self {
+        let mut circles: Vec<(f64, f32)> = footprint
+            .iter()
+            .map(|&(o, r)| (o, (r * r) as f32))
+            .collect();
+        let centre = match circles.iter().position(|&(o, _)| o == 0.0) {
+            Some(i) => i,
+            None => {
+                circles.push((0.0, -1.0));
+                circles.len() - 1
+            }
+        };
+        let n = circles.len() * steps;
+        Self {
+            circles,
+            centre,
+            qx: vec![0.0; n],
+            qy: vec![0.0; n],
+            qd: vec![0.0; n],
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn evaluate(
+    cfg: &DwaConfig,
+    circles: &[(f64, f64)],
+    field: &ObstacleField,
+    probe: &mut Probe,
+    req: &PlanRequest<'_>,
+    twist: Twist2,
+    states: &[Pose2<Costmap>],
+    start_d2: Option<f32>,
+    enabled: &[bool; N_CRITICS],
+) -> Verdict {
+    let Some(start_d2) = start_d2 else {
+        return Verdict::Lethal;
+    };
+    let g = req.costmap.geometry();
+    let data = req.costmap.data();
+    // Every circle of every state, then their distances in one batch.
+    let nc = probe.circles.len();
+    let n = states.len() * nc;
+    if nc == 1 {
+        // A circle footprint: the query points are the states.
+        for ((qx, qy), p) in probe.qx[..n].iter_mut().zip(&mut probe.qy[..n]).zip(states) {
+            *qx = p.x as f32;
+            *qy = p.y as f32;
+        }
+    } else {
+        for (k, p) in states.iter().enumerate() {
+            let (s, c) = p.yaw.sin_cos();
+            for (j, &(off, _)) in probe.circles.iter().enumerate() {
+                probe.qx[k * nc + j] = (p.x + off * c) as f32;
+                probe.qy[k * nc + j] = (p.y + off * s) as f32;
+            }
+        }
+    }
+    field.dist2_batch(&probe.qx[..n], &probe.qy[..n], &mut probe.qd[..n]);
+    let mut min_d2 = start_d2;
+    let (x0, y0) = (g.origin().x, g.origin().y);
+    let (x1, y1) = (
+        x0 + g.width() as f64 * g.resolution(),
+        y0 + g.height() as f64 * g.resolution(),
+    );
+    for (k, p) in states.iter().enumerate() {
+        // Leaving the map counts as touching a lethal cell.
+        if !(p.x >= x0 && p.x < x1 && p.y >= y0 && p.y < y1) {
+            return Verdict::Lethal;
+        }
+        let d = &probe.qd[k * nc..k * nc + nc];
+        if d.iter().zip(&probe.circles).any(|(d2, c)| *d2 <= c.1) {
+            return Verdict::Lethal;
+        }
+        let d = d[probe.centre];
+        min_d2 = if d < min_d2 { d } else { min_d2 };
+    }
+    let mut obs = 0.0f64;
+    if enabled[1] {
+        let mut last_cell = usize::MAX;
+        for p in states {
+            if let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) {
+                if i != last_cell {
+                    obs += data[i] as f64;
+                    last_cell = i;
+                }
+            }
+        }
+    }
+    // Fox's braking rule: the robot must be able to stop before the first lethal cell along
+    // its curve. Within the horizon none was touched; look on for the stopping distance.
+    let speed = twist.vx.hypot(twist.vy);
+    let stop = speed * speed / (2.0 * cfg.brake_accel);
+    let travelled = speed * cfg.dt * states.len() as f64;
+    if stop > travelled && speed > 0.0 {
+        let extra = ((stop - travelled) / (speed * cfg.dt)).ceil() as usize;
+        let last = states[states.len() - 1];
+        let (s0, c0) = last.yaw.sin_cos();
+        let mut pose = last;
+        let (mut s, mut c) = (s0, c0);
+        let (sd, cd) = (twist.wz * cfg.dt).sin_cos();
+        for _ in 0..extra.min(10_000) {
+            let (s2, c2) = (s * cd + c * sd, c * cd - s * sd);
+            (s, c) = (s2, c2);
+            pose = Pose2::new(
+                pose.x + (twist.vx * c - twist.vy * s) * cfg.dt,
+                pose.y + (twist.vx * s + twist.vy * c) * cfg.dt,
+                pose.yaw + twist.wz * cfg.dt,
+            );
+            if footprint_clear(circles, field, req.costmap, pose).is_none() {
+                return Verdict::Braking;
+            }
+        }
+    }
+    let end = states[states.len() - 1];
+    let heading = wrap_angle((req.goal.y - end.y).atan2(req.goal.x - end.x) - end.yaw).abs();
+    let clearance = 1.0 / (min_d2 as f64).sqrt().max(1e-3);
+    let vel = match cfg.form {
+        Form::Unicycle => cfg.v_max - twist.vx,
+        Form::Holonomic => cfg.v_max - speed,
+    };
+    Verdict::Admissible([heading, obs, clearance, vel])
+}
+
+/// The scale of `V_s` for the next cycle: the smallest confidence of the tile regions costlier
+/// than the cautious threshold that the rollout crosses, never below the floor; 1 when it
+/// crosses none.
+fn cautious_scale(
+    cfg: &DwaConfig,
+    costmap: &Grid<f32>,
+    regions: &[TileRegion],
+    rollout: &[Pose2<Costmap>],
+) -> f64 {
+    let g = costmap.geometry();
+    let mut kappa = f64::INFINITY;
+    for region in regions.iter().filter(|r| r.cost > cfg.cautious_threshold) {
+        let sorted = region.cells.is_sorted_by_key(|c| (c.row, c.col));
+        let crosses = rollout.iter().any(|p| {
+            g.cell_of(nalgebra::Point2::new(p.x, p.y))
+                .is_some_and(|cell: Cell| {
+                    if sorted {
+                        region
+                            .cells
+                            .binary_search_by_key(&(cell.row, cell.col), |c| (c.row, c.col))
+                            .is_ok()
+                    } else {
+                        region.cells.contains(&cell)
+                    }
+                })
+        });
+        if crosses {
+            kappa = kappa.min(region.kappa as f64);
+        }
+    }
+    if kappa.is_finite() {
+        kappa.clamp(cfg.cautious_floor, 1.0)
+    } else {
+        1.0
+    }
+}
+
+/// An upper bound on the samples of one cycle, for the buffers.
+fn max_samples(cfg: &DwaConfig) -> usize {
+    let holo = cfg.form == Form::Holonomic;
+    match cfg.sampling {
+        Sampling::Count { v, w, vy } => v * w * if holo { vy } else { 1 },
+        Sampling::Resolution { v, w, vy } => {
+            let t = cfg.control_period;
+            let n = |a: f64, step: f64| (2.0 * a * t / step).ceil() as usize + 2;
+            n(cfg.acc_v, v) * n(cfg.acc_w, w) * if holo { n(cfg.acc_vy, vy) } else { 1 }
+        }
+    }
+}
+
+impl LocalPlanner for DwaPlanner {
+    fn plan(&mut self, request: &PlanRequest<'_>) -> vern_core::Result<Plan> {
+        Ok(self.plan_cycle(request)?)
+    }
+
+    fn rollout(&self) -> &[Pose2<Costmap>] {
+        &self.best[..self.best_len]
+    }
+
+    fn reset(&mut self) {
+        self.scale = 1.0;
+        self.best_len = 0;
+    }
+}

@@ -1,0 +1,76 @@
+//! The error type of vern-planner.
+
+/// Everything that can go wrong in the planner: invalid configuration or malformed input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlannerError {
+    /// A configuration value is out of its valid range (NaN included).
+    #[error("{field} = {value} is invalid: {reason}")]
+    InvalidConfig {
+        /// The field, by name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+    /// The goal is not finite.
+    #[error("goal ({x}, {y}) is not finite")]
+    InvalidGoal {
+        /// Goal x, m.
+        x: f64,
+        /// Goal y, m.
+        y: f64,
+    },
+    /// The current velocity is not finite.
+    #[error("current velocity ({vx}, {vy}, {wz}) is not finite")]
+    InvalidVelocity {
+        /// Forward speed, m/s.
+        vx: f64,
+        /// Sideways speed, m/s.
+        vy: f64,
+        /// Yaw rate, rad/s.
+        wz: f64,
+    },
+    /// The cost map holds NaN or negative costs.
+    #[error("cost map cell {index} holds {value}, not a cost (costs are >= 0 or +inf)")]
+    InvalidCost {
+        /// Row-major index of the cell.
+        index: usize,
+        /// The value found.
+        value: f32,
+    },
+}
+
+/// `Result` with [`PlannerError`] as its default error.
+pub type Result<T, E = PlannerError> = std::result::Result<T, E>;
+
+impl From<PlannerError> for vern_core::Error {
+    fn from(e: PlannerError) -> Self {
+        vern_core::Error::component(e)
+    }
+}
+
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(PlannerError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite and > 0",
+        })
+    }
+}
+
+pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(PlannerError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}

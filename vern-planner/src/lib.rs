@@ -1,0 +1,61 @@
+//! # vern-planner
+//!
+//! The local planner of VERN-rs: the Dynamic Window Approach (Fox, Burgard and Thrun 1997) over
+//! the vegetation-aware cost map `C_VA`, as the VERN paper adapts it (Sec. III-C, V-C).
+//!
+//! - [`DwaConfig`]: limits, window, rollouts, [`Footprint`] (circle or rectangle), critics as
+//!   weighted values ([`Critic`]: heading, the paper's obstacle sum, Fox's clearance, velocity),
+//!   the paper's normalisation `sigma` or none, lethal and cautious thresholds; presets
+//!   [`DwaConfig::spot`] and [`DwaConfig::spot_holonomic`].
+//! - Two forms ([`Form`]): the paper's `(v, w)` and the holonomic `(vx, vy, w)` for legged bases.
+//! - [`DwaPlanner`]: implements vern-core's [`LocalPlanner`](vern_core::LocalPlanner); a cycle
+//!   returns [`Plan::Move`](vern_core::Plan) with the command, or
+//!   [`Plan::Frozen`](vern_core::Plan) when no sample is admissible (`V_r` empty). After a
+//!   cycle whose rollout crosses a tile region costlier than the cautious threshold, the next
+//!   cycle's velocity space shrinks by that tile's confidence (never below the floor).
+//!
+//! It depends on vern-core only (and nalgebra, through it): feed it any cost map.
+//!
+//! # Examples
+//! ```
+//! use vern_core::*;
+//! use vern_planner::{DwaConfig, DwaPlanner};
+//!
+//! // A wall 2 m ahead with a gap on the left: the planner turns towards the gap.
+//! let mut costmap = Grid::new(GridGeometry::centered(160, 160, 0.05)?, 0.0f32);
+//! for row in 0..160 {
+//!     let y = -4.0 + (row as f64 + 0.5) * 0.05;
+//!     if !(0.5..1.5).contains(&y) {
+//!         *costmap.get_mut(Cell::new(120, row)).unwrap() = 100.0;
+//!     }
+//! }
+//! let mut planner = DwaPlanner::new(DwaConfig::default())?;
+//! let mut velocity = Twist2::ZERO;
+//! for _ in 0..10 {
+//!     let req = PlanRequest { costmap: &costmap, goal: Point2::new(3.5, 1.0), velocity, regions: &[] };
+//!     match planner.plan(&req)? {
+//!         Plan::Move(cmd) => velocity = cmd.twist,
+//!         Plan::Frozen(f) => panic!("frozen: {f:?}"),
+//!     }
+//! }
+//! assert!(velocity.wz > 0.0, "turning left, towards the gap");
+//! # Ok::<(), vern_core::Error>(())
+//! ```
+//!
+//! # Features
+//! None.
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+mod config;
+mod dwa;
+mod error;
+mod obstacles;
+mod rollout;
+mod window;
+
+pub use config::{Critic, DwaConfig, Footprint, Form, Sampling, StallRule, WeightedCritic};
+pub use dwa::{CycleStats, DwaPlanner};
+pub use error::{PlannerError, Result};
+pub use rollout::roll_out;
+pub use window::{DynamicWindow, Interval};
