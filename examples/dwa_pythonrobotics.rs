@@ -59,6 +59,8 @@ fn peer_config() -> DwaConfig {
             vy: 0.01,
         },
         footprint: Footprint::circle(ROBOT_RADIUS),
+        // It checks the robot radius alone.
+        safety_margin: 0.0,
         critics: vec![
             WeightedCritic::new(Critic::Heading, 0.15),
             WeightedCritic::new(Critic::Velocity, 1.0),

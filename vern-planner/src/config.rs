@@ -175,7 +175,15 @@ pub struct DwaConfig {
     pub sampling: Sampling,
     /// The footprint (default: a circle of 0.35 m).
     pub footprint: Footprint,
-    /// The objective's terms (default: heading 1.0, obstacle 1.0, velocity 0.5: the paper's).
+    /// Extra clearance the footprint keeps from lethal cells along a rollout, m; the start
+    /// state needs none. It absorbs the cost map's discretisation, which moves an obstacle by
+    /// up to half a cell's diagonal from one cycle to the next (default: `0.05`).
+    pub safety_margin: f64,
+    /// The objective's terms (default: the paper's three, heading 1.0, obstacle 0.5, velocity
+    /// 1.0, and Fox's clearance 0.5. Normalised, the obstacle sum grows with the distance a
+    /// rollout covers in grass, so its weight stays below the velocity's or the robot would
+    /// stand still in a meadow; bushes and trees are lethal, so without the clearance term
+    /// nothing keeps the robot off them but admissibility, and it hugs them).
     pub critics: Vec<WeightedCritic>,
     /// Normalise each term to `[0, 1]` over the candidates before weighting, the paper's `sigma`
     /// (default: `true`).
@@ -217,10 +225,12 @@ impl Default for DwaConfig {
                 vy: 5,
             },
             footprint: Footprint::circle(0.35),
+            safety_margin: 0.05,
             critics: vec![
                 WeightedCritic::new(Critic::Heading, 1.0),
-                WeightedCritic::new(Critic::Obstacle, 1.0),
-                WeightedCritic::new(Critic::Velocity, 0.5),
+                WeightedCritic::new(Critic::Obstacle, 0.5),
+                WeightedCritic::new(Critic::Velocity, 1.0),
+                WeightedCritic::new(Critic::Clearance, 0.5),
             ],
             normalize: true,
             lethal_threshold: 46.0,
@@ -345,6 +355,7 @@ impl DwaConfig {
             }
         }
         self.footprint.validate()?;
+        non_negative("safety_margin", self.safety_margin)?;
         if self.critics.is_empty() {
             return bad("critics", 0.0, "needs at least one critic");
         }

@@ -119,7 +119,7 @@ impl DwaPlanner {
             raw: Vec::with_capacity(max_samples),
             candidates: Vec::with_capacity(max_samples),
             field: ObstacleField::default(),
-            probe: Probe::new(&cfg.footprint.circles(), steps),
+            probe: Probe::new(&cfg.footprint.circles(), cfg.safety_margin, steps),
             stats: CycleStats::default(),
             cfg,
         })
@@ -172,7 +172,13 @@ impl DwaPlanner {
         self.raw.clear();
         self.candidates.clear();
         let (mut lethal, mut braking) = (0, 0);
-        let start_d2 = footprint_clear(&self.circles, &self.field, req.costmap, Pose2::default());
+        let start_d2 = footprint_clear(
+            &self.circles,
+            0.0,
+            &self.field,
+            req.costmap,
+            Pose2::default(),
+        );
         for (k, &twist) in self.samples.iter().enumerate() {
             roll_out(twist, self.cfg.dt, &mut self.states);
             match evaluate(
@@ -285,10 +291,12 @@ enum Verdict {
 }
 
 /// The squared distance (m^2) from the robot's centre at `pose` to the nearest lethal cell, or
-/// `None` when a circle of the footprint touches a lethal cell or the pose is off the map.
+/// `None` when a circle of the footprint, grown by `margin`, touches a lethal cell or the pose
+/// is off the map.
 #[inline]
 fn footprint_clear(
     circles: &[(f64, f64)],
+    margin: f64,
     field: &ObstacleField,
     costmap: &Grid<f32>,
     pose: Pose2<Costmap>,
@@ -304,8 +312,10 @@ fn footprint_clear(
     };
     let mut centre = None;
     for &(off, r) in circles {
-        let d2 = field.dist2(pose.x + off * c, pose.y + off * s);
-        if d2 <= (r * r) as f32 {
+        let (x, y) = (pose.x + off * c, pose.y + off * s);
+        let d2 = field.dist2(x, y);
+        let r2 = ((r + margin) * (r + margin)) as f32;
+        if d2 <= r2 && field.confirm(x, y, r2) {
             return None;
         }
         if off == 0.0 {
@@ -329,10 +339,10 @@ struct Probe {
 }
 
 impl Probe {
-    fn new(footprint: &[(f64, f64)], steps: usize) -> Self {
+    fn new(footprint: &[(f64, f64)], margin: f64, steps: usize) -> Self {
         let mut circles: Vec<(f64, f32)> = footprint
             .iter()
-            .map(|&(o, r)| (o, (r * r) as f32))
+            .map(|&(o, r)| (o, ((r + margin) * (r + margin)) as f32))
             .collect();
         let centre = match circles.iter().position(|&(o, _)| o == 0.0) {
             Some(i) => i,
@@ -399,11 +409,14 @@ fn evaluate(
         if !(p.x >= x0 && p.x < x1 && p.y >= y0 && p.y < y1) {
             return Verdict::Lethal;
         }
-        let d = &probe.qd[k * nc..k * nc + nc];
-        if d.iter().zip(&probe.circles).any(|(d2, c)| *d2 <= c.1) {
-            return Verdict::Lethal;
+        let base = k * nc;
+        for (j, &(_, r2)) in probe.circles.iter().enumerate() {
+            let i = base + j;
+            if probe.qd[i] <= r2 && field.confirm(probe.qx[i] as f64, probe.qy[i] as f64, r2) {
+                return Verdict::Lethal;
+            }
         }
-        let d = d[probe.centre];
+        let d = probe.qd[base + probe.centre];
         min_d2 = if d < min_d2 { d } else { min_d2 };
     }
     let mut obs = 0.0f64;
@@ -438,7 +451,7 @@ fn evaluate(
                 pose.y + (twist.vx * s + twist.vy * c) * cfg.dt,
                 pose.yaw + twist.wz * cfg.dt,
             );
-            if footprint_clear(circles, field, req.costmap, pose).is_none() {
+            if footprint_clear(circles, cfg.safety_margin, field, req.costmap, pose).is_none() {
                 return Verdict::Braking;
             }
         }

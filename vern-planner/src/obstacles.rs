@@ -117,18 +117,57 @@ impl ObstacleField {
         let Some(g) = &self.geometry else {
             return f32::INFINITY;
         };
-        match g.index_of(nalgebra::Point2::new(x, y)) {
-            Some(i) => {
-                let cells2 = self.edt[i];
-                if cells2 >= FAR {
-                    return f32::INFINITY;
-                }
-                let res = g.resolution() as f32;
-                let d = (cells2.sqrt() * res - res * core::f32::consts::FRAC_1_SQRT_2).max(0.0);
-                d * d
-            }
-            None => 0.0,
+        // The cell under the point, or the nearest cell of the map for a point off it.
+        let res = g.resolution();
+        let (col, row, cx, cy) = clamped_cell(g, x, y);
+        let cells2 = self.edt[row * g.width() + col];
+        if cells2 >= FAR {
+            return f32::INFINITY;
         }
+        let off = ((x - cx).hypot(y - cy) - res * core::f64::consts::FRAC_1_SQRT_2).max(0.0);
+        let d = ((cells2 as f64).sqrt() * res - res * core::f64::consts::FRAC_1_SQRT_2 - off)
+            .max(0.0) as f32;
+        d * d
+    }
+
+    /// `true` when a lethal cell centre lies within `sqrt(r2)` of `(x, y)`, given that
+    /// [`ObstacleField::dist2`] returned at most `r2` there. The list is exact, so this only
+    /// confirms; the transform is conservative by half a cell's diagonal, so in that band the
+    /// cells around the point are looked at one by one.
+    pub(crate) fn confirm(&self, x: f64, y: f64, r2: f32) -> bool {
+        if !self.use_edt {
+            return true;
+        }
+        let Some(g) = &self.geometry else {
+            return false;
+        };
+        let res = g.resolution();
+        let r = (r2.max(0.0) as f64).sqrt();
+        let (col, row, cx, cy) = clamped_cell(g, x, y);
+        let cells2 = self.edt[row * g.width() + col] as f64;
+        // The nearest lethal to that cell's centre is a lethal cell within reach of the point.
+        if cells2.sqrt() * res + (x - cx).hypot(y - cy) <= r {
+            return true;
+        }
+        let reach = (r / res).ceil() as i64 + 1;
+        let (c0, r0) = (
+            ((x - g.origin().x) / res).floor() as i64,
+            ((y - g.origin().y) / res).floor() as i64,
+        );
+        for row in (r0 - reach).max(0)..=(r0 + reach).min(g.height() as i64 - 1) {
+            for col in (c0 - reach).max(0)..=(c0 + reach).min(g.width() as i64 - 1) {
+                let i = row as usize * g.width() + col as usize;
+                if self.edt[i] == 0.0 {
+                    let cx = g.origin().x + (col as f64 + 0.5) * res;
+                    let cy = g.origin().y + (row as f64 + 0.5) * res;
+                    let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
+                    if dx * dx + dy * dy <= r2 {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
     }
 
     /// [`ObstacleField::dist2`] of every point `(xs[i], ys[i])`, into `out[i]`: the list scan
@@ -195,6 +234,26 @@ impl ObstacleField {
             self.edt[r * w..(r + 1) * w].copy_from_slice(&self.column_out[..w]);
         }
     }
+}
+
+/// The cell of `(x, y)`, clamped onto the map, and that cell's centre.
+fn clamped_cell(g: &GridGeometry, x: f64, y: f64) -> (usize, usize, f64, f64) {
+    let res = g.resolution();
+    let fc = ((x - g.origin().x) / res).floor();
+    let fr = ((y - g.origin().y) / res).floor();
+    let col = if fc.is_nan() {
+        0
+    } else {
+        fc.clamp(0.0, (g.width() - 1) as f64) as usize
+    };
+    let row = if fr.is_nan() {
+        0
+    } else {
+        fr.clamp(0.0, (g.height() - 1) as f64) as usize
+    };
+    let cx = g.origin().x + (col as f64 + 0.5) * res;
+    let cy = g.origin().y + (row as f64 + 0.5) * res;
+    (col, row, cx, cy)
 }
 
 /// The 1D squared distance transform of `f` (lower envelope of parabolas), into `d`.
@@ -271,6 +330,26 @@ mod tests {
                 "{a} {b}"
             );
             assert!(b <= a + 1e-5);
+        }
+    }
+
+    #[test]
+    fn confirm_makes_the_transform_exact() {
+        let g = GridGeometry::centered(40, 40, 0.1).unwrap();
+        let mut grid = Grid::new(g, 0.0f32);
+        for (c, r) in [(3, 4), (20, 20), (21, 20), (10, 29), (25, 7)] {
+            *grid.get_mut(Cell::new(c, r)).unwrap() = f32::INFINITY;
+        }
+        let (list, edt) = field_both_ways(&grid);
+        let r2 = 0.31f32 * 0.31;
+        for k in 0..4000 {
+            let (x, y) = (
+                -2.0 + (k % 63) as f64 * 0.0637,
+                -2.0 + (k / 63) as f64 * 0.0637,
+            );
+            let exact = list.dist2(x, y) <= r2;
+            let fast = edt.dist2(x, y) <= r2 && edt.confirm(x, y, r2);
+            assert_eq!(exact, fast, "({x}, {y})");
         }
     }
 

@@ -1,0 +1,45 @@
+//! Helpers shared by the planner's tests (included with `mod common;`).
+#![allow(dead_code)]
+
+use vern_core::*;
+
+/// An egocentric grid of `side x side` cells of `res` m, all `fill`.
+pub fn grid(side: usize, res: f64, fill: f32) -> Grid<f32> {
+    Grid::new(GridGeometry::centered(side, side, res).unwrap(), fill)
+}
+
+/// Rasterises odom-frame obstacle cells (centres, m) into the egocentric grid of `pose`.
+pub fn rasterise(
+    costmap: &mut Grid<f32>,
+    pose: Pose2<Odom>,
+    points: &[(f64, f64)],
+    fill: f32,
+    value: f32,
+) {
+    costmap.fill(fill);
+    let to_c = pose.frame_to_costmap();
+    let g = *costmap.geometry();
+    for &(x, y) in points {
+        let p = to_c.apply(Point2::new(x, y));
+        if let Some(c) = g.cell_of(p.coords()) {
+            *costmap.get_mut(c).unwrap() = value;
+        }
+    }
+}
+
+/// Moves a pose by a twist for `dt`: turn first, then move (the planner's own model).
+pub fn step(pose: Pose2<Odom>, t: Twist2, dt: f64) -> Pose2<Odom> {
+    let yaw = pose.yaw + t.wz * dt;
+    let (s, c) = yaw.sin_cos();
+    Pose2::new(
+        pose.x + (t.vx * c - t.vy * s) * dt,
+        pose.y + (t.vx * s + t.vy * c) * dt,
+        yaw,
+    )
+}
+
+/// A straight wall at `x` from `y0` to `y1`, every `res` m, in odom.
+pub fn wall(x: f64, y0: f64, y1: f64, res: f64) -> Vec<(f64, f64)> {
+    let n = ((y1 - y0) / res).round() as usize;
+    (0..=n).map(|k| (x, y0 + k as f64 * res)).collect()
+}

@@ -1,0 +1,163 @@
+//! Invariants of the planner as proptest properties.
+
+use proptest::prelude::*;
+use vern_core::*;
+use vern_planner::{DwaConfig, DwaPlanner, Form, roll_out};
+
+const SIDE: usize = 80;
+const RES: f64 = 0.1;
+
+fn costmap(cells: &[(usize, usize, f32)]) -> Grid<f32> {
+    let mut g = Grid::new(GridGeometry::centered(SIDE, SIDE, RES).unwrap(), 0.0f32);
+    for &(c, r, v) in cells {
+        if let Some(x) = g.get_mut(Cell::new(c % SIDE, r % SIDE)) {
+            *x = v;
+        }
+    }
+    g
+}
+
+fn cells() -> impl Strategy<Value = Vec<(usize, usize, f32)>> {
+    prop::collection::vec(
+        (
+            0..SIDE,
+            0..SIDE,
+            prop_oneof![Just(f32::INFINITY), Just(100.0f32), 0f32..45.0],
+        ),
+        0..120,
+    )
+}
+
+fn config(holonomic: bool) -> DwaConfig {
+    let base = if holonomic {
+        DwaConfig::spot_holonomic()
+    } else {
+        DwaConfig::default()
+    };
+    DwaConfig {
+        sampling: vern_planner::Sampling::Count { v: 5, w: 7, vy: 3 },
+        ..base
+    }
+}
+
+/// `true` when the footprint circles at `pose`, grown by `margin`, keep clear of every lethal
+/// cell centre and the pose is on the map: checked cell by cell, independently of the planner.
+fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, margin: f64) -> bool {
+    let g = map.geometry();
+    if g.cell_of(nalgebra::Point2::new(pose.x, pose.y)).is_none() {
+        return false;
+    }
+    let (s, c) = pose.yaw.sin_cos();
+    for (i, &v) in map.data().iter().enumerate() {
+        if v < cfg.lethal_threshold {
+            continue;
+        }
+        let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+        for (off, r) in cfg.footprint.circles() {
+            let (x, y) = (pose.x + off * c, pose.y + off * s);
+            // A small tolerance for the planner's f32 distances.
+            if (p.x - x).hypot(p.y - y) <= r + margin - 1e-4 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// Commands lie in V_s (scaled) and in the dynamic window; the chosen rollout touches no
+    /// lethal cell; the same inputs give the same command.
+    #[test]
+    fn commands_in_limits_rollouts_clear_and_deterministic(
+        map in cells(), holonomic in any::<bool>(),
+        vx in 0f64..1.0, vy in -0.5f64..0.5, wz in -1f64..1.0,
+        gx in -4f64..4.0, gy in -4f64..4.0,
+    ) {
+        let cfg = config(holonomic);
+        let map = costmap(&map);
+        let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
+        let req = PlanRequest { costmap: &map, goal: Point2::new(gx, gy), velocity, regions: &[] };
+        let mut a = DwaPlanner::new(cfg.clone()).unwrap();
+        let mut b = DwaPlanner::new(cfg.clone()).unwrap();
+        let pa = a.plan(&req).unwrap();
+        let pb = b.plan(&req).unwrap();
+        prop_assert_eq!(pa, pb);
+        let stats = a.stats();
+        let w = stats.window.unwrap();
+        match pa {
+            Plan::Move(cmd) => {
+                let t = cmd.twist;
+                prop_assert!(w.v.contains(t.vx) && w.w.contains(t.wz) && w.vy.contains(t.vy));
+                prop_assert!(t.vx >= cfg.v_min - 1e-9 && t.vx <= cfg.v_max + 1e-9);
+                prop_assert!(t.wz.abs() <= cfg.w_max + 1e-9);
+                if cfg.form == Form::Unicycle { prop_assert_eq!(t.vy, 0.0); }
+                prop_assert!(t.vy.abs() <= cfg.vy_max + 1e-9);
+                prop_assert_eq!(a.rollout(), b.rollout());
+                for p in a.rollout() {
+                    prop_assert!(clear_brute_force(&cfg, &map, *p, cfg.safety_margin), "{:?}", p);
+                }
+                prop_assert!(stats.admissible > 0);
+            }
+            Plan::Frozen(f) => {
+                prop_assert_eq!(stats.admissible, 0);
+                prop_assert_eq!(f.lethal + f.braking, f.candidates);
+                prop_assert!(a.rollout().is_empty());
+            }
+        }
+    }
+
+    /// Frozen exactly when no sample is admissible, checked sample by sample by brute force
+    /// (braking off, so that admissibility is the footprint's alone).
+    #[test]
+    fn frozen_exactly_when_no_sample_is_admissible(
+        map in cells(), holonomic in any::<bool>(), vx in 0f64..1.0, wz in -1f64..1.0,
+    ) {
+        let cfg = DwaConfig { brake_accel: 1e9, ..config(holonomic) };
+        let map = costmap(&map);
+        let req = PlanRequest { costmap: &map, goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[] };
+        let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
+        let plan = planner.plan(&req).unwrap();
+        let w = planner.stats().window.unwrap();
+        let mut samples = Vec::new();
+        w.samples(&cfg, &mut samples);
+        let mut states = vec![Pose2::default(); cfg.steps()];
+        let start = clear_brute_force(&cfg, &map, Pose2::default(), 0.0);
+        // The brute force is stricter by its 1e-4 m tolerance; count samples well inside.
+        let any_clear = start && samples.iter().any(|s| {
+            roll_out(*s, cfg.dt, &mut states);
+            states.iter().all(|p| clear_brute_force(&cfg, &map, *p, cfg.safety_margin + 2e-3))
+        });
+        let any_touching = !start || samples.iter().any(|s| {
+            roll_out(*s, cfg.dt, &mut states);
+            states.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - 2e-3))
+        });
+        if any_clear {
+            prop_assert!(matches!(plan, Plan::Move(_)));
+        }
+        if matches!(plan, Plan::Move(_)) {
+            prop_assert!(start);
+        }
+        if !any_clear && any_touching && samples.iter().all(|s| {
+            roll_out(*s, cfg.dt, &mut states);
+            !start || states.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - 2e-3))
+        }) {
+            prop_assert!(matches!(plan, Plan::Frozen(_)));
+        }
+    }
+
+    /// Malformed input is an error, never a panic; odd but valid input is a plan.
+    #[test]
+    fn no_panic_on_arbitrary_input(
+        goal in any::<(f64, f64)>(), vel in any::<(f64, f64, f64)>(), bad in any::<bool>(),
+    ) {
+        let mut map = costmap(&[]);
+        if bad { map.data_mut()[17] = f32::NAN; }
+        let mut planner = DwaPlanner::new(config(true)).unwrap();
+        let req = PlanRequest { costmap: &map, goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[] };
+        let out = planner.plan(&req);
+        let valid = goal.0.is_finite() && goal.1.is_finite() && vel.0.is_finite() && vel.1.is_finite() && vel.2.is_finite() && !bad;
+        prop_assert_eq!(out.is_ok(), valid);
+    }
+}

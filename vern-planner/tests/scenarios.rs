@@ -1,0 +1,191 @@
+//! Closed-loop scenarios: a wall with a gap, a wall without one, dense grass.
+
+mod common;
+
+use common::*;
+use vern_core::*;
+use vern_planner::{DwaConfig, DwaPlanner};
+
+const RADIUS: f64 = 0.35;
+
+fn min_clearance(pose: Pose2<Odom>, points: &[(f64, f64)]) -> f64 {
+    points
+        .iter()
+        .map(|&(x, y)| (pose.x - x).hypot(pose.y - y))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn wall_with_a_gap_is_crossed_through_the_gap() {
+    // A 1.4 m gap for a robot of 0.7 m.
+    let mut points = wall(2.5, -5.0, 0.4, 0.05);
+    points.extend(wall(2.5, 1.8, 5.0, 0.05));
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut costmap = grid(200, 0.05, 0.0);
+    // The gap is ahead on the left: the straight line to the goal passes it with room to spare,
+    // the robot facing +x must steer into it.
+    let goal: Point2<Odom> = Point2::new(4.5, 1.1);
+    let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.6, 0.0), Twist2::ZERO);
+    let mut crossed = false;
+    for _ in 0..400 {
+        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
+        let req = PlanRequest {
+            costmap: &costmap,
+            goal: pose.frame_to_costmap().apply(goal),
+            velocity: vel,
+            regions: &[],
+        };
+        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+            panic!("frozen at {pose:?} vel {vel:?} {:?}", planner.stats());
+        };
+        vel = cmd.twist;
+        pose = step(pose, vel, 0.1);
+        assert!(
+            min_clearance(pose, &points) > RADIUS,
+            "collided at {pose:?}"
+        );
+        if pose.x > 2.5 {
+            crossed = true;
+            assert!(
+                pose.y > 0.4 && pose.y < 1.8,
+                "crossed outside the gap at {pose:?}"
+            );
+        }
+        if pose.position().distance(goal) < 0.3 {
+            break;
+        }
+    }
+    assert!(crossed, "never crossed the wall: {pose:?}");
+    assert!(
+        pose.position().distance(goal) < 0.3,
+        "did not reach the goal: {pose:?}"
+    );
+}
+
+#[test]
+fn wall_without_a_gap_is_never_crossed() {
+    let points = wall(2.0, -5.0, 5.0, 0.05);
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut costmap = grid(200, 0.05, 0.0);
+    let goal: Point2<Odom> = Point2::new(4.0, 0.0);
+    let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
+    for _ in 0..300 {
+        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
+        let req = PlanRequest {
+            costmap: &costmap,
+            goal: pose.frame_to_costmap().apply(goal),
+            velocity: vel,
+            regions: &[],
+        };
+        match planner.plan(&req).unwrap() {
+            Plan::Move(cmd) => vel = cmd.twist,
+            Plan::Frozen(f) => {
+                assert_eq!(f.lethal + f.braking, f.candidates);
+                vel = Twist2::ZERO;
+            }
+        }
+        pose = step(pose, vel, 0.1);
+        assert!(
+            min_clearance(pose, &points) > RADIUS,
+            "collided at {pose:?}"
+        );
+        assert!(pose.x < 2.0 - RADIUS);
+    }
+}
+
+#[test]
+fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
+    // At 1 m/s, 0.8 m from a wall, no sample of the window can stop in time.
+    let mut costmap = grid(200, 0.05, 0.0);
+    rasterise(
+        &mut costmap,
+        Pose2::default(),
+        &wall(0.8 + RADIUS, -5.0, 5.0, 0.05),
+        0.0,
+        100.0,
+    );
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let req = PlanRequest {
+        costmap: &costmap,
+        goal: Point2::new(4.0, 0.0),
+        velocity: Twist2::unicycle(1.0, 0.0),
+        regions: &[],
+    };
+    match planner.plan(&req).unwrap() {
+        Plan::Frozen(f) => {
+            assert_eq!(f.candidates, 11 * 21);
+            assert_eq!(f.lethal + f.braking, f.candidates);
+        }
+        Plan::Move(cmd) => panic!("expected frozen, got {cmd:?}"),
+    }
+    assert!(planner.rollout().is_empty());
+}
+
+#[test]
+fn robot_inside_an_unsafe_spot_is_frozen() {
+    let mut costmap = grid(100, 0.05, 0.0);
+    let g = *costmap.geometry();
+    for (i, v) in costmap.data_mut().iter_mut().enumerate() {
+        let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+        if p.coords.norm() < 0.5 {
+            *v = f32::INFINITY;
+        }
+    }
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let plan = planner
+        .plan(&PlanRequest {
+            costmap: &costmap,
+            goal: Point2::new(2.0, 0.0),
+            velocity: Twist2::ZERO,
+            regions: &[],
+        })
+        .unwrap();
+    assert!(matches!(plan, Plan::Frozen(f) if f.lethal == f.candidates));
+}
+
+/// Dense grass everywhere: the planner drives through it, and slower where the classifier is
+/// less sure.
+fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
+    let mut costmap = grid(200, 0.05, 25.0);
+    let cells: Vec<Cell> = (0..costmap.geometry().len())
+        .filter_map(|i| costmap.geometry().cell(i))
+        .collect();
+    let region = TileRegion {
+        tile: 0,
+        class: VegetationClass::DenseGrass,
+        cost: 25.0,
+        kappa,
+        cells,
+    };
+    let regions = [region];
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
+    let mut top: f64 = 0.0;
+    let goal: Point2<Odom> = Point2::new(20.0, 0.0);
+    for _ in 0..60 {
+        costmap.fill(25.0);
+        let req = PlanRequest {
+            costmap: &costmap,
+            goal: pose.frame_to_costmap().apply(goal),
+            velocity: vel,
+            regions: &regions,
+        };
+        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+            panic!("frozen in grass");
+        };
+        vel = cmd.twist;
+        top = top.max(vel.vx);
+        pose = step(pose, vel, 0.1);
+    }
+    (top, pose.x)
+}
+
+#[test]
+fn dense_grass_is_crossed_slower_where_kappa_is_low() {
+    let (sure, x_sure) = top_speed_in_grass(0.9);
+    let (unsure, x_unsure) = top_speed_in_grass(0.4);
+    assert!(x_sure > 3.0 && x_unsure > 1.5, "{x_sure} {x_unsure}");
+    // V_s shrinks to kappa * V_s: at most 0.9 and 0.4 m/s.
+    assert!(sure <= 0.9 + 1e-6 && sure > 0.8, "{sure}");
+    assert!(unsure <= 0.4 + 1e-6 && unsure > 0.3, "{unsure}");
+}
