@@ -15,71 +15,15 @@
 use std::f64::consts::PI;
 use std::time::Instant;
 
+use vern::demo::PYTHONROBOTICS_OBSTACLES;
 use vern_core::{Grid, GridGeometry, LocalPlanner, Odom, Plan, PlanRequest, Point2, Pose2, Twist2};
-use vern_planner::{Critic, DwaConfig, DwaPlanner, Footprint, Sampling, StallRule, WeightedCritic};
+use vern_planner::{DwaConfig, DwaPlanner};
 
-const OBSTACLES: [(f64, f64); 15] = [
-    (-1.0, -1.0),
-    (0.0, 2.0),
-    (4.0, 2.0),
-    (5.0, 4.0),
-    (5.0, 5.0),
-    (5.0, 6.0),
-    (5.0, 9.0),
-    (8.0, 9.0),
-    (7.0, 9.0),
-    (8.0, 10.0),
-    (9.0, 11.0),
-    (12.0, 13.0),
-    (12.0, 12.0),
-    (15.0, 15.0),
-    (13.0, 13.0),
-];
+const OBSTACLES: [(f64, f64); 15] = PYTHONROBOTICS_OBSTACLES;
 const ROBOT_RADIUS: f64 = 1.0;
 
-/// PythonRobotics' configuration, in our terms.
-fn peer_config() -> DwaConfig {
-    let max_yaw_accel = 40.0 * PI / 180.0;
-    DwaConfig {
-        v_min: -0.5,
-        v_max: 1.0,
-        w_max: 40.0 * PI / 180.0,
-        acc_v: 0.2,
-        acc_w: max_yaw_accel,
-        // It has no braking rule: a deceleration this large never forbids a sample.
-        brake_accel: 1e6,
-        control_period: 0.1,
-        dt: 0.1,
-        sim_time: 3.0,
-        // The start state, then one state per step while the elapsed time is <= 3.0 s.
-        rollout_steps: Some(31),
-        sampling: Sampling::Resolution {
-            v: 0.01,
-            w: 0.1 * PI / 180.0,
-            vy: 0.01,
-        },
-        footprint: Footprint::circle(ROBOT_RADIUS),
-        // It checks the robot radius alone.
-        safety_margin: 0.0,
-        critics: vec![
-            WeightedCritic::new(Critic::Heading, 0.15),
-            WeightedCritic::new(Critic::Velocity, 1.0),
-            WeightedCritic::new(Critic::Clearance, 1.0),
-        ],
-        normalize: false,
-        lethal_threshold: 50.0,
-        cautious_threshold: f32::INFINITY,
-        stall: Some(StallRule {
-            speed_below: 0.001,
-            yaw_rate: -max_yaw_accel,
-        }),
-        prefer_later_ties: true,
-        ..DwaConfig::default()
-    }
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut planner = DwaPlanner::new(peer_config())?;
+    let mut planner = DwaPlanner::new(DwaConfig::pythonrobotics())?;
     let geometry = GridGeometry::centered(200, 200, 0.05)?;
     let mut costmap = Grid::new(geometry, 0.0f32);
     let goal: Point2<Odom> = Point2::new(10.0, 10.0);

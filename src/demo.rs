@@ -9,6 +9,26 @@
 
 use vern_core::VegetationClass;
 
+/// The obstacle points of PythonRobotics' DWA scenario (odom, m): start `(0, 0)` facing
+/// `pi/8`, goal `(10, 10)`, robot radius 1 m.
+pub const PYTHONROBOTICS_OBSTACLES: [(f64, f64); 15] = [
+    (-1.0, -1.0),
+    (0.0, 2.0),
+    (4.0, 2.0),
+    (5.0, 4.0),
+    (5.0, 5.0),
+    (5.0, 6.0),
+    (5.0, 9.0),
+    (8.0, 9.0),
+    (7.0, 9.0),
+    (8.0, 10.0),
+    (9.0, 11.0),
+    (12.0, 13.0),
+    (12.0, 12.0),
+    (15.0, 15.0),
+    (13.0, 13.0),
+];
+
 /// A SplitMix64 generator: tiny, seedable, reproducible across platforms.
 #[derive(Clone, Debug)]
 pub struct SplitMix64(u64);

@@ -273,6 +273,52 @@ impl DwaConfig {
         }
     }
 
+    /// PythonRobotics' DWA scenario in our terms: speeds in [-0.5, 1.0] m/s and yaw rates in
+    /// +/-40 deg/s, accelerations 0.2 m/s^2 and 40 deg/s^2, samples every 0.01 m/s and 0.1 deg/s,
+    /// 31 states of 0.1 s, a 1 m circle with no margin, its three cost terms unnormalised
+    /// (0.15 heading, 1.0 speed, 1.0 / clearance), its stall rule and its tie rule (later samples
+    /// win), and no braking rule. From rest it rolls out 400 samples.
+    pub fn pythonrobotics() -> Self {
+        use core::f64::consts::PI;
+        let max_yaw_accel = 40.0 * PI / 180.0;
+        Self {
+            form: Form::Unicycle,
+            v_min: -0.5,
+            v_max: 1.0,
+            w_max: 40.0 * PI / 180.0,
+            acc_v: 0.2,
+            acc_w: max_yaw_accel,
+            // It has no braking rule: a deceleration this large never forbids a sample.
+            brake_accel: 1e6,
+            control_period: 0.1,
+            dt: 0.1,
+            sim_time: 3.0,
+            // The start state, then one state per step while the elapsed time is <= 3.0 s.
+            rollout_steps: Some(31),
+            sampling: Sampling::Resolution {
+                v: 0.01,
+                w: 0.1 * PI / 180.0,
+                vy: 0.01,
+            },
+            footprint: Footprint::circle(1.0),
+            safety_margin: 0.0,
+            critics: vec![
+                WeightedCritic::new(Critic::Heading, 0.15),
+                WeightedCritic::new(Critic::Velocity, 1.0),
+                WeightedCritic::new(Critic::Clearance, 1.0),
+            ],
+            normalize: false,
+            lethal_threshold: 50.0,
+            cautious_threshold: f32::INFINITY,
+            stall: Some(StallRule {
+                speed_below: 0.001,
+                yaw_rate: -max_yaw_accel,
+            }),
+            prefer_later_ties: true,
+            ..Self::default()
+        }
+    }
+
     /// The rollout states beyond the start.
     pub fn steps(&self) -> usize {
         self.rollout_steps
