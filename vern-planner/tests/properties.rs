@@ -123,27 +123,25 @@ proptest! {
         let mut samples = Vec::new();
         w.samples(&cfg, &mut samples);
         let mut states = vec![Pose2::default(); cfg.steps()];
-        let start = clear_brute_force(&cfg, &map, Pose2::default(), 0.0);
-        // The brute force is stricter by its 1e-4 m tolerance; count samples well inside.
-        let any_clear = start && samples.iter().any(|s| {
+        // Clear by a margin of 2 mm more than the planner needs, or touching by 2 mm less: the
+        // cases the planner's f32 distances cannot get wrong.
+        let tol = 2e-3;
+        let start_clear = clear_brute_force(&cfg, &map, Pose2::default(), tol);
+        let start_touching = !clear_brute_force(&cfg, &map, Pose2::default(), -tol);
+        let mut rolled = |s: &Twist2| {
             roll_out(*s, cfg.dt, &mut states);
-            states.iter().all(|p| clear_brute_force(&cfg, &map, *p, cfg.safety_margin + 2e-3))
-        });
-        let any_touching = !start || samples.iter().any(|s| {
-            roll_out(*s, cfg.dt, &mut states);
-            states.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - 2e-3))
-        });
+            states.clone()
+        };
+        let rollouts: Vec<_> = samples.iter().map(&mut rolled).collect();
+        let any_clear = start_clear
+            && rollouts.iter().any(|r| r.iter().all(|p| clear_brute_force(&cfg, &map, *p, cfg.safety_margin + tol)));
+        let all_touching = start_touching
+            || rollouts.iter().all(|r| r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - tol)));
         if any_clear {
-            prop_assert!(matches!(plan, Plan::Move(_)));
+            prop_assert!(matches!(plan, Plan::Move(_)), "a sample is clear, yet {:?}", plan);
         }
-        if matches!(plan, Plan::Move(_)) {
-            prop_assert!(start);
-        }
-        if !any_clear && any_touching && samples.iter().all(|s| {
-            roll_out(*s, cfg.dt, &mut states);
-            !start || states.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - 2e-3))
-        }) {
-            prop_assert!(matches!(plan, Plan::Frozen(_)));
+        if all_touching {
+            prop_assert!(matches!(plan, Plan::Frozen(_)), "every sample touches, yet {:?}", plan);
         }
     }
 
