@@ -57,6 +57,21 @@ fn costmap_bench(c: &mut Criterion) {
     let pose = Pose2::new(0.0, 0.0, 0.0);
     let mut g = c.benchmark_group("costmap");
 
+    // The yardstick of the foundation issue, in the same run: marking one layer naively
+    // (index and set, no bands, no counts).
+    let mut naive = Grid::new(geometry, 0.0f32);
+    g.bench_function("naive_mark_one_layer", |b| {
+        b.iter(|| {
+            naive.fill(0.0);
+            for p in black_box(&cloud) {
+                if let Some(c) = geometry.cell_of(nalgebra::Point2::new(p[0] as f64, p[1] as f64)) {
+                    if let Some(v) = naive.get_mut(c) {
+                        *v = 100.0;
+                    }
+                }
+            }
+        })
+    });
     g.bench_function("slice_vlp16", |b| {
         b.iter(|| slicer.slice(black_box(&cloud), &mut slices).unwrap())
     });
