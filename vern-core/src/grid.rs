@@ -334,6 +334,50 @@ impl<T> Grid<T> {
         }
     }
 
+    /// Calls `f` on every cell whose centre lies within `radius` metres of `centre` (the grid's
+    /// frame); returns how many. A centre or radius that is not finite, or a negative radius,
+    /// visits nothing.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Grid, GridGeometry};
+    /// let mut g = Grid::new(GridGeometry::centered(20, 20, 0.1).unwrap(), 0.0f32);
+    /// let n = g.for_each_in_disc(nalgebra::Point2::new(0.0, 0.0), 0.3, |_, v| *v = f32::INFINITY);
+    /// assert_eq!(n, g.data().iter().filter(|v| v.is_infinite()).count());
+    /// assert!(n > 20 && n < 40); // about pi * 3^2 cells
+    /// ```
+    pub fn for_each_in_disc(
+        &mut self,
+        centre: Point2<f64>,
+        radius: f64,
+        mut f: impl FnMut(Cell, &mut T),
+    ) -> usize {
+        if !(centre.x.is_finite() && centre.y.is_finite() && radius.is_finite() && radius >= 0.0) {
+            return 0;
+        }
+        let g = self.geometry;
+        let (ox, oy, res) = (g.origin.x, g.origin.y, g.resolution);
+        let col0 = ((centre.x - radius - ox) / res).floor().max(0.0);
+        let row0 = ((centre.y - radius - oy) / res).floor().max(0.0);
+        let col1 = ((centre.x + radius - ox) / res).ceil().min(g.width as f64);
+        let row1 = ((centre.y + radius - oy) / res).ceil().min(g.height as f64);
+        if !(col0 < col1 && row0 < row1) {
+            return 0;
+        }
+        let mut n = 0;
+        for row in row0 as usize..row1 as usize {
+            for col in col0 as usize..col1 as usize {
+                let x = ox + (col as f64 + 0.5) * res - centre.x;
+                let y = oy + (row as f64 + 0.5) * res - centre.y;
+                if x * x + y * y <= radius * radius {
+                    f(Cell::new(col, row), &mut self.data[row * g.width + col]);
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
     /// Checks that `other` has the same geometry.
     ///
     /// # Errors

@@ -354,34 +354,19 @@ impl VegetationCostmap {
 
         // Unsafe spots: lethal discs, transformed into the egocentric frame.
         let to_c = input.pose.frame_to_costmap();
-        let res = geometry.resolution();
+        let min_r = 0.5 * geometry.resolution();
         for spot in input.unsafe_spots {
-            if !spot.at.is_finite() || !spot.radius.is_finite() || spot.radius < 0.0 {
+            if !spot.at.is_finite() || spot.radius.is_nan() || spot.radius < 0.0 {
                 continue;
             }
             let c = to_c.apply(spot.at);
-            let r = spot.radius.max(0.5 * res);
-            let (ox, oy) = (geometry.origin().x, geometry.origin().y);
-            let col0 = ((c.x - r - ox) / res).floor().max(0.0);
-            let row0 = ((c.y - r - oy) / res).floor().max(0.0);
-            let col1 = ((c.x + r - ox) / res).ceil().min(geometry.width() as f64);
-            let row1 = ((c.y + r - oy) / res).ceil().min(geometry.height() as f64);
-            if !(col0 < col1 && row0 < row1) {
-                continue;
-            }
-            for row in row0 as usize..row1 as usize {
-                for col in col0 as usize..col1 as usize {
-                    let x = ox + (col as f64 + 0.5) * res - c.x;
-                    let y = oy + (row as f64 + 0.5) * res - c.y;
-                    if x * x + y * y <= r * r {
-                        let v = &mut va[row * geometry.width() + col];
-                        if *v != f32::INFINITY {
-                            stats.unsafe_cells += 1;
-                            *v = f32::INFINITY;
-                        }
+            self.va
+                .for_each_in_disc(c.coords(), spot.radius.max(min_r), |_, v| {
+                    if *v != f32::INFINITY {
+                        stats.unsafe_cells += 1;
+                        *v = f32::INFINITY;
                     }
-                }
-            }
+                });
         }
         self.stats = stats;
         Ok(&self.va)
