@@ -1,0 +1,83 @@
+//! Whether the straight segment from the robot to a point crosses only free or pliable cells:
+//! the constraint of the paper's recovery point (VERN, Eq. 11, `(p - p_rob) in Free ∪ Grass`),
+//! widened by a clearance so that the body fits, not only its centre line.
+
+use vern_core::{Costmap, Grid, GridGeometry, Point2};
+
+/// The cells a robot of the given clearance cannot stand on, rebuilt from a cost map.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Corridor {
+    blocked: Option<Grid<bool>>,
+}
+
+impl Corridor {
+    /// Marks every cell at or above `traversable_below` (and NaN), grown by `clearance` metres.
+    pub(crate) fn build(&mut self, costmap: &Grid<f32>, traversable_below: f32, clearance: f64) {
+        let g = *costmap.geometry();
+        let blocked = match &mut self.blocked {
+            Some(b) if *b.geometry() == g => {
+                b.fill(false);
+                b
+            }
+            slot => slot.insert(Grid::new(g, false)),
+        };
+        let clearance = clearance.max(0.0);
+        for (i, &v) in costmap.data().iter().enumerate() {
+            let ok = v < traversable_below;
+            if ok {
+                continue;
+            }
+            match g.cell(i).and_then(|c| g.cell_center(c)) {
+                Some(centre) if clearance > 0.0 => {
+                    blocked.for_each_in_disc(centre, clearance, |_, b| *b = true);
+                }
+                _ => blocked.data_mut()[i] = true,
+            }
+        }
+    }
+
+    /// `true` when every point of the segment from the robot (the origin) to `to` lies on the
+    /// map on a cell that is not blocked. Sampled every half cell.
+    pub(crate) fn clear_to(&self, to: Point2<Costmap>) -> bool {
+        let Some(b) = &self.blocked else {
+            return false;
+        };
+        let g: &GridGeometry = b.geometry();
+        let len = to.x.hypot(to.y);
+        if !len.is_finite() {
+            return false;
+        }
+        let n = (len / (0.5 * g.resolution())).ceil().max(1.0) as usize;
+        (0..=n).all(|k| {
+            let t = k as f64 / n as f64;
+            g.index_of(nalgebra::Point2::new(to.x * t, to.y * t))
+                .is_some_and(|i| !b.data()[i])
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vern_core::Cell;
+
+    #[test]
+    fn a_blocked_cell_blocks_the_segments_through_its_clearance() {
+        let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
+        let c = map
+            .geometry()
+            .cell_of(nalgebra::Point2::new(1.0, 0.0))
+            .unwrap();
+        *map.get_mut(c).unwrap() = 100.0;
+        let mut corridor = Corridor::default();
+        corridor.build(&map, 46.0, 0.2);
+        assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
+        assert!(!corridor.clear_to(Point2::new(2.0, 0.3))); // passes 0.15 m from it
+        assert!(corridor.clear_to(Point2::new(2.0, 0.9)));
+        assert!(corridor.clear_to(Point2::new(-2.0, 0.0)));
+        assert!(!corridor.clear_to(Point2::new(9.0, 0.0))); // off the map
+        *map.get_mut(Cell::new(0, 0)).unwrap() = f32::NAN;
+        corridor.build(&map, 46.0, 0.0);
+        assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
+    }
+}

@@ -1,0 +1,59 @@
+//! The error type of vern-recovery.
+
+/// Everything that can go wrong in recovery: invalid configuration or malformed input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecoveryError {
+    /// A configuration value is out of its valid range (NaN included).
+    #[error("{field} = {value} is invalid: {reason}")]
+    InvalidConfig {
+        /// The field, by name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+    /// A pose, goal or time handed to a behaviour is not finite.
+    #[error("{what} is not finite")]
+    NotFinite {
+        /// What was not finite.
+        what: &'static str,
+    },
+    /// A fallback chain needs at least one fallback.
+    #[error("a recovery chain needs at least one fallback")]
+    EmptyChain,
+}
+
+/// `Result` with [`RecoveryError`] as its default error.
+pub type Result<T, E = RecoveryError> = std::result::Result<T, E>;
+
+impl From<RecoveryError> for vern_core::Error {
+    fn from(e: RecoveryError) -> Self {
+        vern_core::Error::component(e)
+    }
+}
+
+pub(crate) fn positive(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(RecoveryError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite and > 0",
+        })
+    }
+}
+
+pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(RecoveryError::InvalidConfig {
+            field,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}

@@ -1,0 +1,200 @@
+//! The fallbacks after return-to-safe: backing up along the travelled path, for a base that
+//! cannot move sideways, and waiting; and [`Fallback`], the value a chain holds.
+
+use vern_core::{RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2, wrap_angle};
+
+use crate::corridor::Corridor;
+use crate::error::{Result, positive};
+use crate::return_to_safe::ReturnToSafe;
+use crate::safe_points::SafeMemory;
+
+/// How the robot backs up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BackUpConfig {
+    /// Backward speed, m/s (default: `0.3`).
+    pub speed: f64,
+    /// How far back along the travelled path to go, m (default: `1.0`).
+    pub distance: f64,
+    /// Distance at which the point counts as reached, m (default: `0.15`).
+    pub tolerance: f64,
+    /// Time allowed, s (default: `8.0`).
+    pub timeout: f64,
+    /// Gain that turns the robot's rear towards the point, 1/s (default: `1.5`).
+    pub k_turn: f64,
+    /// Largest yaw rate, rad/s (default: `0.6`).
+    pub w_max: f64,
+    /// Half-width of the corridor that must be free or pliable, m (default: `0.3`).
+    pub clearance: f64,
+}
+
+impl Default for BackUpConfig {
+    fn default() -> Self {
+        Self {
+            speed: 0.3,
+            distance: 1.0,
+            tolerance: 0.15,
+            timeout: 8.0,
+            k_turn: 1.5,
+            w_max: 0.6,
+            clearance: 0.3,
+        }
+    }
+}
+
+/// Backs up to the safe point about `distance` behind along the travelled path, rear first,
+/// turning only as much as it takes to keep the rear on it: for a base without sideways motion.
+/// Not applicable when no such point is reachable.
+#[derive(Clone, Debug)]
+pub struct BackUp {
+    cfg: BackUpConfig,
+    corridor: Corridor,
+    target: Option<(vern_core::Point2<vern_core::Odom>, f64)>,
+}
+
+impl BackUp {
+    /// The behaviour with `cfg`.
+    ///
+    /// # Errors
+    /// [`RecoveryError::InvalidConfig`](crate::RecoveryError::InvalidConfig) for a field that is
+    /// NaN or not positive.
+    pub fn new(cfg: BackUpConfig) -> Result<Self> {
+        positive("speed", cfg.speed)?;
+        positive("distance", cfg.distance)?;
+        positive("tolerance", cfg.tolerance)?;
+        positive("timeout", cfg.timeout)?;
+        positive("k_turn", cfg.k_turn)?;
+        positive("w_max", cfg.w_max)?;
+        crate::error::non_negative("clearance", cfg.clearance)?;
+        Ok(Self {
+            cfg,
+            corridor: Corridor::default(),
+            target: None,
+        })
+    }
+
+    /// One step.
+    ///
+    /// # Errors
+    /// None of its own; the chain checks the request's values.
+    pub fn step(&mut self, req: &RecoveryRequest<'_>, memory: &SafeMemory) -> Result<RecoveryStep> {
+        let robot = req.pose.position();
+        if self.target.is_none() {
+            // Walk the path back from the newest safe point until `distance` away.
+            let Some(p) = memory
+                .safe_points()
+                .rev()
+                .find(|p| p.distance(robot) >= self.cfg.distance)
+            else {
+                return Ok(RecoveryStep::NotApplicable);
+            };
+            self.corridor
+                .build(req.costmap, req.traversable_below, self.cfg.clearance);
+            if !self.corridor.clear_to(req.pose.frame_to_costmap().apply(p)) {
+                return Ok(RecoveryStep::NotApplicable);
+            }
+            self.target = Some((p, req.time));
+        }
+        let Some((target, since)) = self.target else {
+            return Ok(RecoveryStep::NotApplicable);
+        };
+        if req.time - since > self.cfg.timeout {
+            self.target = None;
+            return Ok(RecoveryStep::Failed(RecoveryFailure::TimedOut));
+        }
+        let t = req.pose.frame_to_costmap().apply(target);
+        if t.x.hypot(t.y) <= self.cfg.tolerance {
+            self.target = None;
+            return Ok(RecoveryStep::Done);
+        }
+        // The rear points along -x: its error to the target.
+        let rear_error = wrap_angle(t.y.atan2(t.x) - core::f64::consts::PI);
+        let wz = (self.cfg.k_turn * rear_error).clamp(-self.cfg.w_max, self.cfg.w_max);
+        let vx = -self.cfg.speed * rear_error.cos().max(0.0);
+        Ok(RecoveryStep::Command(Twist2::new(vx, 0.0, wz)))
+    }
+
+    /// Forgets the target.
+    pub fn reset(&mut self) {
+        self.target = None;
+    }
+}
+
+/// Stands still for a while (grass settles, a person walks on), then reports done.
+#[derive(Clone, Debug)]
+pub struct Wait {
+    duration: f64,
+    since: Option<f64>,
+}
+
+impl Wait {
+    /// Waiting `duration` seconds.
+    ///
+    /// # Errors
+    /// [`RecoveryError::InvalidConfig`](crate::RecoveryError::InvalidConfig) when `duration` is
+    /// NaN or not positive.
+    pub fn new(duration: f64) -> Result<Self> {
+        positive("wait duration", duration)?;
+        Ok(Self {
+            duration,
+            since: None,
+        })
+    }
+
+    /// One step: zero until the time is up, then done.
+    pub fn step(&mut self, req: &RecoveryRequest<'_>) -> RecoveryStep {
+        let since = *self.since.get_or_insert(req.time);
+        if req.time - since >= self.duration {
+            self.since = None;
+            RecoveryStep::Done
+        } else {
+            RecoveryStep::Command(Twist2::ZERO)
+        }
+    }
+
+    /// Forgets the start time.
+    pub fn reset(&mut self) {
+        self.since = None;
+    }
+}
+
+/// A recovery strategy as a value, for a [`RecoveryChain`](crate::RecoveryChain).
+#[derive(Clone, Debug)]
+pub enum Fallback {
+    /// The paper's holonomic return to the safe point nearest the goal.
+    ReturnToSafe(ReturnToSafe),
+    /// Back up along the travelled path (no sideways motion).
+    BackUp(BackUp),
+    /// Stand still for a while.
+    Wait(Wait),
+}
+
+impl Fallback {
+    /// The name used in reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Fallback::ReturnToSafe(_) => "return_to_safe",
+            Fallback::BackUp(_) => "back_up",
+            Fallback::Wait(_) => "wait",
+        }
+    }
+
+    pub(crate) fn step(
+        &mut self,
+        req: &RecoveryRequest<'_>,
+        memory: &SafeMemory,
+    ) -> Result<RecoveryStep> {
+        match self {
+            Fallback::ReturnToSafe(b) => b.step(req, memory),
+            Fallback::BackUp(b) => b.step(req, memory),
+            Fallback::Wait(b) => Ok(b.step(req)),
+        }
+    }
+
+    pub(crate) fn reset(&mut self) {
+        match self {
+            Fallback::ReturnToSafe(b) => b.reset(),
+            Fallback::BackUp(b) => b.reset(),
+            Fallback::Wait(b) => b.reset(),
+        }
+    }
+}

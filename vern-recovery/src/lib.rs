@@ -1,0 +1,59 @@
+//! # vern-recovery
+//!
+//! Recovery behaviours of VERN-rs (VERN, Sec. III-B and V-D): a legged robot in dense
+//! vegetation may still freeze (no admissible velocity, or no progress for 5 s) or be entrapped
+//! (legs caught: commands without motion). It then returns, without turning, to the safe point
+//! nearest the goal that it can reach through free or pliable cells, and marks where it was
+//! caught as unsafe so that the planner goes around it.
+//!
+//! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
+//! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
+//! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`.
+//! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest.
+//! - [`RecoveryChain`]: all of it, implementing vern-core's
+//!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
+//!
+//! # Examples
+//! ```
+//! use vern_core::*;
+//! use vern_recovery::{Observation, RecoveryChain};
+//!
+//! let mut chain = RecoveryChain::standard();
+//! let c_va = Grid::new(GridGeometry::centered(200, 200, 0.05)?, 10.0f32); // grass all around
+//! let goal = Point2::new(10.0, 0.0);
+//! // Walk to x = 2 m, then the legs are caught: commanded forward, the pose stays put.
+//! let mut phenomenon = None;
+//! for k in 0..80 {
+//!     let x = (k as f64 * 0.05).min(2.0);
+//!     let obs = Observation { time: k as f64 * 0.1, pose: Pose2::new(x, 0.0, 0.0),
+//!         command: Twist2::unicycle(0.5, 0.0), frozen: false, collided: false };
+//!     phenomenon = phenomenon.or(chain.observe(&obs));
+//! }
+//! assert_eq!(phenomenon, Some(Phenomenon::Entrapment));
+//! // Recover: back, without turning, to the last safe point before the trap.
+//! let req = RecoveryRequest { time: 8.0, pose: Pose2::new(2.0, 0.0, 0.0), goal, costmap: &c_va,
+//!     traversable_below: 46.0, phenomenon: Phenomenon::Entrapment };
+//! let RecoveryStep::Command(cmd) = chain.step(&req)? else { panic!("expected a command") };
+//! assert!(cmd.vx < 0.0 && cmd.wz == 0.0);
+//! # Ok::<(), vern_core::Error>(())
+//! ```
+//!
+//! # Features
+//! None.
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+mod chain;
+mod corridor;
+mod error;
+mod fallback;
+mod monitor;
+mod return_to_safe;
+mod safe_points;
+
+pub use chain::RecoveryChain;
+pub use error::{RecoveryError, Result};
+pub use fallback::{BackUp, BackUpConfig, Fallback, Wait};
+pub use monitor::{MonitorConfig, Observation, ProgressMonitor};
+pub use return_to_safe::{ReturnConfig, ReturnToSafe};
+pub use safe_points::{MemoryConfig, SafeMemory};

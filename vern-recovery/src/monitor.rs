@@ -1,0 +1,255 @@
+//! The progress monitor: the paper's adverse phenomena (VERN, Sec. III-B) detected from the
+//! history it keeps.
+//!
+//! - Freezing: the planner reports `V_r` empty, or the robot's net displacement over
+//!   `freeze_window` stays below `min_progress` (stuck or oscillating; the paper counts 5 s).
+//! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
+//!   than `trap_motion` and turns less than `trap_rotation`.
+//! - Collision: reported by the robot or the simulator.
+//!
+//! Observations with a NaN or infinite value, or going back in time, are skipped and counted;
+//! a pose that jumps further than `jump` in one step (an odometry reset) restarts the history.
+//! The history is bounded by time and by `capacity`.
+
+use std::collections::VecDeque;
+
+use vern_core::{Odom, Phenomenon, Pose2, Twist2, wrap_angle};
+
+use crate::error::{RecoveryError, Result, positive};
+
+/// The monitor's windows and thresholds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MonitorConfig {
+    /// Window of the no-progress test, s (default: `5.0`, the paper's).
+    pub freeze_window: f64,
+    /// Net displacement below which the robot made no progress over `freeze_window`, m
+    /// (default: `0.3`).
+    pub min_progress: f64,
+    /// Window of the entrapment test, s (default: `1.5`).
+    pub trap_window: f64,
+    /// Motion below which the robot has not moved over `trap_window`, m (default: `0.03`).
+    pub trap_motion: f64,
+    /// Rotation below which the robot has not turned over `trap_window`, rad (default: `0.03`).
+    pub trap_rotation: f64,
+    /// A command component above this is non-zero, m/s or rad/s (default: `0.05`).
+    pub command_eps: f64,
+    /// A pose step longer than this restarts the history (an odometry reset), m (default: `1.0`).
+    pub jump: f64,
+    /// Most observations kept (default: `4096`).
+    pub capacity: usize,
+}
+
+impl Default for MonitorConfig {
+    fn default() -> Self {
+        Self {
+            freeze_window: 5.0,
+            min_progress: 0.3,
+            trap_window: 1.5,
+            trap_motion: 0.03,
+            trap_rotation: 0.03,
+            command_eps: 0.05,
+            jump: 1.0,
+            capacity: 4096,
+        }
+    }
+}
+
+impl MonitorConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`RecoveryError::InvalidConfig`] naming the first field that is NaN, not positive, or a
+    /// capacity below 2.
+    pub fn validate(&self) -> Result<()> {
+        positive("freeze_window", self.freeze_window)?;
+        positive("min_progress", self.min_progress)?;
+        positive("trap_window", self.trap_window)?;
+        positive("trap_motion", self.trap_motion)?;
+        positive("trap_rotation", self.trap_rotation)?;
+        positive("command_eps", self.command_eps)?;
+        positive("jump", self.jump)?;
+        if self.capacity < 2 {
+            return Err(RecoveryError::InvalidConfig {
+                field: "capacity",
+                value: self.capacity as f64,
+                reason: "must be at least 2",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One control cycle, as the monitor sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    /// Time, s (monotonic).
+    pub time: f64,
+    /// The robot's pose in odom.
+    pub pose: Pose2<Odom>,
+    /// The command sent this cycle.
+    pub command: Twist2,
+    /// The planner reported `V_r` empty this cycle.
+    pub frozen: bool,
+    /// The robot or simulator reported a collision this cycle.
+    pub collided: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    time: f64,
+    pose: Pose2<Odom>,
+    moving_command: bool,
+}
+
+/// Detects freezing, entrapment and collision from the history of observations.
+#[derive(Clone, Debug)]
+pub struct ProgressMonitor {
+    cfg: MonitorConfig,
+    history: VecDeque<Sample>,
+    skipped: usize,
+    restarts: usize,
+}
+
+impl ProgressMonitor {
+    /// A monitor with `cfg`.
+    ///
+    /// # Errors
+    /// As [`MonitorConfig::validate`].
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Phenomenon, Pose2, Twist2};
+    /// use vern_recovery::{MonitorConfig, Observation, ProgressMonitor};
+    /// let mut m = ProgressMonitor::new(MonitorConfig::default())?;
+    /// let mut seen = None;
+    /// // Walking forward commanded, but the legs are caught: the pose does not change.
+    /// for k in 0..30 {
+    ///     let obs = Observation { time: k as f64 * 0.1, pose: Pose2::new(1.0, 0.0, 0.0),
+    ///         command: Twist2::unicycle(0.5, 0.0), frozen: false, collided: false };
+    ///     seen = seen.or(m.update(&obs));
+    /// }
+    /// assert_eq!(seen, Some(Phenomenon::Entrapment));
+    /// # Ok::<(), vern_recovery::RecoveryError>(())
+    /// ```
+    pub fn new(cfg: MonitorConfig) -> Result<Self> {
+        cfg.validate()?;
+        Ok(Self {
+            history: VecDeque::with_capacity(cfg.capacity),
+            cfg,
+            skipped: 0,
+            restarts: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MonitorConfig {
+        &self.cfg
+    }
+
+    /// Observations kept.
+    pub fn len(&self) -> usize {
+        self.history.len()
+    }
+
+    /// `true` when no observation is kept.
+    pub fn is_empty(&self) -> bool {
+        self.history.is_empty()
+    }
+
+    /// Observations skipped (non-finite, or going back in time).
+    pub fn skipped(&self) -> usize {
+        self.skipped
+    }
+
+    /// Histories restarted by a jump of the pose.
+    pub fn restarts(&self) -> usize {
+        self.restarts
+    }
+
+    /// Forgets the history (after a recovery, so the old window does not trigger again).
+    pub fn reset(&mut self) {
+        self.history.clear();
+    }
+
+    /// Adds an observation and reports the phenomenon it reveals, if any (collision first,
+    /// then freezing by the planner, entrapment, freezing by no progress).
+    pub fn update(&mut self, obs: &Observation) -> Option<Phenomenon> {
+        let finite = obs.time.is_finite() && obs.pose.is_finite() && obs.command.is_finite();
+        let back_in_time = self.history.back().is_some_and(|s| obs.time < s.time);
+        if !finite || back_in_time {
+            self.skipped += 1;
+            return None;
+        }
+        if let Some(last) = self.history.back() {
+            if last.pose.position().distance(obs.pose.position()) > self.cfg.jump {
+                self.history.clear();
+                self.restarts += 1;
+            }
+        }
+        let c = obs.command;
+        let eps = self.cfg.command_eps;
+        self.history.push_back(Sample {
+            time: obs.time,
+            pose: obs.pose,
+            moving_command: c.vx.abs() > eps || c.vy.abs() > eps || c.wz.abs() > eps,
+        });
+        // Keep one observation at or before the longest window's start, and no more than the
+        // capacity.
+        let horizon = obs.time - self.cfg.freeze_window.max(self.cfg.trap_window);
+        while self.history.len() > 2 && self.history[1].time <= horizon {
+            self.history.pop_front();
+        }
+        while self.history.len() > self.cfg.capacity {
+            self.history.pop_front();
+        }
+
+        if obs.collided {
+            return Some(Phenomenon::Collision);
+        }
+        if obs.frozen {
+            return Some(Phenomenon::Freezing);
+        }
+        if self.entrapped(obs) {
+            return Some(Phenomenon::Entrapment);
+        }
+        if self.no_progress(obs) {
+            return Some(Phenomenon::Freezing);
+        }
+        None
+    }
+
+    /// The index of the newest observation at or before `t`, when the history reaches back
+    /// that far.
+    fn start_of(&self, t: f64) -> Option<usize> {
+        let first = self.history.front()?;
+        if first.time > t {
+            return None;
+        }
+        // The history is short (a few hundred entries) and ordered by time.
+        let i = self.history.partition_point(|s| s.time <= t);
+        Some(i.saturating_sub(1))
+    }
+
+    fn entrapped(&self, obs: &Observation) -> bool {
+        let Some(start) = self.start_of(obs.time - self.cfg.trap_window) else {
+            return false;
+        };
+        let origin = self.history[start].pose;
+        self.history.range(start..).all(|s| {
+            s.moving_command
+                && s.pose.position().distance(origin.position()) < self.cfg.trap_motion
+                && wrap_angle(s.pose.yaw - origin.yaw).abs() < self.cfg.trap_rotation
+        })
+    }
+
+    fn no_progress(&self, obs: &Observation) -> bool {
+        let Some(start) = self.start_of(obs.time - self.cfg.freeze_window) else {
+            return false;
+        };
+        self.history[start]
+            .pose
+            .position()
+            .distance(obs.pose.position())
+            < self.cfg.min_progress
+    }
+}
