@@ -8,6 +8,9 @@
 //! - [`vern_core`]: frames, poses, velocities, vegetation classes, tiles, grids and the seams;
 //! - [`vern_costmap`]: lidar slices, `C_crit`, the camera homography, tile footprints,
 //!   `clear()` and the vegetation-aware cost map `C_VA`;
+//! - [`vern_planner`]: the Dynamic Window Approach over `C_VA`, with cautious limits;
+//! - [`vern_recovery`]: freeze and entrapment detection, safe and unsafe memory, the holonomic
+//!   return to a safe point and its fallbacks;
 //!
 //! and adds [`demo`], a small deterministic scene with a VLP-16-like lidar for examples and
 //! benches.
@@ -28,6 +31,8 @@ pub mod demo;
 
 pub use vern_core;
 pub use vern_costmap;
+pub use vern_planner;
+pub use vern_recovery;
 
 /// The README's code, compiled and run as a doc test so that it stays true.
 #[doc = include_str!("../README.md")]

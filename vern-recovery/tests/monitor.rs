@@ -1,0 +1,136 @@
+//! The progress monitor's phenomena, and its memory bound over a million updates.
+
+mod common;
+
+use common::obs;
+use vern_core::*;
+use vern_recovery::*;
+
+fn monitor() -> ProgressMonitor {
+    ProgressMonitor::new(MonitorConfig::default()).unwrap()
+}
+
+#[test]
+fn walking_is_no_phenomenon() {
+    let mut m = monitor();
+    for k in 0..200 {
+        let p = Pose2::new(k as f64 * 0.05, 0.0, 0.0);
+        assert_eq!(
+            m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(0.5, 0.0))),
+            None
+        );
+    }
+}
+
+#[test]
+fn planner_frozen_is_freezing_and_collision_is_reported() {
+    let mut m = monitor();
+    let mut o = obs(0.0, Pose2::default(), Twist2::ZERO);
+    o.frozen = true;
+    assert_eq!(m.update(&o), Some(Phenomenon::Freezing));
+    o.time = 0.1;
+    o.collided = true;
+    assert_eq!(m.update(&o), Some(Phenomenon::Collision));
+}
+
+#[test]
+fn oscillating_for_five_seconds_is_freezing() {
+    let mut m = monitor();
+    let mut first = None;
+    for k in 0..80 {
+        // Back and forth by 0.4 m, turning, never getting anywhere.
+        let x = 0.2 * ((k as f64) * 0.5).sin();
+        let p = Pose2::new(x, 0.0, 0.3 * (k as f64 * 0.7).sin());
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(0.3, 0.2))) {
+            first.get_or_insert((k, ph));
+        }
+    }
+    let (k, ph) = first.expect("detected");
+    assert_eq!(ph, Phenomenon::Freezing);
+    // Not before the 5 s window is full.
+    assert!(k >= 50, "{k}");
+}
+
+#[test]
+fn slow_progress_is_not_freezing() {
+    let mut m = monitor();
+    for k in 0..200 {
+        let p = Pose2::new(k as f64 * 0.01, 0.0, 0.0); // 0.1 m/s: 0.5 m in 5 s
+        assert_eq!(
+            m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(0.1, 0.0))),
+            None
+        );
+    }
+}
+
+#[test]
+fn entrapment_needs_commands_and_no_motion_for_the_window() {
+    let mut m = monitor();
+    let p = Pose2::new(1.0, 1.0, 0.0);
+    // Standing still with zero commands for 1.4 s: nothing.
+    for k in 0..14 {
+        assert_eq!(m.update(&obs(k as f64 * 0.1, p, Twist2::ZERO)), None);
+    }
+    // Commanded, not moving: entrapment once the 1.5 s window holds only such samples.
+    let mut hit = None;
+    for k in 14..50 {
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, Twist2::new(0.0, 0.3, 0.0))) {
+            hit.get_or_insert((k, ph));
+        }
+    }
+    let (k, ph) = hit.unwrap();
+    assert_eq!(ph, Phenomenon::Entrapment);
+    assert!((29..=31).contains(&k), "{k}");
+}
+
+#[test]
+fn bad_odometry_is_skipped_and_jumps_restart() {
+    let mut m = monitor();
+    m.update(&obs(0.0, Pose2::default(), Twist2::ZERO));
+    m.update(&obs(0.1, Pose2::new(f64::NAN, 0.0, 0.0), Twist2::ZERO));
+    m.update(&obs(f64::INFINITY, Pose2::default(), Twist2::ZERO));
+    m.update(&obs(-0.5, Pose2::default(), Twist2::ZERO)); // back in time
+    assert_eq!(m.skipped(), 3);
+    m.update(&obs(0.2, Pose2::new(50.0, 0.0, 0.0), Twist2::ZERO));
+    assert_eq!(m.restarts(), 1);
+    assert_eq!(m.len(), 1);
+}
+
+#[test]
+fn memory_stays_bounded_over_a_million_updates() {
+    let mut chain = RecoveryChain::standard();
+    let mut rng = vern_core_rng(17);
+    let (mut x, mut y) = (0.0f64, 0.0f64);
+    let mut max_monitor = 0;
+    for k in 0..1_000_000u64 {
+        // A random walk, caught now and then.
+        let caught = k % 5000 > 4960;
+        if !caught {
+            x += 0.05 * (rng() - 0.5);
+            y += 0.05 * (rng() - 0.5);
+        }
+        chain.observe(&obs(
+            k as f64 * 0.1,
+            Pose2::new(x, y, 0.0),
+            Twist2::unicycle(0.4, 0.0),
+        ));
+        max_monitor = max_monitor.max(chain.monitor().len());
+    }
+    let cfg = *chain.memory().config();
+    assert!(chain.memory().safe_points().count() <= cfg.safe_capacity);
+    assert!(chain.memory().unsafe_spots().count() <= cfg.unsafe_capacity);
+    // 5 s of history at 10 Hz, plus the one before the window.
+    assert!(max_monitor <= 52, "{max_monitor}");
+    assert!(chain.memory().unsafe_spots().count() > 0);
+}
+
+/// A small deterministic generator in [0, 1).
+fn vern_core_rng(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

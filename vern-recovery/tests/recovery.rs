@@ -1,0 +1,296 @@
+//! A robot entrapped in dense grass returns to the safe point nearest the goal through grass,
+//! never across a tree; without a reachable point it reports failure; the spot it was caught at
+//! is lethal next, and the planner goes around it.
+
+mod common;
+
+use common::*;
+use vern_core::*;
+use vern_planner::{DwaConfig, DwaPlanner};
+use vern_recovery::*;
+
+const GRASS: f32 = 20.0;
+const LETHAL: f32 = 46.0;
+
+/// Walks the robot east along y = 0 to (2, 0), then north to (2, 2.5), where it is caught.
+fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
+    let mut t = 0.0;
+    let mut path = Vec::new();
+    for k in 0..=40 {
+        path.push(Pose2::new(k as f64 * 0.05, 0.0, 0.0));
+    }
+    for k in 1..=50 {
+        path.push(Pose2::new(
+            2.0,
+            k as f64 * 0.05,
+            std::f64::consts::FRAC_PI_2,
+        ));
+    }
+    for p in &path {
+        assert_eq!(chain.observe(&obs(t, *p, Twist2::unicycle(0.5, 0.0))), None);
+        t += 0.1;
+    }
+    // Caught: commanded forward, no motion.
+    let caught = *path.last().unwrap();
+    let mut seen = None;
+    for _ in 0..30 {
+        seen = seen.or(chain.observe(&obs(t, caught, Twist2::unicycle(0.5, 0.0))));
+        t += 0.1;
+    }
+    assert_eq!(seen, Some(Phenomenon::Entrapment));
+    (t, caught)
+}
+
+#[test]
+fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![(1.0, 1.0, 0.5, 100.0)], // a tree
+    };
+    let mut chain = RecoveryChain::standard();
+    let (mut t, mut pose) = walk_and_get_caught(&mut chain);
+    let goal: Point2<Odom> = Point2::new(-1.0, -1.0);
+    // The safe points nearest the goal, (0, 0) and (0.5, 0), lie behind the tree; (1, 0) and
+    // (1.5, 0) pass it closer than the corridor allows; (2, 0) is the one.
+    let mut target = None;
+    for _ in 0..400 {
+        let map = world.costmap(pose);
+        let req = RecoveryRequest {
+            time: t,
+            pose,
+            goal,
+            costmap: &map,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        };
+        match chain.step(&req).unwrap() {
+            RecoveryStep::Command(cmd) => {
+                assert_eq!(cmd.wz, 0.0, "no rotation");
+                assert!(cmd.speed() <= 0.5 + 1e-12);
+                pose = step(pose, cmd, 0.1);
+            }
+            RecoveryStep::Done => {
+                target = Some(pose);
+                break;
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+        assert!(
+            world.cost(pose.x, pose.y) < LETHAL,
+            "crossed the tree at {pose:?}"
+        );
+        assert!(
+            (pose.x - 1.0).hypot(pose.y - 1.0) > 0.5 + 0.3,
+            "too close to the tree at {pose:?}"
+        );
+        t += 0.1;
+    }
+    let end = target.expect("recovered");
+    assert!((end.x - 2.0).abs() < 0.15 && end.y.abs() < 0.15, "{end:?}");
+    assert!((end.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+    assert!(!chain.is_recovering());
+    // The spot it was caught at is unsafe now.
+    assert!(chain.memory().in_unsafe(Point2::new(2.0, 2.5)));
+}
+
+#[test]
+fn no_reachable_safe_point_is_a_typed_failure() {
+    // Trees all around the trap: no corridor leaves it.
+    let mut discs = Vec::new();
+    for k in 0..16 {
+        let a = k as f64 * std::f64::consts::TAU / 16.0;
+        discs.push((2.0 + 0.8 * a.cos(), 2.5 + 0.8 * a.sin(), 0.25, 100.0));
+    }
+    let world = World {
+        ground: GRASS,
+        discs,
+    };
+    let only_return = vec![Fallback::ReturnToSafe(
+        ReturnToSafe::new(ReturnConfig::default()).unwrap(),
+    )];
+    let mut chain = RecoveryChain::new(
+        MonitorConfig::default(),
+        MemoryConfig::default(),
+        only_return,
+    )
+    .unwrap();
+    let (t, pose) = walk_and_get_caught(&mut chain);
+    let map = world.costmap(pose);
+    let req = RecoveryRequest {
+        time: t,
+        pose,
+        goal: Point2::new(-1.0, -1.0),
+        costmap: &map,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Entrapment,
+    };
+    assert_eq!(
+        chain.step(&req).unwrap(),
+        RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
+    );
+    // With the standard chain the back-up cannot go either, and waiting takes over.
+    let mut standard = RecoveryChain::standard();
+    let (t, pose) = walk_and_get_caught(&mut standard);
+    let req = RecoveryRequest {
+        time: t,
+        pose,
+        ..req
+    };
+    assert_eq!(
+        standard.step(&req).unwrap(),
+        RecoveryStep::Command(Twist2::ZERO)
+    );
+    assert_eq!(standard.name(), "wait");
+}
+
+#[test]
+fn a_candidate_that_times_out_gives_way_to_the_next() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![],
+    };
+    let cfg = ReturnConfig {
+        timeout: 1.0,
+        ..ReturnConfig::default()
+    };
+    let mut back = ReturnToSafe::new(cfg).unwrap();
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for x in [-2.0, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    let map = world.costmap(Pose2::default());
+    let req = |time| RecoveryRequest {
+        time,
+        pose: Pose2::default(),
+        goal: Point2::new(5.0, 0.0),
+        costmap: &map,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Entrapment,
+    };
+    // The robot does not move (still caught): each candidate times out in turn.
+    assert!(matches!(
+        back.step(&req(0.0), &memory).unwrap(),
+        RecoveryStep::Command(_)
+    ));
+    assert_eq!(back.target(), Some(Point2::new(-1.0, 0.0)));
+    back.step(&req(1.5), &memory).unwrap();
+    assert_eq!(back.target(), Some(Point2::new(-2.0, 0.0)));
+    assert_eq!(
+        back.step(&req(3.0), &memory).unwrap(),
+        RecoveryStep::Failed(RecoveryFailure::TimedOut)
+    );
+}
+
+#[test]
+fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![],
+    };
+    let mut chain = RecoveryChain::standard();
+    // Caught at (3.5, 0) on the way east.
+    let mut t = 0.0;
+    for k in 0..=70 {
+        chain.observe(&obs(
+            t,
+            Pose2::new(k as f64 * 0.05, 0.0, 0.0),
+            Twist2::unicycle(0.5, 0.0),
+        ));
+        t += 0.1;
+    }
+    let caught = Pose2::new(3.5, 0.0, 0.0);
+    let mut seen = None;
+    for _ in 0..30 {
+        seen = seen.or(chain.observe(&obs(t, caught, Twist2::unicycle(0.5, 0.0))));
+        t += 0.1;
+    }
+    assert_eq!(seen, Some(Phenomenon::Entrapment));
+    // Back at (2, 0) after the recovery, the next cost map has the spot lethal.
+    let mut pose: Pose2<Odom> = Pose2::new(2.0, 0.0, 0.0);
+    let mut map = world.costmap(pose);
+    assert!(chain.draw_unsafe(&mut map, pose) > 100);
+    assert_eq!(
+        map.value_at(nalgebra::Point2::new(1.5, 0.0)),
+        Some(&f32::INFINITY)
+    );
+    // The planner, fed that map each cycle, never enters the spot: it drives towards the goal
+    // beyond it and stops short when every sample would touch it. (DWA alone does not find the
+    // way around a blocked line to the goal: the navigator's monitor calls that freezing and
+    // recovers; see vern-planner's notes.)
+    let cfg = DwaConfig {
+        v_max: 0.5,
+        ..DwaConfig::default()
+    };
+    let mut planner = DwaPlanner::new(cfg).unwrap();
+    let goal: Point2<Odom> = Point2::new(6.0, 0.0);
+    let mut vel = Twist2::ZERO;
+    let r = chain.memory().config().unsafe_radius;
+    let (mut frozen, mut moved) = (0, 0.0);
+    for _ in 0..200 {
+        let mut map = world.costmap(pose);
+        chain.draw_unsafe(&mut map, pose);
+        let req = PlanRequest {
+            costmap: &map,
+            goal: pose.frame_to_costmap().apply(goal),
+            velocity: vel,
+            regions: &[],
+        };
+        vel = match planner.plan(&req).unwrap() {
+            Plan::Move(cmd) => cmd.twist,
+            Plan::Frozen(_) => {
+                frozen += 1;
+                Twist2::ZERO
+            }
+        };
+        let next = step(pose, vel, 0.1);
+        moved += next.position().distance(pose.position());
+        pose = next;
+        // Its footprint (0.35 m) never reaches the lethal disc.
+        assert!(
+            pose.position().distance(caught.position()) > r + 0.35 - 0.05,
+            "entered the unsafe spot at {pose:?}"
+        );
+    }
+    // It did drive towards the goal, up to the spot.
+    assert!(
+        moved > 0.3 && pose.x > 2.3,
+        "moved {moved} to {pose:?} ({frozen} frozen cycles)"
+    );
+}
+
+#[test]
+fn back_up_follows_the_path_rear_first() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![],
+    };
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for k in 0..=6 {
+        memory.observe_safe(Pose2::new(k as f64 * 0.5, 0.0, 0.0));
+    }
+    let mut back = BackUp::new(BackUpConfig::default()).unwrap();
+    let mut pose: Pose2<Odom> = Pose2::new(3.0, 0.0, 0.0);
+    for k in 0..200 {
+        let map = world.costmap(pose);
+        let req = RecoveryRequest {
+            time: k as f64 * 0.1,
+            pose,
+            goal: Point2::new(10.0, 0.0),
+            costmap: &map,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        };
+        match back.step(&req, &memory).unwrap() {
+            RecoveryStep::Command(cmd) => {
+                assert!(cmd.vx <= 0.0 && cmd.vy == 0.0 && cmd.wz.abs() <= 0.6);
+                pose = step(pose, cmd, 0.1);
+            }
+            RecoveryStep::Done => break,
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(
+        (pose.x - 2.0).abs() < 0.16 && pose.y.abs() < 0.05,
+        "{pose:?}"
+    );
+}
