@@ -85,8 +85,68 @@ fn vegetation_map() -> (Grid<f32>, Vec<TileRegion>) {
     (map, regions)
 }
 
+/// A plain rendition of PythonRobotics' `dwa_control` for the same-run comparison: per sample a
+/// freshly allocated trajectory integrated with `sin`/`cos` every step, and the obstacle cost
+/// over every state and every obstacle point, as that code (and a direct port of it) does.
+fn peer_rendition(state: [f64; 5], goal: (f64, f64), obstacles: &[(f64, f64)]) -> (f64, f64) {
+    use std::f64::consts::PI;
+    let (max_speed, min_speed, max_yaw_rate): (f64, f64, f64) = (1.0, -0.5, 40.0 * PI / 180.0);
+    let (max_accel, max_delta_yaw_rate) = (0.2, 40.0 * PI / 180.0);
+    let (v_res, yaw_res, dt, predict_time) = (0.01, 0.1 * PI / 180.0, 0.1, 3.0);
+    let (to_goal_gain, speed_gain, obstacle_gain, radius) = (0.15, 1.0, 1.0, 1.0);
+    let dw = [
+        min_speed.max(state[3] - max_accel * dt),
+        max_speed.min(state[3] + max_accel * dt),
+        (-max_yaw_rate).max(state[4] - max_delta_yaw_rate * dt),
+        max_yaw_rate.min(state[4] + max_delta_yaw_rate * dt),
+    ];
+    let arange = |lo: f64, hi: f64, step: f64| {
+        let n = ((hi - lo) / step).ceil().max(0.0) as usize;
+        (0..n).map(move |i| lo + i as f64 * step)
+    };
+    let mut best = (f64::INFINITY, 0.0, 0.0);
+    for v in arange(dw[0], dw[1], v_res) {
+        for y in arange(dw[2], dw[3], yaw_res) {
+            let mut x = state;
+            let mut traj = vec![x];
+            let mut time = 0.0;
+            while time <= predict_time {
+                x[2] += y * dt;
+                x[0] += v * x[2].cos() * dt;
+                x[1] += v * x[2].sin() * dt;
+                x[3] = v;
+                x[4] = y;
+                traj.push(x);
+                time += dt;
+            }
+            let last = traj[traj.len() - 1];
+            let err = (goal.1 - last[1]).atan2(goal.0 - last[0]) - last[2];
+            let to_goal = to_goal_gain * err.sin().atan2(err.cos()).abs();
+            let speed = speed_gain * (max_speed - last[3]);
+            let mut min_r = f64::INFINITY;
+            for s in &traj {
+                for o in obstacles {
+                    min_r = min_r.min((s[0] - o.0).hypot(s[1] - o.1));
+                }
+            }
+            let ob = if min_r <= radius { f64::INFINITY } else { obstacle_gain / min_r };
+            let cost = to_goal + speed + ob;
+            if cost <= best.0 {
+                best = (cost, v, y);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
 fn planner_bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("planner");
+
+    // The peer's own algorithm, same scenario, same machine, same run.
+    let start = [0.0, 0.0, std::f64::consts::PI / 8.0, 0.0, 0.0];
+    g.bench_function("peer_rendition_400x31", |b| {
+        b.iter(|| peer_rendition(black_box(start), (10.0, 10.0), &PYTHONROBOTICS_OBSTACLES))
+    });
 
     let (map, goal) = peer_map();
     let mut peer = DwaPlanner::new(DwaConfig::pythonrobotics()).unwrap();
