@@ -129,7 +129,11 @@ fn peer_rendition(state: [f64; 5], goal: (f64, f64), obstacles: &[(f64, f64)]) -
                     min_r = min_r.min((s[0] - o.0).hypot(s[1] - o.1));
                 }
             }
-            let ob = if min_r <= radius { f64::INFINITY } else { obstacle_gain / min_r };
+            let ob = if min_r <= radius {
+                f64::INFINITY
+            } else {
+                obstacle_gain / min_r
+            };
             let cost = to_goal + speed + ob;
             if cost <= best.0 {
                 best = (cost, v, y);

@@ -37,6 +37,7 @@
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
+mod check;
 mod class;
 mod error;
 mod frame;
@@ -46,6 +47,7 @@ mod seam;
 mod tile;
 mod velocity;
 
+pub use check::{ConfigViolation, require_finite, require_non_negative, require_positive};
 pub use class::{ParseClassError, VegetationClass};
 pub use error::{BoxError, Error, Result};
 pub use frame::{Costmap, Frame, Odom, Point2, Pose2, Transform2, wrap_angle};

@@ -79,32 +79,6 @@ pub enum CostmapError {
 /// `Result` with [`CostmapError`] as its default error.
 pub type Result<T, E = CostmapError> = std::result::Result<T, E>;
 
-/// Checks that `value` is finite and `> 0`.
-pub(crate) fn positive(field: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(CostmapError::InvalidConfig {
-            field,
-            value,
-            reason: "must be finite and > 0",
-        })
-    }
-}
-
-/// Checks that `value` is finite.
-pub(crate) fn finite(field: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(CostmapError::InvalidConfig {
-            field,
-            value,
-            reason: "must be finite",
-        })
-    }
-}
-
 impl From<CostmapError> for vern_core::Error {
     fn from(e: CostmapError) -> Self {
         match e {
@@ -113,3 +87,16 @@ impl From<CostmapError> for vern_core::Error {
         }
     }
 }
+
+impl From<vern_core::ConfigViolation> for CostmapError {
+    fn from(v: vern_core::ConfigViolation) -> Self {
+        CostmapError::InvalidConfig {
+            field: v.field,
+            value: v.value,
+            reason: v.reason,
+        }
+    }
+}
+
+/// The shared checks of vern-core, under short names; their errors convert with `?`.
+pub(crate) use vern_core::{require_finite as finite, require_positive as positive};

@@ -90,10 +90,10 @@ impl Footprint {
 
     fn validate(&self) -> Result<()> {
         match *self {
-            Footprint::Circle { radius } => non_negative("footprint.radius", radius),
+            Footprint::Circle { radius } => Ok(non_negative("footprint.radius", radius)?),
             Footprint::Rect { length, width } => {
                 positive("footprint.length", length)?;
-                positive("footprint.width", width)
+                Ok(positive("footprint.width", width)?)
             }
         }
     }

@@ -51,26 +51,15 @@ impl From<PlannerError> for vern_core::Error {
     }
 }
 
-pub(crate) fn positive(field: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(PlannerError::InvalidConfig {
-            field,
-            value,
-            reason: "must be finite and > 0",
-        })
+impl From<vern_core::ConfigViolation> for PlannerError {
+    fn from(v: vern_core::ConfigViolation) -> Self {
+        PlannerError::InvalidConfig {
+            field: v.field,
+            value: v.value,
+            reason: v.reason,
+        }
     }
 }
 
-pub(crate) fn non_negative(field: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(PlannerError::InvalidConfig {
-            field,
-            value,
-            reason: "must be finite and >= 0",
-        })
-    }
-}
+/// The shared checks of vern-core, under short names; their errors convert with `?`.
+pub(crate) use vern_core::{require_non_negative as non_negative, require_positive as positive};

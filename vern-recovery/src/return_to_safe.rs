@@ -53,7 +53,8 @@ impl ReturnConfig {
         positive("tolerance", self.tolerance)?;
         positive("timeout", self.timeout)?;
         non_negative("clearance", self.clearance)?;
-        non_negative("min_distance", self.min_distance)
+        non_negative("min_distance", self.min_distance)?;
+        Ok(())
     }
 }
 
