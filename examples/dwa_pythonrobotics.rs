@@ -4,7 +4,8 @@
 //! stall rule, its tie rule (later samples win). Its obstacle points are rasterised into an
 //! egocentric cost map every cycle (10 m x 10 m at 5 cm), which is what our planner reads.
 //!
-//! Prints one JSON object:
+//! Writes the run from above to `out/dwa_pythonrobotics/trajectory.png` and prints one JSON
+//! object:
 //! `{"first_command": [v, w], "cycles_to_goal": N, "reached": bool, "collided": bool,
 //! "cycle_ms_median": t}` (`cycle_ms_median`: the planner's cycle, rasterisation excluded).
 //!
@@ -31,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut velocity = Twist2::ZERO;
     let mut first_command = None;
     let mut times = Vec::new();
+    let mut path = vec![pose];
     let (mut reached, mut collided, mut cycles) = (false, false, 0usize);
     for cycle in 1..=5000 {
         // Rasterise the obstacle points into the egocentric map.
@@ -66,6 +68,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             yaw,
         );
         velocity = cmd;
+        path.push(pose);
         collided |= OBSTACLES
             .iter()
             .any(|&(x, y)| (pose.x - x).hypot(pose.y - y) <= ROBOT_RADIUS);
@@ -75,6 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             break;
         }
     }
+    draw(&path, goal)?;
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let [v, w] = first_command.unwrap_or([0.0, 0.0]);
@@ -86,5 +90,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "null".into()
         }
     );
+    Ok(())
+}
+
+/// The scenario from above, to `out/dwa_pythonrobotics/trajectory.png`: obstacles in red with
+/// the robot's radius as a ring, the path in blue, the goal in green.
+fn draw(path: &[Pose2<Odom>], goal: Point2<Odom>) -> Result<(), Box<dyn std::error::Error>> {
+    use vern_costmap::{ColorScale, Picture};
+    let world = GridGeometry::new(180, 180, 0.1, nalgebra::Point2::new(-2.0, -2.0))?;
+    let mut pic = Picture::from_layer(&Grid::new(world, 0.0f32), 100.0, &ColorScale::default(), 3);
+    for &(x, y) in &OBSTACLES {
+        pic.mark(nalgebra::Point2::new(x, y), ROBOT_RADIUS, [250, 215, 205]);
+    }
+    for &(x, y) in &OBSTACLES {
+        pic.mark(nalgebra::Point2::new(x, y), 0.15, [200, 30, 30]);
+    }
+    for p in path {
+        pic.mark(nalgebra::Point2::new(p.x, p.y), 0.05, [40, 90, 220]);
+    }
+    pic.mark(goal.coords(), 0.2, [30, 160, 60]);
+    std::fs::create_dir_all("out/dwa_pythonrobotics")?;
+    pic.save("out/dwa_pythonrobotics/trajectory.png")?;
     Ok(())
 }
