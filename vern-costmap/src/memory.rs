@@ -206,6 +206,52 @@ impl ClassMemory {
         }
     }
 
+    /// Records the cells at `centres` (egocentric, m) of a robot at `origin` (odom, m) with
+    /// heading `(sin, cos)`, all with the same class and values: the cost map's hot loop.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn record_many(
+        &mut self,
+        origin: (f64, f64),
+        (sin, cos): (f64, f64),
+        centres: &[[f64; 2]],
+        class: VegetationClass,
+        kappa: u16,
+        height: u16,
+        seen_at: f32,
+    ) {
+        let inv = self.inv_resolution;
+        // Egocentric centres are within a few thousand cells: near the origin no key can leave
+        // the range `key` guards, so the per-cell checks go.
+        let near = origin.0.abs() * inv < 1e8 && origin.1.abs() * inv < 1e8;
+        if seen_at.is_nan() || !near || !(sin.is_finite() && cos.is_finite()) {
+            for &[x, y] in centres {
+                let (ox, oy) = (origin.0 + cos * x - sin * y, origin.1 + sin * x + cos * y);
+                self.record_xy(ox, oy, class, kappa, height, seen_at);
+            }
+            return;
+        }
+        let shift = self.shift;
+        let mask = (1i32 << shift) - 1;
+        let class = class.index() as u8;
+        let (ox, oy) = (origin.0 * inv, origin.1 * inv);
+        let (c, s) = (cos * inv, sin * inv);
+        for &[x, y] in centres {
+            let ix = floor_i32(ox + c * x - s * y);
+            let iy = floor_i32(oy + s * x + c * y);
+            let slot = (((iy & mask) as usize) << shift) | (ix & mask) as usize;
+            if let Some(v) = self.slots.get_mut(slot) {
+                *v = Slot {
+                    tag_x: (ix >> shift) as i16,
+                    tag_y: (iy >> shift) as i16,
+                    seen_at,
+                    kappa,
+                    height,
+                    class,
+                };
+            }
+        }
+    }
+
     /// What the memory holds of the cell at `p` (odom, m) at `time` seconds: `None` when the
     /// cell was never seen, was seen more than `fade_s` ago, or its slot now holds another cell.
     #[inline]

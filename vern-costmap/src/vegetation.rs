@@ -302,10 +302,7 @@ impl VegetationCostmap {
                 let c = tiles[t];
                 let kappa = quantise(c.kappa, 1.0);
                 let h = quantise(self.heights[t], MEMORY_HEIGHT_MAX);
-                for &[x, y] in centres {
-                    let (ox, oy) = (px + cos * x - sin * y, py + sin * x + cos * y);
-                    memory.record_xy(ox, oy, c.class, kappa, h, seen);
-                }
+                memory.record_many((px, py), (sin, cos), centres, c.class, kappa, h, seen);
             }
         }
 
