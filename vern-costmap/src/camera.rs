@@ -81,13 +81,12 @@ impl Default for Camera {
     /// tile of the 2 x 2 grid sees ground (the top tiles from 1.9 to 5 m ahead, the bottom ones
     /// from 0.7 to 1.9 m).
     fn default() -> Self {
-        Self::forward(
-            PinholeIntrinsics::default(),
-            [0.3, 0.0, 0.6],
-            20f64.to_radians(),
-            5.0,
-        )
-        .expect("the default camera is valid")
+        // Constant and valid: built without the checks of `Camera::new`.
+        Self {
+            intrinsics: PinholeIntrinsics::default(),
+            pose: optical_pose([0.3, 0.0, 0.6], 0.0, 20f64.to_radians()),
+            max_range: 5.0,
+        }
     }
 }
 
@@ -161,15 +160,7 @@ impl Camera {
     ) -> Result<Self> {
         crate::error::finite("yaw", yaw)?;
         crate::error::finite("pitch", pitch)?;
-        // Columns: the optical x (right), y (down) and z (forward) axes in the robot frame.
-        let level = Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
-        let r = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
-            * Rotation3::from_axis_angle(&Vector3::y_axis(), pitch)
-            * Rotation3::from_matrix_unchecked(level);
-        let pose = Isometry3::from_parts(
-            Translation3::new(position[0], position[1], position[2]),
-            UnitQuaternion::from_rotation_matrix(&r),
-        );
+        let pose = optical_pose(position, yaw, pitch);
         Self::new(intrinsics, pose, max_range)
     }
 
@@ -191,5 +182,36 @@ impl Camera {
     /// The ground-plane homography of this camera.
     pub fn homography(&self) -> Homography {
         Homography::from_camera(self)
+    }
+}
+
+/// The pose (optical -> robot) of a camera at `position` whose optical axis has heading `yaw`
+/// and is pitched down by `pitch`.
+fn optical_pose(position: [f64; 3], yaw: f64, pitch: f64) -> Isometry3<f64> {
+    // Columns: the optical x (right), y (down) and z (forward) axes in the robot frame.
+    let level = Matrix3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0);
+    let r = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw)
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), pitch)
+        * Rotation3::from_matrix_unchecked(level);
+    Isometry3::from_parts(
+        Translation3::new(position[0], position[1], position[2]),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_equals_the_checked_construction() {
+        let checked = Camera::forward(
+            PinholeIntrinsics::default(),
+            [0.3, 0.0, 0.6],
+            20f64.to_radians(),
+            5.0,
+        )
+        .unwrap();
+        assert_eq!(Camera::default(), checked);
     }
 }

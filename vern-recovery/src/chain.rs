@@ -59,15 +59,19 @@ impl RecoveryChain {
     /// let _boxed: Box<dyn RecoveryBehavior> = Box::new(chain);
     /// ```
     pub fn standard() -> Self {
-        let fallbacks = vec![
-            Fallback::ReturnToSafe(
-                ReturnToSafe::new(ReturnConfig::default()).expect("valid defaults"),
-            ),
-            Fallback::BackUp(BackUp::new(BackUpConfig::default()).expect("valid defaults")),
-            Fallback::Wait(Wait::new(2.0).expect("valid defaults")),
-        ];
-        Self::new(MonitorConfig::default(), MemoryConfig::default(), fallbacks)
-            .expect("valid defaults")
+        // The defaults are valid (a unit test checks): built without the checks of `new`.
+        Self {
+            monitor: ProgressMonitor::from_valid(MonitorConfig::default()),
+            memory: SafeMemory::from_valid(MemoryConfig::default()),
+            fallbacks: vec![
+                Fallback::ReturnToSafe(ReturnToSafe::from_valid(ReturnConfig::default())),
+                Fallback::BackUp(BackUp::from_valid(BackUpConfig::default())),
+                Fallback::Wait(Wait::from_valid(2.0)),
+            ],
+            current: 0,
+            active: false,
+            last_failure: None,
+        }
     }
 
     /// The progress monitor.
@@ -171,5 +175,19 @@ impl RecoveryBehavior for RecoveryChain {
 
     fn reset(&mut self) {
         self.finish();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn standard_defaults_pass_validation() {
+        assert!(MonitorConfig::default().validate().is_ok());
+        assert!(MemoryConfig::default().validate().is_ok());
+        assert!(ReturnConfig::default().validate().is_ok());
+        assert!(BackUp::new(BackUpConfig::default()).is_ok());
+        assert!(Wait::new(2.0).is_ok());
     }
 }

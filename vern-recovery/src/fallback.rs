@@ -65,11 +65,16 @@ impl BackUp {
         positive("k_turn", cfg.k_turn)?;
         positive("w_max", cfg.w_max)?;
         crate::error::non_negative("clearance", cfg.clearance)?;
-        Ok(Self {
+        Ok(Self::from_valid(cfg))
+    }
+
+    /// The behaviour with a configuration known to be valid.
+    pub(crate) fn from_valid(cfg: BackUpConfig) -> Self {
+        Self {
             cfg,
             corridor: Corridor::default(),
             target: None,
-        })
+        }
     }
 
     /// One step.
@@ -134,10 +139,15 @@ impl Wait {
     /// NaN or not positive.
     pub fn new(duration: f64) -> Result<Self> {
         positive("wait duration", duration)?;
-        Ok(Self {
+        Ok(Self::from_valid(duration))
+    }
+
+    /// Waiting a duration known to be valid.
+    pub(crate) fn from_valid(duration: f64) -> Self {
+        Self {
             duration,
             since: None,
-        })
+        }
     }
 
     /// One step: zero until the time is up, then done.

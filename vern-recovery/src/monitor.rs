@@ -133,12 +133,17 @@ impl ProgressMonitor {
     /// ```
     pub fn new(cfg: MonitorConfig) -> Result<Self> {
         cfg.validate()?;
-        Ok(Self {
+        Ok(Self::from_valid(cfg))
+    }
+
+    /// A monitor with a configuration known to be valid.
+    pub(crate) fn from_valid(cfg: MonitorConfig) -> Self {
+        Self {
             history: VecDeque::with_capacity(cfg.capacity),
             cfg,
             skipped: 0,
             restarts: 0,
-        })
+        }
     }
 
     /// The configuration.

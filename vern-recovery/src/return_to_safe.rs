@@ -76,13 +76,18 @@ impl ReturnToSafe {
     /// As [`ReturnConfig::validate`].
     pub fn new(cfg: ReturnConfig) -> Result<Self> {
         cfg.validate()?;
-        Ok(Self {
+        Ok(Self::from_valid(cfg))
+    }
+
+    /// The behaviour with a configuration known to be valid.
+    pub(crate) fn from_valid(cfg: ReturnConfig) -> Self {
+        Self {
             cfg,
             corridor: Corridor::default(),
             order: Vec::new(),
             target: None,
             tried: Vec::new(),
-        })
+        }
     }
 
     /// The configuration.

@@ -91,11 +91,16 @@ impl SafeMemory {
     /// ```
     pub fn new(cfg: MemoryConfig) -> Result<Self> {
         cfg.validate()?;
-        Ok(Self {
+        Ok(Self::from_valid(cfg))
+    }
+
+    /// Empty memories with a configuration known to be valid.
+    pub(crate) fn from_valid(cfg: MemoryConfig) -> Self {
+        Self {
             safe: VecDeque::with_capacity(cfg.safe_capacity),
             unsafe_spots: VecDeque::with_capacity(cfg.unsafe_capacity),
             cfg,
-        })
+        }
     }
 
     /// The configuration.
