@@ -124,7 +124,7 @@ impl ObstacleField {
         if cells2 >= FAR {
             return f32::INFINITY;
         }
-        let off = ((x - cx).hypot(y - cy) - res * core::f64::consts::FRAC_1_SQRT_2).max(0.0);
+        let off = (len(x - cx, y - cy) - res * core::f64::consts::FRAC_1_SQRT_2).max(0.0);
         let d = ((cells2 as f64).sqrt() * res - res * core::f64::consts::FRAC_1_SQRT_2 - off)
             .max(0.0) as f32;
         d * d
@@ -146,13 +146,13 @@ impl ObstacleField {
         let (col, row, cx, cy) = clamped_cell(g, x, y);
         let cells2 = self.edt[row * g.width() + col] as f64;
         // The nearest lethal to that cell's centre is a lethal cell within reach of the point.
-        if cells2.sqrt() * res + (x - cx).hypot(y - cy) <= r {
+        if cells2.sqrt() * res + len(x - cx, y - cy) <= r {
             return true;
         }
         let reach = (r / res).ceil() as i64 + 1;
         let (c0, r0) = (
-            ((x - g.origin().x) / res).floor() as i64,
-            ((y - g.origin().y) / res).floor() as i64,
+            floor_i64((x - g.origin().x) / res),
+            floor_i64((y - g.origin().y) / res),
         );
         for row in (r0 - reach).max(0)..=(r0 + reach).min(g.height() as i64 - 1) {
             for col in (c0 - reach).max(0)..=(c0 + reach).min(g.width() as i64 - 1) {
@@ -236,11 +236,25 @@ impl ObstacleField {
     }
 }
 
+/// `sqrt(x^2 + y^2)`: `hypot` without its libm call (the values here are far from overflow).
+#[inline]
+fn len(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
+/// `floor(v)` as `i64` without a libm call; NaN and huge values saturate, which the callers
+/// clamp.
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    t - ((t as f64) > v) as i64
+}
+
 /// The cell of `(x, y)`, clamped onto the map, and that cell's centre.
 fn clamped_cell(g: &GridGeometry, x: f64, y: f64) -> (usize, usize, f64, f64) {
     let res = g.resolution();
-    let fc = ((x - g.origin().x) / res).floor();
-    let fr = ((y - g.origin().y) / res).floor();
+    let fc = floor_i64((x - g.origin().x) / res) as f64;
+    let fr = floor_i64((y - g.origin().y) / res) as f64;
     let col = if fc.is_nan() {
         0
     } else {
