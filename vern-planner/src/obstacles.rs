@@ -28,6 +28,9 @@ pub(crate) struct ObstacleField {
     ys: Vec<f32>,
     /// Squared distance to the nearest lethal cell centre, in cells^2, row-major.
     edt: Vec<f32>,
+    /// Per cell, the squared lower bound (m^2) on the distance from any point of the cell to
+    /// the nearest lethal cell centre: the transform less half a diagonal.
+    lower: Vec<f32>,
     column: Vec<f32>,
     column_out: Vec<f32>,
     hull_v: Vec<usize>,
@@ -117,7 +120,10 @@ impl ObstacleField {
         let Some(g) = &self.geometry else {
             return f32::INFINITY;
         };
-        // The cell under the point, or the nearest cell of the map for a point off it.
+        if let Some(i) = g.index_of(nalgebra::Point2::new(x, y)) {
+            return self.lower[i];
+        }
+        // Off the map: from the nearest cell of the map, less the way to it.
         let res = g.resolution();
         let (col, row, cx, cy) = clamped_cell(g, x, y);
         let cells2 = self.edt[row * g.width() + col];
@@ -233,6 +239,17 @@ impl ObstacleField {
             );
             self.edt[r * w..(r + 1) * w].copy_from_slice(&self.column_out[..w]);
         }
+        let half = (res * core::f64::consts::FRAC_1_SQRT_2) as f32;
+        let res = res as f32;
+        self.lower.clear();
+        self.lower.extend(self.edt.iter().map(|&c2| {
+            if c2 >= FAR {
+                f32::INFINITY
+            } else {
+                let d = (c2.sqrt() * res - half).max(0.0);
+                d * d
+            }
+        }));
     }
 }
 
