@@ -444,7 +444,6 @@ impl LidarSlicer {
         out: &mut Slices,
     ) -> Result<SliceStats> {
         self.check(out)?;
-        self.clear_counts();
         let cfg = self.config;
         let g = self.geometry;
         let (ox, oy, inv) = (g.origin().x, g.origin().y, 1.0 / g.resolution());
@@ -521,7 +520,6 @@ impl LidarSlicer {
                 finite("scan origin", v as f64)?;
             }
         }
-        self.clear_counts();
         let mut stats = SliceStats::default();
         let filter = self.config.self_filter;
         for (band, scan) in [low, mid, high].into_iter().enumerate() {
@@ -565,20 +563,19 @@ impl LidarSlicer {
         Ok(())
     }
 
-    fn clear_counts(&mut self) {
-        self.counts.fill(0);
-    }
-
-    fn threshold(&self, out: &mut Slices) {
+    /// Writes the layers from the counts and zeroes the counts for the next call in the same
+    /// pass (the counts are all zero between calls).
+    fn threshold(&mut self, out: &mut Slices) {
         let min = self.config.min_hits;
         let n = self.geometry.len();
         for (counts, layer) in
             self.counts
-                .chunks_exact(n)
+                .chunks_exact_mut(n)
                 .zip([&mut out.low, &mut out.mid, &mut out.high])
         {
-            for (v, &c) in layer.data_mut().iter_mut().zip(counts) {
-                *v = if c >= min { 100.0 } else { 0.0 };
+            for (v, c) in layer.data_mut().iter_mut().zip(counts.iter_mut()) {
+                *v = if *c >= min { 100.0 } else { 0.0 };
+                *c = 0;
             }
         }
     }
