@@ -55,7 +55,11 @@ pub struct FrameInput<'a> {
     /// This frame's lidar slices (on the footprints' geometry).
     pub slices: &'a Slices,
     /// This frame's tile classifications, one a tile, or `None` when the camera gave none; then
-    /// only the class memory clears the map.
+    /// only the class memory clears the map. Pass them only on the frame whose image they were
+    /// computed from: the memory carries them, at the odom cells they were seen at, to the
+    /// frames in between, whereas handing stale tiles to a later frame would project an old
+    /// image onto the cells the camera sees now. It also saves the memory's writes, most of the
+    /// cost of a frame, on frames without a classification.
     pub tiles: Option<&'a [TileClassification]>,
     /// The robot's pose in odom.
     pub pose: Pose2<Odom>,
