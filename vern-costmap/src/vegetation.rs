@@ -108,7 +108,8 @@ impl VegetationCostmap {
     /// geometry).
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] for a `memory_fade_s` that is not finite and positive.
+    /// [`CostmapError::InvalidConfig`] for a `memory_fade_s` that is not finite and positive, or
+    /// a grid whose diagonal exceeds the class memory's 4094 cells (with the memory on).
     ///
     /// # Examples
     /// ```
