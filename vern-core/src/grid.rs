@@ -464,6 +464,36 @@ mod tests {
     }
 
     #[test]
+    fn disc_clips_at_the_edges_and_ignores_bad_input() {
+        let mut g = Grid::new(GridGeometry::centered(10, 10, 1.0).unwrap(), 0u8);
+        // A disc around the lower-left corner: only the quarter on the map.
+        let n = g.for_each_in_disc(Point2::new(-5.0, -5.0), 2.0, |_, v| *v = 1);
+        assert_eq!(n, 3); // cells (0,0), (1,0), (0,1): centres within 2 m of the corner
+        assert_eq!(g.get(Cell::new(0, 0)), Some(&1));
+        assert_eq!(
+            g.for_each_in_disc(Point2::new(50.0, 0.0), 2.0, |_, _| {}),
+            0
+        );
+        assert_eq!(
+            g.for_each_in_disc(Point2::new(f64::NAN, 0.0), 2.0, |_, _| {}),
+            0
+        );
+        assert_eq!(
+            g.for_each_in_disc(Point2::new(0.0, 0.0), -1.0, |_, _| {}),
+            0
+        );
+        assert_eq!(
+            g.for_each_in_disc(Point2::new(0.0, 0.0), f64::INFINITY, |_, _| {}),
+            0
+        );
+        // The whole map inside a large disc.
+        assert_eq!(
+            g.for_each_in_disc(Point2::new(0.0, 0.0), 100.0, |_, _| {}),
+            100
+        );
+    }
+
+    #[test]
     fn from_vec_checks_length() {
         let g = GridGeometry::centered(2, 2, 1.0).unwrap();
         assert!(Grid::from_vec(g, vec![0u8; 3]).is_err());
