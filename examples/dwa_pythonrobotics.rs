@@ -61,12 +61,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         first_command.get_or_insert([cmd.vx, cmd.wz]);
         // The peer's motion: turn first, then move; the robot takes the command exactly.
-        let yaw = pose.yaw + cmd.wz * 0.1;
-        pose = Pose2::new(
-            pose.x + cmd.vx * yaw.cos() * 0.1,
-            pose.y + cmd.vx * yaw.sin() * 0.1,
-            yaw,
-        );
+        pose = pose.moved_by(cmd, 0.1);
         velocity = cmd;
         path.push(pose);
         collided |= OBSTACLES

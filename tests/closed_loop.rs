@@ -113,12 +113,7 @@ fn run(vern: bool) -> Run {
                 Twist2::ZERO
             }
         };
-        let yaw = pose.yaw + vel.wz * 0.1;
-        pose = Pose2::new(
-            pose.x + vel.vx * yaw.cos() * 0.1,
-            pose.y + vel.vx * yaw.sin() * 0.1,
-            yaw,
-        );
+        pose = pose.moved_by(vel, 0.1);
         // Never touching the tree or the bush (a 0.35 m robot).
         assert!(
             (pose.x - 3.0).hypot(pose.y - 1.85) > 0.3 + 0.35,

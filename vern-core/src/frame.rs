@@ -150,6 +150,26 @@ impl<F> Pose2<F> {
         self.x.is_finite() && self.y.is_finite() && self.yaw.is_finite()
     }
 
+    /// The pose after driving `twist` (robot frame) for `dt` seconds: turn first, then move
+    /// along the new heading (`yaw += wz dt; x += (vx cos yaw - vy sin yaw) dt; y += (vx sin yaw
+    /// + vy cos yaw) dt`), the model of the planner's rollouts and of PythonRobotics' DWA.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Odom, Pose2, Twist2};
+    /// let p: Pose2<Odom> = Pose2::default().moved_by(Twist2::new(1.0, 0.5, 0.0), 2.0);
+    /// assert_eq!((p.x, p.y), (2.0, 1.0));
+    /// ```
+    pub fn moved_by(self, twist: crate::Twist2, dt: f64) -> Self {
+        let yaw = self.yaw + twist.wz * dt;
+        let (s, c) = yaw.sin_cos();
+        Self::new(
+            self.x + (twist.vx * c - twist.vy * s) * dt,
+            self.y + (twist.vx * s + twist.vy * c) * dt,
+            yaw,
+        )
+    }
+
     /// The transform from the egocentric cost-map frame of a robot at this pose into `F`
     /// (`T^F_C`).
     pub fn costmap_to_frame(self) -> Transform2<Costmap, F> {

@@ -39,7 +39,7 @@ fn wall_with_a_gap_is_crossed_through_the_gap() {
             panic!("frozen at {pose:?} vel {vel:?} {:?}", planner.stats());
         };
         vel = cmd.twist;
-        pose = step(pose, vel, 0.1);
+        pose = pose.moved_by(vel, 0.1);
         assert!(
             min_clearance(pose, &points) > RADIUS,
             "collided at {pose:?}"
@@ -84,7 +84,7 @@ fn wall_without_a_gap_is_never_crossed() {
                 vel = Twist2::ZERO;
             }
         }
-        pose = step(pose, vel, 0.1);
+        pose = pose.moved_by(vel, 0.1);
         assert!(
             min_clearance(pose, &points) > RADIUS,
             "collided at {pose:?}"
@@ -175,7 +175,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
         };
         vel = cmd.twist;
         top = top.max(vel.vx);
-        pose = step(pose, vel, 0.1);
+        pose = pose.moved_by(vel, 0.1);
     }
     (top, pose.x)
 }

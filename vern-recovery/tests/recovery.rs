@@ -67,7 +67,7 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
             RecoveryStep::Command(cmd) => {
                 assert_eq!(cmd.wz, 0.0, "no rotation");
                 assert!(cmd.speed() <= 0.5 + 1e-12);
-                pose = step(pose, cmd, 0.1);
+                pose = pose.moved_by(cmd, 0.1);
             }
             RecoveryStep::Done => {
                 target = Some(pose);
@@ -242,7 +242,7 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
                 Twist2::ZERO
             }
         };
-        let next = step(pose, vel, 0.1);
+        let next = pose.moved_by(vel, 0.1);
         moved += next.position().distance(pose.position());
         pose = next;
         // Its footprint (0.35 m) never reaches the lethal disc.
@@ -283,7 +283,7 @@ fn back_up_follows_the_path_rear_first() {
         match back.step(&req, &memory).unwrap() {
             RecoveryStep::Command(cmd) => {
                 assert!(cmd.vx <= 0.0 && cmd.vy == 0.0 && cmd.wz.abs() <= 0.6);
-                pose = step(pose, cmd, 0.1);
+                pose = pose.moved_by(cmd, 0.1);
             }
             RecoveryStep::Done => break,
             other => panic!("{other:?}"),

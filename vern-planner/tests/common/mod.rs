@@ -27,17 +27,6 @@ pub fn rasterise(
     }
 }
 
-/// Moves a pose by a twist for `dt`: turn first, then move (the planner's own model).
-pub fn step(pose: Pose2<Odom>, t: Twist2, dt: f64) -> Pose2<Odom> {
-    let yaw = pose.yaw + t.wz * dt;
-    let (s, c) = yaw.sin_cos();
-    Pose2::new(
-        pose.x + (t.vx * c - t.vy * s) * dt,
-        pose.y + (t.vx * s + t.vy * c) * dt,
-        yaw,
-    )
-}
-
 /// A straight wall at `x` from `y0` to `y1`, every `res` m, in odom.
 pub fn wall(x: f64, y0: f64, y1: f64, res: f64) -> Vec<(f64, f64)> {
     let n = ((y1 - y0) / res).round() as usize;

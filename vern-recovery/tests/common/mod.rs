@@ -33,17 +33,6 @@ impl World {
     }
 }
 
-/// Moves a pose by a holonomic twist for `dt` (turn first, then move).
-pub fn step(pose: Pose2<Odom>, t: Twist2, dt: f64) -> Pose2<Odom> {
-    let yaw = pose.yaw + t.wz * dt;
-    let (s, c) = yaw.sin_cos();
-    Pose2::new(
-        pose.x + (t.vx * c - t.vy * s) * dt,
-        pose.y + (t.vx * s + t.vy * c) * dt,
-        yaw,
-    )
-}
-
 /// An observation of a robot at `pose` commanded `cmd`.
 pub fn obs(time: f64, pose: Pose2<Odom>, cmd: Twist2) -> vern_recovery::Observation {
     vern_recovery::Observation {
