@@ -218,8 +218,13 @@ impl Slices {
                 });
             }
         }
+        self.sum_into(out.data_mut());
+        Ok(())
+    }
+
+    /// `C_low + C_mid + C_high` into `out`, cell by cell (the caller checked the sizes).
+    fn sum_into(&self, out: &mut [f32]) {
         for (((c, l), m), h) in out
-            .data_mut()
             .iter_mut()
             .zip(self.low.data())
             .zip(self.mid.data())
@@ -227,7 +232,6 @@ impl Slices {
         {
             *c = l + m + h;
         }
-        Ok(())
     }
 
     /// `C_crit` as a new grid.
@@ -243,8 +247,7 @@ impl Slices {
     /// ```
     pub fn crit(&self) -> Grid<f32> {
         let mut out = Grid::new(*self.low.geometry(), 0.0);
-        // Same geometry by construction.
-        let _ = self.crit_into(&mut out);
+        self.sum_into(out.data_mut());
         out
     }
 }

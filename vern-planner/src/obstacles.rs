@@ -270,18 +270,9 @@ fn floor_i64(v: f64) -> i64 {
 /// The cell of `(x, y)`, clamped onto the map, and that cell's centre.
 fn clamped_cell(g: &GridGeometry, x: f64, y: f64) -> (usize, usize, f64, f64) {
     let res = g.resolution();
-    let fc = floor_i64((x - g.origin().x) / res) as f64;
-    let fr = floor_i64((y - g.origin().y) / res) as f64;
-    let col = if fc.is_nan() {
-        0
-    } else {
-        fc.clamp(0.0, (g.width() - 1) as f64) as usize
-    };
-    let row = if fr.is_nan() {
-        0
-    } else {
-        fr.clamp(0.0, (g.height() - 1) as f64) as usize
-    };
+    // NaN floors to 0 and huge values saturate; both are clamped onto the map.
+    let col = floor_i64((x - g.origin().x) / res).clamp(0, g.width() as i64 - 1) as usize;
+    let row = floor_i64((y - g.origin().y) / res).clamp(0, g.height() as i64 - 1) as usize;
     let cx = g.origin().x + (col as f64 + 0.5) * res;
     let cy = g.origin().y + (row as f64 + 0.5) * res;
     (col, row, cx, cy)
