@@ -160,8 +160,12 @@ impl ObstacleField {
             floor_i64((x - g.origin().x) / res),
             floor_i64((y - g.origin().y) / res),
         );
-        for row in (r0 - reach).max(0)..=(r0 + reach).min(g.height() as i64 - 1) {
-            for col in (c0 - reach).max(0)..=(c0 + reach).min(g.width() as i64 - 1) {
+        let rows =
+            r0.saturating_sub(reach).max(0)..=r0.saturating_add(reach).min(g.height() as i64 - 1);
+        for row in rows {
+            let cols = c0.saturating_sub(reach).max(0)
+                ..=c0.saturating_add(reach).min(g.width() as i64 - 1);
+            for col in cols {
                 let i = row as usize * g.width() + col as usize;
                 if self.edt[i] == 0.0 {
                     let cx = g.origin().x + (col as f64 + 0.5) * res;
@@ -264,7 +268,8 @@ fn len(x: f64, y: f64) -> f64 {
 #[inline]
 fn floor_i64(v: f64) -> i64 {
     let t = v as i64;
-    t - ((t as f64) > v) as i64
+    // At i64::MIN (v = -inf or huge) the subtraction must not overflow.
+    t.saturating_sub(((t as f64) > v) as i64)
 }
 
 /// The cell of `(x, y)`, clamped onto the map, and that cell's centre.
@@ -373,6 +378,26 @@ mod tests {
             let fast = edt.dist2(x, y) <= r2 && edt.confirm(x, y, r2);
             assert_eq!(exact, fast, "({x}, {y})");
         }
+    }
+
+    #[test]
+    fn far_and_non_finite_queries_never_panic() {
+        let g = GridGeometry::centered(40, 40, 0.1).unwrap();
+        let mut grid = Grid::new(g, 0.0f32);
+        *grid.get_mut(Cell::new(3, 4)).unwrap() = f32::INFINITY;
+        let (_, edt) = field_both_ways(&grid);
+        for (x, y) in [
+            (f64::NEG_INFINITY, 0.0),
+            (0.0, f64::INFINITY),
+            (f64::NAN, -1e300),
+            (-1e300, 1e300),
+        ] {
+            let d = edt.dist2(x, y);
+            assert!(d >= 0.0 || d.is_nan());
+            let _ = edt.confirm(x, y, 0.1);
+        }
+        assert_eq!(floor_i64(f64::NEG_INFINITY), i64::MIN);
+        assert_eq!(floor_i64(-2.5), -3);
     }
 
     #[test]

@@ -145,6 +145,17 @@ proptest! {
         }
     }
 
+    /// Huge but finite velocities over a map dense enough for the distance transform never
+    /// panic (the window clamps them into V_s).
+    #[test]
+    fn huge_velocities_never_panic(v in prop::array::uniform3(-1e300f64..1e300), holonomic in any::<bool>()) {
+        let cells: Vec<_> = (0..SIDE * SIDE / 3).map(|i| (i * 7 % SIDE, i * 3 % SIDE, 100.0f32)).collect();
+        let map = costmap(&cells);
+        let mut planner = DwaPlanner::new(config(holonomic)).unwrap();
+        let req = PlanRequest { costmap: &map, goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[] };
+        prop_assert!(planner.plan(&req).is_ok());
+    }
+
     /// Malformed input is an error, never a panic; odd but valid input is a plan.
     #[test]
     fn no_panic_on_arbitrary_input(
