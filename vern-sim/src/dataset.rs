@@ -1,0 +1,289 @@
+//! Labelled tiles of the four vegetation classes, rendered from random viewpoints in random
+//! worlds under random light: the training set of the classifier, in the folder-per-class
+//! layout it reads (`root/sparse_grass/*.png`, `dense_grass`, `bush`, `tree`).
+//!
+//! Each tile is a quadrant of a camera image aimed at an object of the wanted class from 0.5
+//! to 4 m away, with the camera's pitch, height and heading varied. A tile is kept when its
+//! [true class](crate::TileTruth::class) is the wanted one and that class covers at least
+//! [`DatasetConfig::min_purity`] of it: tiles are often partly occluded or mixed, as outdoors.
+//!
+//! # Examples
+//! ```
+//! use vern_core::VegetationClass;
+//! use vern_sim::dataset::{DatasetConfig, DatasetGenerator};
+//! let mut tiles = DatasetGenerator::new(DatasetConfig { tile_width: 32, ..DatasetConfig::default() })?;
+//! let tile = tiles.tile(VegetationClass::Bush)?;
+//! assert_eq!(tile.class, VegetationClass::Bush);
+//! assert_eq!((tile.image.width(), tile.image.height()), (32, 24));
+//! # Ok::<(), vern_sim::SimError>(())
+//! ```
+
+use std::path::Path;
+
+use image::RgbImage;
+use vern_core::{Pose2, TileGrid, VegetationClass};
+
+use crate::camera::{Camera, CameraConfig, Light, TileTruth};
+use crate::error::{Result, SimError};
+use crate::rng::SimRng;
+use crate::scenario::Scenario;
+use crate::world::{Object, World};
+
+/// How the tiles are made.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DatasetConfig {
+    /// Tile width, px; tiles are 4:3 like the camera's quadrants (default 96: 96 x 72).
+    pub tile_width: u32,
+    /// Seed of the worlds, viewpoints, light and noise (default 0).
+    pub seed: u64,
+    /// Smallest share of a tile its class must cover (default 0.45).
+    pub min_purity: f64,
+    /// Largest share of sky a tile may show (default 0.25).
+    pub max_sky: f64,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        Self {
+            tile_width: 96,
+            seed: 0,
+            min_purity: 0.45,
+            max_sky: 0.25,
+        }
+    }
+}
+
+/// One labelled tile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tile {
+    /// Its true class.
+    pub class: VegetationClass,
+    /// The pixels.
+    pub image: RgbImage,
+    /// What the tile shows, pixel by pixel.
+    pub truth: TileTruth,
+}
+
+/// Renders labelled tiles on demand.
+#[derive(Clone, Debug)]
+pub struct DatasetGenerator {
+    config: DatasetConfig,
+    camera_base: CameraConfig,
+    rng: SimRng,
+    worlds: Vec<World>,
+    /// Good tiles of other classes seen on the way, kept for later calls.
+    pending: [Vec<Tile>; VegetationClass::COUNT],
+    /// Views rendered, tiles kept.
+    stats: (usize, usize),
+}
+
+/// The views tried for one tile before giving up.
+const MAX_VIEWS: usize = 400;
+
+impl DatasetGenerator {
+    /// A generator with `config`.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidConfig`] for a tile narrower than 8 px or wider than 1024, or
+    /// shares outside `[0, 1]`.
+    pub fn new(config: DatasetConfig) -> Result<Self> {
+        if !(8..=1024).contains(&config.tile_width) {
+            return Err(SimError::InvalidConfig {
+                field: "tile_width",
+                value: config.tile_width as f64,
+                reason: "must lie in [8, 1024]",
+            });
+        }
+        for (f, v) in [
+            ("min_purity", config.min_purity),
+            ("max_sky", config.max_sky),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(SimError::InvalidConfig {
+                    field: f,
+                    value: v,
+                    reason: "must lie in [0, 1]",
+                });
+            }
+        }
+        let w = 2 * config.tile_width;
+        let h = (w * 3 / 4).max(2);
+        Ok(Self {
+            config,
+            camera_base: CameraConfig::default().resized(w, h),
+            rng: SimRng::stream(config.seed, 0xDA7A),
+            worlds: Vec::new(),
+            pending: Default::default(),
+            stats: (0, 0),
+        })
+    }
+
+    /// Views rendered and tiles kept so far.
+    pub fn stats(&self) -> (usize, usize) {
+        self.stats
+    }
+
+    /// A world that holds an object of `class`, and that object's index.
+    fn world_with(&mut self, class: VegetationClass) -> (usize, usize) {
+        loop {
+            // A fresh world one time in four, else one already made.
+            if self.worlds.is_empty() || self.rng.chance(0.25) || self.worlds.len() < 4 {
+                let s = Scenario::ALL[self.rng.below(4)];
+                let mut w = s.generate(self.rng.next_u64());
+                w.look_seed = self.rng.next_u64();
+                self.worlds.push(w);
+                if self.worlds.len() > 64 {
+                    self.worlds.remove(0);
+                }
+            }
+            let wi = self.rng.below(self.worlds.len());
+            let objs: Vec<usize> = self.worlds[wi]
+                .objects
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| o.class() == Some(class))
+                .map(|(i, _)| i)
+                .collect();
+            if !objs.is_empty() {
+                return (wi, objs[self.rng.below(objs.len())]);
+            }
+        }
+    }
+
+    /// The next tile of `class`.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidConfig`] only if no view among many shows the class well enough
+    /// (a `min_purity` near 1 can do that).
+    pub fn tile(&mut self, class: VegetationClass) -> Result<Tile> {
+        if let Some(tile) = self.pending[class.index()].pop() {
+            self.stats.1 += 1;
+            return Ok(tile);
+        }
+        for _ in 0..MAX_VIEWS {
+            let (wi, oi) = self.world_with(class);
+            let world = &self.worlds[wi];
+            let obj = &world.objects[oi];
+            // Aim at the object from a random place around it.
+            let (target, near, far) = match obj {
+                Object::Grass(g) => {
+                    let (c, r) = g.shape.bounding_circle();
+                    let mut p = c;
+                    for _ in 0..20 {
+                        let a = self.rng.uniform(0.0, core::f64::consts::TAU);
+                        let q = [
+                            c[0] + r * self.rng.next_f64().sqrt() * a.cos(),
+                            c[1] + r * self.rng.next_f64().sqrt() * a.sin(),
+                        ];
+                        if g.shape.contains(q[0], q[1]) {
+                            p = q;
+                            break;
+                        }
+                    }
+                    (p, 0.0, 3.0)
+                }
+                Object::Bush(b) => (b.at, b.radius + 0.4, b.radius + 2.0),
+                Object::Tree(t) => (t.at, t.trunk_radius + 0.6, t.trunk_radius + 3.0),
+                Object::Person(p) => (p.at, 1.0, 3.0),
+            };
+            // Pitch: down onto grass and bushes, level or up at trees.
+            let (pitch_lo, pitch_hi) = match obj {
+                Object::Tree(_) => (-25.0, 20.0),
+                Object::Bush(_) => (10.0, 40.0),
+                _ => (0.0, 35.0),
+            };
+            let dist = self.rng.uniform(near, far);
+            let a = self.rng.uniform(0.0, core::f64::consts::TAU);
+            let at = [target[0] + dist * a.cos(), target[1] + dist * a.sin()];
+            if world
+                .nearest_solid(at[0], at[1])
+                .is_some_and(|(_, gap)| gap < 0.5)
+            {
+                continue;
+            }
+            let yaw = (target[1] - at[1]).atan2(target[0] - at[0]) + self.rng.uniform(-0.35, 0.35);
+            let mut cam = self.camera_base;
+            cam.pitch = self.rng.uniform(pitch_lo, pitch_hi).to_radians();
+            cam.position[2] = self.rng.uniform(0.45, 0.9);
+            cam.pixel_noise = self.rng.uniform(1.0, 4.0);
+            let mut camera = Camera::new(cam)?;
+            let light = Light::random(&mut self.rng);
+            let mut noise = SimRng::new(self.rng.next_u64());
+            let frame = camera.render(world, Pose2::new(at[0], at[1], yaw), &light, &mut noise);
+            self.stats.0 += 1;
+            let truths =
+                frame
+                    .tile_truth(&TileGrid::QUADRANTS)
+                    .map_err(|_| SimError::InvalidConfig {
+                        field: "tile_width",
+                        value: self.config.tile_width as f64,
+                        reason: "image smaller than its tiles",
+                    })?;
+            let img = frame.to_image();
+            for (i, t) in truths.iter().enumerate() {
+                let Some(c) = t.class() else { continue };
+                if t.purity() < self.config.min_purity
+                    || t.fraction(crate::world::Surface::Sky) > self.config.max_sky
+                    || self.pending[c.index()].len() >= 4
+                {
+                    continue;
+                }
+                let Ok(Some(r)) = TileGrid::QUADRANTS.tile_rect(i, frame.width, frame.height)
+                else {
+                    continue;
+                };
+                let image =
+                    image::imageops::crop_imm(&img, r.u0, r.v0, r.width(), r.height()).to_image();
+                self.pending[c.index()].push(Tile {
+                    class: c,
+                    image,
+                    truth: *t,
+                });
+            }
+            if let Some(tile) = self.pending[class.index()].pop() {
+                self.stats.1 += 1;
+                return Ok(tile);
+            }
+        }
+        Err(SimError::InvalidConfig {
+            field: "min_purity",
+            value: self.config.min_purity,
+            reason: "no view showed the class well enough",
+        })
+    }
+
+    /// Renders `per_class` tiles of each class and writes them as PNGs under `root`, in a
+    /// folder per class (`root/bush/bush_0000.png`, ...). `progress` is called after each
+    /// tile with the tiles done and the total.
+    ///
+    /// # Errors
+    /// [`SimError::Io`] or [`SimError::Image`] when a folder or file cannot be written; as
+    /// [`DatasetGenerator::tile`].
+    pub fn write(
+        &mut self,
+        root: impl AsRef<Path>,
+        per_class: usize,
+        mut progress: impl FnMut(usize, usize),
+    ) -> Result<()> {
+        let root = root.as_ref();
+        let total = per_class * VegetationClass::COUNT;
+        let mut done = 0;
+        for class in VegetationClass::ALL {
+            let dir = root.join(class.name());
+            std::fs::create_dir_all(&dir).map_err(|source| SimError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+            for k in 0..per_class {
+                let tile = self.tile(class)?;
+                let path = dir.join(format!("{}_{k:04}.png", class.name()));
+                tile.image
+                    .save(&path)
+                    .map_err(|source| SimError::Image { path, source })?;
+                done += 1;
+                progress(done, total);
+            }
+        }
+        Ok(())
+    }
+}
