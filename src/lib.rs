@@ -11,9 +11,11 @@
 //! - [`vern_planner`]: the Dynamic Window Approach over `C_VA`, with cautious limits;
 //! - [`vern_recovery`]: freeze and entrapment detection, safe and unsafe memory, the holonomic
 //!   return to a safe point and its fallbacks;
+//! - [`vern_sim`]: the simulated vegetation world (lidar, camera, legged robot, the paper's
+//!   scenarios, world files, the training-set generator);
 //!
 //! and adds [`demo`], a small deterministic scene with a VLP-16-like lidar for examples and
-//! benches.
+//! benches, and [`progress`], the examples' progress bar.
 //!
 //! # Examples
 //! ```
@@ -28,11 +30,13 @@
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
 pub mod demo;
+pub mod progress;
 
 pub use vern_core;
 pub use vern_costmap;
 pub use vern_planner;
 pub use vern_recovery;
+pub use vern_sim;
 
 /// The README's code, compiled and run as a doc test so that it stays true.
 #[doc = include_str!("../README.md")]
