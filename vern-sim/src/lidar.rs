@@ -287,31 +287,23 @@ impl Lidar {
                 } else {
                     (f64::INFINITY, Surface::Sky)
                 };
-                for &(k, s_enter) in &self.solids {
-                    if s_enter >= hit * ce {
-                        continue;
-                    }
-                    let obj = &world.objects[k as usize];
-                    if let Some(h) = hit_solid(k as usize, obj, origin, d, Layer::Low) {
-                        if h.t < hit {
-                            hit = h.t;
-                            surface = obj.surface();
-                        }
-                    }
-                }
-                if d[2] > 0.0 || origin[2] >= self.canopies.lowest {
-                    for &(k, s_enter) in &self.crowns {
+                let mut nearest = |list: &[(u32, f64)], layer: Layer| {
+                    for &(k, s_enter) in list {
                         if s_enter >= hit * ce {
                             continue;
                         }
                         let obj = &world.objects[k as usize];
-                        if let Some(h) = hit_solid(k as usize, obj, origin, d, Layer::Canopy) {
+                        if let Some(h) = hit_solid(k as usize, obj, origin, d, layer) {
                             if h.t < hit {
                                 hit = h.t;
                                 surface = obj.surface();
                             }
                         }
                     }
+                };
+                nearest(&self.solids, Layer::Low);
+                if d[2] > 0.0 || origin[2] >= self.canopies.lowest {
+                    nearest(&self.crowns, Layer::Canopy);
                 }
                 if ce > 1e-9 {
                     for (iv, &k) in self.intervals.iter().zip(&self.owners) {

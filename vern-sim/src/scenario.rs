@@ -199,14 +199,20 @@ impl Gen {
         let mut tries = 0;
         while self.count_solids() < want && tries < 400 {
             tries += 1;
-            let at = [
-                self.rng.uniform(1.5, g[0] - 1.0),
-                self.rng.uniform(-6.0, 6.0),
-            ];
-            let t = self.tree(at);
-            if self.free(at, t.trunk_radius, 2.2) {
-                self.world.objects.push(Object::Tree(t));
-            }
+            self.scatter_tree();
+        }
+    }
+
+    /// One try at a tree anywhere between start and goal, 2.2 m clear of every solid.
+    fn scatter_tree(&mut self) {
+        let g = self.goal();
+        let at = [
+            self.rng.uniform(1.5, g[0] - 1.0),
+            self.rng.uniform(-6.0, 6.0),
+        ];
+        let t = self.tree(at);
+        if self.free(at, t.trunk_radius, 2.2) {
+            self.world.objects.push(Object::Tree(t));
         }
     }
 
@@ -311,14 +317,7 @@ impl Gen {
         }
         // Trees beyond the band, here and there.
         for _ in 0..self.rng.uniform(2.0, 5.0) as usize {
-            let at = [
-                self.rng.uniform(1.5, g[0] - 1.0),
-                self.rng.uniform(-6.0, 6.0),
-            ];
-            let t = self.tree(at);
-            if self.free(at, t.trunk_radius, 2.2) {
-                self.world.objects.push(Object::Tree(t));
-            }
+            self.scatter_tree();
         }
     }
 }
