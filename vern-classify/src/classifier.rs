@@ -1,0 +1,305 @@
+//! Inference: cached reference embeddings, and the per-tile classification of DESIGN.md
+//! (`V[i][j]`, the class, `d_i`, `kappa_i = exp(-alpha d_i)`), behind vern-core's
+//! [`TileClassifier`] seam.
+
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+use serde_json::{Value, json};
+use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
+
+use crate::arch::Arch;
+use crate::data::preprocess_into;
+use crate::embed::{EmbeddingConfig, EmbeddingNet};
+use crate::error::{ClassifyError, Result};
+use crate::net::MobileNetConfig;
+use crate::params::{ParamStore, read_safetensors, write_safetensors};
+
+/// Reference embeddings with their classes: several images a class, embedded once.
+#[derive(Clone, Debug)]
+pub struct ReferenceSet {
+    embeddings: Tensor,
+    labels: Vec<VegetationClass>,
+}
+
+impl ReferenceSet {
+    /// A reference set of unit embeddings `[R, D]` and their `R` classes.
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] when the counts differ, a class has no reference, or
+    /// the tensor is not 2D.
+    pub fn new(embeddings: Tensor, labels: Vec<VegetationClass>) -> Result<Self> {
+        let dims = embeddings.dims();
+        if dims.len() != 2 || dims[0] != labels.len() {
+            return Err(ClassifyError::References(format!(
+                "{} labels for embeddings of shape {dims:?}",
+                labels.len()
+            )));
+        }
+        for c in VegetationClass::ALL {
+            if !labels.contains(&c) {
+                return Err(ClassifyError::References(format!(
+                    "no reference of class {c}"
+                )));
+            }
+        }
+        Ok(Self { embeddings, labels })
+    }
+
+    /// The embeddings `[R, D]`.
+    pub fn embeddings(&self) -> &Tensor {
+        &self.embeddings
+    }
+
+    /// The classes.
+    pub fn labels(&self) -> &[VegetationClass] {
+        &self.labels
+    }
+
+    /// `V[i][j] = min over references r of class j of ||q_i - r|| / 2`, in `[0, 1]`, for unit
+    /// queries `q` (`[T, D]`).
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] for queries of another dimension.
+    pub fn distances(&self, queries: &Tensor) -> Result<Vec<[f32; VegetationClass::COUNT]>> {
+        let (t, d) = queries.dims2()?;
+        if d != self.embeddings.dim(1)? {
+            return Err(ClassifyError::References(format!(
+                "queries have {d} dimensions, references {}",
+                self.embeddings.dim(1)?
+            )));
+        }
+        // Unit vectors: ||q - r||^2 = 2 - 2 q.r.
+        let cos = queries.matmul(&self.embeddings.t()?)?.to_vec2::<f32>()?;
+        let mut out = vec![[f32::INFINITY; 4]; t];
+        for (row, o) in cos.iter().zip(out.iter_mut()) {
+            for (c, label) in row.iter().zip(&self.labels) {
+                let dist = (2.0 - 2.0 * c).max(0.0).sqrt() / 2.0;
+                let slot = &mut o[label.index()];
+                *slot = slot.min(dist.min(1.0));
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The vegetation classifier: an embedding network and its cached references.
+///
+/// Saved as two files in a folder: `classifier.safetensors` (the network's tensors under
+/// torchvision's names, `embedding.*`, and `references.embeddings` / `references.labels`)
+/// and `classifier.json` (architecture, width, dimension, input size, alpha).
+#[derive(Debug)]
+pub struct VegetationClassifier {
+    ps: ParamStore,
+    net: EmbeddingNet,
+    refs: ReferenceSet,
+    alpha: f32,
+    buf: Vec<f32>,
+}
+
+/// The default confidence sharpness `alpha` of `kappa = exp(-alpha d)`.
+pub const DEFAULT_ALPHA: f32 = 2.0;
+
+impl VegetationClassifier {
+    /// A classifier from a network, its tensors and references.
+    ///
+    /// # Errors
+    /// [`ClassifyError::InvalidConfig`] for an `alpha` that is not finite and positive.
+    pub fn new(ps: ParamStore, net: EmbeddingNet, refs: ReferenceSet, alpha: f32) -> Result<Self> {
+        crate::error::positive("alpha", alpha as f64)?;
+        Ok(Self {
+            ps,
+            net,
+            refs,
+            alpha,
+            buf: Vec::new(),
+        })
+    }
+
+    /// The network.
+    pub fn net(&self) -> &EmbeddingNet {
+        &self.net
+    }
+
+    /// The references.
+    pub fn references(&self) -> &ReferenceSet {
+        &self.refs
+    }
+
+    /// Sets `alpha`.
+    ///
+    /// # Errors
+    /// As [`VegetationClassifier::new`].
+    pub fn set_alpha(&mut self, alpha: f32) -> Result<()> {
+        crate::error::positive("alpha", alpha as f64)?;
+        self.alpha = alpha;
+        Ok(())
+    }
+
+    /// Unit embeddings `[T, D]` of the tiles of `image` (evaluation mode).
+    ///
+    /// # Errors
+    /// [`ClassifyError::Core`] for an image the grid cannot cut; candle's otherwise.
+    pub fn embed_tiles(&mut self, image: RgbImageView<'_>, tiles: TileGrid) -> Result<Tensor> {
+        let s = self.net.config().input_size;
+        let per = 3 * s * s;
+        self.buf.resize(tiles.len() * per, 0.0);
+        for i in 0..tiles.len() {
+            let Some(rect) = tiles.tile_rect(i, image.width(), image.height())? else {
+                continue;
+            };
+            preprocess_into(image, rect, s, &mut self.buf[i * per..(i + 1) * per]);
+        }
+        let x = Tensor::from_slice(&self.buf, (tiles.len(), 3, s, s), self.ps.device())?;
+        self.net.embed(&x, false)
+    }
+
+    /// The classification of each tile: `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`,
+    /// `kappa_i = exp(-alpha d_i)`.
+    ///
+    /// # Errors
+    /// As [`VegetationClassifier::embed_tiles`].
+    pub fn classify_tiles(
+        &mut self,
+        image: RgbImageView<'_>,
+        tiles: TileGrid,
+    ) -> Result<Vec<TileClassification>> {
+        let e = self.embed_tiles(image, tiles)?;
+        let v = self.refs.distances(&e)?;
+        v.iter()
+            .map(|row| {
+                let (j, d) = row
+                    .iter()
+                    .enumerate()
+                    .min_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(j, d)| (j, *d))
+                    .unwrap_or((0, 1.0));
+                let class = VegetationClass::from_index(j).unwrap_or(VegetationClass::SparseGrass);
+                Ok(TileClassification::from_distance(class, d, self.alpha)?)
+            })
+            .collect()
+    }
+
+    /// Writes `classifier.safetensors` and `classifier.json` into `dir`.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Io`] or [`ClassifyError::WeightsFile`] when they cannot be written.
+    pub fn save(&self, dir: impl AsRef<Path>) -> Result<()> {
+        let dir = dir.as_ref();
+        std::fs::create_dir_all(dir).map_err(|source| ClassifyError::Io {
+            path: dir.to_owned(),
+            source,
+        })?;
+        let mut map = self.ps.to_map()?;
+        map.insert(
+            "references.embeddings".into(),
+            self.refs.embeddings.to_device(&Device::Cpu)?,
+        );
+        let labels: Vec<f32> = self.refs.labels.iter().map(|c| c.index() as f32).collect();
+        let n = labels.len();
+        map.insert(
+            "references.labels".into(),
+            Tensor::from_vec(labels, n, &Device::Cpu)?,
+        );
+        write_safetensors(&dir.join("classifier.safetensors"), &map)?;
+        let c = self.net.config();
+        let meta = json!({
+            "format": 1,
+            "arch": c.backbone.arch.name(),
+            "width": c.backbone.width,
+            "bn_momentum": c.backbone.bn_momentum,
+            "dim": c.dim,
+            "input_size": c.input_size,
+            "alpha": self.alpha,
+        });
+        let path = dir.join("classifier.json");
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(&meta).unwrap_or_default() + "\n",
+        )
+        .map_err(|source| ClassifyError::Io { path, source })
+    }
+
+    /// Loads a classifier saved by [`VegetationClassifier::save`] onto `device`.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json`; the
+    /// weights' errors ([`ClassifyError::MissingTensor`], [`ClassifyError::ShapeMismatch`],
+    /// [`ClassifyError::WeightsFile`]); [`ClassifyError::References`] for a reference set
+    /// that lacks a class.
+    pub fn load(dir: impl AsRef<Path>, device: &Device) -> Result<Self> {
+        let dir = dir.as_ref();
+        let jpath = dir.join("classifier.json");
+        let bad = |reason: String| ClassifyError::Checkpoint {
+            path: jpath.clone(),
+            reason,
+        };
+        let text = std::fs::read_to_string(&jpath).map_err(|e| bad(e.to_string()))?;
+        let meta: Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let config = embedding_config_from_json(&meta).map_err(bad)?;
+        let alpha = meta["alpha"].as_f64().unwrap_or(DEFAULT_ALPHA as f64) as f32;
+        let mut ps = ParamStore::new(device, 0);
+        let net = EmbeddingNet::new(config, &mut ps)?;
+        let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
+        ps.load_from(&tensors, "")?;
+        let emb = tensors
+            .get("references.embeddings")
+            .ok_or_else(|| ClassifyError::MissingTensor {
+                name: "references.embeddings".into(),
+                expected: vec![0, config.dim],
+            })?
+            .clone();
+        let labels = tensors
+            .get("references.labels")
+            .ok_or_else(|| ClassifyError::MissingTensor {
+                name: "references.labels".into(),
+                expected: vec![emb.dim(0).unwrap_or(0)],
+            })?
+            .to_vec1::<f32>()?
+            .into_iter()
+            .map(|v| {
+                VegetationClass::from_index(v as usize)
+                    .ok_or_else(|| ClassifyError::References(format!("bad class index {v}")))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let refs = ReferenceSet::new(emb, labels)?;
+        Self::new(ps, net, refs, alpha)
+    }
+}
+
+/// The embedding configuration in a `classifier.json` or `checkpoint.json`.
+pub(crate) fn embedding_config_from_json(meta: &Value) -> Result<EmbeddingConfig, String> {
+    let arch = meta["arch"]
+        .as_str()
+        .and_then(Arch::parse)
+        .ok_or("arch: missing or not small/large")?;
+    let width = meta["width"].as_f64().ok_or("width: missing")?;
+    let dim = meta["dim"].as_u64().ok_or("dim: missing")? as usize;
+    let input_size = meta["input_size"].as_u64().ok_or("input_size: missing")? as usize;
+    Ok(EmbeddingConfig {
+        backbone: MobileNetConfig {
+            arch,
+            width,
+            num_classes: None,
+            bn_momentum: meta["bn_momentum"].as_f64().unwrap_or(0.1),
+        },
+        dim,
+        input_size,
+    })
+}
+
+impl TileClassifier for VegetationClassifier {
+    fn classify_into(
+        &mut self,
+        image: RgbImageView<'_>,
+        tiles: TileGrid,
+        out: &mut Vec<TileClassification>,
+    ) -> vern_core::Result<()> {
+        out.clear();
+        let r = self
+            .classify_tiles(image, tiles)
+            .map_err(vern_core::Error::component)?;
+        out.extend(r);
+        Ok(())
+    }
+}

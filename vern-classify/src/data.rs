@@ -1,0 +1,218 @@
+//! Datasets in a folder per class, and the preprocessing every image goes through: resized
+//! (bilinear) to a square input and normalised with ImageNet's mean and deviation, as
+//! torchvision's pretrained MobileNetV3 expects.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Tensor};
+use vern_core::{PixelRect, RgbImageView, VegetationClass};
+
+use crate::error::{ClassifyError, Result};
+use crate::rng::Rng;
+
+/// ImageNet's per-channel mean (RGB).
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// ImageNet's per-channel standard deviation (RGB).
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Resizes the rectangle `rect` of `image` to `size x size` (bilinear, pixel centres as
+/// PyTorch's `align_corners=False`) and writes it normalised, channel-major, into `out`
+/// (`3 * size * size` floats).
+pub fn preprocess_into(image: RgbImageView<'_>, rect: PixelRect, size: usize, out: &mut [f32]) {
+    let (w, h) = (rect.width().max(1) as f32, rect.height().max(1) as f32);
+    let data = image.data();
+    let stride = image.width() as usize * 3;
+    let (sx, sy) = (w / size as f32, h / size as f32);
+    let plane = size * size;
+    for oy in 0..size {
+        let fy = ((oy as f32 + 0.5) * sy - 0.5).clamp(0.0, h - 1.0);
+        let y0 = fy.floor() as usize;
+        let y1 = (y0 + 1).min(h as usize - 1);
+        let ty = fy - y0 as f32;
+        for ox in 0..size {
+            let fx = ((ox as f32 + 0.5) * sx - 0.5).clamp(0.0, w - 1.0);
+            let x0 = fx.floor() as usize;
+            let x1 = (x0 + 1).min(w as usize - 1);
+            let tx = fx - x0 as f32;
+            let at = |x: usize, y: usize, c: usize| {
+                data[(rect.v0 as usize + y) * stride + (rect.u0 as usize + x) * 3 + c] as f32
+            };
+            for c in 0..3 {
+                let top = at(x0, y0, c) * (1.0 - tx) + at(x1, y0, c) * tx;
+                let bot = at(x0, y1, c) * (1.0 - tx) + at(x1, y1, c) * tx;
+                let v = (top * (1.0 - ty) + bot * ty) / 255.0;
+                out[c * plane + oy * size + ox] = (v - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+            }
+        }
+    }
+}
+
+/// An image file and its class.
+pub type LabelledFile = (VegetationClass, PathBuf);
+
+/// A dataset on disk: `root/sparse_grass/*.png`, `root/dense_grass`, `root/bush`,
+/// `root/tree` (PNG or JPEG), files sorted by name.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FolderDataset {
+    root: PathBuf,
+    files: Vec<(VegetationClass, PathBuf)>,
+}
+
+impl FolderDataset {
+    /// Lists the images under `root`.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Dataset`] when a class folder is missing or holds no image.
+    pub fn open(root: impl AsRef<Path>) -> Result<Self> {
+        let root = root.as_ref().to_owned();
+        let mut files = Vec::new();
+        for class in VegetationClass::ALL {
+            let dir = root.join(class.name());
+            let entries = std::fs::read_dir(&dir).map_err(|e| ClassifyError::Dataset {
+                root: root.clone(),
+                reason: format!("class folder {}: {e}", dir.display()),
+            })?;
+            let mut found: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                        matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")
+                    })
+                })
+                .collect();
+            if found.is_empty() {
+                return Err(ClassifyError::Dataset {
+                    root: root.clone(),
+                    reason: format!("class folder {} holds no PNG or JPEG image", dir.display()),
+                });
+            }
+            found.sort();
+            files.extend(found.into_iter().map(|p| (class, p)));
+        }
+        Ok(Self { root, files })
+    }
+
+    /// The root folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Every image, with its class.
+    pub fn files(&self) -> &[(VegetationClass, PathBuf)] {
+        &self.files
+    }
+
+    /// Splits the files into training and validation, `val_fraction` of each class to
+    /// validation (at least one image of each class stays for training), shuffled by
+    /// `seed`.
+    pub fn split(&self, val_fraction: f64, seed: u64) -> (Vec<LabelledFile>, Vec<LabelledFile>) {
+        let mut rng = Rng::new(seed);
+        let (mut train, mut val) = (Vec::new(), Vec::new());
+        for class in VegetationClass::ALL {
+            let mut of: Vec<_> = self
+                .files
+                .iter()
+                .filter(|(c, _)| *c == class)
+                .cloned()
+                .collect();
+            rng.shuffle(&mut of);
+            let n_val = ((of.len() as f64 * val_fraction.clamp(0.0, 1.0)).round() as usize)
+                .min(of.len() - 1);
+            val.extend(of.drain(..n_val));
+            train.extend(of);
+        }
+        (train, val)
+    }
+}
+
+/// Images decoded and preprocessed into memory.
+#[derive(Clone, Debug)]
+pub struct ImageSet {
+    /// Input size, px.
+    pub size: usize,
+    /// `3 * size * size` floats an image, back to back.
+    pub pixels: Vec<f32>,
+    /// Each image's class.
+    pub labels: Vec<VegetationClass>,
+    /// Files that could not be read or decoded, skipped.
+    pub skipped: Vec<(PathBuf, String)>,
+}
+
+impl ImageSet {
+    /// Decodes and preprocesses `files`; unreadable ones are skipped and listed in
+    /// [`ImageSet::skipped`].
+    pub fn load(files: &[(VegetationClass, PathBuf)], size: usize) -> Self {
+        let per = 3 * size * size;
+        let mut set = Self {
+            size,
+            pixels: Vec::with_capacity(files.len() * per),
+            labels: Vec::with_capacity(files.len()),
+            skipped: Vec::new(),
+        };
+        for (class, path) in files {
+            match image::open(path) {
+                Ok(img) => {
+                    let rgb = img.to_rgb8();
+                    let (w, h) = rgb.dimensions();
+                    let Ok(view) = RgbImageView::new(w, h, rgb.as_raw()) else {
+                        set.skipped.push((path.clone(), "empty image".into()));
+                        continue;
+                    };
+                    let start = set.pixels.len();
+                    set.pixels.resize(start + per, 0.0);
+                    let rect = PixelRect {
+                        u0: 0,
+                        v0: 0,
+                        u1: w,
+                        v1: h,
+                    };
+                    preprocess_into(view, rect, size, &mut set.pixels[start..]);
+                    set.labels.push(*class);
+                }
+                Err(e) => set.skipped.push((path.clone(), e.to_string())),
+            }
+        }
+        set
+    }
+
+    /// Number of images.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// `true` when no image loaded.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+
+    /// The indices of the images of each class.
+    pub fn by_class(&self) -> [Vec<usize>; VegetationClass::COUNT] {
+        let mut out: [Vec<usize>; 4] = Default::default();
+        for (i, c) in self.labels.iter().enumerate() {
+            out[c.index()].push(i);
+        }
+        out
+    }
+
+    /// A batch `[n, 3, S, S]` of the images `idx`, each flipped left to right where `flip`
+    /// says so.
+    ///
+    /// # Errors
+    /// candle's, only for an out-of-memory.
+    pub fn batch(&self, idx: &[usize], flip: &[bool], device: &Device) -> Result<Tensor> {
+        let s = self.size;
+        let per = 3 * s * s;
+        let mut data = Vec::with_capacity(idx.len() * per);
+        for (k, &i) in idx.iter().enumerate() {
+            let img = &self.pixels[i * per..(i + 1) * per];
+            if flip.get(k).copied().unwrap_or(false) {
+                for row in img.chunks_exact(s) {
+                    data.extend(row.iter().rev());
+                }
+            } else {
+                data.extend_from_slice(img);
+            }
+        }
+        Ok(Tensor::from_vec(data, (idx.len(), 3, s, s), device)?)
+    }
+}

@@ -1,0 +1,134 @@
+//! The siamese embedding: MobileNetV3's pooled features, a linear projection to `D`
+//! dimensions, L2 normalisation; and the contrastive loss of the design.
+
+use candle_core::{D, Tensor};
+
+use crate::error::{ClassifyError, Result};
+use crate::net::{Linear, MobileNetConfig, MobileNetV3, l2_normalize};
+use crate::params::ParamStore;
+
+/// The embedding network's configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EmbeddingConfig {
+    /// The backbone (its `num_classes` is ignored: the embedding uses no head). Default:
+    /// Small at width 0.5, batch-norm momentum 0.1.
+    pub backbone: MobileNetConfig,
+    /// Embedding dimension `D` (default 64).
+    pub dim: usize,
+    /// Square input size, px (default 64; the paper's images are larger, 224 is
+    /// MobileNetV3's usual size).
+    pub input_size: usize,
+}
+
+impl Default for EmbeddingConfig {
+    fn default() -> Self {
+        Self {
+            backbone: MobileNetConfig {
+                width: 0.5,
+                bn_momentum: 0.1,
+                ..MobileNetConfig::default()
+            },
+            dim: 64,
+            input_size: 64,
+        }
+    }
+}
+
+/// One network applied to both images of a pair: `f(x) = normalize(W pool(backbone(x)) + b)`.
+///
+/// Its tensors are the backbone's, under torchvision's names (`features.N...`), and the
+/// projection's, `embedding.weight` and `embedding.bias`.
+#[derive(Clone, Debug)]
+pub struct EmbeddingNet {
+    config: EmbeddingConfig,
+    backbone: MobileNetV3,
+    proj: Linear,
+}
+
+impl EmbeddingNet {
+    /// Builds the network in `ps`.
+    ///
+    /// # Errors
+    /// [`ClassifyError::InvalidConfig`] for a zero dimension, an input under 32 px, or a bad
+    /// backbone.
+    pub fn new(config: EmbeddingConfig, ps: &mut ParamStore) -> Result<Self> {
+        if config.dim == 0 {
+            return Err(ClassifyError::InvalidConfig {
+                field: "dim",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        if config.input_size < 32 {
+            return Err(ClassifyError::InvalidConfig {
+                field: "input_size",
+                value: config.input_size as f64,
+                reason: "must be at least 32",
+            });
+        }
+        let backbone = MobileNetV3::new(
+            MobileNetConfig {
+                num_classes: None,
+                ..config.backbone
+            },
+            ps,
+            "",
+        )?;
+        let fd = backbone.feature_dim();
+        let std = (1.0 / fd as f64).sqrt() as f32;
+        let proj = Linear::new(ps, "embedding", fd, config.dim, std)?;
+        Ok(Self {
+            config,
+            backbone,
+            proj,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EmbeddingConfig {
+        &self.config
+    }
+
+    /// The backbone.
+    pub fn backbone(&self) -> &MobileNetV3 {
+        &self.backbone
+    }
+
+    /// Unit-length embeddings `[N, D]` of a batch `[N, 3, S, S]`.
+    ///
+    /// # Errors
+    /// As [`MobileNetV3::forward`].
+    pub fn embed(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let f = self.backbone.forward(x, train)?.features;
+        l2_normalize(&self.proj.forward(&f)?)
+    }
+}
+
+/// Euclidean distances between the rows of `a` and `b` (`[N, D]` each): `[N]`, in `[0, 2]`
+/// for unit vectors. A tiny epsilon keeps the gradient finite at 0.
+pub fn pair_distance(a: &Tensor, b: &Tensor) -> Result<Tensor> {
+    Ok(((a - b)?.sqr()?.sum(D::Minus1)? + 1e-12)?.sqrt()?)
+}
+
+/// The contrastive loss `mean(y d^2 + (1 - y) max(margin - d, 0)^2)` of distances `d` and
+/// labels `y` (1 for a pair of one class, 0 otherwise).
+///
+/// # Examples
+/// ```
+/// use candle_core::{Device, Tensor};
+/// let d = Tensor::new(&[0.5f32, 0.5], &Device::Cpu)?;
+/// let y = Tensor::new(&[1f32, 0.], &Device::Cpu)?;
+/// // (0.25 + (1 - 0.5)^2) / 2
+/// let j = vern_classify::contrastive_loss(&d, &y, 1.0)?.to_scalar::<f32>()?;
+/// assert!((j - 0.25).abs() < 1e-6);
+/// # Ok::<(), vern_classify::ClassifyError>(())
+/// ```
+///
+/// # Errors
+/// candle's, for tensors of different shapes.
+pub fn contrastive_loss(d: &Tensor, y: &Tensor, margin: f64) -> Result<Tensor> {
+    let same = (y * d.sqr()?)?;
+    let gap = (d.neg()? + margin)?.relu()?.sqr()?;
+    let diff = (y.neg()? + 1.0)?.mul(&gap)?;
+    Ok((same + diff)?.mean_all()?)
+}

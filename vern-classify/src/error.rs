@@ -1,0 +1,104 @@
+//! The classifier's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in vern-classify.
+#[derive(Debug, thiserror::Error)]
+pub enum ClassifyError {
+    /// A configuration value breaks its constraint.
+    #[error("invalid configuration: {field} = {value}: {reason}")]
+    InvalidConfig {
+        /// The field, by name.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must satisfy.
+        reason: &'static str,
+    },
+    /// A weights file lacks a tensor the network needs.
+    #[error("weights: missing tensor {name} (expected shape {expected:?})")]
+    MissingTensor {
+        /// The tensor's name, as torchvision's state_dict spells it.
+        name: String,
+        /// The shape the network expects.
+        expected: Vec<usize>,
+    },
+    /// A tensor of a weights file has the wrong shape.
+    #[error("weights: tensor {name} has shape {got:?}, the network expects {expected:?}")]
+    ShapeMismatch {
+        /// The tensor's name.
+        name: String,
+        /// The shape the network expects.
+        expected: Vec<usize>,
+        /// The shape in the file.
+        got: Vec<usize>,
+    },
+    /// A weights or checkpoint file is not a readable safetensors file (truncated, not
+    /// safetensors, unreadable).
+    #[error("{}: not a readable safetensors file: {reason}", .path.display())]
+    WeightsFile {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
+    /// A checkpoint's JSON is missing, malformed or inconsistent with its weights.
+    #[error("{}: bad checkpoint metadata: {reason}", .path.display())]
+    Checkpoint {
+        /// The JSON file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A dataset folder cannot be used (missing class folders, too few images).
+    #[error("dataset {}: {reason}", .root.display())]
+    Dataset {
+        /// The dataset's root folder.
+        root: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An image could not be read or decoded.
+    #[error("image {}: {source}", .path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        source: image::ImageError,
+    },
+    /// A file could not be read or written.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The reference set is empty for a class, or holds embeddings of another dimension.
+    #[error("references: {0}")]
+    References(String),
+    /// An input tensor or image of the wrong shape.
+    #[error("input: {0}")]
+    Input(String),
+    /// An error of the tensor library.
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+    /// An error of vern-core (an image the tile grid cannot cut).
+    #[error(transparent)]
+    Core(#[from] vern_core::Error),
+}
+
+/// `Result` with [`ClassifyError`].
+pub type Result<T, E = ClassifyError> = core::result::Result<T, E>;
+
+impl From<vern_core::ConfigViolation> for ClassifyError {
+    fn from(v: vern_core::ConfigViolation) -> Self {
+        ClassifyError::InvalidConfig {
+            field: v.field,
+            value: v.value,
+            reason: v.reason,
+        }
+    }
+}
+
+pub(crate) use vern_core::require_positive as positive;

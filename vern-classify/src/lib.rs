@@ -1,0 +1,75 @@
+//! # vern-classify
+//!
+//! The few-shot vegetation classifier of VERN-rs (the VERN paper's "Vegetation
+//! Classification"): image tiles are embedded by a siamese MobileNetV3 and classified by
+//! their distance to cached references of the four classes (sparse grass, dense grass,
+//! bush, tree).
+//!
+//! - [`MobileNetV3`] ([`MobileNetConfig`], [`Arch`], [`Layout`]): torchvision's
+//!   `mobilenet_v3_small` / `mobilenet_v3_large`, any width multiplier and input size, batch
+//!   norm with torchvision's eps 1e-3; its tensors carry torchvision's state_dict names
+//!   (`features.N.block.M...`), so [`ParamStore::load_from`] takes a converted torchvision
+//!   checkpoint; a missing tensor or a wrong shape is an error that names it.
+//! - [`EmbeddingNet`]: backbone, global pooling, a linear projection to `D` dimensions, L2
+//!   normalisation; [`contrastive_loss`] `y d^2 + (1 - y) max(margin - d, 0)^2`.
+//! - [`Trainer`] ([`TrainConfig`], [`FolderDataset`], [`AdamW`], [`Metrics`]): balanced
+//!   seeded pairs from `root/<class>/*.png`, batch norm in training mode, a validation split,
+//!   checkpoints that resume exactly, accuracy, macro F1 and the confusion matrix.
+//! - [`VegetationClassifier`] ([`ReferenceSet`]): per frame, each tile resized and
+//!   normalised, embedded in one batch, `V[i][j] = min_r ||q_i - r|| / 2` over the references
+//!   of class `j`, `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`, `kappa_i = exp(-alpha d_i)`;
+//!   it implements [`vern_core::TileClassifier`].
+//!
+//! Depthwise convolutions run as one custom operation with its backward pass (candle runs a
+//! grouped convolution as one convolution a group), 1 x 1 convolutions as one matrix
+//! product. Set `RAYON_NUM_THREADS` before the first tensor operation: candle reads it before
+//! every CPU matrix product and, unset, works the thread count out from the system each time.
+//!
+//! # Examples
+//! ```
+//! use vern_classify::candle_core::{Device, Tensor};
+//! use vern_classify::{Arch, EmbeddingConfig, EmbeddingNet, MobileNetConfig, ParamStore};
+//!
+//! let mut ps = ParamStore::new(&Device::Cpu, 0);
+//! let config = EmbeddingConfig {
+//!     backbone: MobileNetConfig { arch: Arch::Small, width: 0.25, ..MobileNetConfig::default() },
+//!     dim: 16,
+//!     input_size: 32,
+//! };
+//! let net = EmbeddingNet::new(config, &mut ps)?;
+//! let x = Tensor::zeros((2, 3, 32, 32), vern_classify::candle_core::DType::F32, &Device::Cpu)?;
+//! let e = net.embed(&x, false)?;
+//! assert_eq!(e.dims(), &[2, 16]);
+//! # Ok::<(), vern_classify::ClassifyError>(())
+//! ```
+//!
+//! # Features
+//! - `cuda`: candle's CUDA backend (the depthwise convolution then runs as candle's grouped
+//!   convolution).
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+mod arch;
+mod classifier;
+mod data;
+mod embed;
+mod error;
+mod metrics;
+mod net;
+mod ops;
+mod params;
+mod rng;
+mod train;
+
+pub use arch::{Arch, BlockSpec, Layout, make_divisible};
+pub use candle_core;
+pub use classifier::{DEFAULT_ALPHA, ReferenceSet, VegetationClassifier};
+pub use data::{
+    FolderDataset, IMAGENET_MEAN, IMAGENET_STD, ImageSet, LabelledFile, preprocess_into,
+};
+pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
+pub use error::{ClassifyError, Result};
+pub use metrics::Metrics;
+pub use net::{BN_EPS, BN_MOMENTUM, MobileNetConfig, MobileNetOutput, MobileNetV3};
+pub use params::{ParamKind, ParamStore, read_safetensors, write_safetensors};
+pub use train::{AdamW, EpochReport, TrainConfig, Trainer};

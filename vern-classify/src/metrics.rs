@@ -1,0 +1,91 @@
+//! Accuracy, macro F-score and the confusion matrix of a four-class prediction.
+
+use core::fmt;
+
+use vern_core::VegetationClass;
+
+/// Classification quality on a labelled set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Metrics {
+    /// Correct predictions over all.
+    pub accuracy: f64,
+    /// The mean over the four classes of each class's F1 (a class never predicted nor
+    /// present counts as 1).
+    pub macro_f1: f64,
+    /// `confusion[true][predicted]`, class indices in the paper's order.
+    pub confusion: [[usize; VegetationClass::COUNT]; VegetationClass::COUNT],
+}
+
+impl Metrics {
+    /// The metrics of `(truth, prediction)` pairs.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::VegetationClass::*;
+    /// let m = vern_classify::Metrics::from_pairs([(Bush, Bush), (Tree, Tree), (Tree, Bush), (SparseGrass, SparseGrass)]);
+    /// assert_eq!(m.accuracy, 0.75);
+    /// assert_eq!(m.confusion[3][2], 1);
+    /// ```
+    pub fn from_pairs(pairs: impl IntoIterator<Item = (VegetationClass, VegetationClass)>) -> Self {
+        let mut confusion = [[0usize; 4]; 4];
+        let mut n = 0;
+        for (t, p) in pairs {
+            confusion[t.index()][p.index()] += 1;
+            n += 1;
+        }
+        let correct: usize = (0..4).map(|i| confusion[i][i]).sum();
+        let f1 = |c: usize| {
+            let tp = confusion[c][c] as f64;
+            let fp: f64 = (0..4)
+                .filter(|&t| t != c)
+                .map(|t| confusion[t][c] as f64)
+                .sum();
+            let fneg: f64 = (0..4)
+                .filter(|&p| p != c)
+                .map(|p| confusion[c][p] as f64)
+                .sum();
+            if tp + fp + fneg == 0.0 {
+                1.0
+            } else {
+                2.0 * tp / (2.0 * tp + fp + fneg)
+            }
+        };
+        Self {
+            accuracy: if n == 0 {
+                0.0
+            } else {
+                correct as f64 / n as f64
+            },
+            macro_f1: (0..4).map(f1).sum::<f64>() / 4.0,
+            confusion,
+        }
+    }
+}
+
+impl fmt::Display for Metrics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "accuracy {:.3}, macro F1 {:.3}",
+            self.accuracy, self.macro_f1
+        )?;
+        writeln!(
+            f,
+            "| true \\ predicted | sparse_grass | dense_grass | bush | tree |"
+        )?;
+        writeln!(f, "| --- | --- | --- | --- | --- |")?;
+        for c in VegetationClass::ALL {
+            let row = self.confusion[c.index()];
+            writeln!(
+                f,
+                "| {} | {} | {} | {} | {} |",
+                c.name(),
+                row[0],
+                row[1],
+                row[2],
+                row[3]
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,515 @@
+//! MobileNetV3 on candle, laid out and named as torchvision's `mobilenet_v3_small` and
+//! `mobilenet_v3_large` (`features.N.block.M...`, `classifier.K...`).
+
+use candle_core::{D, Tensor, Var};
+
+use crate::arch::{Arch, BlockSpec, Layout};
+use crate::error::{ClassifyError, Result};
+use crate::ops;
+use crate::params::{Init, ParamKind, ParamStore};
+
+/// torchvision's batch-norm epsilon for MobileNetV3.
+pub const BN_EPS: f64 = 1e-3;
+/// torchvision's batch-norm momentum for MobileNetV3 (PyTorch's convention: the weight of
+/// the new batch's statistic), the default of [`MobileNetConfig::bn_momentum`].
+pub const BN_MOMENTUM: f64 = 0.01;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Act {
+    None,
+    Relu,
+    HardSwish,
+}
+
+impl Act {
+    fn apply(self, x: &Tensor) -> Result<Tensor> {
+        Ok(match self {
+            Act::None => x.clone(),
+            Act::Relu => x.relu()?,
+            Act::HardSwish => ops::hard_swish(x)?,
+        })
+    }
+}
+
+/// A 2D convolution without bias (the convolutions of Conv2dNormActivation), or with one
+/// (the squeeze-and-excitation's).
+#[derive(Clone, Debug)]
+pub(crate) struct Conv {
+    w: Var,
+    b: Option<Var>,
+    stride: usize,
+    pad: usize,
+    groups: usize,
+    cout: usize,
+}
+
+impl Conv {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        ps: &mut ParamStore,
+        name: &str,
+        cin: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        groups: usize,
+        bias: bool,
+    ) -> Result<Self> {
+        // torchvision: kaiming_normal_(mode="fan_out"), fan_out = cout * k * k.
+        let std = (2.0 / (cout * k * k) as f64).sqrt() as f32;
+        let w = ps.get(
+            &format!("{name}.weight"),
+            &[cout, cin / groups, k, k],
+            Init::Normal(std),
+            ParamKind::Trainable,
+        )?;
+        let b = if bias {
+            Some(ps.get(
+                &format!("{name}.bias"),
+                &[cout],
+                Init::Const(0.0),
+                ParamKind::Trainable,
+            )?)
+        } else {
+            None
+        };
+        Ok(Self {
+            w,
+            b,
+            stride,
+            pad: (k - 1) / 2,
+            groups,
+            cout,
+        })
+    }
+
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let w = self.w.as_tensor();
+        let (k, cin_g) = (w.dim(2)?, w.dim(1)?);
+        let y = if self.groups > 1 && cin_g == 1 && self.groups == self.cout {
+            ops::depthwise_conv2d(x, w, self.stride, self.pad)?
+        } else if k == 1 && self.stride == 1 && self.groups == 1 {
+            ops::pointwise_conv(x, w)?
+        } else {
+            x.conv2d(w, self.pad, self.stride, 1, self.groups)?
+        };
+        Ok(match &self.b {
+            Some(b) => y.broadcast_add(&b.as_tensor().reshape((1, self.cout, 1, 1))?)?,
+            None => y,
+        })
+    }
+}
+
+/// Batch norm with running statistics, as PyTorch computes them.
+#[derive(Clone, Debug)]
+pub(crate) struct BatchNorm {
+    weight: Var,
+    bias: Var,
+    mean: Var,
+    var: Var,
+    c: usize,
+    momentum: f64,
+}
+
+impl BatchNorm {
+    fn new(ps: &mut ParamStore, name: &str, c: usize, momentum: f64) -> Result<Self> {
+        let t = ParamKind::Trainable;
+        let b = ParamKind::Buffer;
+        Ok(Self {
+            weight: ps.get(&format!("{name}.weight"), &[c], Init::Const(1.0), t)?,
+            bias: ps.get(&format!("{name}.bias"), &[c], Init::Const(0.0), t)?,
+            mean: ps.get(&format!("{name}.running_mean"), &[c], Init::Const(0.0), b)?,
+            var: ps.get(&format!("{name}.running_var"), &[c], Init::Const(1.0), b)?,
+            c,
+            momentum,
+        })
+    }
+
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let shape = (1, self.c, 1, 1);
+        let w = self.weight.as_tensor().reshape(shape)?;
+        let b = self.bias.as_tensor().reshape(shape)?;
+        if train {
+            let (n, _, h, wd) = x.dims4()?;
+            let count = (n * h * wd) as f64;
+            let mean = x.mean_keepdim((0, 2, 3))?;
+            let centred = x.broadcast_sub(&mean)?;
+            let var = centred.sqr()?.mean_keepdim((0, 2, 3))?;
+            // Running statistics: PyTorch keeps the unbiased variance.
+            let m = self.momentum;
+            let unbias = if count > 1.0 {
+                count / (count - 1.0)
+            } else {
+                1.0
+            };
+            let new_mean =
+                ((self.mean.as_tensor() * (1.0 - m))? + (mean.detach().flatten_all()? * m)?)?;
+            let new_var = ((self.var.as_tensor() * (1.0 - m))?
+                + (var.detach().flatten_all()? * (m * unbias))?)?;
+            self.mean.set(&new_mean)?;
+            self.var.set(&new_var)?;
+            let inv = (var + BN_EPS)?.sqrt()?.recip()?;
+            Ok(centred
+                .broadcast_mul(&inv)?
+                .broadcast_mul(&w)?
+                .broadcast_add(&b)?)
+        } else {
+            // Folded: y = x * scale + shift.
+            let scale = (self.var.as_tensor() + BN_EPS)?.sqrt()?.recip()?;
+            let scale = (scale * self.weight.as_tensor())?;
+            let shift = (self.bias.as_tensor() - (self.mean.as_tensor() * &scale)?)?;
+            Ok(x.broadcast_mul(&scale.reshape(shape)?)?
+                .broadcast_add(&shift.reshape(shape)?)?)
+        }
+    }
+}
+
+/// torchvision's Conv2dNormActivation: convolution, batch norm, activation.
+#[derive(Clone, Debug)]
+pub(crate) struct ConvBnAct {
+    conv: Conv,
+    bn: BatchNorm,
+    act: Act,
+}
+
+impl ConvBnAct {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        ps: &mut ParamStore,
+        name: &str,
+        cin: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        groups: usize,
+        act: Act,
+        momentum: f64,
+    ) -> Result<Self> {
+        Ok(Self {
+            conv: Conv::new(
+                ps,
+                &format!("{name}.0"),
+                cin,
+                cout,
+                k,
+                stride,
+                groups,
+                false,
+            )?,
+            bn: BatchNorm::new(ps, &format!("{name}.1"), cout, momentum)?,
+            act,
+        })
+    }
+
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let y = self.conv.forward(x)?;
+        let y = self.bn.forward(&y, train)?;
+        self.act.apply(&y)
+    }
+}
+
+/// Squeeze-and-excitation with a hard-sigmoid gate.
+#[derive(Clone, Debug)]
+struct SqueezeExcite {
+    fc1: Conv,
+    fc2: Conv,
+}
+
+impl SqueezeExcite {
+    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let s = x.mean_keepdim((2, 3))?;
+        let s = self.fc1.forward(&s)?.relu()?;
+        let s = ops::hard_sigmoid(&self.fc2.forward(&s)?)?;
+        Ok(x.broadcast_mul(&s)?)
+    }
+}
+
+#[derive(Clone, Debug)]
+struct InvertedResidual {
+    expand: Option<ConvBnAct>,
+    depthwise: ConvBnAct,
+    se: Option<SqueezeExcite>,
+    project: ConvBnAct,
+    residual: bool,
+}
+
+impl InvertedResidual {
+    fn new(ps: &mut ParamStore, name: &str, s: &BlockSpec, m: f64) -> Result<Self> {
+        let act = if s.hard_swish {
+            Act::HardSwish
+        } else {
+            Act::Relu
+        };
+        let mut k = 0;
+        let next = |k: &mut usize| {
+            let n = format!("{name}.block.{k}");
+            *k += 1;
+            n
+        };
+        let expand = if s.expanded != s.input {
+            Some(ConvBnAct::new(
+                ps,
+                &next(&mut k),
+                s.input,
+                s.expanded,
+                1,
+                1,
+                1,
+                act,
+                m,
+            )?)
+        } else {
+            None
+        };
+        let dw_name = next(&mut k);
+        let depthwise = ConvBnAct::new(
+            ps, &dw_name, s.expanded, s.expanded, s.kernel, s.stride, s.expanded, act, m,
+        )?;
+        let se = if s.se {
+            let n = next(&mut k);
+            let sq = s.squeeze();
+            Some(SqueezeExcite {
+                fc1: Conv::new(ps, &format!("{n}.fc1"), s.expanded, sq, 1, 1, 1, true)?,
+                fc2: Conv::new(ps, &format!("{n}.fc2"), sq, s.expanded, 1, 1, 1, true)?,
+            })
+        } else {
+            None
+        };
+        let project = ConvBnAct::new(
+            ps,
+            &next(&mut k),
+            s.expanded,
+            s.output,
+            1,
+            1,
+            1,
+            Act::None,
+            m,
+        )?;
+        Ok(Self {
+            expand,
+            depthwise,
+            se,
+            project,
+            residual: s.residual(),
+        })
+    }
+
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
+        let mut y = match &self.expand {
+            Some(e) => e.forward(x, train)?,
+            None => x.clone(),
+        };
+        y = self.depthwise.forward(&y, train)?;
+        if let Some(se) = &self.se {
+            y = se.forward(&y)?;
+        }
+        y = self.project.forward(&y, train)?;
+        Ok(if self.residual { (y + x)? } else { y })
+    }
+}
+
+/// A linear layer `y = x W^T + b` (PyTorch's layout of `W`: `[out, in]`).
+#[derive(Clone, Debug)]
+pub(crate) struct Linear {
+    w: Var,
+    b: Var,
+}
+
+impl Linear {
+    pub(crate) fn new(
+        ps: &mut ParamStore,
+        name: &str,
+        cin: usize,
+        cout: usize,
+        std: f32,
+    ) -> Result<Self> {
+        Ok(Self {
+            w: ps.get(
+                &format!("{name}.weight"),
+                &[cout, cin],
+                Init::Normal(std),
+                ParamKind::Trainable,
+            )?,
+            b: ps.get(
+                &format!("{name}.bias"),
+                &[cout],
+                Init::Const(0.0),
+                ParamKind::Trainable,
+            )?,
+        })
+    }
+
+    pub(crate) fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        Ok(x.matmul(&self.w.as_tensor().t()?)?
+            .broadcast_add(self.b.as_tensor())?)
+    }
+}
+
+/// The network's configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MobileNetConfig {
+    /// Small or Large.
+    pub arch: Arch,
+    /// Width multiplier (torchvision's `width_mult`; default 1).
+    pub width: f64,
+    /// Classes of the classifier head (`classifier.0`, `classifier.3`), or `None` for the
+    /// backbone alone (default `None`).
+    pub num_classes: Option<usize>,
+    /// Batch norm's momentum in training mode (default [`BN_MOMENTUM`], torchvision's 0.01,
+    /// made for long ImageNet runs; a few hundred steps want 0.1).
+    pub bn_momentum: f64,
+}
+
+impl Default for MobileNetConfig {
+    fn default() -> Self {
+        Self {
+            arch: Arch::Small,
+            width: 1.0,
+            num_classes: None,
+            bn_momentum: BN_MOMENTUM,
+        }
+    }
+}
+
+/// The network's outputs for a batch.
+#[derive(Clone, Debug)]
+pub struct MobileNetOutput {
+    /// Pooled backbone features, `[N, last_conv]` (torchvision's input to `classifier`).
+    pub features: Tensor,
+    /// Logits `[N, classes]`, when the network has a head.
+    pub logits: Option<Tensor>,
+}
+
+/// MobileNetV3, any width, any input size (at least 32 x 32).
+#[derive(Clone, Debug)]
+pub struct MobileNetV3 {
+    config: MobileNetConfig,
+    layout: Layout,
+    stem: ConvBnAct,
+    blocks: Vec<InvertedResidual>,
+    last: ConvBnAct,
+    head: Option<(Linear, Linear)>,
+}
+
+impl MobileNetV3 {
+    /// Builds the network, creating (or reusing) its tensors in `ps` under torchvision's
+    /// names, prefixed by `prefix` (`""` for a torchvision checkpoint).
+    ///
+    /// # Errors
+    /// [`ClassifyError::InvalidConfig`] for a bad width or zero classes.
+    pub fn new(config: MobileNetConfig, ps: &mut ParamStore, prefix: &str) -> Result<Self> {
+        let layout = Layout::new(config.arch, config.width)?;
+        if config.num_classes == Some(0) {
+            return Err(ClassifyError::InvalidConfig {
+                field: "num_classes",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        let m = config.bn_momentum;
+        if !(0.0..=1.0).contains(&m) {
+            return Err(ClassifyError::InvalidConfig {
+                field: "bn_momentum",
+                value: m,
+                reason: "must lie in [0, 1]",
+            });
+        }
+        let f = |i: usize| format!("{prefix}features.{i}");
+        let stem = ConvBnAct::new(ps, &f(0), 3, layout.stem, 3, 2, 1, Act::HardSwish, m)?;
+        let mut blocks = Vec::with_capacity(layout.blocks.len());
+        for (i, s) in layout.blocks.iter().enumerate() {
+            blocks.push(InvertedResidual::new(ps, &f(i + 1), s, m)?);
+        }
+        let last_in = layout.blocks.last().map_or(layout.stem, |b| b.output);
+        let last = ConvBnAct::new(
+            ps,
+            &f(layout.blocks.len() + 1),
+            last_in,
+            layout.last_conv,
+            1,
+            1,
+            1,
+            Act::HardSwish,
+            m,
+        )?;
+        let head = match config.num_classes {
+            Some(n) => Some((
+                Linear::new(
+                    ps,
+                    &format!("{prefix}classifier.0"),
+                    layout.last_conv,
+                    layout.last_channel,
+                    0.01,
+                )?,
+                Linear::new(
+                    ps,
+                    &format!("{prefix}classifier.3"),
+                    layout.last_channel,
+                    n,
+                    0.01,
+                )?,
+            )),
+            None => None,
+        };
+        Ok(Self {
+            config,
+            layout,
+            stem,
+            blocks,
+            last,
+            head,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MobileNetConfig {
+        &self.config
+    }
+
+    /// The channel layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Width of the pooled features.
+    pub fn feature_dim(&self) -> usize {
+        self.layout.last_conv
+    }
+
+    /// Runs the network on `x` (`[N, 3, H, W]`, float, normalised), in training mode (batch
+    /// statistics, running statistics updated; dropout is not applied, so that training
+    /// steps repeat exactly) or evaluation mode.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Input`] for a tensor that is not `[N, 3, H, W]` with `H, W >= 32`;
+    /// candle's errors otherwise.
+    pub fn forward(&self, x: &Tensor, train: bool) -> Result<MobileNetOutput> {
+        let dims = x.dims();
+        if dims.len() != 4 || dims[1] != 3 || dims[2] < 32 || dims[3] < 32 || dims[0] == 0 {
+            return Err(ClassifyError::Input(format!(
+                "expected [N, 3, H, W] with N >= 1 and H, W >= 32, got {dims:?}"
+            )));
+        }
+        let mut y = self.stem.forward(x, train)?;
+        for b in &self.blocks {
+            y = b.forward(&y, train)?;
+        }
+        y = self.last.forward(&y, train)?;
+        let features = y.mean((2, 3))?;
+        let logits = match &self.head {
+            Some((a, b)) => {
+                let h = ops::hard_swish(&a.forward(&features)?)?;
+                Some(b.forward(&h)?)
+            }
+            None => None,
+        };
+        Ok(MobileNetOutput { features, logits })
+    }
+}
+
+/// L2-normalises the rows of `x` (`[N, D]`).
+pub(crate) fn l2_normalize(x: &Tensor) -> Result<Tensor> {
+    let n = (x.sqr()?.sum_keepdim(D::Minus1)? + 1e-12)?.sqrt()?;
+    Ok(x.broadcast_div(&n)?)
+}

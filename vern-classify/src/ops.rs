@@ -1,0 +1,362 @@
+//! The operations candle lacks or runs slowly for MobileNetV3: a depthwise convolution with
+//! its backward pass (candle runs a grouped convolution as one convolution per group), a
+//! 1 x 1 convolution as one matrix product, and the hard activations.
+
+use candle_core::{CpuStorage, CustomOp2, Layout, Shape, Tensor};
+use rayon::prelude::*;
+
+use crate::error::Result;
+
+/// `x * relu6(x + 3) / 6`.
+pub(crate) fn hard_swish(x: &Tensor) -> Result<Tensor> {
+    Ok((x * hard_sigmoid(x)?)?)
+}
+
+/// `relu6(x + 3) / 6`.
+pub(crate) fn hard_sigmoid(x: &Tensor) -> Result<Tensor> {
+    Ok(((x + 3.0)?.clamp(0f32, 6f32)? / 6.0)?)
+}
+
+/// A 1 x 1 convolution of `x` (`[N, C, H, W]`) by `w` (`[O, C, 1, 1]`) as one matrix product
+/// a batch item.
+pub(crate) fn pointwise_conv(x: &Tensor, w: &Tensor) -> Result<Tensor> {
+    let (n, c, h, wd) = x.dims4()?;
+    let o = w.dim(0)?;
+    let w2 = w.reshape((o, c))?;
+    let x3 = x.reshape((n, c, h * wd))?;
+    let y = w2.broadcast_left(n)?.matmul(&x3.contiguous()?)?;
+    Ok(y.reshape((n, o, h, wd))?)
+}
+
+/// A depthwise convolution: `x` `[N, C, H, W]`, `w` `[C, 1, k, k]`, zero padding `pad`,
+/// stride `stride`. On the CPU it runs as one custom operation (with its backward pass); on
+/// other devices as candle's grouped convolution.
+pub(crate) fn depthwise_conv2d(
+    x: &Tensor,
+    w: &Tensor,
+    stride: usize,
+    pad: usize,
+) -> Result<Tensor> {
+    if x.device().is_cpu() && x.dtype() == candle_core::DType::F32 {
+        Ok(x.apply_op2(w, Depthwise { stride, pad })?)
+    } else {
+        let c = x.dim(1)?;
+        Ok(x.conv2d(w, pad, stride, 1, c)?)
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Depthwise {
+    stride: usize,
+    pad: usize,
+}
+
+/// Geometry of one depthwise convolution.
+#[derive(Clone, Copy, Debug)]
+struct Geom {
+    n: usize,
+    c: usize,
+    h: usize,
+    w: usize,
+    k: usize,
+    oh: usize,
+    ow: usize,
+    stride: usize,
+    pad: usize,
+}
+
+impl Geom {
+    fn new(xs: &[usize], ws: &[usize], stride: usize, pad: usize) -> candle_core::Result<Self> {
+        if xs.len() != 4 || ws.len() != 4 || ws[1] != 1 || ws[0] != xs[1] || ws[2] != ws[3] {
+            candle_core::bail!("depthwise conv: bad shapes {xs:?} and {ws:?}");
+        }
+        let k = ws[2];
+        if xs[2] + 2 * pad < k || xs[3] + 2 * pad < k {
+            candle_core::bail!("depthwise conv: input {xs:?} smaller than the kernel {k}");
+        }
+        Ok(Self {
+            n: xs[0],
+            c: xs[1],
+            h: xs[2],
+            w: xs[3],
+            k,
+            oh: (xs[2] + 2 * pad - k) / stride + 1,
+            ow: (xs[3] + 2 * pad - k) / stride + 1,
+            stride,
+            pad,
+        })
+    }
+
+    /// The output columns `ow` whose input column `ow * s + kw - pad` lies inside `[0, w)`.
+    #[inline]
+    fn valid(&self, kx: usize, size: usize, out: usize) -> (usize, usize) {
+        // ow * s + kx >= pad  and  ow * s + kx - pad < size
+        let lo = if kx >= self.pad {
+            0
+        } else {
+            (self.pad - kx).div_ceil(self.stride)
+        };
+        let hi = if size + self.pad > kx {
+            ((size + self.pad - kx - 1) / self.stride + 1).min(out)
+        } else {
+            0
+        };
+        (lo, hi.max(lo))
+    }
+}
+
+fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32]> {
+    match (s, l.contiguous_offsets()) {
+        (CpuStorage::F32(v), Some((a, b))) => Ok(&v[a..b]),
+        _ => candle_core::bail!("depthwise conv: needs contiguous f32 tensors"),
+    }
+}
+
+/// `out[plane] = sum_{ky,kx} w[c, ky, kx] * x[plane, oy*s + ky - p, ox*s + kx - p]`.
+fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
+    let k = g.k;
+    for ky in 0..k {
+        let (oy0, oy1) = g.valid(ky, g.h, g.oh);
+        for kx in 0..k {
+            let wv = w[ky * k + kx];
+            let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+            for oy in oy0..oy1 {
+                let iy = oy * g.stride + ky - g.pad;
+                let row = &x[iy * g.w..(iy + 1) * g.w];
+                let orow = &mut out[oy * g.ow..(oy + 1) * g.ow];
+                if g.stride == 1 {
+                    let off = kx as isize - g.pad as isize;
+                    for ox in ox0..ox1 {
+                        orow[ox] += wv * row[(ox as isize + off) as usize];
+                    }
+                } else {
+                    for ox in ox0..ox1 {
+                        orow[ox] += wv * row[ox * g.stride + kx - g.pad];
+                    }
+                }
+            }
+        }
+    }
+}
+
+impl CustomOp2 for Depthwise {
+    fn name(&self) -> &'static str {
+        "depthwise-conv2d"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let g = Geom::new(l1.dims(), l2.dims(), self.stride, self.pad)?;
+        let x = contiguous(s1, l1)?;
+        let w = contiguous(s2, l2)?;
+        let plane_in = g.h * g.w;
+        let plane_out = g.oh * g.ow;
+        let mut out = vec![0f32; g.n * g.c * plane_out];
+        out.par_chunks_mut(plane_out)
+            .enumerate()
+            .for_each(|(p, o)| {
+                let c = p % g.c;
+                forward_plane(
+                    &g,
+                    &x[p * plane_in..(p + 1) * plane_in],
+                    &w[c * g.k * g.k..(c + 1) * g.k * g.k],
+                    o,
+                );
+            });
+        Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        w: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        let g = Geom::new(x.dims(), w.dims(), self.stride, self.pad)?;
+        let xv = x.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let wv = w.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let gv = grad.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
+        // dx: scatter each output's gradient back through the kernel.
+        let mut dx = vec![0f32; xv.len()];
+        dx.par_chunks_mut(plane_in).enumerate().for_each(|(p, d)| {
+            let c = p % g.c;
+            let wk = &wv[c * kk..(c + 1) * kk];
+            let go = &gv[p * plane_out..(p + 1) * plane_out];
+            for ky in 0..g.k {
+                let (oy0, oy1) = g.valid(ky, g.h, g.oh);
+                for kx in 0..g.k {
+                    let wvk = wk[ky * g.k + kx];
+                    let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+                    for oy in oy0..oy1 {
+                        let iy = oy * g.stride + ky - g.pad;
+                        for ox in ox0..ox1 {
+                            d[iy * g.w + ox * g.stride + kx - g.pad] += wvk * go[oy * g.ow + ox];
+                        }
+                    }
+                }
+            }
+        });
+        // dw: correlate the input with the output's gradient, per channel over the batch.
+        let mut dw = vec![0f32; wv.len()];
+        dw.par_chunks_mut(kk).enumerate().for_each(|(c, d)| {
+            for n in 0..g.n {
+                let p = n * g.c + c;
+                let xi = &xv[p * plane_in..(p + 1) * plane_in];
+                let go = &gv[p * plane_out..(p + 1) * plane_out];
+                for ky in 0..g.k {
+                    let (oy0, oy1) = g.valid(ky, g.h, g.oh);
+                    for kx in 0..g.k {
+                        let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+                        let mut acc = 0f32;
+                        for oy in oy0..oy1 {
+                            let iy = oy * g.stride + ky - g.pad;
+                            for ox in ox0..ox1 {
+                                acc +=
+                                    xi[iy * g.w + ox * g.stride + kx - g.pad] * go[oy * g.ow + ox];
+                            }
+                        }
+                        d[ky * g.k + kx] += acc;
+                    }
+                }
+            }
+        });
+        let dx = Tensor::from_vec(dx, x.shape(), x.device())?;
+        let dw = Tensor::from_vec(dw, w.shape(), w.device())?;
+        Ok((Some(dx), Some(dw)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_core::{Device, Var};
+
+    fn data(n: usize, seed: u32) -> Vec<f32> {
+        (0..n)
+            .map(|i| {
+                (((i as u32).wrapping_mul(2_654_435_761).wrapping_add(seed) >> 8) % 1000) as f32
+                    / 500.0
+                    - 1.0
+            })
+            .collect()
+    }
+
+    fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+        (a - b)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap()
+    }
+
+    fn var(v: Vec<f32>, shape: (usize, usize, usize, usize)) -> Var {
+        Var::from_tensor(&Tensor::from_vec(v, shape, &Device::Cpu).unwrap()).unwrap()
+    }
+
+    /// Forward against candle's grouped convolution for each kernel and stride, square and
+    /// not; backward against candle's on square inputs (candle's grouped backward is wrong on
+    /// non-square ones, so those are checked by finite differences).
+    #[test]
+    fn depthwise_matches_grouped_conv() {
+        for (k, s, h, w) in [
+            (3, 1, 9, 9),
+            (3, 2, 9, 9),
+            (5, 1, 8, 8),
+            (5, 2, 11, 11),
+            (3, 2, 2, 2),
+            (3, 1, 9, 10),
+            (5, 2, 7, 12),
+        ] {
+            let (n, c) = (2, 3);
+            let x = var(data(n * c * h * w, 7), (n, c, h, w));
+            let wt = var(data(c * k * k, 3), (c, 1, k, k));
+            let p = (k - 1) / 2;
+            let ours = x
+                .as_tensor()
+                .apply_op2(wt.as_tensor(), Depthwise { stride: s, pad: p })
+                .unwrap();
+            let theirs = x.as_tensor().conv2d(wt.as_tensor(), p, s, 1, c).unwrap();
+            assert_eq!(ours.dims(), theirs.dims());
+            assert!(max_diff(&ours, &theirs) < 1e-5, "forward k{k} s{s} {h}x{w}");
+            let r =
+                Tensor::from_vec(data(ours.elem_count(), 11), ours.shape(), &Device::Cpu).unwrap();
+            let g1 = (&ours * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            if h == w {
+                let g2 = (theirs * &r)
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    .backward()
+                    .unwrap();
+                for v in [&x, &wt] {
+                    let d = max_diff(
+                        g1.get(v.as_tensor()).unwrap(),
+                        g2.get(v.as_tensor()).unwrap(),
+                    );
+                    assert!(d < 1e-4, "backward k{k} s{s} {h}x{w}: {d}");
+                }
+            } else {
+                // Central differences of L = sum(out * r) on a few elements of x and w.
+                let loss = |xv: &Tensor, wv: &Tensor| {
+                    let o = xv.apply_op2(wv, Depthwise { stride: s, pad: p }).unwrap();
+                    (o * &r)
+                        .unwrap()
+                        .sum_all()
+                        .unwrap()
+                        .to_scalar::<f32>()
+                        .unwrap() as f64
+                };
+                for (v, other_is_w) in [(&x, true), (&wt, false)] {
+                    let base = v
+                        .as_tensor()
+                        .flatten_all()
+                        .unwrap()
+                        .to_vec1::<f32>()
+                        .unwrap();
+                    let grad = g1
+                        .get(v.as_tensor())
+                        .unwrap()
+                        .flatten_all()
+                        .unwrap()
+                        .to_vec1::<f32>()
+                        .unwrap();
+                    for idx in [0, base.len() / 3, base.len() - 1] {
+                        let eps = 1e-2f32;
+                        let mut plus = base.clone();
+                        plus[idx] += eps;
+                        let mut minus = base.clone();
+                        minus[idx] -= eps;
+                        let t = |d: Vec<f32>| Tensor::from_vec(d, v.shape(), &Device::Cpu).unwrap();
+                        let (lp, lm) = if other_is_w {
+                            (
+                                loss(&t(plus), wt.as_tensor()),
+                                loss(&t(minus), wt.as_tensor()),
+                            )
+                        } else {
+                            (
+                                loss(x.as_tensor(), &t(plus)),
+                                loss(x.as_tensor(), &t(minus)),
+                            )
+                        };
+                        let num = (lp - lm) / (2.0 * eps as f64);
+                        assert!(
+                            (num - grad[idx] as f64).abs() < 2e-2,
+                            "k{k} s{s} {h}x{w} [{idx}]: {num} vs {}",
+                            grad[idx]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

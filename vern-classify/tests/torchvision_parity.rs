@@ -1,0 +1,186 @@
+//! Parity with torchvision's MobileNetV3, from the fixtures `tools/torchvision_fixture.py`
+//! writes: eval-mode features and logits, train-mode features and running statistics, and
+//! the siamese loss and gradients, each to 1e-4 relative.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use candle_core::{Device, Tensor};
+use vern_classify::*;
+
+fn fixture(name: &str) -> HashMap<String, Tensor> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name);
+    read_safetensors(&path, &Device::Cpu).unwrap()
+}
+
+/// Largest |a - b| over the largest |b| (relative to the tensor's scale).
+fn rel_err(a: &Tensor, b: &Tensor) -> f32 {
+    assert_eq!(a.dims(), b.dims());
+    let diff = (a - b)
+        .unwrap()
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap();
+    let scale = b
+        .abs()
+        .unwrap()
+        .max_all()
+        .unwrap()
+        .to_scalar::<f32>()
+        .unwrap()
+        .max(1e-6);
+    diff / scale
+}
+
+fn net(arch: Arch, width: f64, weights: &str) -> (ParamStore, MobileNetV3) {
+    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let config = MobileNetConfig {
+        arch,
+        width,
+        num_classes: Some(10),
+        bn_momentum: BN_MOMENTUM,
+    };
+    let net = MobileNetV3::new(config, &mut ps, "").unwrap();
+    let unused = ps.load_from(&fixture(weights), "").unwrap();
+    assert!(
+        unused.iter().all(|k| k.starts_with("embedding.")),
+        "{unused:?}"
+    );
+    (ps, net)
+}
+
+fn check(arch: Arch, width: f64, name: &str) {
+    let (ps, net) = net(arch, width, &format!("{name}.safetensors"));
+    let io = fixture(&format!("{name}_io.safetensors"));
+    let x = &io["input"];
+    let out = net.forward(x, false).unwrap();
+    let e = rel_err(&out.features, &io["eval_features"]);
+    assert!(e < 1e-4, "{name} eval features: {e}");
+    let e = rel_err(out.logits.as_ref().unwrap(), &io["eval_logits"]);
+    assert!(e < 1e-4, "{name} eval logits: {e}");
+    let train = net.forward(x, true).unwrap();
+    let e = rel_err(&train.features, &io["train_features"]);
+    assert!(e < 1e-4, "{name} train features: {e}");
+    let mut checked = 0;
+    for (k, want) in &io {
+        for (stat, suffix) in [
+            ("train_running_mean.", "running_mean"),
+            ("train_running_var.", "running_var"),
+        ] {
+            if let Some(bn) = k.strip_prefix(stat) {
+                let got = ps.tensor(&format!("{bn}.{suffix}")).unwrap();
+                let e = rel_err(&got, want);
+                assert!(e < 1e-4, "{name} {k}: {e}");
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 4);
+}
+
+#[test]
+fn small_width_half_matches_torchvision() {
+    check(Arch::Small, 0.5, "small_w050");
+}
+
+#[test]
+fn large_width_035_matches_torchvision() {
+    check(Arch::Large, 0.35, "large_w035");
+}
+
+#[test]
+fn siamese_loss_and_gradients_match() {
+    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let config = EmbeddingConfig {
+        backbone: MobileNetConfig {
+            arch: Arch::Small,
+            width: 0.5,
+            num_classes: None,
+            bn_momentum: BN_MOMENTUM,
+        },
+        dim: 16,
+        input_size: 64,
+    };
+    let net = EmbeddingNet::new(config, &mut ps).unwrap();
+    let unused = ps
+        .load_from(&fixture("small_w050.safetensors"), "")
+        .unwrap();
+    assert!(
+        unused.iter().all(|k| k.starts_with("classifier.")),
+        "{unused:?}"
+    );
+    let io = fixture("small_w050_io.safetensors");
+    let e = net.embed(&io["siamese_input"], true).unwrap();
+    let (a, b) = (e.narrow(0, 0, 2).unwrap(), e.narrow(0, 2, 2).unwrap());
+    let y = Tensor::new(&[1f32, 0.0], &Device::Cpu).unwrap();
+    let loss = contrastive_loss(&pair_distance(&a, &b).unwrap(), &y, 1.0).unwrap();
+    let err = rel_err(&loss.reshape(1).unwrap(), &io["loss"]);
+    assert!(err < 1e-4, "loss: {err}");
+    let grads = loss.backward().unwrap();
+    let mut n = 0;
+    for (name, var) in ps.trainable() {
+        if let Some(want) = io.get(&format!("grad.{name}")) {
+            let got = grads.get(var.as_tensor()).unwrap();
+            let err = rel_err(got, want);
+            assert!(err < 1e-4, "grad {name}: {err}");
+            n += 1;
+        }
+    }
+    assert_eq!(n, 5);
+}
+
+#[test]
+fn weight_errors_name_the_tensor() {
+    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let config = MobileNetConfig {
+        arch: Arch::Small,
+        width: 0.5,
+        num_classes: Some(10),
+        bn_momentum: BN_MOMENTUM,
+    };
+    MobileNetV3::new(config, &mut ps, "").unwrap();
+    let mut w = fixture("small_w050.safetensors");
+    w.remove("features.3.block.1.1.running_var");
+    match ps.load_from(&w, "") {
+        Err(ClassifyError::MissingTensor { name, expected }) => {
+            assert_eq!(name, "features.3.block.1.1.running_var");
+            assert_eq!(expected, vec![48]);
+        }
+        other => panic!("{other:?}"),
+    }
+    // A Large checkpoint into a Small network: the first differing shape is named.
+    let large = fixture("large_w035.safetensors");
+    let err = ps.load_from(&large, "").unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ClassifyError::ShapeMismatch { .. } | ClassifyError::MissingTensor { .. }
+        ),
+        "{err}"
+    );
+    // Not safetensors, truncated: errors, not panics.
+    let dir = std::env::temp_dir().join(format!("vern-classify-w-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.safetensors");
+    std::fs::write(&junk, b"definitely not safetensors").unwrap();
+    assert!(matches!(
+        read_safetensors(&junk, &Device::Cpu),
+        Err(ClassifyError::WeightsFile { .. })
+    ));
+    let full = std::fs::read(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/small_w050.safetensors"),
+    )
+    .unwrap();
+    let cut = dir.join("cut.safetensors");
+    std::fs::write(&cut, &full[..full.len() / 2]).unwrap();
+    assert!(matches!(
+        read_safetensors(&cut, &Device::Cpu),
+        Err(ClassifyError::WeightsFile { .. })
+    ));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
