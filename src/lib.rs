@@ -6,6 +6,7 @@
 //!
 //! This facade re-exports the workspace's crates:
 //! - [`vern_core`]: frames, poses, velocities, vegetation classes, tiles, grids and the seams;
+//! - [`vern_classify`]: the few-shot siamese MobileNetV3 classifier of image tiles;
 //! - [`vern_costmap`]: lidar slices, `C_crit`, the camera homography, tile footprints,
 //!   `clear()` and the vegetation-aware cost map `C_VA`;
 //! - [`vern_planner`]: the Dynamic Window Approach over `C_VA`, with cautious limits;
@@ -32,6 +33,7 @@
 pub mod demo;
 pub mod progress;
 
+pub use vern_classify;
 pub use vern_core;
 pub use vern_costmap;
 pub use vern_planner;

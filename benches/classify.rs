@@ -1,0 +1,107 @@
+//! The classifier's hot paths, as `tools/pytorch_timing.py` times them in PyTorch:
+//!
+//! - `classify/frame_4x224_small`: one frame's classification, 4 tiles of a 640 x 480
+//!   image resized to 224 x 224, MobileNetV3-Small at width 1, a 64-dimension embedding,
+//!   against 8 cached references a class (preprocessing included);
+//! - `classify/train_step_8pairs_112`: one training step, 8 pairs (16 images) at 112 x 112,
+//!   the same network: forward in training mode, contrastive loss, backward, AdamW.
+//!
+//! Both with 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
+//!
+//! ```text
+//! cargo bench --bench classify
+//! python3 tools/pytorch_timing.py
+//! ```
+#![allow(missing_docs)] // criterion_group! generates undocumented items.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group};
+use vern_classify::candle_core::{Device, Tensor};
+use vern_classify::*;
+use vern_core::{RgbImageView, TileGrid, VegetationClass};
+
+fn config(size: usize) -> EmbeddingConfig {
+    EmbeddingConfig {
+        backbone: MobileNetConfig {
+            arch: Arch::Small,
+            width: 1.0,
+            num_classes: None,
+            bn_momentum: 0.1,
+        },
+        dim: 64,
+        input_size: size,
+    }
+}
+
+fn classify_bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("classify");
+    g.sample_size(20);
+    let dev = Device::Cpu;
+
+    // Inference: random weights, 8 random unit references a class.
+    let mut ps = ParamStore::new(&dev, 1);
+    let net = EmbeddingNet::new(config(224), &mut ps).unwrap();
+    let refs = Tensor::randn(0f32, 1.0, (32, 64), &dev).unwrap();
+    let norm = refs.sqr().unwrap().sum_keepdim(1).unwrap().sqrt().unwrap();
+    let refs = refs.broadcast_div(&norm).unwrap();
+    let labels = (0..32).map(|i| VegetationClass::ALL[i / 8]).collect();
+    let refs = ReferenceSet::new(refs, labels).unwrap();
+    let mut clf = VegetationClassifier::new(ps, net, refs, DEFAULT_ALPHA).unwrap();
+    let pixels: Vec<u8> = (0..640 * 480 * 3).map(|i| (i * 37 % 251) as u8).collect();
+    let view = RgbImageView::new(640, 480, &pixels).unwrap();
+    g.bench_function("frame_4x224_small", |b| {
+        b.iter(|| {
+            clf.classify_tiles(black_box(view), TileGrid::QUADRANTS)
+                .unwrap()
+        })
+    });
+
+    // Training: a synthetic folder dataset of 112 x 112 images.
+    let root = std::env::temp_dir().join(format!("vern-bench-classify-{}", std::process::id()));
+    for class in VegetationClass::ALL {
+        let dir = root.join(class.name());
+        std::fs::create_dir_all(&dir).unwrap();
+        for k in 0..8u32 {
+            let img = image::RgbImage::from_fn(112, 112, |x, y| {
+                image::Rgb([
+                    (x * 2 + k) as u8,
+                    (y * 3) as u8,
+                    ((class.index() as u32 * 60 + x) ^ y) as u8,
+                ])
+            });
+            img.save(dir.join(format!("{k}.png"))).unwrap();
+        }
+    }
+    let ds = FolderDataset::open(&root).unwrap();
+    let tc = TrainConfig {
+        embedding: config(112),
+        pairs_per_step: 8,
+        val_fraction: 0.0,
+        ..TrainConfig::default()
+    };
+    let mut trainer = Trainer::new(tc, &ds, &dev).unwrap();
+    g.bench_function("train_step_8pairs_112", |b| {
+        b.iter(|| trainer.step().unwrap())
+    });
+    g.finish();
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+criterion_group!(benches, classify_bench);
+
+fn main() {
+    set_threads(2);
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
+
+/// candle reads `RAYON_NUM_THREADS` before every CPU matrix product and, unset, works the
+/// count out from the system each time: set it once, first thing.
+#[allow(unsafe_code)]
+fn set_threads(n: usize) {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY: first thing in main, before any other thread exists.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    }
+}
