@@ -49,7 +49,7 @@ impl EmbeddingNet {
     /// Builds the network in `ps`.
     ///
     /// # Errors
-    /// [`ClassifyError::InvalidConfig`] for a zero dimension, an input under 32 px, or a bad
+    /// [`ClassifyError::InvalidConfig`] for a zero dimension, an input under 8 px, or a bad
     /// backbone.
     pub fn new(config: EmbeddingConfig, ps: &mut ParamStore) -> Result<Self> {
         if config.dim == 0 {
@@ -59,11 +59,11 @@ impl EmbeddingNet {
                 reason: "must be at least 1",
             });
         }
-        if config.input_size < 32 {
+        if config.input_size < 8 {
             return Err(ClassifyError::InvalidConfig {
                 field: "input_size",
                 value: config.input_size as f64,
-                reason: "must be at least 32",
+                reason: "must be at least 8",
             });
         }
         let backbone = MobileNetV3::new(

@@ -73,3 +73,15 @@ pub use metrics::Metrics;
 pub use net::{BN_EPS, BN_MOMENTUM, MobileNetConfig, MobileNetOutput, MobileNetV3};
 pub use params::{ParamKind, ParamStore, read_safetensors, write_safetensors};
 pub use train::{AdamW, EpochReport, TrainConfig, Trainer};
+
+/// The device the examples and tests run on: the first CUDA GPU when the crate is built with
+/// the `cuda` feature and one is present, else the CPU.
+pub fn best_device() -> candle_core::Device {
+    #[cfg(feature = "cuda")]
+    {
+        if let Ok(d) = candle_core::Device::cuda_if_available(0) {
+            return d;
+        }
+    }
+    candle_core::Device::Cpu
+}

@@ -132,6 +132,31 @@ impl BatchNorm {
         if train {
             let (n, _, h, wd) = x.dims4()?;
             let count = (n * h * wd) as f64;
+            let m = self.momentum;
+            let unbias = if count > 1.0 {
+                count / (count - 1.0)
+            } else {
+                1.0
+            };
+            let stats: ops::BatchStats = Default::default();
+            if let Some(y) = ops::batch_norm_train(
+                x,
+                self.weight.as_tensor(),
+                self.bias.as_tensor(),
+                BN_EPS,
+                &stats,
+            )? {
+                if let Some((mean, var)) = stats.lock().ok().and_then(|s| s.clone()) {
+                    let dev = x.device();
+                    let mean = Tensor::from_vec(mean, self.c, dev)?;
+                    let var = Tensor::from_vec(var, self.c, dev)?;
+                    self.mean
+                        .set(&((self.mean.as_tensor() * (1.0 - m))? + (mean * m)?)?)?;
+                    self.var
+                        .set(&((self.var.as_tensor() * (1.0 - m))? + (var * (m * unbias))?)?)?;
+                }
+                return Ok(y);
+            }
             let mean = x.mean_keepdim((0, 2, 3))?;
             let centred = x.broadcast_sub(&mean)?;
             let var = centred.sqr()?.mean_keepdim((0, 2, 3))?;
@@ -154,13 +179,18 @@ impl BatchNorm {
                 .broadcast_mul(&w)?
                 .broadcast_add(&b)?)
         } else {
-            // Folded: y = x * scale + shift.
-            let scale = (self.var.as_tensor() + BN_EPS)?.sqrt()?.recip()?;
-            let scale = (scale * self.weight.as_tensor())?;
-            let shift = (self.bias.as_tensor() - (self.mean.as_tensor() * &scale)?)?;
+            let (scale, shift) = self.folded()?;
             Ok(x.broadcast_mul(&scale.reshape(shape)?)?
                 .broadcast_add(&shift.reshape(shape)?)?)
         }
+    }
+
+    /// Evaluation mode folded into `y = x * scale + shift` per channel.
+    fn folded(&self) -> Result<(Tensor, Tensor)> {
+        let scale = (self.var.as_tensor() + BN_EPS)?.sqrt()?.recip()?;
+        let scale = (scale * self.weight.as_tensor())?;
+        let shift = (self.bias.as_tensor() - (self.mean.as_tensor() * &scale)?)?;
+        Ok((scale, shift))
     }
 }
 
@@ -203,6 +233,18 @@ impl ConvBnAct {
 
     fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let y = self.conv.forward(x)?;
+        if !train {
+            // Inference: batch norm and the activation in one pass.
+            let (scale, shift) = self.bn.folded()?;
+            let post = match self.act {
+                Act::None => ops::Post::None,
+                Act::Relu => ops::Post::Relu,
+                Act::HardSwish => ops::Post::HardSwish,
+            };
+            if let Some(out) = ops::scale_shift_act(&y, &scale, &shift, post)? {
+                return Ok(out);
+            }
+        }
         let y = self.bn.forward(&y, train)?;
         self.act.apply(&y)
     }
@@ -381,7 +423,7 @@ pub struct MobileNetOutput {
     pub logits: Option<Tensor>,
 }
 
-/// MobileNetV3, any width, any input size (at least 32 x 32).
+/// MobileNetV3, any width, any input size.
 #[derive(Clone, Debug)]
 pub struct MobileNetV3 {
     config: MobileNetConfig,
@@ -482,13 +524,14 @@ impl MobileNetV3 {
     /// steps repeat exactly) or evaluation mode.
     ///
     /// # Errors
-    /// [`ClassifyError::Input`] for a tensor that is not `[N, 3, H, W]` with `H, W >= 32`;
-    /// candle's errors otherwise.
+    /// [`ClassifyError::Input`] for a tensor that is not `[N, 3, H, W]` with `N, H, W >= 1`
+    /// (in training mode, batch norm also needs more than one value a channel); candle's
+    /// errors otherwise.
     pub fn forward(&self, x: &Tensor, train: bool) -> Result<MobileNetOutput> {
         let dims = x.dims();
-        if dims.len() != 4 || dims[1] != 3 || dims[2] < 32 || dims[3] < 32 || dims[0] == 0 {
+        if dims.len() != 4 || dims[1] != 3 || dims.contains(&0) {
             return Err(ClassifyError::Input(format!(
-                "expected [N, 3, H, W] with N >= 1 and H, W >= 32, got {dims:?}"
+                "expected [N, 3, H, W] with N, H, W >= 1, got {dims:?}"
             )));
         }
         let mut y = self.stem.forward(x, train)?;

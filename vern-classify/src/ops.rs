@@ -2,19 +2,116 @@
 //! its backward pass (candle runs a grouped convolution as one convolution per group), a
 //! 1 x 1 convolution as one matrix product, and the hard activations.
 
-use candle_core::{CpuStorage, CustomOp2, Layout, Shape, Tensor};
+use std::sync::{Arc, Mutex};
+
+use candle_core::{CpuStorage, CustomOp2, CustomOp3, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 use crate::error::Result;
 
-/// `x * relu6(x + 3) / 6`.
+/// `x * relu6(x + 3) / 6`, one pass forward and one backward on the CPU.
 pub(crate) fn hard_swish(x: &Tensor) -> Result<Tensor> {
-    Ok((x * hard_sigmoid(x)?)?)
+    if x.device().is_cpu() && x.dtype() == candle_core::DType::F32 {
+        Ok(x.apply_op1(Hard::Swish)?)
+    } else {
+        Ok((x * ((x + 3.0)?.clamp(0f32, 6f32)? / 6.0)?)?)
+    }
 }
 
-/// `relu6(x + 3) / 6`.
+/// `relu6(x + 3) / 6`, one pass forward and one backward on the CPU.
 pub(crate) fn hard_sigmoid(x: &Tensor) -> Result<Tensor> {
-    Ok(((x + 3.0)?.clamp(0f32, 6f32)? / 6.0)?)
+    if x.device().is_cpu() && x.dtype() == candle_core::DType::F32 {
+        Ok(x.apply_op1(Hard::Sigmoid)?)
+    } else {
+        Ok(((x + 3.0)?.clamp(0f32, 6f32)? / 6.0)?)
+    }
+}
+
+/// The hard activations as fused elementwise operations.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Hard {
+    Swish,
+    Sigmoid,
+}
+
+impl Hard {
+    #[inline]
+    fn value(self, x: f32) -> f32 {
+        let s = (x + 3.0).clamp(0.0, 6.0) / 6.0;
+        match self {
+            Hard::Swish => x * s,
+            Hard::Sigmoid => s,
+        }
+    }
+
+    /// The derivative (PyTorch's choice at the kinks: the inner piece's).
+    #[inline]
+    fn slope(self, x: f32) -> f32 {
+        match self {
+            Hard::Swish if x < -3.0 => 0.0,
+            Hard::Swish if x > 3.0 => 1.0,
+            Hard::Swish => (2.0 * x + 3.0) / 6.0,
+            Hard::Sigmoid if x > -3.0 && x < 3.0 => 1.0 / 6.0,
+            Hard::Sigmoid => 0.0,
+        }
+    }
+}
+
+impl candle_core::CustomOp1 for Hard {
+    fn name(&self) -> &'static str {
+        match self {
+            Hard::Swish => "hard-swish",
+            Hard::Sigmoid => "hard-sigmoid",
+        }
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let x = contiguous(s, l)?;
+        let mut out = vec![0f32; x.len()];
+        out.par_chunks_mut(4096)
+            .zip(x.par_chunks(4096))
+            .for_each(|(o, x)| {
+                for (o, &x) in o.iter_mut().zip(x) {
+                    *o = self.value(x);
+                }
+            });
+        Ok((CpuStorage::F32(out), l.shape().clone()))
+    }
+
+    fn bwd(&self, x: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(
+            x.contiguous()?
+                .apply_op2_no_bwd(&grad.contiguous()?, &HardGrad(*self))?,
+        ))
+    }
+}
+
+/// `grad * f'(x)` of a hard activation.
+struct HardGrad(Hard);
+
+impl CustomOp2 for HardGrad {
+    fn name(&self) -> &'static str {
+        "hard-activation-grad"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (x, g) = (contiguous(s1, l1)?, contiguous(s2, l2)?);
+        let mut out = vec![0f32; x.len()];
+        out.par_chunks_mut(4096)
+            .zip(x.par_chunks(4096).zip(g.par_chunks(4096)))
+            .for_each(|(o, (x, g))| {
+                for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
+                    *o = g * self.0.slope(x);
+                }
+            });
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
 }
 
 /// A 1 x 1 convolution of `x` (`[N, C, H, W]`) by `w` (`[O, C, 1, 1]`) as one matrix product
@@ -113,26 +210,61 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32
 }
 
 /// `out[plane] = sum_{ky,kx} w[c, ky, kx] * x[plane, oy*s + ky - p, ox*s + kx - p]`.
-fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
+///
+/// Every inner loop runs over contiguous slices (so that it vectorises): at stride 2 the
+/// plane's even and odd columns are first split apart into `scratch`.
+fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Vec<f32>) {
     let k = g.k;
+    let (we, wo) = (g.w.div_ceil(2), g.w / 2);
+    if g.stride == 2 {
+        scratch.clear();
+        scratch.resize(g.h * (we + wo), 0.0);
+        let (even, odd) = scratch.split_at_mut(g.h * we);
+        for y in 0..g.h {
+            let row = &x[y * g.w..(y + 1) * g.w];
+            for (i, v) in row.iter().enumerate() {
+                if i % 2 == 0 {
+                    even[y * we + i / 2] = *v;
+                } else {
+                    odd[y * wo + i / 2] = *v;
+                }
+            }
+        }
+    }
     for ky in 0..k {
         let (oy0, oy1) = g.valid(ky, g.h, g.oh);
         for kx in 0..k {
             let wv = w[ky * k + kx];
             let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+            if ox0 >= ox1 {
+                continue;
+            }
+            let off = kx as isize - g.pad as isize;
             for oy in oy0..oy1 {
                 let iy = oy * g.stride + ky - g.pad;
-                let row = &x[iy * g.w..(iy + 1) * g.w];
-                let orow = &mut out[oy * g.ow..(oy + 1) * g.ow];
-                if g.stride == 1 {
-                    let off = kx as isize - g.pad as isize;
-                    for ox in ox0..ox1 {
-                        orow[ox] += wv * row[(ox as isize + off) as usize];
-                    }
+                let dst = &mut out[oy * g.ow + ox0..oy * g.ow + ox1];
+                let src = if g.stride == 1 {
+                    let a = (ox0 as isize + off) as usize;
+                    &x[iy * g.w + a..iy * g.w + a + (ox1 - ox0)]
+                } else if g.stride == 2 {
+                    // Column 2 ox + off = 2 (ox + q) + r.
+                    let (q, r) = (off.div_euclid(2), off.rem_euclid(2));
+                    let a = (ox0 as isize + q) as usize;
+                    let (buf, width, base) = if r == 0 {
+                        (&scratch[..], we, 0)
+                    } else {
+                        (&scratch[..], wo, g.h * we)
+                    };
+                    &buf[base + iy * width + a..base + iy * width + a + (ox1 - ox0)]
                 } else {
-                    for ox in ox0..ox1 {
-                        orow[ox] += wv * row[ox * g.stride + kx - g.pad];
+                    // Other strides: a plain loop.
+                    for (i, d) in dst.iter_mut().enumerate() {
+                        *d += wv * x[iy * g.w + (ox0 + i) * g.stride + kx - g.pad];
                     }
+                    continue;
+                };
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += wv * s;
                 }
             }
         }
@@ -159,13 +291,14 @@ impl CustomOp2 for Depthwise {
         let mut out = vec![0f32; g.n * g.c * plane_out];
         out.par_chunks_mut(plane_out)
             .enumerate()
-            .for_each(|(p, o)| {
+            .for_each_init(Vec::new, |scratch, (p, o)| {
                 let c = p % g.c;
                 forward_plane(
                     &g,
                     &x[p * plane_in..(p + 1) * plane_in],
                     &w[c * g.k * g.k..(c + 1) * g.k * g.k],
                     o,
+                    scratch,
                 );
             });
         Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
@@ -230,6 +363,224 @@ impl CustomOp2 for Depthwise {
         let dx = Tensor::from_vec(dx, x.shape(), x.device())?;
         let dw = Tensor::from_vec(dw, w.shape(), w.device())?;
         Ok((Some(dx), Some(dw)))
+    }
+}
+
+/// What follows a batch norm in evaluation mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Post {
+    None,
+    Relu,
+    HardSwish,
+}
+
+/// `post(x * scale + shift)` per channel (`scale`, `shift`: `[C]`), one pass, for inference
+/// on the CPU (no backward); `None` elsewhere.
+pub(crate) fn scale_shift_act(
+    x: &Tensor,
+    scale: &Tensor,
+    shift: &Tensor,
+    post: Post,
+) -> Result<Option<Tensor>> {
+    if !(x.device().is_cpu() && x.dtype() == candle_core::DType::F32) {
+        return Ok(None);
+    }
+    Ok(Some(x.contiguous()?.apply_op3_no_bwd(
+        scale,
+        shift,
+        &ScaleShift(post),
+    )?))
+}
+
+struct ScaleShift(Post);
+
+/// `post(x * k[c] + b[c])` over the `[N, C, plane]` values of `x`, a plane at a time in
+/// parallel.
+fn affine_planes(x: &[f32], c: usize, plane: usize, k: &[f32], b: &[f32], post: Post) -> Vec<f32> {
+    let mut out = vec![0f32; x.len()];
+    out.par_chunks_mut(plane).enumerate().for_each(|(p, o)| {
+        let ch = p % c;
+        let (k, b) = (k[ch], b[ch]);
+        let xs = &x[p * plane..(p + 1) * plane];
+        match post {
+            Post::None => o.iter_mut().zip(xs).for_each(|(o, &v)| *o = v * k + b),
+            Post::Relu => o
+                .iter_mut()
+                .zip(xs)
+                .for_each(|(o, &v)| *o = (v * k + b).max(0.0)),
+            Post::HardSwish => o
+                .iter_mut()
+                .zip(xs)
+                .for_each(|(o, &v)| *o = Hard::Swish.value(v * k + b)),
+        }
+    });
+    out
+}
+
+impl CustomOp3 for ScaleShift {
+    fn name(&self) -> &'static str {
+        "scale-shift-activation"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (_, c, h, w) = l1.shape().dims4()?;
+        let (x, k, b) = (
+            contiguous(s1, l1)?,
+            contiguous(s2, l2)?,
+            contiguous(s3, l3)?,
+        );
+        let out = affine_planes(x, c, h * w, k, b, self.0);
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+}
+
+/// Batch statistics of one training-mode batch norm: per channel, the mean and the biased
+/// variance.
+pub(crate) type BatchStats = Arc<Mutex<Option<(Vec<f32>, Vec<f32>)>>>;
+
+/// Training-mode batch norm of `x` (`[N, C, H, W]`) with `gamma` and `beta` (`[C]`), in one
+/// pass forward and one backward on the CPU; the batch statistics land in `stats` for the
+/// running averages. On other devices: `None`, and the caller composes it from tensor ops.
+pub(crate) fn batch_norm_train(
+    x: &Tensor,
+    gamma: &Tensor,
+    beta: &Tensor,
+    eps: f64,
+    stats: &BatchStats,
+) -> Result<Option<Tensor>> {
+    if !(x.device().is_cpu() && x.dtype() == candle_core::DType::F32) {
+        return Ok(None);
+    }
+    let op = BnTrain {
+        eps: eps as f32,
+        stats: stats.clone(),
+    };
+    Ok(Some(x.contiguous()?.apply_op3(gamma, beta, op)?))
+}
+
+struct BnTrain {
+    eps: f32,
+    stats: BatchStats,
+}
+
+/// Per-channel sums over the batch and the plane: `f(value index within plane, plane)`.
+fn channel_sums(
+    n: usize,
+    c: usize,
+    plane: usize,
+    f: impl Fn(usize, usize) -> (f64, f64) + Sync,
+) -> Vec<(f64, f64)> {
+    (0..c)
+        .into_par_iter()
+        .map(|ch| {
+            let (mut a, mut b) = (0f64, 0f64);
+            for k in 0..n {
+                let p = k * c + ch;
+                for i in 0..plane {
+                    let (x, y) = f(i, p);
+                    a += x;
+                    b += y;
+                }
+            }
+            (a, b)
+        })
+        .collect()
+}
+
+impl CustomOp3 for BnTrain {
+    fn name(&self) -> &'static str {
+        "batch-norm-train"
+    }
+
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, c, h, w) = l1.shape().dims4()?;
+        let (x, g, b) = (
+            contiguous(s1, l1)?,
+            contiguous(s2, l2)?,
+            contiguous(s3, l3)?,
+        );
+        let plane = h * w;
+        let m = (n * plane) as f64;
+        let sums = channel_sums(n, c, plane, |i, p| {
+            let v = x[p * plane + i] as f64;
+            (v, v * v)
+        });
+        let mean: Vec<f32> = sums.iter().map(|s| (s.0 / m) as f32).collect();
+        let var: Vec<f32> = sums
+            .iter()
+            .map(|s| ((s.1 / m - (s.0 / m).powi(2)).max(0.0)) as f32)
+            .collect();
+        let k: Vec<f32> = (0..c)
+            .map(|ch| g[ch] / (var[ch] + self.eps).sqrt())
+            .collect();
+        let shift: Vec<f32> = (0..c).map(|ch| b[ch] - mean[ch] * k[ch]).collect();
+        let out = affine_planes(x, c, plane, &k, &shift, Post::None);
+        if let Ok(mut s) = self.stats.lock() {
+            *s = Some((mean, var));
+        }
+        Ok((CpuStorage::F32(out), l1.shape().clone()))
+    }
+
+    fn bwd(
+        &self,
+        x: &Tensor,
+        gamma: &Tensor,
+        _beta: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let (n, c, h, w) = x.dims4()?;
+        let plane = h * w;
+        let m = (n * plane) as f32;
+        let (mean, var) = match self.stats.lock().ok().and_then(|s| s.clone()) {
+            Some(s) => s,
+            None => candle_core::bail!("batch-norm backward without its forward statistics"),
+        };
+        let xv = x.flatten_all()?.to_vec1::<f32>()?;
+        let gv = grad.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
+        let gam = gamma.to_vec1::<f32>()?;
+        let inv: Vec<f32> = var.iter().map(|v| 1.0 / (v + self.eps).sqrt()).collect();
+        // Per channel: sum(dy) and sum(dy * xhat).
+        let sums = channel_sums(n, c, plane, |i, p| {
+            let ch = p % c;
+            let dy = gv[p * plane + i] as f64;
+            let xhat = ((xv[p * plane + i] - mean[ch]) * inv[ch]) as f64;
+            (dy, dy * xhat)
+        });
+        let mut dx = vec![0f32; xv.len()];
+        dx.par_chunks_mut(plane).enumerate().for_each(|(p, d)| {
+            let ch = p % c;
+            let (sdy, sdyx) = (sums[ch].0 as f32, sums[ch].1 as f32);
+            let k = gam[ch] * inv[ch] / m;
+            for i in 0..plane {
+                let xhat = (xv[p * plane + i] - mean[ch]) * inv[ch];
+                d[i] = k * (m * gv[p * plane + i] - sdy - xhat * sdyx);
+            }
+        });
+        let dgamma: Vec<f32> = sums.iter().map(|s| s.1 as f32).collect();
+        let dbeta: Vec<f32> = sums.iter().map(|s| s.0 as f32).collect();
+        let dev = x.device();
+        Ok((
+            Some(Tensor::from_vec(dx, x.shape(), dev)?),
+            Some(Tensor::from_vec(dgamma, c, dev)?),
+            Some(Tensor::from_vec(dbeta, c, dev)?),
+        ))
     }
 }
 

@@ -5,14 +5,14 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use candle_core::{Device, Tensor};
+use candle_core::Tensor;
 use vern_classify::*;
 
 fn fixture(name: &str) -> HashMap<String, Tensor> {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("tests/fixtures")
         .join(name);
-    read_safetensors(&path, &Device::Cpu).unwrap()
+    read_safetensors(&path, &best_device()).unwrap()
 }
 
 /// Largest |a - b| over the largest |b| (relative to the tensor's scale).
@@ -38,7 +38,7 @@ fn rel_err(a: &Tensor, b: &Tensor) -> f32 {
 }
 
 fn net(arch: Arch, width: f64, weights: &str) -> (ParamStore, MobileNetV3) {
-    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let mut ps = ParamStore::new(&best_device(), 0);
     let config = MobileNetConfig {
         arch,
         width,
@@ -95,7 +95,7 @@ fn large_width_035_matches_torchvision() {
 
 #[test]
 fn siamese_loss_and_gradients_match() {
-    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let mut ps = ParamStore::new(&best_device(), 0);
     let config = EmbeddingConfig {
         backbone: MobileNetConfig {
             arch: Arch::Small,
@@ -117,7 +117,7 @@ fn siamese_loss_and_gradients_match() {
     let io = fixture("small_w050_io.safetensors");
     let e = net.embed(&io["siamese_input"], true).unwrap();
     let (a, b) = (e.narrow(0, 0, 2).unwrap(), e.narrow(0, 2, 2).unwrap());
-    let y = Tensor::new(&[1f32, 0.0], &Device::Cpu).unwrap();
+    let y = Tensor::new(&[1f32, 0.0], &best_device()).unwrap();
     let loss = contrastive_loss(&pair_distance(&a, &b).unwrap(), &y, 1.0).unwrap();
     let err = rel_err(&loss.reshape(1).unwrap(), &io["loss"]);
     assert!(err < 1e-4, "loss: {err}");
@@ -136,7 +136,7 @@ fn siamese_loss_and_gradients_match() {
 
 #[test]
 fn weight_errors_name_the_tensor() {
-    let mut ps = ParamStore::new(&Device::Cpu, 0);
+    let mut ps = ParamStore::new(&best_device(), 0);
     let config = MobileNetConfig {
         arch: Arch::Small,
         width: 0.5,
@@ -169,7 +169,7 @@ fn weight_errors_name_the_tensor() {
     let junk = dir.join("junk.safetensors");
     std::fs::write(&junk, b"definitely not safetensors").unwrap();
     assert!(matches!(
-        read_safetensors(&junk, &Device::Cpu),
+        read_safetensors(&junk, &best_device()),
         Err(ClassifyError::WeightsFile { .. })
     ));
     let full = std::fs::read(
@@ -179,8 +179,28 @@ fn weight_errors_name_the_tensor() {
     let cut = dir.join("cut.safetensors");
     std::fs::write(&cut, &full[..full.len() / 2]).unwrap();
     assert!(matches!(
-        read_safetensors(&cut, &Device::Cpu),
+        read_safetensors(&cut, &best_device()),
         Err(ClassifyError::WeightsFile { .. })
     ));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn any_input_size_runs_and_bad_inputs_are_errors() {
+    let (_, net) = net(Arch::Small, 0.5, "small_w050.safetensors");
+    for (h, w) in [(1, 1), (17, 23), (96, 72)] {
+        let x = Tensor::zeros((1, 3, h, w), candle_core::DType::F32, &best_device()).unwrap();
+        let out = net.forward(&x, false).unwrap();
+        assert_eq!(out.features.dims(), &[1, 288]);
+    }
+    let bad = Tensor::zeros((1, 4, 16, 16), candle_core::DType::F32, &best_device()).unwrap();
+    assert!(matches!(
+        net.forward(&bad, false),
+        Err(ClassifyError::Input(_))
+    ));
+    let empty = Tensor::zeros((0, 3, 16, 16), candle_core::DType::F32, &best_device()).unwrap();
+    assert!(matches!(
+        net.forward(&empty, false),
+        Err(ClassifyError::Input(_))
+    ));
 }

@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use image::{Rgb, RgbImage};
-use vern_classify::candle_core::Device;
 use vern_classify::*;
 use vern_core::{RgbImageView, TileClassifier, TileGrid, VegetationClass};
 
@@ -79,7 +78,7 @@ fn cleanup(p: &Path) {
 fn the_loss_falls_and_bad_files_are_skipped() {
     let root = dataset("loss", 12);
     let ds = FolderDataset::open(&root).unwrap();
-    let mut t = Trainer::new(small_config(), &ds, &Device::Cpu).unwrap();
+    let mut t = Trainer::new(small_config(), &ds, &best_device()).unwrap();
     let (train, val) = t.images();
     assert_eq!(train.skipped.len() + val.skipped.len(), 1);
     assert_eq!(train.len() + val.len(), 48);
@@ -97,11 +96,11 @@ fn a_resumed_run_continues_exactly() {
     let root = dataset("resume", 6);
     let ds = FolderDataset::open(&root).unwrap();
     let ckpt = root.join("ckpt");
-    let mut a = Trainer::new(small_config(), &ds, &Device::Cpu).unwrap();
+    let mut a = Trainer::new(small_config(), &ds, &best_device()).unwrap();
     a.run_epoch(|_, _, _| {}).unwrap();
     a.save_checkpoint(&ckpt).unwrap();
     let la = a.step().unwrap();
-    let mut b = Trainer::resume(&ckpt, &ds, &Device::Cpu).unwrap();
+    let mut b = Trainer::resume(&ckpt, &ds, &best_device()).unwrap();
     assert_eq!((b.epoch(), b.steps()), (1, 5));
     let lb = b.step().unwrap();
     assert_eq!(la, lb);
@@ -125,7 +124,7 @@ fn a_resumed_run_continues_exactly() {
     // A broken checkpoint is a typed error.
     std::fs::write(ckpt.join("checkpoint.json"), "{\"step\": 1}").unwrap();
     assert!(matches!(
-        Trainer::resume(&ckpt, &ds, &Device::Cpu),
+        Trainer::resume(&ckpt, &ds, &best_device()),
         Err(ClassifyError::Checkpoint { .. })
     ));
     cleanup(&root);
@@ -135,14 +134,14 @@ fn a_resumed_run_continues_exactly() {
 fn the_classifier_round_trips_and_classifies_tiles() {
     let root = dataset("clf", 6);
     let ds = FolderDataset::open(&root).unwrap();
-    let mut t = Trainer::new(small_config(), &ds, &Device::Cpu).unwrap();
+    let mut t = Trainer::new(small_config(), &ds, &best_device()).unwrap();
     for _ in 0..5 {
         t.step().unwrap();
     }
     let mut c = t.classifier(DEFAULT_ALPHA).unwrap();
     let out = root.join("model");
     c.save(&out).unwrap();
-    let mut d = VegetationClassifier::load(&out, &Device::Cpu).unwrap();
+    let mut d = VegetationClassifier::load(&out, &best_device()).unwrap();
     // A 2 x 2 mosaic of the four textures.
     let mut img = RgbImage::new(80, 80);
     for (i, (x, y)) in [(0, 0), (40, 0), (0, 40), (40, 40)].into_iter().enumerate() {
@@ -164,7 +163,7 @@ fn the_classifier_round_trips_and_classifies_tiles() {
     assert!(d.classify(one, TileGrid::QUADRANTS).is_err());
     // Missing files are typed errors.
     assert!(matches!(
-        VegetationClassifier::load(root.join("nowhere"), &Device::Cpu),
+        VegetationClassifier::load(root.join("nowhere"), &best_device()),
         Err(ClassifyError::Checkpoint { .. })
     ));
     cleanup(&root);
