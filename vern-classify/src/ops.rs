@@ -211,60 +211,68 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32
 
 /// `out[plane] = sum_{ky,kx} w[c, ky, kx] * x[plane, oy*s + ky - p, ox*s + kx - p]`.
 ///
-/// Every inner loop runs over contiguous slices (so that it vectorises): at stride 2 the
-/// plane's even and odd columns are first split apart into `scratch`.
+/// The plane is first copied into `scratch` with its zero padding (at stride 2, with even and
+/// odd columns split apart), so that every inner loop is one contiguous, full-length
+/// multiply-add over an output row, which vectorises.
 fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Vec<f32>) {
-    let k = g.k;
-    let (we, wo) = (g.w.div_ceil(2), g.w / 2);
-    if g.stride == 2 {
-        scratch.clear();
-        scratch.resize(g.h * (we + wo), 0.0);
-        let (even, odd) = scratch.split_at_mut(g.h * we);
-        for y in 0..g.h {
-            let row = &x[y * g.w..(y + 1) * g.w];
-            for (i, v) in row.iter().enumerate() {
-                if i % 2 == 0 {
-                    even[y * we + i / 2] = *v;
-                } else {
-                    odd[y * wo + i / 2] = *v;
+    let (k, p) = (g.k, g.pad);
+    let (ph, pw) = (g.h + 2 * p, g.w + 2 * p);
+    let s = g.stride;
+    if s > 2 {
+        // Any other stride: direct, with bounds (not used by MobileNetV3).
+        for oy in 0..g.oh {
+            for ox in 0..g.ow {
+                let mut acc = 0f32;
+                for ky in 0..k {
+                    for kx in 0..k {
+                        let (iy, ix) = (
+                            (oy * s + ky) as isize - p as isize,
+                            (ox * s + kx) as isize - p as isize,
+                        );
+                        if iy >= 0 && ix >= 0 && (iy as usize) < g.h && (ix as usize) < g.w {
+                            acc += w[ky * k + kx] * x[iy as usize * g.w + ix as usize];
+                        }
+                    }
                 }
+                out[oy * g.ow + ox] = acc;
+            }
+        }
+        return;
+    }
+    // Padded copy; at stride 2 the columns of each padded row are stored as
+    // [even columns..., odd columns...].
+    let we = pw.div_ceil(2);
+    scratch.clear();
+    scratch.resize(ph * pw, 0.0);
+    for y in 0..g.h {
+        let row = &x[y * g.w..(y + 1) * g.w];
+        let dst = &mut scratch[(y + p) * pw..(y + p + 1) * pw];
+        if s == 1 {
+            dst[p..p + g.w].copy_from_slice(row);
+        } else {
+            for (i, v) in row.iter().enumerate() {
+                let c = i + p;
+                dst[if c % 2 == 0 { c / 2 } else { we + c / 2 }] = *v;
             }
         }
     }
-    for ky in 0..k {
-        let (oy0, oy1) = g.valid(ky, g.h, g.oh);
-        for kx in 0..k {
-            let wv = w[ky * k + kx];
-            let (ox0, ox1) = g.valid(kx, g.w, g.ow);
-            if ox0 >= ox1 {
-                continue;
-            }
-            let off = kx as isize - g.pad as isize;
-            for oy in oy0..oy1 {
-                let iy = oy * g.stride + ky - g.pad;
-                let dst = &mut out[oy * g.ow + ox0..oy * g.ow + ox1];
-                let src = if g.stride == 1 {
-                    let a = (ox0 as isize + off) as usize;
-                    &x[iy * g.w + a..iy * g.w + a + (ox1 - ox0)]
-                } else if g.stride == 2 {
-                    // Column 2 ox + off = 2 (ox + q) + r.
-                    let (q, r) = (off.div_euclid(2), off.rem_euclid(2));
-                    let a = (ox0 as isize + q) as usize;
-                    let (buf, width, base) = if r == 0 {
-                        (&scratch[..], we, 0)
-                    } else {
-                        (&scratch[..], wo, g.h * we)
-                    };
-                    &buf[base + iy * width + a..base + iy * width + a + (ox1 - ox0)]
+    let ow = g.ow;
+    for oy in 0..g.oh {
+        let dst = &mut out[oy * ow..(oy + 1) * ow];
+        for ky in 0..k {
+            let row = &scratch[(oy * s + ky) * pw..(oy * s + ky + 1) * pw];
+            for kx in 0..k {
+                let wv = w[ky * k + kx];
+                let start = if s == 1 {
+                    kx
+                } else if kx % 2 == 0 {
+                    kx / 2
                 } else {
-                    // Other strides: a plain loop.
-                    for (i, d) in dst.iter_mut().enumerate() {
-                        *d += wv * x[iy * g.w + (ox0 + i) * g.stride + kx - g.pad];
-                    }
-                    continue;
+                    we + kx / 2
                 };
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d += wv * s;
+                let src = &row[start..start + ow];
+                for (d, v) in dst.iter_mut().zip(src) {
+                    *d += wv * v;
                 }
             }
         }
