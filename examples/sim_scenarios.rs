@@ -4,7 +4,8 @@
 //!
 //! For each scenario it writes `scenario_N.png` (the world from above; the lidar's returns
 //! from the start, coloured by what they hit; the straight-line walk in blue, a cross where it
-//! collided) and `camera_N.png` (the camera's view from the start with its 2 x 2 tiles and
+//! collided), `camera_N_raw.png` (the camera's view from the start, as a classifier gets it)
+//! and `camera_N.png` (the same with its 2 x 2 tiles and
 //! their true classes, green for grass, red for bush or tree, grey for bare ground), and
 //! `overview.png`, the four top views with their camera views below; and prints one line a
 //! scenario: how the walk ended, how long it took,
@@ -112,6 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // The camera's view from the start, tiles outlined and labelled by colour.
         let light = Light::default();
         let frame = camera.render(&world, world.start, &light, &mut rng);
+        frame.save_png(out.join(format!("camera_{n}_raw.png")))?;
         let mut img = frame.to_image();
         let truths = frame.tile_truth(&TileGrid::QUADRANTS)?;
         for (i, truth) in truths.iter().enumerate() {

@@ -26,9 +26,9 @@ pub struct TrainConfig {
     pub pairs_per_step: usize,
     /// Steps an epoch (default 50).
     pub steps_per_epoch: usize,
-    /// Epochs (default 10).
+    /// Epochs (default 30).
     pub epochs: usize,
-    /// AdamW's learning rate (default 1e-3).
+    /// AdamW's learning rate (default 3e-3).
     pub lr: f64,
     /// AdamW's decoupled weight decay (default 1e-4).
     pub weight_decay: f64,
@@ -36,7 +36,7 @@ pub struct TrainConfig {
     pub margin: f64,
     /// Share of each class held out for validation (default 0.15).
     pub val_fraction: f64,
-    /// References a class for validation and for the exported classifier (default 8).
+    /// References a class for validation and for the exported classifier (default 16).
     pub refs_per_class: usize,
     /// Flip images left to right at random (default true).
     pub flip: bool,
@@ -50,12 +50,12 @@ impl Default for TrainConfig {
             embedding: EmbeddingConfig::default(),
             pairs_per_step: 8,
             steps_per_epoch: 50,
-            epochs: 10,
-            lr: 1e-3,
+            epochs: 30,
+            lr: 3e-3,
             weight_decay: 1e-4,
             margin: 1.0,
             val_fraction: 0.15,
-            refs_per_class: 8,
+            refs_per_class: 16,
             flip: true,
             seed: 0,
         }
