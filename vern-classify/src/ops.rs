@@ -148,6 +148,23 @@ struct Depthwise {
     pad: usize,
 }
 
+/// How many planes of `plane` values one parallel task takes: about 4096 values a task.
+fn planes_per_task(plane: usize) -> usize {
+    (4096 / plane.max(1)).max(1)
+}
+
+/// Runs `f(p, plane_p)` over the planes of `out` in parallel, several small planes a task.
+fn par_planes(out: &mut [f32], plane: usize, f: impl Fn(usize, &mut [f32]) + Sync) {
+    let per = planes_per_task(plane);
+    out.par_chunks_mut(plane * per)
+        .enumerate()
+        .for_each(|(t, chunk)| {
+            for (j, o) in chunk.chunks_mut(plane).enumerate() {
+                f(t * per + j, o);
+            }
+        });
+}
+
 /// Geometry of one depthwise convolution.
 #[derive(Clone, Copy, Debug)]
 struct Geom {
@@ -297,17 +314,22 @@ impl CustomOp2 for Depthwise {
         let plane_in = g.h * g.w;
         let plane_out = g.oh * g.ow;
         let mut out = vec![0f32; g.n * g.c * plane_out];
-        out.par_chunks_mut(plane_out)
+        // Several small planes a task: one task a 7 x 7 plane costs more than the plane.
+        let per = planes_per_task(plane_out);
+        out.par_chunks_mut(plane_out * per)
             .enumerate()
-            .for_each_init(Vec::new, |scratch, (p, o)| {
-                let c = p % g.c;
-                forward_plane(
-                    &g,
-                    &x[p * plane_in..(p + 1) * plane_in],
-                    &w[c * g.k * g.k..(c + 1) * g.k * g.k],
-                    o,
-                    scratch,
-                );
+            .for_each_init(Vec::new, |scratch, (t, chunk)| {
+                for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
+                    let p = t * per + j;
+                    let c = p % g.c;
+                    forward_plane(
+                        &g,
+                        &x[p * plane_in..(p + 1) * plane_in],
+                        &w[c * g.k * g.k..(c + 1) * g.k * g.k],
+                        o,
+                        scratch,
+                    );
+                }
             });
         Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
     }
@@ -326,7 +348,7 @@ impl CustomOp2 for Depthwise {
         let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
         // dx: scatter each output's gradient back through the kernel.
         let mut dx = vec![0f32; xv.len()];
-        dx.par_chunks_mut(plane_in).enumerate().for_each(|(p, d)| {
+        par_planes(&mut dx, plane_in, |p, d| {
             let c = p % g.c;
             let wk = &wv[c * kk..(c + 1) * kk];
             let go = &gv[p * plane_out..(p + 1) * plane_out];
@@ -406,7 +428,7 @@ struct ScaleShift(Post);
 /// parallel.
 fn affine_planes(x: &[f32], c: usize, plane: usize, k: &[f32], b: &[f32], post: Post) -> Vec<f32> {
     let mut out = vec![0f32; x.len()];
-    out.par_chunks_mut(plane).enumerate().for_each(|(p, o)| {
+    par_planes(&mut out, plane, |p, o| {
         let ch = p % c;
         let (k, b) = (k[ch], b[ch]);
         let xs = &x[p * plane..(p + 1) * plane];
@@ -572,7 +594,7 @@ impl CustomOp3 for BnTrain {
             (dy, dy * xhat)
         });
         let mut dx = vec![0f32; xv.len()];
-        dx.par_chunks_mut(plane).enumerate().for_each(|(p, d)| {
+        par_planes(&mut dx, plane, |p, d| {
             let ch = p % c;
             let (sdy, sdyx) = (sums[ch].0 as f32, sums[ch].1 as f32);
             let k = gam[ch] * inv[ch] / m;
