@@ -124,8 +124,10 @@ impl DatasetGenerator {
     }
 
     /// A world that holds an object of `class`, and that object's index.
-    fn world_with(&mut self, class: VegetationClass) -> (usize, usize) {
-        loop {
+    /// `None` when a thousand draws found none (every scenario holds every class, so this
+    /// does not happen with the generated worlds).
+    fn world_with(&mut self, class: VegetationClass) -> Option<(usize, usize)> {
+        for _ in 0..1000 {
             // A fresh world one time in four, else one already made.
             if self.worlds.is_empty() || self.rng.chance(0.25) || self.worlds.len() < 4 {
                 let s = Scenario::ALL[self.rng.below(4)];
@@ -145,23 +147,26 @@ impl DatasetGenerator {
                 .map(|(i, _)| i)
                 .collect();
             if !objs.is_empty() {
-                return (wi, objs[self.rng.below(objs.len())]);
+                return Some((wi, objs[self.rng.below(objs.len())]));
             }
         }
+        None
     }
 
     /// The next tile of `class`.
     ///
     /// # Errors
     /// [`SimError::InvalidConfig`] only if no view among many shows the class well enough
-    /// (a `min_purity` near 1 can do that).
+    /// (a `min_purity` near 1 can do that), or no world holding the class turns up.
     pub fn tile(&mut self, class: VegetationClass) -> Result<Tile> {
         if let Some(tile) = self.pending[class.index()].pop() {
             self.stats.1 += 1;
             return Ok(tile);
         }
         for _ in 0..MAX_VIEWS {
-            let (wi, oi) = self.world_with(class);
+            let Some((wi, oi)) = self.world_with(class) else {
+                break;
+            };
             let world = &self.worlds[wi];
             let obj = &world.objects[oi];
             // Aim at the object from a random place around it.
