@@ -22,26 +22,35 @@ pub fn preprocess_into(image: RgbImageView<'_>, rect: PixelRect, size: usize, ou
     let (w, h) = (rect.width().max(1) as f32, rect.height().max(1) as f32);
     let data = image.data();
     let stride = image.width() as usize * 3;
+    // The two source columns (as byte offsets) and the weight of the second, per output column.
+    let taps = |len: f32, scale: f32, o: usize| {
+        let f = ((o as f32 + 0.5) * scale - 0.5).clamp(0.0, len - 1.0);
+        let a = f.floor() as usize;
+        (a, (a + 1).min(len as usize - 1), f - a as f32)
+    };
     let (sx, sy) = (w / size as f32, h / size as f32);
+    let cols: Vec<(usize, usize, f32)> = (0..size)
+        .map(|ox| {
+            let (a, b, t) = taps(w, sx, ox);
+            ((rect.u0 as usize + a) * 3, (rect.u0 as usize + b) * 3, t)
+        })
+        .collect();
     let plane = size * size;
+    let norm: [(f32, f32); 3] = core::array::from_fn(|c| {
+        (
+            1.0 / (255.0 * IMAGENET_STD[c]),
+            IMAGENET_MEAN[c] / IMAGENET_STD[c],
+        )
+    });
     for oy in 0..size {
-        let fy = ((oy as f32 + 0.5) * sy - 0.5).clamp(0.0, h - 1.0);
-        let y0 = fy.floor() as usize;
-        let y1 = (y0 + 1).min(h as usize - 1);
-        let ty = fy - y0 as f32;
-        for ox in 0..size {
-            let fx = ((ox as f32 + 0.5) * sx - 0.5).clamp(0.0, w - 1.0);
-            let x0 = fx.floor() as usize;
-            let x1 = (x0 + 1).min(w as usize - 1);
-            let tx = fx - x0 as f32;
-            let at = |x: usize, y: usize, c: usize| {
-                data[(rect.v0 as usize + y) * stride + (rect.u0 as usize + x) * 3 + c] as f32
-            };
-            for c in 0..3 {
-                let top = at(x0, y0, c) * (1.0 - tx) + at(x1, y0, c) * tx;
-                let bot = at(x0, y1, c) * (1.0 - tx) + at(x1, y1, c) * tx;
-                let v = (top * (1.0 - ty) + bot * ty) / 255.0;
-                out[c * plane + oy * size + ox] = (v - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+        let (y0, y1, ty) = taps(h, sy, oy);
+        let r0 = &data[(rect.v0 as usize + y0) * stride..];
+        let r1 = &data[(rect.v0 as usize + y1) * stride..];
+        for (ox, &(a, b, tx)) in cols.iter().enumerate() {
+            for (c, &(k, m)) in norm.iter().enumerate() {
+                let top = r0[a + c] as f32 * (1.0 - tx) + r0[b + c] as f32 * tx;
+                let bot = r1[a + c] as f32 * (1.0 - tx) + r1[b + c] as f32 * tx;
+                out[c * plane + oy * size + ox] = (top * (1.0 - ty) + bot * ty) * k - m;
             }
         }
     }
@@ -214,5 +223,48 @@ impl ImageSet {
             }
         }
         Ok(Tensor::from_vec(data, (idx.len(), 3, s, s), device)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Against the formula written out pixel by pixel: bilinear with PyTorch's half-pixel
+    /// centres, then `(v / 255 - mean) / std`.
+    #[test]
+    fn preprocess_matches_the_formula() {
+        let (iw, ih) = (37u32, 23u32);
+        let px: Vec<u8> = (0..iw * ih * 3).map(|i| (i * 53 % 256) as u8).collect();
+        let view = RgbImageView::new(iw, ih, &px).unwrap();
+        let rect = PixelRect {
+            u0: 3,
+            v0: 2,
+            u1: 30,
+            v1: 21,
+        };
+        let size = 16;
+        let mut got = vec![0f32; 3 * size * size];
+        preprocess_into(view, rect, size, &mut got);
+        let (w, h) = (rect.width() as f32, rect.height() as f32);
+        let at = |x: usize, y: usize, c: usize| {
+            px[((rect.v0 as usize + y) * iw as usize + rect.u0 as usize + x) * 3 + c] as f32
+        };
+        for oy in 0..size {
+            for ox in 0..size {
+                let fx = ((ox as f32 + 0.5) * w / size as f32 - 0.5).clamp(0.0, w - 1.0);
+                let fy = ((oy as f32 + 0.5) * h / size as f32 - 0.5).clamp(0.0, h - 1.0);
+                let (x0, y0) = (fx.floor() as usize, fy.floor() as usize);
+                let (x1, y1) = ((x0 + 1).min(w as usize - 1), (y0 + 1).min(h as usize - 1));
+                let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
+                for c in 0..3 {
+                    let v = (at(x0, y0, c) * (1.0 - tx) + at(x1, y0, c) * tx) * (1.0 - ty)
+                        + (at(x0, y1, c) * (1.0 - tx) + at(x1, y1, c) * tx) * ty;
+                    let want = (v / 255.0 - IMAGENET_MEAN[c]) / IMAGENET_STD[c];
+                    let g = got[c * size * size + oy * size + ox];
+                    assert!((g - want).abs() < 1e-4, "({ox}, {oy}, {c}): {g} vs {want}");
+                }
+            }
+        }
     }
 }
