@@ -212,12 +212,7 @@ impl VegetationClassifier {
             "input_size": c.input_size,
             "alpha": self.alpha,
         });
-        let path = dir.join("classifier.json");
-        std::fs::write(
-            &path,
-            serde_json::to_string_pretty(&meta).unwrap_or_default() + "\n",
-        )
-        .map_err(|source| ClassifyError::Io { path, source })
+        write_json(&dir.join("classifier.json"), &meta)
     }
 
     /// Loads a classifier saved by [`VegetationClassifier::save`] onto `device`.
@@ -234,8 +229,7 @@ impl VegetationClassifier {
             path: jpath.clone(),
             reason,
         };
-        let text = std::fs::read_to_string(&jpath).map_err(|e| bad(e.to_string()))?;
-        let meta: Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let meta = read_json(&jpath)?;
         let config = embedding_config_from_json(&meta).map_err(bad)?;
         let alpha = meta["alpha"].as_f64().unwrap_or(DEFAULT_ALPHA as f64) as f32;
         let mut ps = ParamStore::new(device, 0);
@@ -265,6 +259,32 @@ impl VegetationClassifier {
         let refs = ReferenceSet::new(emb, labels)?;
         Self::new(ps, net, refs, alpha)
     }
+}
+
+/// Reads a JSON metadata file.
+///
+/// # Errors
+/// [`ClassifyError::Checkpoint`] naming the file when it is missing or not JSON.
+pub(crate) fn read_json(path: &Path) -> Result<Value> {
+    let bad = |reason: String| ClassifyError::Checkpoint {
+        path: path.to_owned(),
+        reason,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    serde_json::from_str(&text).map_err(|e| bad(e.to_string()))
+}
+
+/// Writes a JSON metadata file, pretty-printed.
+///
+/// # Errors
+/// [`ClassifyError::Io`] when it cannot be written.
+pub(crate) fn write_json(path: &Path, value: &Value) -> Result<()> {
+    // Serialising a Value cannot fail.
+    let text = serde_json::to_string_pretty(value).unwrap_or_default() + "\n";
+    std::fs::write(path, text).map_err(|source| ClassifyError::Io {
+        path: path.to_owned(),
+        source,
+    })
 }
 
 /// The embedding configuration in a `classifier.json` or `checkpoint.json`.

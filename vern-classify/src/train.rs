@@ -9,7 +9,9 @@ use candle_core::{Device, Tensor, Var};
 use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
-use crate::classifier::{ReferenceSet, VegetationClassifier, embedding_config_from_json};
+use crate::classifier::{
+    ReferenceSet, VegetationClassifier, embedding_config_from_json, read_json, write_json,
+};
 use crate::data::{FolderDataset, ImageSet};
 use crate::embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 use crate::error::{ClassifyError, Result};
@@ -467,12 +469,7 @@ impl Trainer {
             "rng_state": self.rng.state().to_string(),
             "config": self.config.to_json(),
         });
-        let path = dir.join("checkpoint.json");
-        std::fs::write(
-            &path,
-            serde_json::to_string_pretty(&meta).unwrap_or_default() + "\n",
-        )
-        .map_err(|source| ClassifyError::Io { path, source })
+        write_json(&dir.join("checkpoint.json"), &meta)
     }
 
     /// Resumes the run saved in `dir` on `dataset`: the configuration, the network, AdamW's
@@ -488,8 +485,7 @@ impl Trainer {
             path: jpath.clone(),
             reason,
         };
-        let text = std::fs::read_to_string(&jpath).map_err(|e| bad(e.to_string()))?;
-        let meta: Value = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let meta = read_json(&jpath)?;
         let config =
             TrainConfig::from_json(&meta["config"]).map_err(|e| bad(format!("config.{e}")))?;
         let step = meta["step"]
