@@ -78,7 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 },
                 size,
                 &mut buf,
-            );
+            )?;
             Tensor::from_vec(buf, (1, 3, size, size), &device)?
         }
         (None, Some(p)) => read_safetensors(&p, &device)?

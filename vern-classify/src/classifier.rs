@@ -148,7 +148,7 @@ impl VegetationClassifier {
             let Some(rect) = tiles.tile_rect(i, image.width(), image.height())? else {
                 continue;
             };
-            preprocess_into(image, rect, s, &mut self.buf[i * per..(i + 1) * per]);
+            preprocess_into(image, rect, s, &mut self.buf[i * per..(i + 1) * per])?;
         }
         let x = Tensor::from_slice(&self.buf, (tiles.len(), 3, s, s), self.ps.device())?;
         self.net.embed(&x, false)

@@ -18,7 +18,30 @@ pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 /// Resizes the rectangle `rect` of `image` to `size x size` (bilinear, pixel centres as
 /// PyTorch's `align_corners=False`) and writes it normalised, channel-major, into `out`
 /// (`3 * size * size` floats).
-pub fn preprocess_into(image: RgbImageView<'_>, rect: PixelRect, size: usize, out: &mut [f32]) {
+///
+/// # Errors
+/// [`ClassifyError::Input`] when `rect` is empty or reaches outside the image, `size` is 0,
+/// or `out` is shorter than `3 * size * size`.
+pub fn preprocess_into(
+    image: RgbImageView<'_>,
+    rect: PixelRect,
+    size: usize,
+    out: &mut [f32],
+) -> Result<()> {
+    if rect.width() == 0
+        || rect.height() == 0
+        || rect.u1 > image.width()
+        || rect.v1 > image.height()
+        || size == 0
+        || out.len() < 3 * size * size
+    {
+        return Err(ClassifyError::Input(format!(
+            "cannot resize {rect:?} of a {}x{} image to {size}x{size} into {} floats",
+            image.width(),
+            image.height(),
+            out.len()
+        )));
+    }
     let (w, h) = (rect.width().max(1) as f32, rect.height().max(1) as f32);
     let data = image.data();
     let stride = image.width() as usize * 3;
@@ -54,6 +77,7 @@ pub fn preprocess_into(image: RgbImageView<'_>, rect: PixelRect, size: usize, ou
             }
         }
     }
+    Ok(())
 }
 
 /// An image file and its class.
@@ -175,8 +199,13 @@ impl ImageSet {
                         u1: w,
                         v1: h,
                     };
-                    preprocess_into(view, rect, size, &mut set.pixels[start..]);
-                    set.labels.push(*class);
+                    match preprocess_into(view, rect, size, &mut set.pixels[start..]) {
+                        Ok(()) => set.labels.push(*class),
+                        Err(e) => {
+                            set.pixels.truncate(start);
+                            set.skipped.push((path.clone(), e.to_string()));
+                        }
+                    }
                 }
                 Err(e) => set.skipped.push((path.clone(), e.to_string())),
             }
@@ -207,13 +236,15 @@ impl ImageSet {
     /// says so.
     ///
     /// # Errors
-    /// candle's, only for an out-of-memory.
+    /// [`ClassifyError::Input`] for an index past the set's end.
     pub fn batch(&self, idx: &[usize], flip: &[bool], device: &Device) -> Result<Tensor> {
         let s = self.size;
         let per = 3 * s * s;
         let mut data = Vec::with_capacity(idx.len() * per);
         for (k, &i) in idx.iter().enumerate() {
-            let img = &self.pixels[i * per..(i + 1) * per];
+            let img = self.pixels.get(i * per..(i + 1) * per).ok_or_else(|| {
+                ClassifyError::Input(format!("image {i} of a set of {}", self.len()))
+            })?;
             if flip.get(k).copied().unwrap_or(false) {
                 for row in img.chunks_exact(s) {
                     data.extend(row.iter().rev());
@@ -245,7 +276,16 @@ mod tests {
         };
         let size = 16;
         let mut got = vec![0f32; 3 * size * size];
-        preprocess_into(view, rect, size, &mut got);
+        preprocess_into(view, rect, size, &mut got).unwrap();
+        // Outside the image, or into too small a buffer: errors.
+        let outside = PixelRect {
+            u0: 30,
+            v0: 0,
+            u1: 40,
+            v1: 10,
+        };
+        assert!(preprocess_into(view, outside, size, &mut got).is_err());
+        assert!(preprocess_into(view, rect, size, &mut got[..10]).is_err());
         let (w, h) = (rect.width() as f32, rect.height() as f32);
         let at = |x: usize, y: usize, c: usize| {
             px[((rect.v0 as usize + y) * iw as usize + rect.u0 as usize + x) * 3 + c] as f32

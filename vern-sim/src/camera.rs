@@ -185,7 +185,8 @@ impl CameraFrame {
         RgbImageView::new(self.width, self.height, &self.rgb)
     }
 
-    /// The image as an `image` crate buffer.
+    /// The image as an `image` crate buffer (black, for a frame built by hand whose pixels
+    /// do not match its size).
     pub fn to_image(&self) -> image::RgbImage {
         image::RgbImage::from_raw(self.width, self.height, self.rgb.clone())
             .unwrap_or_else(|| image::RgbImage::new(self.width, self.height))
@@ -208,8 +209,19 @@ impl CameraFrame {
     /// The true content of each tile of `grid`, in the grid's order.
     ///
     /// # Errors
-    /// [`vern_core::Error::ImageTooSmall`] when the image has fewer pixels than tiles.
+    /// [`vern_core::Error::ImageTooSmall`] when the image has fewer pixels than tiles;
+    /// [`vern_core::Error::ImageSize`] for a frame built by hand whose surfaces do not match
+    /// its size.
     pub fn tile_truth(&self, grid: &TileGrid) -> vern_core::Result<Vec<TileTruth>> {
+        let n = self.width as usize * self.height as usize;
+        if self.surfaces.len() != n {
+            return Err(vern_core::Error::ImageSize {
+                width: self.width,
+                height: self.height,
+                expected: n,
+                got: self.surfaces.len(),
+            });
+        }
         let mut out = Vec::with_capacity(grid.len());
         for i in 0..grid.len() {
             let Some(r) = grid.tile_rect(i, self.width, self.height)? else {
