@@ -83,13 +83,13 @@ impl Conv {
         })
     }
 
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let w = self.w.as_tensor();
         let (k, cin_g) = (w.dim(2)?, w.dim(1)?);
         let y = if self.groups > 1 && cin_g == 1 && self.groups == self.cout {
             ops::depthwise_conv2d(x, w, self.stride, self.pad)?
         } else if k == 1 && self.stride == 1 && self.groups == 1 {
-            ops::pointwise_conv(x, w)?
+            ops::pointwise_conv(x, w, train)?
         } else {
             x.conv2d(w, self.pad, self.stride, 1, self.groups)?
         };
@@ -232,7 +232,7 @@ impl ConvBnAct {
     }
 
     fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        let y = self.conv.forward(x)?;
+        let y = self.conv.forward(x, train)?;
         if !train {
             // Inference: batch norm and the activation in one pass.
             let (scale, shift) = self.bn.folded()?;
@@ -258,10 +258,10 @@ struct SqueezeExcite {
 }
 
 impl SqueezeExcite {
-    fn forward(&self, x: &Tensor) -> Result<Tensor> {
+    fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let s = x.mean_keepdim((2, 3))?;
-        let s = self.fc1.forward(&s)?.relu()?;
-        let s = ops::hard_sigmoid(&self.fc2.forward(&s)?)?;
+        let s = self.fc1.forward(&s, train)?.relu()?;
+        let s = ops::hard_sigmoid(&self.fc2.forward(&s, train)?)?;
         Ok(x.broadcast_mul(&s)?)
     }
 }
@@ -344,7 +344,7 @@ impl InvertedResidual {
         };
         y = self.depthwise.forward(&y, train)?;
         if let Some(se) = &self.se {
-            y = se.forward(&y)?;
+            y = se.forward(&y, train)?;
         }
         y = self.project.forward(&y, train)?;
         Ok(if self.residual { (y + x)? } else { y })
