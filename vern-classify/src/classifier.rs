@@ -186,10 +186,7 @@ impl VegetationClassifier {
     /// [`ClassifyError::Io`] or [`ClassifyError::WeightsFile`] when they cannot be written.
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<()> {
         let dir = dir.as_ref();
-        std::fs::create_dir_all(dir).map_err(|source| ClassifyError::Io {
-            path: dir.to_owned(),
-            source,
-        })?;
+        create_dir(dir)?;
         let mut map = self.ps.to_map()?;
         map.insert(
             "references.embeddings".into(),
@@ -259,6 +256,17 @@ impl VegetationClassifier {
         let refs = ReferenceSet::new(emb, labels)?;
         Self::new(ps, net, refs, alpha)
     }
+}
+
+/// Creates `dir` and its parents.
+///
+/// # Errors
+/// [`ClassifyError::Io`] naming the folder.
+pub(crate) fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|source| ClassifyError::Io {
+        path: dir.to_owned(),
+        source,
+    })
 }
 
 /// Reads a JSON metadata file.

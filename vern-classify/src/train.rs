@@ -10,7 +10,8 @@ use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
 use crate::classifier::{
-    ReferenceSet, VegetationClassifier, embedding_config_from_json, read_json, write_json,
+    ReferenceSet, VegetationClassifier, create_dir, embedding_config_from_json, read_json,
+    write_json,
 };
 use crate::data::{FolderDataset, ImageSet};
 use crate::embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
@@ -455,10 +456,7 @@ impl Trainer {
     /// [`ClassifyError::Io`] or [`ClassifyError::WeightsFile`] when they cannot be written.
     pub fn save_checkpoint(&self, dir: impl AsRef<Path>) -> Result<()> {
         let dir = dir.as_ref();
-        std::fs::create_dir_all(dir).map_err(|source| ClassifyError::Io {
-            path: dir.to_owned(),
-            source,
-        })?;
+        create_dir(dir)?;
         let mut map = self.ps.to_map()?;
         self.opt.state(&mut map);
         write_safetensors(&dir.join("checkpoint.safetensors"), &map)?;

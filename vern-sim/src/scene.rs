@@ -57,6 +57,8 @@ pub(crate) struct AngularIndex {
     offsets: Vec<u32>,
     items: Vec<u32>,
     spans: Vec<(u32, i64, i64)>,
+    /// Working memory of `build`: the next free slot of each bin.
+    fill: Vec<u32>,
 }
 
 impl AngularIndex {
@@ -103,12 +105,13 @@ impl AngularIndex {
         }
         self.items.clear();
         self.items.resize(self.offsets[self.bins] as usize, 0);
-        let mut fill: Vec<u32> = self.offsets[..self.bins].to_vec();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.offsets[..self.bins]);
         for &(obj, lo, hi) in &self.spans {
             for k in lo..=hi {
                 let b = k.rem_euclid(n) as usize;
-                self.items[fill[b] as usize] = obj;
-                fill[b] += 1;
+                self.items[self.fill[b] as usize] = obj;
+                self.fill[b] += 1;
             }
         }
     }
