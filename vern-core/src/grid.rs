@@ -37,6 +37,27 @@ pub struct GridGeometry {
     origin: Point2<f64>,
 }
 
+impl Default for GridGeometry {
+    /// VERN's egocentric cost map: 200 x 200 cells of 5 cm (10 m x 10 m), centred on the
+    /// origin.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::GridGeometry;
+    /// assert_eq!(GridGeometry::default(), GridGeometry::centered(200, 200, 0.05)?);
+    /// # Ok::<(), vern_core::Error>(())
+    /// ```
+    fn default() -> Self {
+        Self {
+            width: 200,
+            height: 200,
+            resolution: 0.05,
+            inv_resolution: 20.0,
+            origin: Point2::new(-5.0, -5.0),
+        }
+    }
+}
+
 impl fmt::Display for GridGeometry {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(

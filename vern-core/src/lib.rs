@@ -54,7 +54,7 @@ pub use frame::{Costmap, Frame, Odom, Point2, Pose2, Transform2, wrap_angle};
 pub use grid::{Cell, Grid, GridGeometry, OccupancyValue};
 pub use image::RgbImageView;
 pub use seam::{
-    Command, Frozen, LocalPlanner, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
+    Command, Frozen, LocalPlanner, Observation, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
     RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier,
 };
 pub use tile::{PixelRect, TileClassification, TileGrid, TileRegion};

@@ -183,7 +183,28 @@ pub enum RecoveryStep {
     Failed(RecoveryFailure),
 }
 
+/// One control cycle, as a recovery behaviour's monitor sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observation {
+    /// Time, s (monotonic).
+    pub time: f64,
+    /// The robot's pose in odom.
+    pub pose: Pose2<Odom>,
+    /// The command sent this cycle.
+    pub command: Twist2,
+    /// The planner reported `V_r` empty this cycle.
+    pub frozen: bool,
+    /// The robot or simulator reported a collision this cycle.
+    pub collided: bool,
+}
+
 /// A recovery behaviour, run while the robot is frozen, entrapped or after a collision.
+///
+/// A behaviour that watches the robot itself (as vern-recovery's chain does) overrides
+/// [`observe`](RecoveryBehavior::observe), which a navigator calls every cycle it is not
+/// recovering, and [`unsafe_spots_into`](RecoveryBehavior::unsafe_spots_into), whose spots the
+/// navigator draws as lethal into the cost map. The provided methods detect nothing and
+/// remember nothing, so a behaviour that is only told when to run needs `step` alone.
 pub trait RecoveryBehavior {
     /// Runs one cycle of the behaviour.
     ///
@@ -199,4 +220,21 @@ pub trait RecoveryBehavior {
 
     /// Forgets the state of a recovery in progress.
     fn reset(&mut self) {}
+
+    /// Feeds one navigation cycle while no recovery runs; returns the phenomenon that should
+    /// start one, if any holds (the provided method detects nothing).
+    fn observe(&mut self, _obs: &Observation) -> Option<Phenomenon> {
+        None
+    }
+
+    /// Writes the spots (odom centre, radius in m) the robot should keep out of into `out`,
+    /// cleared first (the provided method remembers none).
+    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
+        out.clear();
+    }
+
+    /// `true` while a recovery is in progress (the provided method: never).
+    fn is_recovering(&self) -> bool {
+        false
+    }
 }

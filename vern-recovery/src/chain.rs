@@ -3,12 +3,13 @@
 //! `Box<dyn RecoveryBehavior>` and another stack can swap it.
 
 use vern_core::{
-    Grid, Odom, Phenomenon, Pose2, RecoveryBehavior, RecoveryFailure, RecoveryRequest, RecoveryStep,
+    Grid, Observation, Odom, Phenomenon, Point2, Pose2, RecoveryBehavior, RecoveryFailure,
+    RecoveryRequest, RecoveryStep,
 };
 
 use crate::error::{RecoveryError, Result};
 use crate::fallback::{BackUp, BackUpConfig, Fallback, Wait};
-use crate::monitor::{MonitorConfig, Observation, ProgressMonitor};
+use crate::monitor::{MonitorConfig, ProgressMonitor};
 use crate::return_to_safe::{ReturnConfig, ReturnToSafe};
 use crate::safe_points::{MemoryConfig, SafeMemory};
 
@@ -175,6 +176,19 @@ impl RecoveryBehavior for RecoveryChain {
 
     fn reset(&mut self) {
         self.finish();
+    }
+
+    fn observe(&mut self, obs: &Observation) -> Option<Phenomenon> {
+        RecoveryChain::observe(self, obs)
+    }
+
+    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
+        out.clear();
+        out.extend(self.memory.unsafe_spots());
+    }
+
+    fn is_recovering(&self) -> bool {
+        self.active
     }
 }
 

@@ -54,6 +54,9 @@ mod safe_points;
 pub use chain::RecoveryChain;
 pub use error::{RecoveryError, Result};
 pub use fallback::{BackUp, BackUpConfig, Fallback, Wait};
-pub use monitor::{MonitorConfig, Observation, ProgressMonitor};
+pub use monitor::{MonitorConfig, ProgressMonitor};
 pub use return_to_safe::{ReturnConfig, ReturnToSafe};
 pub use safe_points::{MemoryConfig, SafeMemory};
+/// vern-core's [`Observation`](vern_core::Observation), re-exported: one control cycle, as the
+/// monitor sees it.
+pub use vern_core::Observation;

@@ -13,7 +13,7 @@
 
 use std::collections::VecDeque;
 
-use vern_core::{Odom, Phenomenon, Pose2, Twist2, wrap_angle};
+use vern_core::{Observation, Odom, Phenomenon, Pose2, wrap_angle};
 
 use crate::error::{RecoveryError, Result, positive};
 
@@ -77,21 +77,6 @@ impl MonitorConfig {
         }
         Ok(())
     }
-}
-
-/// One control cycle, as the monitor sees it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Observation {
-    /// Time, s (monotonic).
-    pub time: f64,
-    /// The robot's pose in odom.
-    pub pose: Pose2<Odom>,
-    /// The command sent this cycle.
-    pub command: Twist2,
-    /// The planner reported `V_r` empty this cycle.
-    pub frozen: bool,
-    /// The robot or simulator reported a collision this cycle.
-    pub collided: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
