@@ -8,6 +8,7 @@
 //! The pipeline, one frame:
 //! 1. [`LidarSlicer`]: a point cloud (or three 2D scans) in the robot frame -> [`Slices`]
 //!    `C_low`, `C_mid`, `C_high` ({0, 100}); `C_crit` is their sum ({0, ..., 300}).
+//!    [`ObstacleMemory`] keeps what the lidar saw in its blind zone close to the robot.
 //! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
 //!    image tile sees, computed once.
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
@@ -61,6 +62,7 @@ mod footprint;
 mod height;
 mod homography;
 mod memory;
+mod persist;
 mod render;
 mod slices;
 mod vegetation;
@@ -72,6 +74,7 @@ pub use footprint::{FootprintStatus, TileFootprints};
 pub use height::{CRIT_MAX, tile_height};
 pub use homography::Homography;
 pub use memory::{ClassMemory, Remembered};
+pub use persist::{ObstacleMemory, ObstacleMemoryConfig, PersistStats};
 pub use render::{ColorScale, Picture};
 pub use slices::{
     Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,

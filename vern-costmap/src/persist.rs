@@ -1,0 +1,320 @@
+//! Obstacle memory for the lidar's blind zone.
+//!
+//! A spinning lidar on a legged robot's back looks down at most its lowest ring's angle
+//! (15 degrees on a VLP-16 at 0.6 m), so a low obstacle close to the robot falls under every
+//! ring: a 0.3 m bush is seen between about 1.1 m and 2.2 m and vanishes from the slices as the
+//! robot walks up to it. Nav2's obstacle layer keeps its marks until a ray clears them; this
+//! memory does the same in the only place it matters, the blind zone: a cell marked in a band
+//! while it was within `record_radius` is remembered at its odom position, and drawn back
+//! into that band while it lies within `blind_radius` of the lidar (where the scan cannot
+//! see it, so cannot clear it) until it fades. Beyond `blind_radius` the live scan rules: a
+//! remembered cell that the scan does not mark there is forgotten. Cells under the robot's
+//! body are never drawn (the body would already be touching them).
+
+use std::collections::HashMap;
+
+use vern_core::{Odom, Pose2};
+
+use crate::error::{Result, finite, positive};
+use crate::slices::Slices;
+
+/// How the blind zone's obstacles are remembered.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ObstacleMemoryConfig {
+    /// Radius around the lidar inside which remembered marks are drawn back, m (default: `2.1`,
+    /// where a 15-degree ring from 0.6 m meets a 5 cm obstacle).
+    pub blind_radius: f64,
+    /// Marks are recorded within this radius, m (default: `3.0`; at least `blind_radius`).
+    pub record_radius: f64,
+    /// A mark fades this long after it was last seen, s (default: `30`).
+    pub fade_s: f64,
+    /// The robot body's half length and half width, m, around the grid's centre: cells inside
+    /// are never drawn back (default: `0.55` x `0.25`, a Spot-sized body).
+    pub body_half: [f64; 2],
+}
+
+impl Default for ObstacleMemoryConfig {
+    fn default() -> Self {
+        Self {
+            blind_radius: 2.1,
+            record_radius: 3.0,
+            fade_s: 30.0,
+            body_half: [0.55, 0.25],
+        }
+    }
+}
+
+impl ObstacleMemoryConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a value that is
+    /// NaN, not positive (body halves may be 0), or a `record_radius` below `blind_radius`.
+    pub fn validate(&self) -> Result<()> {
+        positive("blind_radius", self.blind_radius)?;
+        positive("record_radius", self.record_radius)?;
+        positive("fade_s", self.fade_s)?;
+        for v in self.body_half {
+            finite("body_half", v)?;
+            if v < 0.0 {
+                return Err(crate::CostmapError::InvalidConfig {
+                    field: "body_half",
+                    value: v,
+                    reason: "must be >= 0",
+                });
+            }
+        }
+        if self.record_radius < self.blind_radius {
+            return Err(crate::CostmapError::InvalidConfig {
+                field: "record_radius",
+                value: self.record_radius,
+                reason: "must be at least blind_radius",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One remembered cell: which bands were marked (bit 0 low, 1 mid, 2 high) and when.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Mark {
+    bands: u8,
+    seen: f64,
+}
+
+/// Counts of one [`ObstacleMemory::apply`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PersistStats {
+    /// Cells remembered after the frame.
+    pub remembered: usize,
+    /// Cells drawn back into the slices this frame.
+    pub drawn: usize,
+    /// Remembered cells forgotten this frame (cleared by the scan, faded or left behind).
+    pub forgotten: usize,
+}
+
+/// Remembers lidar marks in odom and draws them back into the blind zone.
+///
+/// # Examples
+/// A bush seen 1.5 m ahead stays in `C_low` when the robot has walked up to it and the scan no
+/// longer sees it:
+/// ```
+/// use vern_core::*;
+/// use vern_costmap::*;
+/// let geometry = GridGeometry::centered(200, 200, 0.05)?;
+/// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+/// let mut slices = Slices::new(geometry);
+/// let mut memory = ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05)?;
+/// slicer.slice(&[[1.5, 0.0, 0.2]], &mut slices)?;
+/// memory.apply(&mut slices, Pose2::default(), 0.0);
+/// slicer.slice(&[], &mut slices)?; // 0.5 m further on: the bush is under every ring
+/// memory.apply(&mut slices, Pose2::new(0.5, 0.0, 0.0), 0.5);
+/// assert_eq!(*slices.low.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 100.0);
+/// # Ok::<(), vern_costmap::CostmapError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct ObstacleMemory {
+    config: ObstacleMemoryConfig,
+    resolution: f64,
+    marks: HashMap<(i64, i64), Mark>,
+    scratch: Vec<(i64, i64)>,
+}
+
+impl ObstacleMemory {
+    /// An empty memory keyed by odom cells of `resolution` m (the slices' resolution).
+    ///
+    /// # Errors
+    /// As [`ObstacleMemoryConfig::validate`]; a `resolution` that is not finite and positive.
+    pub fn new(config: ObstacleMemoryConfig, resolution: f64) -> Result<Self> {
+        config.validate()?;
+        positive("resolution", resolution)?;
+        Ok(Self {
+            config,
+            resolution,
+            marks: HashMap::new(),
+            scratch: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ObstacleMemoryConfig {
+        &self.config
+    }
+
+    /// Cells remembered.
+    pub fn len(&self) -> usize {
+        self.marks.len()
+    }
+
+    /// `true` when nothing is remembered.
+    pub fn is_empty(&self) -> bool {
+        self.marks.is_empty()
+    }
+
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        self.marks.clear();
+    }
+
+    /// Records this frame's marks and draws remembered ones back into the blind zone of
+    /// `slices` (egocentric, for a robot at `pose` in odom at `time`). A non-finite pose or
+    /// time leaves both untouched.
+    pub fn apply(&mut self, slices: &mut Slices, pose: Pose2<Odom>, time: f64) -> PersistStats {
+        let mut stats = PersistStats::default();
+        if !(pose.is_finite() && time.is_finite()) {
+            stats.remembered = self.marks.len();
+            return stats;
+        }
+        let g = *slices.geometry();
+        let (w, h) = (g.width(), g.height());
+        let (res, o) = (g.resolution(), g.origin());
+        let (s, c) = pose.yaw.sin_cos();
+        let inv = 1.0 / self.resolution;
+        let cfg = self.config;
+        let (rec2, blind2) = (cfg.record_radius.powi(2), cfg.blind_radius.powi(2));
+
+        // Record: every marked cell within the record radius, at its odom cell.
+        for i in 0..g.len() {
+            let bands = u8::from(slices.low.data()[i] > 0.0)
+                | (u8::from(slices.mid.data()[i] > 0.0) << 1)
+                | (u8::from(slices.high.data()[i] > 0.0) << 2);
+            if bands == 0 {
+                continue;
+            }
+            let x = o.x + ((i % w) as f64 + 0.5) * res;
+            let y = o.y + ((i / w) as f64 + 0.5) * res;
+            if x * x + y * y > rec2 {
+                continue;
+            }
+            let (ox, oy) = (pose.x + c * x - s * y, pose.y + s * x + c * y);
+            let key = ((ox * inv).floor() as i64, (oy * inv).floor() as i64);
+            let m = self.marks.entry(key).or_insert(Mark {
+                bands: 0,
+                seen: time,
+            });
+            // A cell seen again now holds what the scan shows now.
+            if m.seen < time {
+                m.bands = 0;
+            }
+            m.bands |= bands;
+            m.seen = time;
+        }
+
+        // Draw back inside the blind zone; forget what the scan clears, what faded, and what
+        // was left behind.
+        self.scratch.clear();
+        for (&key, m) in &self.marks {
+            let ox = (key.0 as f64 + 0.5) * self.resolution - pose.x;
+            let oy = (key.1 as f64 + 0.5) * self.resolution - pose.y;
+            let (x, y) = (c * ox + s * oy, -s * ox + c * oy);
+            let d2 = x * x + y * y;
+            if d2 > rec2 || time - m.seen > cfg.fade_s {
+                self.scratch.push(key);
+                continue;
+            }
+            if m.seen >= time {
+                continue; // marked by this scan
+            }
+            if d2 > blind2 {
+                // Visible, and the scan no longer marks it.
+                self.scratch.push(key);
+                continue;
+            }
+            if x.abs() <= cfg.body_half[0] && y.abs() <= cfg.body_half[1] {
+                continue;
+            }
+            let col = ((x - o.x) / res).floor();
+            let row = ((y - o.y) / res).floor();
+            if col < 0.0 || row < 0.0 || col >= w as f64 || row >= h as f64 {
+                continue;
+            }
+            let i = row as usize * w + col as usize;
+            if m.bands & 1 != 0 {
+                slices.low.data_mut()[i] = 100.0;
+            }
+            if m.bands & 2 != 0 {
+                slices.mid.data_mut()[i] = 100.0;
+            }
+            if m.bands & 4 != 0 {
+                slices.high.data_mut()[i] = 100.0;
+            }
+            stats.drawn += 1;
+        }
+        stats.forgotten = self.scratch.len();
+        for k in &self.scratch {
+            self.marks.remove(k);
+        }
+        stats.remembered = self.marks.len();
+        stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::slices::{LidarSlicer, SliceConfig};
+    use vern_core::GridGeometry;
+
+    fn setup() -> (LidarSlicer, Slices, ObstacleMemory) {
+        let g = GridGeometry::centered(200, 200, 0.05).unwrap();
+        (
+            LidarSlicer::new(SliceConfig::default(), g).unwrap(),
+            Slices::new(g),
+            ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05).unwrap(),
+        )
+    }
+
+    fn low_at(s: &Slices, x: f64, y: f64) -> f32 {
+        *s.low.value_at(nalgebra::Point2::new(x, y)).unwrap()
+    }
+
+    #[test]
+    fn keeps_a_mark_in_the_blind_zone_and_clears_it_outside() {
+        let (mut slicer, mut slices, mut mem) = setup();
+        slicer.slice(&[[1.8, 0.3, 0.2]], &mut slices).unwrap();
+        mem.apply(&mut slices, Pose2::default(), 0.0);
+        // Turned by 90 degrees on the spot, the scan empty: the mark is now on the right.
+        slicer.slice(&[], &mut slices).unwrap();
+        let st = mem.apply(
+            &mut slices,
+            Pose2::new(0.0, 0.0, core::f64::consts::FRAC_PI_2),
+            0.1,
+        );
+        assert_eq!(st.drawn, 1);
+        assert_eq!(low_at(&slices, 0.3, -1.8), 100.0);
+        // Backed off to 2.5 m: visible again, and the scan shows nothing there: forgotten.
+        slicer.slice(&[], &mut slices).unwrap();
+        let st = mem.apply(&mut slices, Pose2::new(-0.7, 0.0, 0.0), 0.2);
+        assert_eq!((st.forgotten, st.remembered), (1, 0));
+        assert_eq!(low_at(&slices, 2.5, 0.3), 0.0);
+    }
+
+    #[test]
+    fn marks_fade_and_never_land_under_the_body() {
+        let (mut slicer, mut slices, mut mem) = setup();
+        slicer.slice(&[[1.0, 0.0, 0.2]], &mut slices).unwrap();
+        mem.apply(&mut slices, Pose2::default(), 0.0);
+        // Walked 1 m on: the mark is under the body, not drawn.
+        slicer.slice(&[], &mut slices).unwrap();
+        let st = mem.apply(&mut slices, Pose2::new(1.0, 0.0, 0.0), 1.0);
+        assert_eq!(st.drawn, 0);
+        assert_eq!(st.remembered, 1);
+        // Long after: faded.
+        slicer.slice(&[], &mut slices).unwrap();
+        let st = mem.apply(&mut slices, Pose2::new(0.0, 0.0, 0.0), 100.0);
+        assert_eq!((st.drawn, st.remembered), (0, 0));
+    }
+
+    #[test]
+    fn bad_config_and_pose_are_refused() {
+        let bad = ObstacleMemoryConfig {
+            record_radius: 1.0,
+            ..ObstacleMemoryConfig::default()
+        };
+        assert!(ObstacleMemory::new(bad, 0.05).is_err());
+        assert!(ObstacleMemory::new(ObstacleMemoryConfig::default(), f64::NAN).is_err());
+        let (_, mut slices, mut mem) = setup();
+        let st = mem.apply(&mut slices, Pose2::new(f64::NAN, 0.0, 0.0), 0.0);
+        assert_eq!(st, PersistStats::default());
+    }
+}
