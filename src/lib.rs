@@ -31,8 +31,10 @@
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
 pub mod demo;
+pub mod navigator;
 pub mod progress;
 
+pub use navigator::{Navigator, NavigatorConfig, NavigatorError, Status};
 pub use vern_classify;
 pub use vern_core;
 pub use vern_costmap;

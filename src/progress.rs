@@ -41,6 +41,11 @@ impl ProgressBar {
         }
     }
 
+    /// The number of steps the bar counts to.
+    pub fn total(&self) -> usize {
+        self.total
+    }
+
     /// Records that `done` steps are complete and redraws when due.
     pub fn set(&mut self, done: usize, out: &mut impl Write) {
         let now = Instant::now();

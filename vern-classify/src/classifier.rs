@@ -88,7 +88,8 @@ impl ReferenceSet {
 /// Saved as two files in a folder: `classifier.safetensors` (the network's tensors under
 /// torchvision's names, `embedding.*`, and `references.embeddings` / `references.labels`)
 /// and `classifier.json` (architecture, width, dimension, input size, alpha).
-#[derive(Debug)]
+/// Cloning is cheap: the clone shares the network's tensors.
+#[derive(Clone, Debug)]
 pub struct VegetationClassifier {
     ps: ParamStore,
     net: EmbeddingNet,

@@ -1,0 +1,666 @@
+//! The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
+//! pipeline, a local planner and a recovery behaviour.
+//!
+//! One [`Navigator::step`] takes a [`SensorFrame`] (a robot-frame point cloud, optionally a
+//! camera image or tiles someone else classified, the odom pose, the measured velocity, the time)
+//! and a goal in odom, and returns a [`StepOutput`]: the command and a [`Status`]. In order:
+//!
+//! 1. at the goal (within [`NavigatorConfig::goal_tolerance`]): stop, [`Status::Reached`];
+//! 2. the cloud becomes the lidar slices `C_low`, `C_mid`, `C_high`, with what the lidar saw
+//!    in its blind zone close to the robot kept by an [`ObstacleMemory`];
+//! 3. the classifier labels the image's tiles, at most once every
+//!    [`NavigatorConfig::classify_period`] seconds; in between the class memory of
+//!    `vern-costmap` carries its last tiles to the cells they were seen at (with the memory off,
+//!    the last tiles are reused as they are);
+//! 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal;
+//! 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
+//!    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline):
+//!    [`Status::Moving`], [`Status::Cautious`] when the velocity space was scaled down by the
+//!    tiles' confidence, or [`Status::Frozen`] when no velocity is admissible;
+//! 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
+//!    sees freezing, entrapment or a collision, takes over from the next command on.
+//!
+//! Every part is a trait object of vern-core's seams, so a stack swaps any of them: its own
+//! classifier ([`TileClassifier`]), planner ([`LocalPlanner`]) or recovery
+//! ([`RecoveryBehavior`]).
+//!
+//! # Examples
+//! A navigator with the standard parts and no camera (no classifier: every lidar return keeps
+//! its cost), driving towards a goal 5 m ahead over empty ground:
+//! ```
+//! use vern::navigator::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
+//! use vern_core::*;
+//!
+//! let mut nav = Navigator::standard(NavigatorConfig::default())?;
+//! let cloud = [[f32::NAN; 3]; 16]; // no return at all
+//! let frame = SensorFrame {
+//!     cloud: &cloud,
+//!     camera: CameraInput::None,
+//!     pose: Pose2::default(),
+//!     velocity: Twist2::ZERO,
+//!     time: 0.0,
+//!     collided: false,
+//! };
+//! let out = nav.step(&frame, Point2::new(5.0, 0.0))?;
+//! assert_eq!(out.status, Status::Moving);
+//! assert!(out.command.vx > 0.0);
+//! # Ok::<(), vern::navigator::NavigatorError>(())
+//! ```
+
+use vern_core::{
+    Grid, GridGeometry, LocalPlanner, Observation, Odom, Phenomenon, Plan, PlanRequest, Point2,
+    Pose2, RecoveryBehavior, RecoveryFailure, RecoveryRequest, RecoveryStep, RgbImageView,
+    TileClassification, TileClassifier, TileGrid, Twist2,
+};
+use vern_costmap::{
+    Camera, CostmapError, FrameInput, LidarSlicer, ObstacleMemory, ObstacleMemoryConfig,
+    SliceConfig, SliceStats, Slices, TileFootprints, UnsafeSpot, VegetationConfig,
+    VegetationCostmap,
+};
+use vern_planner::{DwaConfig, DwaPlanner};
+use vern_recovery::RecoveryChain;
+
+/// What can go wrong in a navigator.
+#[derive(Debug, thiserror::Error)]
+pub enum NavigatorError {
+    /// A configuration value breaks a constraint.
+    #[error("invalid navigator config: {field} = {value}: {reason}")]
+    InvalidConfig {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The constraint it breaks.
+        reason: &'static str,
+    },
+    /// A sensor frame or goal holds a NaN or infinite value, or time went backwards.
+    #[error("bad input: {0}")]
+    BadInput(&'static str),
+    /// The cost-map pipeline refused its input or configuration.
+    #[error(transparent)]
+    Costmap(#[from] CostmapError),
+    /// The standard planner's configuration is invalid.
+    #[error(transparent)]
+    Planner(#[from] vern_planner::PlannerError),
+    /// The classifier, planner or recovery behaviour refused its input.
+    #[error(transparent)]
+    Component(#[from] vern_core::Error),
+}
+
+/// Which cost map the planner plans over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PlanOn {
+    /// The vegetation-aware `C_VA` (VERN).
+    #[default]
+    Vegetation,
+    /// The lowest lidar slice `C_low`, every return an obstacle: the paper's DWA baseline
+    /// (unsafe spots are still drawn into it).
+    LidarLow,
+}
+
+/// How a [`Navigator`] is set up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NavigatorConfig {
+    /// The egocentric cost-map grid (default: 200 x 200 cells of 5 cm, centred on the robot).
+    pub grid: GridGeometry,
+    /// How the cloud is sliced (default: [`SliceConfig::default`]).
+    pub slices: SliceConfig,
+    /// The lidar's blind-zone memory; `None` plans on each scan alone (default:
+    /// [`ObstacleMemoryConfig::default`]).
+    pub obstacle_memory: Option<ObstacleMemoryConfig>,
+    /// The camera whose image the classifier sees (default: [`Camera::default`]); its tile
+    /// footprints are computed once.
+    pub camera: Camera,
+    /// The tile grid the image is cut into (default: 2 x 2 quadrants).
+    pub tiles: TileGrid,
+    /// How `C_VA` is built (default: [`VegetationConfig::default`]).
+    pub vegetation: VegetationConfig,
+    /// Which cost map the planner plans over (default: [`PlanOn::Vegetation`]).
+    pub plan_on: PlanOn,
+    /// The classifier runs at most once in this many seconds (default: `0.5`, 2 Hz, for a
+    /// 10 Hz control cycle).
+    pub classify_period: f64,
+    /// The goal is reached within this distance, m (default: `0.5`).
+    pub goal_tolerance: f64,
+}
+
+impl Default for NavigatorConfig {
+    fn default() -> Self {
+        Self {
+            grid: GridGeometry::default(),
+            slices: SliceConfig::default(),
+            obstacle_memory: Some(ObstacleMemoryConfig::default()),
+            camera: Camera::default(),
+            tiles: TileGrid::QUADRANTS,
+            vegetation: VegetationConfig::default(),
+            plan_on: PlanOn::Vegetation,
+            classify_period: 0.5,
+            goal_tolerance: 0.5,
+        }
+    }
+}
+
+impl NavigatorConfig {
+    /// Checks the navigator's own fields (the parts check theirs when they are built).
+    ///
+    /// # Errors
+    /// [`NavigatorError::InvalidConfig`] for a `classify_period` that is negative or not finite,
+    /// or a `goal_tolerance` that is not finite and positive.
+    pub fn validate(&self) -> Result<(), NavigatorError> {
+        if !(self.classify_period.is_finite() && self.classify_period >= 0.0) {
+            return Err(NavigatorError::InvalidConfig {
+                field: "classify_period",
+                value: self.classify_period,
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !(self.goal_tolerance.is_finite() && self.goal_tolerance > 0.0) {
+            return Err(NavigatorError::InvalidConfig {
+                field: "goal_tolerance",
+                value: self.goal_tolerance,
+                reason: "must be finite and > 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What the camera gave this cycle.
+#[derive(Clone, Copy, Debug)]
+pub enum CameraInput<'a> {
+    /// No image this cycle.
+    None,
+    /// An image for the navigator's classifier (classified when its period has passed).
+    Image(RgbImageView<'a>),
+    /// Tiles another perception stack (or an oracle) already classified, one a tile of
+    /// [`NavigatorConfig::tiles`]; used as they are, this cycle.
+    Tiles(&'a [TileClassification]),
+}
+
+/// One cycle's sensor data.
+#[derive(Clone, Copy, Debug)]
+pub struct SensorFrame<'a> {
+    /// Lidar points `[x, y, z]` in the robot frame, m (NaN points are skipped and counted).
+    pub cloud: &'a [[f32; 3]],
+    /// The camera's contribution.
+    pub camera: CameraInput<'a>,
+    /// The robot's pose in odom.
+    pub pose: Pose2<Odom>,
+    /// The measured velocity, robot frame.
+    pub velocity: Twist2,
+    /// Time, s (monotonic).
+    pub time: f64,
+    /// The robot reported a collision this cycle.
+    pub collided: bool,
+}
+
+/// Where the navigator stands after a cycle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Status {
+    /// Driving with a planned command at full limits.
+    Moving,
+    /// Driving with a planned command, the velocity space scaled by this factor (in `(0, 1)`)
+    /// because the last rollout crossed a tile the classifier is unsure of.
+    Cautious(f64),
+    /// No admissible velocity: stopped (freezing).
+    Frozen,
+    /// A recovery behaviour is driving, started by this phenomenon.
+    Recovering(Phenomenon),
+    /// At the goal: stopped.
+    Reached,
+    /// The recovery behaviour gave up this cycle; planning resumes next cycle, and the caller
+    /// decides whether to go on.
+    Failed(RecoveryFailure),
+}
+
+/// What one cycle produced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput {
+    /// The velocity command, robot frame.
+    pub command: Twist2,
+    /// The navigator's status.
+    pub status: Status,
+    /// The classifier ran on this cycle's image (or tiles were handed in).
+    pub classified: bool,
+}
+
+/// Counts kept over the navigator's life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NavigatorStats {
+    /// Cycles run.
+    pub cycles: usize,
+    /// Cycles on which tiles were classified (or handed in).
+    pub classifications: usize,
+    /// Cycles the planner was frozen.
+    pub frozen_cycles: usize,
+    /// Recoveries started.
+    pub recoveries: usize,
+    /// Recoveries that failed.
+    pub failed_recoveries: usize,
+    /// Lidar points skipped as NaN or infinite, all cycles together.
+    pub skipped_points: usize,
+}
+
+/// VERN's control cycle over boxed parts (see the [module docs](self)).
+pub struct Navigator {
+    config: NavigatorConfig,
+    classifier: Option<Box<dyn TileClassifier>>,
+    planner: Box<dyn LocalPlanner>,
+    recovery: Option<Box<dyn RecoveryBehavior>>,
+    slicer: LidarSlicer,
+    slices: Slices,
+    obstacles: Option<ObstacleMemory>,
+    costmap: VegetationCostmap,
+    /// `C_low` with unsafe spots, for [`PlanOn::LidarLow`].
+    low_plan: Grid<f32>,
+    tiles: Vec<TileClassification>,
+    have_tiles: bool,
+    last_classified: Option<f64>,
+    last_time: Option<f64>,
+    recovering: Option<Phenomenon>,
+    spots_odom: Vec<(Point2<Odom>, f64)>,
+    spots: Vec<UnsafeSpot>,
+    last_slice: SliceStats,
+    stats: NavigatorStats,
+}
+
+impl core::fmt::Debug for Navigator {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Navigator")
+            .field("config", &self.config)
+            .field("classifier", &self.classifier.is_some())
+            .field("recovery", &self.recovery.as_ref().map(|r| r.name()))
+            .field("recovering", &self.recovering)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Navigator {
+    /// A navigator of the given parts. `classifier` may be `None` (no camera, or tiles handed
+    /// in with [`CameraInput::Tiles`]); `recovery` may be `None` (the paper's "without
+    /// recovery" ablation: a frozen robot stays frozen).
+    ///
+    /// # Errors
+    /// [`NavigatorError::InvalidConfig`] as [`NavigatorConfig::validate`];
+    /// [`NavigatorError::Costmap`] for slice bands, a camera or vegetation weights the cost-map
+    /// pipeline rejects.
+    pub fn new(
+        config: NavigatorConfig,
+        classifier: Option<Box<dyn TileClassifier>>,
+        planner: Box<dyn LocalPlanner>,
+        recovery: Option<Box<dyn RecoveryBehavior>>,
+    ) -> Result<Self, NavigatorError> {
+        config.validate()?;
+        let footprints = TileFootprints::compute(&config.camera, config.tiles, &config.grid)?;
+        let costmap = VegetationCostmap::new(config.vegetation, footprints)?;
+        let slicer = LidarSlicer::new(config.slices, config.grid)?;
+        let obstacles = config
+            .obstacle_memory
+            .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
+            .transpose()?;
+        Ok(Self {
+            obstacles,
+            classifier,
+            planner,
+            recovery,
+            slicer,
+            slices: Slices::new(config.grid),
+            costmap,
+            low_plan: Grid::new(config.grid, 0.0),
+            tiles: Vec::with_capacity(config.tiles.len()),
+            have_tiles: false,
+            last_classified: None,
+            last_time: None,
+            recovering: None,
+            spots_odom: Vec::new(),
+            spots: Vec::new(),
+            last_slice: SliceStats::default(),
+            stats: NavigatorStats::default(),
+            config,
+        })
+    }
+
+    /// VERN's standard parts without a classifier: the Spot DWA preset with the lethal
+    /// threshold of `config`'s clear() weights, and the standard recovery chain.
+    ///
+    /// # Errors
+    /// As [`Navigator::new`].
+    pub fn standard(config: NavigatorConfig) -> Result<Self, NavigatorError> {
+        let planner = DwaPlanner::new(DwaConfig {
+            lethal_threshold: config.vegetation.weights.lethal_threshold(),
+            ..DwaConfig::spot()
+        })?;
+        Self::new(
+            config,
+            None,
+            Box::new(planner),
+            Some(Box::new(RecoveryChain::standard())),
+        )
+    }
+
+    /// Replaces the classifier (builder style).
+    pub fn with_classifier(mut self, classifier: Box<dyn TileClassifier>) -> Self {
+        self.classifier = Some(classifier);
+        self
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// The cost map the planner used on the last cycle: `C_VA`, or `C_low` with unsafe spots
+    /// under [`PlanOn::LidarLow`].
+    pub fn costmap(&self) -> &Grid<f32> {
+        match self.config.plan_on {
+            PlanOn::Vegetation => self.costmap.costmap(),
+            PlanOn::LidarLow => &self.low_plan,
+        }
+    }
+
+    /// The cost-map pipeline (`C_crit`, `C_VA`, heights, regions, class memory, counts).
+    pub fn vegetation(&self) -> &VegetationCostmap {
+        &self.costmap
+    }
+
+    /// The last cycle's lidar slices.
+    pub fn slices(&self) -> &Slices {
+        &self.slices
+    }
+
+    /// The last cycle's slicing counts.
+    pub fn slice_stats(&self) -> SliceStats {
+        self.last_slice
+    }
+
+    /// The last tiles classified (or handed in), empty before the first.
+    pub fn tiles(&self) -> &[TileClassification] {
+        if self.have_tiles { &self.tiles } else { &[] }
+    }
+
+    /// The planner.
+    pub fn planner(&self) -> &dyn LocalPlanner {
+        self.planner.as_ref()
+    }
+
+    /// The recovery behaviour, if any.
+    pub fn recovery(&self) -> Option<&dyn RecoveryBehavior> {
+        self.recovery.as_deref()
+    }
+
+    /// Counts over the navigator's life.
+    pub fn stats(&self) -> NavigatorStats {
+        self.stats
+    }
+
+    /// The phenomenon whose recovery is running, if one is.
+    pub fn recovering(&self) -> Option<Phenomenon> {
+        self.recovering
+    }
+
+    /// Forgets everything carried between cycles (class memory, last tiles, planner and
+    /// recovery state), for a new run.
+    pub fn reset(&mut self) {
+        self.costmap.clear_memory();
+        if let Some(m) = &mut self.obstacles {
+            m.clear();
+        }
+        self.have_tiles = false;
+        self.last_classified = None;
+        self.last_time = None;
+        self.recovering = None;
+        self.planner.reset();
+        if let Some(r) = &mut self.recovery {
+            r.reset();
+        }
+        self.stats = NavigatorStats::default();
+    }
+
+    /// Runs one control cycle towards `goal` (odom).
+    ///
+    /// # Errors
+    /// [`NavigatorError::BadInput`] for a non-finite pose, velocity, time or goal, or a time
+    /// earlier than the last cycle's; the parts' errors for input they refuse (a tile count
+    /// that does not match the tile grid, an image the classifier cannot read).
+    pub fn step(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+    ) -> Result<StepOutput, NavigatorError> {
+        if !frame.pose.is_finite() {
+            return Err(NavigatorError::BadInput("pose is not finite"));
+        }
+        if !frame.velocity.is_finite() {
+            return Err(NavigatorError::BadInput("velocity is not finite"));
+        }
+        if !frame.time.is_finite() {
+            return Err(NavigatorError::BadInput("time is not finite"));
+        }
+        if !goal.is_finite() {
+            return Err(NavigatorError::BadInput("goal is not finite"));
+        }
+        if self.last_time.is_some_and(|t| frame.time < t) {
+            return Err(NavigatorError::BadInput("time went backwards"));
+        }
+        self.last_time = Some(frame.time);
+        self.stats.cycles += 1;
+
+        let stop = |status, classified| StepOutput {
+            command: Twist2::ZERO,
+            status,
+            classified,
+        };
+        if frame.pose.position().distance(goal) <= self.config.goal_tolerance {
+            if self.recovering.take().is_some() {
+                if let Some(r) = &mut self.recovery {
+                    r.reset();
+                }
+            }
+            return Ok(stop(Status::Reached, false));
+        }
+
+        // Perception: slices, tiles, C_VA.
+        self.last_slice = self.slicer.slice(frame.cloud, &mut self.slices)?;
+        self.stats.skipped_points += self.last_slice.non_finite;
+        if let Some(m) = &mut self.obstacles {
+            m.apply(&mut self.slices, frame.pose, frame.time);
+        }
+        let classified = self.perceive(frame)?;
+        if let Some(r) = &self.recovery {
+            r.unsafe_spots_into(&mut self.spots_odom);
+        } else {
+            self.spots_odom.clear();
+        }
+        self.spots.clear();
+        self.spots.extend(
+            self.spots_odom
+                .iter()
+                .map(|&(at, radius)| UnsafeSpot { at, radius }),
+        );
+        let fresh = classified || self.costmap.memory().is_none();
+        let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
+        self.costmap.update(&FrameInput {
+            slices: &self.slices,
+            tiles,
+            pose: frame.pose,
+            time: frame.time,
+            unsafe_spots: &self.spots,
+        })?;
+        if self.config.plan_on == PlanOn::LidarLow {
+            self.low_plan
+                .data_mut()
+                .copy_from_slice(self.slices.low.data());
+            draw_spots(&mut self.low_plan, frame.pose, &self.spots);
+        }
+        let traversable_below = self.config.vegetation.weights.lethal_threshold();
+
+        // A recovery in progress drives.
+        if let Some(phenomenon) = self.recovering {
+            match self.recover(frame, goal, phenomenon, traversable_below)? {
+                Some(out) => return Ok(StepOutput { classified, ..out }),
+                None => self.planner.reset(),
+            }
+        }
+
+        // Plan.
+        let costmap = match self.config.plan_on {
+            PlanOn::Vegetation => self.costmap.costmap(),
+            PlanOn::LidarLow => &self.low_plan,
+        };
+        let regions = match self.config.plan_on {
+            PlanOn::Vegetation => self.costmap.regions(),
+            PlanOn::LidarLow => &[],
+        };
+        let plan = self.planner.plan(&PlanRequest {
+            costmap,
+            goal: frame.pose.frame_to_costmap().apply(goal),
+            velocity: frame.velocity,
+            regions,
+        })?;
+        let (command, status) = match plan {
+            Plan::Move(cmd) if cmd.scale < 1.0 => (cmd.twist, Status::Cautious(cmd.scale)),
+            Plan::Move(cmd) => (cmd.twist, Status::Moving),
+            Plan::Frozen(_) => {
+                self.stats.frozen_cycles += 1;
+                (Twist2::ZERO, Status::Frozen)
+            }
+        };
+
+        // Watch for adverse phenomena; one that holds starts a recovery now.
+        if let Some(r) = &mut self.recovery {
+            let obs = Observation {
+                time: frame.time,
+                pose: frame.pose,
+                command,
+                frozen: status == Status::Frozen,
+                collided: frame.collided,
+            };
+            if let Some(phenomenon) = r.observe(&obs) {
+                self.recovering = Some(phenomenon);
+                self.stats.recoveries += 1;
+                if let Some(out) = self.recover(frame, goal, phenomenon, traversable_below)? {
+                    return Ok(StepOutput { classified, ..out });
+                }
+            }
+        }
+        Ok(StepOutput {
+            command,
+            status,
+            classified,
+        })
+    }
+
+    /// Classifies the frame's image when its period has passed, or takes handed-in tiles.
+    /// Returns whether this cycle has fresh tiles.
+    fn perceive(&mut self, frame: &SensorFrame<'_>) -> Result<bool, NavigatorError> {
+        match frame.camera {
+            CameraInput::None => Ok(false),
+            CameraInput::Tiles(tiles) => {
+                if tiles.len() != self.config.tiles.len() {
+                    return Err(CostmapError::TileCount {
+                        expected: self.config.tiles.len(),
+                        got: tiles.len(),
+                    }
+                    .into());
+                }
+                self.tiles.clear();
+                self.tiles.extend_from_slice(tiles);
+                self.mark_classified(frame.time);
+                Ok(true)
+            }
+            CameraInput::Image(image) => {
+                let due = self
+                    .last_classified
+                    .is_none_or(|t| frame.time - t >= self.config.classify_period);
+                let Some(classifier) = &mut self.classifier else {
+                    return Ok(false);
+                };
+                if !due {
+                    return Ok(false);
+                }
+                classifier.classify_into(image, self.config.tiles, &mut self.tiles)?;
+                if self.tiles.len() != self.config.tiles.len() {
+                    self.have_tiles = false;
+                    return Err(CostmapError::TileCount {
+                        expected: self.config.tiles.len(),
+                        got: self.tiles.len(),
+                    }
+                    .into());
+                }
+                self.mark_classified(frame.time);
+                Ok(true)
+            }
+        }
+    }
+
+    fn mark_classified(&mut self, time: f64) {
+        self.have_tiles = true;
+        self.last_classified = Some(time);
+        self.stats.classifications += 1;
+    }
+
+    /// Runs one recovery step. `Some` is this cycle's output; `None` means the recovery is
+    /// done and planning resumes this cycle.
+    fn recover(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+        phenomenon: Phenomenon,
+        traversable_below: f32,
+    ) -> Result<Option<StepOutput>, NavigatorError> {
+        let Some(r) = &mut self.recovery else {
+            self.recovering = None;
+            return Ok(None);
+        };
+        let step = r.step(&RecoveryRequest {
+            time: frame.time,
+            pose: frame.pose,
+            goal,
+            costmap: self.costmap.costmap(),
+            traversable_below,
+            phenomenon,
+        })?;
+        Ok(match step {
+            RecoveryStep::Command(twist) => Some(StepOutput {
+                command: twist,
+                status: Status::Recovering(phenomenon),
+                classified: false,
+            }),
+            RecoveryStep::Done | RecoveryStep::NotApplicable => {
+                self.recovering = None;
+                None
+            }
+            RecoveryStep::Failed(f) => {
+                self.recovering = None;
+                self.stats.failed_recoveries += 1;
+                Some(StepOutput {
+                    command: Twist2::ZERO,
+                    status: Status::Failed(f),
+                    classified: false,
+                })
+            }
+        })
+    }
+}
+
+/// Draws lethal discs at odom `spots` into the egocentric `grid` of a robot at `pose`.
+fn draw_spots(grid: &mut Grid<f32>, pose: Pose2<Odom>, spots: &[UnsafeSpot]) {
+    let to_c = pose.frame_to_costmap();
+    for s in spots {
+        let c = to_c.apply(s.at);
+        grid.for_each_in_disc(nalgebra::Point2::new(c.x, c.y), s.radius, |_, v| {
+            *v = f32::INFINITY
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_is_valid() {
+        assert!(NavigatorConfig::default().validate().is_ok());
+    }
+}

@@ -1,0 +1,307 @@
+//! The Navigator through its public API: statuses, the classifier's rate, swapped parts, bad
+//! input.
+
+use std::cell::Cell;
+use std::rc::Rc;
+
+use vern::navigator::{
+    CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status,
+};
+use vern_core::*;
+use vern_planner::{DwaConfig, DwaPlanner};
+use vern_recovery::RecoveryChain;
+
+/// A classifier that calls every tile dense grass and counts its calls.
+struct CountingGrass(Rc<Cell<usize>>);
+
+impl TileClassifier for CountingGrass {
+    fn classify_into(
+        &mut self,
+        _image: RgbImageView<'_>,
+        tiles: TileGrid,
+        out: &mut Vec<TileClassification>,
+    ) -> Result<()> {
+        self.0.set(self.0.get() + 1);
+        out.clear();
+        out.extend(
+            (0..tiles.len()).map(|_| TileClassification::certain(VegetationClass::DenseGrass)),
+        );
+        Ok(())
+    }
+}
+
+/// A wall of returns across the path `x` m ahead, 0.1-1.0 m high (grass or not, by the tiles).
+fn wall(x: f32) -> Vec<[f32; 3]> {
+    let mut v = Vec::new();
+    for i in 0..80 {
+        let y = -2.0 + i as f32 * 0.05;
+        for z in [0.2f32, 0.35, 0.6, 0.7] {
+            v.push([x, y, z]);
+        }
+    }
+    v
+}
+
+/// Returns all around the robot at `r` m, 0.2 and 0.4 m high.
+fn ring(r: f32) -> Vec<[f32; 3]> {
+    let mut v = Vec::new();
+    for i in 0..360 {
+        let a = (i as f32).to_radians();
+        for z in [0.2f32, 0.4] {
+            v.push([r * a.cos(), r * a.sin(), z]);
+        }
+    }
+    v
+}
+
+fn frame<'a>(
+    cloud: &'a [[f32; 3]],
+    camera: CameraInput<'a>,
+    pose: Pose2<Odom>,
+    t: f64,
+) -> SensorFrame<'a> {
+    SensorFrame {
+        cloud,
+        camera,
+        pose,
+        velocity: Twist2::ZERO,
+        time: t,
+        collided: false,
+    }
+}
+
+#[test]
+fn reached_at_the_goal_and_moving_towards_it() {
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let goal = Point2::new(3.0, 0.0);
+    let out = nav
+        .step(&frame(&[], CameraInput::None, Pose2::default(), 0.0), goal)
+        .unwrap();
+    assert_eq!(out.status, Status::Moving);
+    assert!(out.command.vx > 0.0);
+    let out = nav
+        .step(
+            &frame(&[], CameraInput::None, Pose2::new(2.8, 0.1, 0.0), 0.1),
+            goal,
+        )
+        .unwrap();
+    assert_eq!(out.status, Status::Reached);
+    assert!(out.command.is_zero());
+}
+
+#[test]
+fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
+    let cloud = wall(1.6);
+    let goal = Point2::new(5.0, 0.0);
+    let lethal = NavigatorConfig::default()
+        .vegetation
+        .weights
+        .lethal_threshold();
+    // Without tiles the wall keeps C_low: lethal, and the planner brakes before it.
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let mut x = 0.0;
+    let mut velocity = Twist2::ZERO;
+    for k in 0..40 {
+        let cloud = wall(1.6 - x as f32);
+        let out = nav
+            .step(
+                &SensorFrame {
+                    velocity,
+                    ..frame(
+                        &cloud,
+                        CameraInput::None,
+                        Pose2::new(x, 0.0, 0.0),
+                        k as f64 * 0.1,
+                    )
+                },
+                goal,
+            )
+            .unwrap();
+        velocity = out.command;
+        x += out.command.vx * 0.1;
+    }
+    let c = *nav
+        .costmap()
+        .value_at(nalgebra::Point2::new(1.62 - x, 0.0))
+        .unwrap();
+    assert!(c >= lethal, "{c}");
+    assert!(
+        x < 1.6 - 0.55,
+        "the lidar-only navigator drove into the wall: x = {x}"
+    );
+    // The same wall seen as dense grass is pliable: the navigator drives on.
+    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let out = nav
+        .step(
+            &frame(&cloud, CameraInput::Tiles(&tiles), Pose2::default(), 0.0),
+            goal,
+        )
+        .unwrap();
+    assert!(out.classified);
+    assert!(
+        matches!(out.status, Status::Moving | Status::Cautious(_)),
+        "{out:?}"
+    );
+    assert!(out.command.vx > 0.0);
+    // C_VA marks the wall pliable, below the lethal threshold.
+    let c = *nav
+        .costmap()
+        .value_at(nalgebra::Point2::new(1.62, 0.0))
+        .unwrap();
+    assert!(c > 0.0 && c < lethal, "{c}");
+}
+
+#[test]
+fn the_classifier_runs_at_its_own_rate() {
+    let calls = Rc::new(Cell::new(0));
+    let mut nav = Navigator::standard(NavigatorConfig {
+        classify_period: 0.5,
+        ..NavigatorConfig::default()
+    })
+    .unwrap()
+    .with_classifier(Box::new(CountingGrass(calls.clone())));
+    let px = vec![90u8; 64 * 48 * 3];
+    let image = RgbImageView::new(64, 48, &px).unwrap();
+    let mut classified = 0;
+    for k in 0..20 {
+        let out = nav
+            .step(
+                &frame(
+                    &[],
+                    CameraInput::Image(image),
+                    Pose2::default(),
+                    k as f64 * 0.1,
+                ),
+                Point2::new(8.0, 0.0),
+            )
+            .unwrap();
+        classified += usize::from(out.classified);
+    }
+    // 2 s at 10 Hz with a 0.5 s period: at 0, 0.5, 1.0 and 1.5 s.
+    assert_eq!(calls.get(), 4);
+    assert_eq!(classified, 4);
+    assert_eq!(nav.stats().classifications, 4);
+    assert_eq!(nav.tiles().len(), 4);
+}
+
+#[test]
+fn a_boxed_planner_and_no_recovery_swap_in() {
+    let planner = DwaPlanner::new(DwaConfig::spot_holonomic()).unwrap();
+    let mut nav =
+        Navigator::new(NavigatorConfig::default(), None, Box::new(planner), None).unwrap();
+    assert!(nav.recovery().is_none());
+    // A wall all around, touching the body: frozen, and without recovery it stays frozen.
+    let cloud = ring(0.6);
+    for k in 0..60 {
+        let out = nav
+            .step(
+                &frame(&cloud, CameraInput::None, Pose2::default(), k as f64 * 0.1),
+                Point2::new(5.0, 0.0),
+            )
+            .unwrap();
+        assert_eq!(out.status, Status::Frozen);
+    }
+    assert_eq!(nav.stats().frozen_cycles, 60);
+}
+
+#[test]
+fn freezing_starts_the_recovery_which_backs_off() {
+    let mut nav = Navigator::new(
+        NavigatorConfig::default(),
+        None,
+        Box::new(DwaPlanner::new(DwaConfig::spot()).unwrap()),
+        Some(Box::new(RecoveryChain::standard())),
+    )
+    .unwrap();
+    let goal = Point2::new(6.0, 0.0);
+    // Walk 2 m over empty ground (safe points behind), then a wall appears ahead.
+    let mut t = 0.0;
+    for k in 0..20 {
+        nav.step(
+            &frame(
+                &[],
+                CameraInput::None,
+                Pose2::new(k as f64 * 0.1, 0.0, 0.0),
+                t,
+            ),
+            goal,
+        )
+        .unwrap();
+        t += 0.1;
+    }
+    let cloud = wall(0.6);
+    let mut recovering = None;
+    for _ in 0..10 {
+        let out = nav
+            .step(
+                &frame(&cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), t),
+                goal,
+            )
+            .unwrap();
+        t += 0.1;
+        if let Status::Recovering(p) = out.status {
+            recovering = Some((p, out.command));
+            break;
+        }
+    }
+    let (p, cmd) = recovering.expect("no recovery started");
+    assert_eq!(p, Phenomenon::Freezing);
+    assert!(cmd.vx < 0.0 && cmd.wz == 0.0, "{cmd:?}");
+    assert_eq!(nav.stats().recoveries, 1);
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let goal = Point2::new(3.0, 0.0);
+    let e = nav
+        .step(
+            &frame(&[], CameraInput::None, Pose2::new(f64::NAN, 0.0, 0.0), 0.0),
+            goal,
+        )
+        .unwrap_err();
+    assert!(matches!(e, NavigatorError::BadInput(_)), "{e}");
+    assert!(
+        nav.step(
+            &frame(&[], CameraInput::None, Pose2::default(), 0.0),
+            Point2::new(f64::INFINITY, 0.0)
+        )
+        .is_err()
+    );
+    nav.step(&frame(&[], CameraInput::None, Pose2::default(), 1.0), goal)
+        .unwrap();
+    let e = nav
+        .step(&frame(&[], CameraInput::None, Pose2::default(), 0.5), goal)
+        .unwrap_err();
+    assert!(e.to_string().contains("backwards"), "{e}");
+    // Tiles of the wrong count.
+    let tiles = [TileClassification::certain(VegetationClass::Bush); 3];
+    assert!(
+        nav.step(
+            &frame(&[], CameraInput::Tiles(&tiles), Pose2::default(), 2.0),
+            goal
+        )
+        .is_err()
+    );
+    // NaN points are skipped and counted, not an error.
+    let cloud = [[f32::NAN; 3], [1.0, 0.0, 0.3]];
+    nav.step(
+        &frame(&cloud, CameraInput::None, Pose2::default(), 3.0),
+        goal,
+    )
+    .unwrap();
+    assert_eq!(nav.stats().skipped_points, 1);
+    // Config.
+    let bad = NavigatorConfig {
+        classify_period: -1.0,
+        ..NavigatorConfig::default()
+    };
+    assert!(matches!(
+        Navigator::standard(bad),
+        Err(NavigatorError::InvalidConfig {
+            field: "classify_period",
+            ..
+        })
+    ));
+}
