@@ -26,6 +26,10 @@ pub struct ReturnConfig {
     /// Safe points nearer than this to the robot are not candidates (it is there already), m
     /// (default: `0.3`).
     pub min_distance: f64,
+    /// Safe points closer than this to the edge of an unsafe spot are not candidates: the
+    /// robot's body standing there would overlap the spot, which the cost map draws as lethal,
+    /// and it would freeze again at once (default: `0.6`, a Spot-sized half length).
+    pub unsafe_margin: f64,
 }
 
 impl Default for ReturnConfig {
@@ -37,6 +41,7 @@ impl Default for ReturnConfig {
             timeout: 10.0,
             clearance: 0.3,
             min_distance: 0.3,
+            unsafe_margin: 0.6,
         }
     }
 }
@@ -54,6 +59,7 @@ impl ReturnConfig {
         positive("timeout", self.timeout)?;
         non_negative("clearance", self.clearance)?;
         non_negative("min_distance", self.min_distance)?;
+        non_negative("unsafe_margin", self.unsafe_margin)?;
         Ok(())
     }
 }
@@ -101,8 +107,8 @@ impl ReturnToSafe {
     }
 
     /// The recovery point for `req`: the safe point nearest the goal whose corridor from the
-    /// robot is free or pliable on `req.costmap`, skipping points already tried; `None` when
-    /// there is none. Points off the cost map cannot be checked and are not candidates.
+    /// robot is free or pliable on `req.costmap`, skipping points already tried and points
+    /// within `unsafe_margin` of an unsafe spot; `None` when there is none. Points off the cost map cannot be checked and are not candidates.
     ///
     /// # Examples
     /// ```
@@ -130,7 +136,11 @@ impl ReturnToSafe {
         self.order.clear();
         for (i, p) in memory.safe_points().enumerate() {
             let tried = self.tried.iter().any(|t| t.distance(p) < 1e-9);
-            if !tried && p.distance(robot) >= self.cfg.min_distance {
+            let margin = self.cfg.unsafe_margin;
+            let near_unsafe = memory
+                .unsafe_spots()
+                .any(|(u, r)| u.distance(p) < r + margin);
+            if !tried && !near_unsafe && p.distance(robot) >= self.cfg.min_distance {
                 self.order.push((p.distance(req.goal), i));
             }
         }

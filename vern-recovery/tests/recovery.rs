@@ -294,3 +294,28 @@ fn back_up_follows_the_path_rear_first() {
         "{pose:?}"
     );
 }
+
+#[test]
+fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
+    use vern_recovery::{ReturnConfig, ReturnToSafe, SafeMemory};
+    let mut memory = SafeMemory::new(Default::default()).unwrap();
+    for x in [-3.0, -2.0, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    let c_va = Grid::new(GridGeometry::centered(200, 200, 0.05).unwrap(), 10.0f32);
+    let req = RecoveryRequest {
+        time: 0.0,
+        pose: Pose2::default(),
+        goal: Point2::new(5.0, 0.0),
+        costmap: &c_va,
+        traversable_below: 46.0,
+        phenomenon: Phenomenon::Freezing,
+    };
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
+    // Frozen at -0.9: the body standing at -1 or -2 would overlap the spot's lethal disc
+    // (0.6 m) within the margin (0.6 m), so -3 is the point to return to.
+    memory.mark_unsafe(Point2::new(-0.9, 0.0));
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    assert_eq!(back.choose(&req, &memory), Some(Point2::new(-3.0, 0.0)));
+}
