@@ -40,6 +40,11 @@ pub struct DatasetConfig {
     pub min_purity: f64,
     /// Largest share of sky a tile may show (default 0.25).
     pub max_sky: f64,
+    /// The share of views taken from the robot's own camera mount (height and pitch of
+    /// [`CameraConfig::default`]) somewhere between a scenario's start and goal, facing
+    /// roughly the goal, as the navigator sees the world; the rest are aimed at an object of
+    /// the wanted class (default 0).
+    pub robot_views: f64,
 }
 
 impl Default for DatasetConfig {
@@ -49,6 +54,7 @@ impl Default for DatasetConfig {
             seed: 0,
             min_purity: 0.45,
             max_sky: 0.25,
+            robot_views: 0.0,
         }
     }
 }
@@ -97,6 +103,7 @@ impl DatasetGenerator {
         for (f, v) in [
             ("min_purity", config.min_purity),
             ("max_sky", config.max_sky),
+            ("robot_views", config.robot_views),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(SimError::InvalidConfig {
@@ -168,49 +175,74 @@ impl DatasetGenerator {
                 break;
             };
             let world = &self.worlds[wi];
-            let obj = &world.objects[oi];
-            // Aim at the object from a random place around it.
-            let (target, near, far) = match obj {
-                Object::Grass(g) => {
-                    let (c, r) = g.shape.bounding_circle();
-                    let mut p = c;
-                    for _ in 0..20 {
-                        let a = self.rng.uniform(0.0, core::f64::consts::TAU);
-                        let q = [
-                            c[0] + r * self.rng.next_f64().sqrt() * a.cos(),
-                            c[1] + r * self.rng.next_f64().sqrt() * a.sin(),
-                        ];
-                        if g.shape.contains(q[0], q[1]) {
-                            p = q;
-                            break;
-                        }
-                    }
-                    (p, 0.0, 3.0)
+            let (at, yaw, cam) = if self.rng.chance(self.config.robot_views) {
+                // The robot's view: on the way from the start to the goal, facing it.
+                let (s0, g) = ([world.start.x, world.start.y], [world.goal.x, world.goal.y]);
+                let t = self.rng.next_f64();
+                let (dx, dy) = (g[0] - s0[0], g[1] - s0[1]);
+                let len = dx.hypot(dy).max(1e-9);
+                let side = self.rng.uniform(-3.0, 3.0);
+                let at = [
+                    s0[0] + t * dx - side * dy / len,
+                    s0[1] + t * dy + side * dx / len,
+                ];
+                if world
+                    .nearest_solid(at[0], at[1])
+                    .is_some_and(|(_, gap)| gap < 0.6)
+                {
+                    continue;
                 }
-                Object::Bush(b) => (b.at, b.radius + 0.4, b.radius + 2.0),
-                Object::Tree(t) => (t.at, t.trunk_radius + 0.6, t.trunk_radius + 3.0),
-                Object::Person(p) => (p.at, 1.0, 3.0),
+                let yaw = dy.atan2(dx) + self.rng.uniform(-0.7, 0.7);
+                let mut cam = self.camera_base;
+                cam.pixel_noise = self.rng.uniform(1.0, 4.0);
+                (at, yaw, cam)
+            } else {
+                let obj = &world.objects[oi];
+                // Aim at the object from a random place around it.
+                let (target, near, far) = match obj {
+                    Object::Grass(g) => {
+                        let (c, r) = g.shape.bounding_circle();
+                        let mut p = c;
+                        for _ in 0..20 {
+                            let a = self.rng.uniform(0.0, core::f64::consts::TAU);
+                            let q = [
+                                c[0] + r * self.rng.next_f64().sqrt() * a.cos(),
+                                c[1] + r * self.rng.next_f64().sqrt() * a.sin(),
+                            ];
+                            if g.shape.contains(q[0], q[1]) {
+                                p = q;
+                                break;
+                            }
+                        }
+                        (p, 0.0, 3.0)
+                    }
+                    Object::Bush(b) => (b.at, b.radius + 0.4, b.radius + 2.0),
+                    Object::Tree(t) => (t.at, t.trunk_radius + 0.6, t.trunk_radius + 3.0),
+                    Object::Person(p) => (p.at, 1.0, 3.0),
+                };
+                // Pitch: down onto grass and bushes, level or up at trees.
+                let (pitch_lo, pitch_hi) = match obj {
+                    Object::Tree(_) => (-25.0, 20.0),
+                    Object::Bush(_) => (10.0, 40.0),
+                    _ => (0.0, 35.0),
+                };
+                let dist = self.rng.uniform(near, far);
+                let a = self.rng.uniform(0.0, core::f64::consts::TAU);
+                let at = [target[0] + dist * a.cos(), target[1] + dist * a.sin()];
+                if world
+                    .nearest_solid(at[0], at[1])
+                    .is_some_and(|(_, gap)| gap < 0.5)
+                {
+                    continue;
+                }
+                let yaw =
+                    (target[1] - at[1]).atan2(target[0] - at[0]) + self.rng.uniform(-0.35, 0.35);
+                let mut cam = self.camera_base;
+                cam.pitch = self.rng.uniform(pitch_lo, pitch_hi).to_radians();
+                cam.position[2] = self.rng.uniform(0.45, 0.9);
+                cam.pixel_noise = self.rng.uniform(1.0, 4.0);
+                (at, yaw, cam)
             };
-            // Pitch: down onto grass and bushes, level or up at trees.
-            let (pitch_lo, pitch_hi) = match obj {
-                Object::Tree(_) => (-25.0, 20.0),
-                Object::Bush(_) => (10.0, 40.0),
-                _ => (0.0, 35.0),
-            };
-            let dist = self.rng.uniform(near, far);
-            let a = self.rng.uniform(0.0, core::f64::consts::TAU);
-            let at = [target[0] + dist * a.cos(), target[1] + dist * a.sin()];
-            if world
-                .nearest_solid(at[0], at[1])
-                .is_some_and(|(_, gap)| gap < 0.5)
-            {
-                continue;
-            }
-            let yaw = (target[1] - at[1]).atan2(target[0] - at[0]) + self.rng.uniform(-0.35, 0.35);
-            let mut cam = self.camera_base;
-            cam.pitch = self.rng.uniform(pitch_lo, pitch_hi).to_radians();
-            cam.position[2] = self.rng.uniform(0.45, 0.9);
-            cam.pixel_noise = self.rng.uniform(1.0, 4.0);
             let mut camera = Camera::new(cam)?;
             let light = Light::random(&mut self.rng);
             let mut noise = SimRng::new(self.rng.next_u64());
