@@ -8,7 +8,8 @@
 //! The pipeline, one frame:
 //! 1. [`LidarSlicer`]: a point cloud (or three 2D scans) in the robot frame -> [`Slices`]
 //!    `C_low`, `C_mid`, `C_high` ({0, 100}); `C_crit` is their sum ({0, ..., 300}).
-//!    [`ObstacleMemory`] keeps what the lidar saw in its blind zone close to the robot.
+//!    [`ObstacleMemory`] keeps what the lidar saw in its blind zone close to the robot;
+//!    [`VerticalSurfaces`] and [`SolidMemory`] find and keep trunks seen above the grass.
 //! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
 //!    image tile sees, computed once.
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
@@ -66,6 +67,7 @@ mod persist;
 mod render;
 mod slices;
 mod vegetation;
+mod vertical;
 
 pub use camera::{Camera, PinholeIntrinsics};
 pub use clear::ClearWeights;
@@ -80,3 +82,4 @@ pub use slices::{
     Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,
 };
 pub use vegetation::{CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap};
+pub use vertical::{SolidMemory, VerticalConfig, VerticalSurfaces};

@@ -1,0 +1,290 @@
+//! Vertical surfaces taller than any grass: trunks and people seen above the grass.
+//!
+//! A tree trunk inside a band of tall grass is hidden from the camera (the grass fills every
+//! tile) and from the lowest lidar rings (grass scatters them), so the tile's class, grass,
+//! would clear its cells. Its part above the grass, below the canopy, is still in the lidar's
+//! view from a few metres away, and it is a vertical surface: in one azimuth column of an
+//! organised cloud, two or more rings return from it at the same horizontal range. Grass
+//! cannot return from above its height at all, and a canopy's underside returns at ranges
+//! that grow with the ring's elevation. [`VerticalSurfaces`] finds such columns in a height
+//! band above the tallest grass; [`SolidMemory`] keeps what it found in odom (the band is out
+//! of view once the robot is close), so that the navigator can draw it as lethal whatever
+//! the tiles say. This is our extension of the paper's method; the navigator can turn it off.
+
+use std::collections::HashMap;
+
+use vern_core::{Odom, Point2, Pose2};
+
+use crate::error::{CostmapError, Result, finite, positive};
+use crate::slices::Band;
+
+/// How vertical surfaces are found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VerticalConfig {
+    /// The height band searched, robot frame, m (default: 1.55-2.2: above the tallest grass
+    /// of the simulator's scenarios, and below the steep sides of their canopies, which would
+    /// look vertical too).
+    pub band: Band,
+    /// Rings that must return at one horizontal range (default: `2`).
+    pub min_rings: usize,
+    /// Largest spread of their horizontal ranges, m (default: `0.08`).
+    pub max_spread: f32,
+    /// Returns farther than this are ignored, m (default: `9.0`).
+    pub max_range: f32,
+}
+
+impl Default for VerticalConfig {
+    fn default() -> Self {
+        Self {
+            band: Band::new(1.55, 2.2),
+            min_rings: 2,
+            max_spread: 0.08,
+            max_range: 9.0,
+        }
+    }
+}
+
+impl VerticalConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for an empty or non-finite band, `min_rings` below 2, or
+    /// a spread or range that is not finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        finite("band.z_min", self.band.z_min as f64)?;
+        finite("band.z_max", self.band.z_max as f64)?;
+        if self.band.z_max <= self.band.z_min {
+            return Err(CostmapError::InvalidConfig {
+                field: "band",
+                value: self.band.z_max as f64,
+                reason: "z_max must exceed z_min",
+            });
+        }
+        if self.min_rings < 2 {
+            return Err(CostmapError::InvalidConfig {
+                field: "min_rings",
+                value: self.min_rings as f64,
+                reason: "must be at least 2",
+            });
+        }
+        positive("max_spread", self.max_spread as f64)?;
+        positive("max_range", self.max_range as f64)?;
+        Ok(())
+    }
+}
+
+/// Finds vertical surfaces in an organised cloud (ring-major: `rings` rows of equal length).
+///
+/// # Examples
+/// A trunk 4 m ahead returns at 1.6 m and 1.75 m in one column; a canopy's underside returns
+/// from two rings 40 cm apart in another:
+/// ```
+/// use vern_costmap::{VerticalConfig, VerticalSurfaces};
+/// let nan = [f32::NAN; 3];
+/// let cloud = [
+///     [4.0, 0.0, 1.6], [6.0, 2.0, 1.8], // ring 0, azimuths 0 and 1
+///     [4.02, 0.0, 1.75], [6.4, 2.1, 2.0], // ring 1
+///     nan, nan, // ring 2
+/// ];
+/// let mut v = VerticalSurfaces::new(VerticalConfig::default())?;
+/// let mut found = Vec::new();
+/// v.detect(&cloud, 3, &mut found)?;
+/// assert_eq!(found.len(), 1);
+/// assert!((found[0][0] - 4.01).abs() < 1e-3);
+/// # Ok::<(), vern_costmap::CostmapError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct VerticalSurfaces {
+    config: VerticalConfig,
+    column: Vec<(f32, f32, f32)>,
+}
+
+impl VerticalSurfaces {
+    /// A detector with `config`.
+    ///
+    /// # Errors
+    /// As [`VerticalConfig::validate`].
+    pub fn new(config: VerticalConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            column: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &VerticalConfig {
+        &self.config
+    }
+
+    /// Writes one point `[x, y]` (robot frame) per vertical surface found in each azimuth
+    /// column of `points` into `out` (cleared first) and returns how many it found.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] when `rings` is 0 or does not divide the cloud.
+    pub fn detect(
+        &mut self,
+        points: &[[f32; 3]],
+        rings: usize,
+        out: &mut Vec<[f32; 2]>,
+    ) -> Result<usize> {
+        out.clear();
+        if rings == 0 || points.len() % rings != 0 {
+            return Err(CostmapError::InvalidConfig {
+                field: "rings",
+                value: rings as f64,
+                reason: "must divide the organised cloud's length",
+            });
+        }
+        let azimuths = points.len() / rings;
+        let c = self.config;
+        for a in 0..azimuths {
+            self.column.clear();
+            for r in 0..rings {
+                let [x, y, z] = points[r * azimuths + a];
+                if !(x.is_finite() && y.is_finite() && z.is_finite() && c.band.contains(z)) {
+                    continue;
+                }
+                let range = x.hypot(y);
+                if range <= c.max_range {
+                    self.column.push((range, x, y));
+                }
+            }
+            if self.column.len() < c.min_rings {
+                continue;
+            }
+            self.column.sort_by(|p, q| p.0.total_cmp(&q.0));
+            let mut i = 0;
+            while i + c.min_rings <= self.column.len() {
+                let j = i + c.min_rings - 1;
+                if self.column[j].0 - self.column[i].0 <= c.max_spread {
+                    // Extend the run while it stays within the spread.
+                    let mut k = j;
+                    while k + 1 < self.column.len()
+                        && self.column[k + 1].0 - self.column[i].0 <= c.max_spread
+                    {
+                        k += 1;
+                    }
+                    let n = (k - i + 1) as f32;
+                    let (sx, sy) = self.column[i..=k]
+                        .iter()
+                        .fold((0.0, 0.0), |(sx, sy), p| (sx + p.1, sy + p.2));
+                    out.push([sx / n, sy / n]);
+                    i = k + 1;
+                } else {
+                    i += 1;
+                }
+            }
+        }
+        Ok(out.len())
+    }
+}
+
+/// Vertical surfaces remembered in odom, by cell, until they fade.
+#[derive(Clone, Debug)]
+pub struct SolidMemory {
+    resolution: f64,
+    fade_s: f64,
+    cells: HashMap<(i64, i64), f64>,
+}
+
+impl SolidMemory {
+    /// An empty memory of `resolution` m cells whose entries fade after `fade_s` seconds.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for a value that is not finite and positive.
+    pub fn new(resolution: f64, fade_s: f64) -> Result<Self> {
+        positive("resolution", resolution)?;
+        positive("fade_s", fade_s)?;
+        Ok(Self {
+            resolution,
+            fade_s,
+            cells: HashMap::new(),
+        })
+    }
+
+    /// Cells remembered.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// `true` when nothing is remembered.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        self.cells.clear();
+    }
+
+    /// Records surfaces found at robot-frame `points` by a robot at `pose` at `time`, and
+    /// forgets the faded ones. A non-finite pose or time records nothing.
+    pub fn record(&mut self, points: &[[f32; 2]], pose: Pose2<Odom>, time: f64) {
+        if !(pose.is_finite() && time.is_finite()) {
+            return;
+        }
+        let (s, c) = pose.yaw.sin_cos();
+        let inv = 1.0 / self.resolution;
+        for p in points {
+            let (x, y) = (p[0] as f64, p[1] as f64);
+            let (ox, oy) = (pose.x + c * x - s * y, pose.y + s * x + c * y);
+            self.cells
+                .insert(((ox * inv).floor() as i64, (oy * inv).floor() as i64), time);
+        }
+        let fade = self.fade_s;
+        self.cells.retain(|_, seen| time - *seen <= fade);
+    }
+
+    /// The remembered cells' centres in odom within `radius` m of `pose`, into `out` (cleared
+    /// first).
+    pub fn near_into(&self, pose: Pose2<Odom>, radius: f64, out: &mut Vec<Point2<Odom>>) {
+        out.clear();
+        let r2 = radius * radius;
+        for &(i, j) in self.cells.keys() {
+            let p = Point2::new(
+                (i as f64 + 0.5) * self.resolution,
+                (j as f64 + 0.5) * self.resolution,
+            );
+            let (dx, dy) = (p.x - pose.x, p.y - pose.y);
+            if dx * dx + dy * dy <= r2 {
+                out.push(p);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_column_of_grass_returns_below_the_band_is_no_surface() {
+        let mut v = VerticalSurfaces::new(VerticalConfig::default()).unwrap();
+        let cloud = [[2.0, 0.0, 1.2], [2.01, 0.0, 1.4]];
+        let mut out = Vec::new();
+        assert_eq!(v.detect(&cloud, 2, &mut out).unwrap(), 0);
+        assert!(v.detect(&cloud, 3, &mut out).is_err());
+        assert!(
+            VerticalSurfaces::new(VerticalConfig {
+                min_rings: 1,
+                ..Default::default()
+            })
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn memory_keeps_surfaces_in_odom_until_they_fade() {
+        let mut m = SolidMemory::new(0.05, 10.0).unwrap();
+        m.record(&[[4.0, 0.0]], Pose2::default(), 0.0);
+        // Turned left by 90 degrees 2 m on: the trunk is still at odom (4, 0).
+        m.record(&[], Pose2::new(2.0, 0.0, core::f64::consts::FRAC_PI_2), 5.0);
+        let mut near = Vec::new();
+        m.near_into(Pose2::new(2.0, 0.0, 0.0), 3.0, &mut near);
+        assert_eq!(near.len(), 1);
+        assert!((near[0].x - 4.025).abs() < 1e-9);
+        m.record(&[], Pose2::default(), 20.0);
+        assert!(m.is_empty());
+    }
+}
