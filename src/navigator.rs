@@ -54,8 +54,8 @@ use vern_core::{
 };
 use vern_costmap::{
     Camera, CostmapError, FrameInput, LidarSlicer, ObstacleMemory, ObstacleMemoryConfig,
-    SliceConfig, SliceStats, Slices, TileFootprints, UnsafeSpot, VegetationConfig,
-    VegetationCostmap,
+    SliceConfig, SliceStats, Slices, SolidMemory, TileFootprints, UnsafeSpot, VegetationConfig,
+    VegetationCostmap, VerticalConfig, VerticalSurfaces,
 };
 use vern_planner::{DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
@@ -108,6 +108,14 @@ pub struct NavigatorConfig {
     /// The lidar's blind-zone memory; `None` plans on each scan alone (default:
     /// [`ObstacleMemoryConfig::default`]).
     pub obstacle_memory: Option<ObstacleMemoryConfig>,
+    /// Vertical surfaces above the grass (trunks hidden in it), found in an organised cloud of
+    /// [`NavigatorConfig::lidar_rings`] rings and drawn lethal whatever the tiles say; `None`
+    /// turns this off, as does an unorganised cloud (default: [`VerticalConfig::default`]).
+    pub vertical: Option<VerticalConfig>,
+    /// Rings of the organised cloud (ring-major), for `vertical` (default: `16`).
+    pub lidar_rings: usize,
+    /// Radius of the lethal disc drawn at each remembered vertical surface, m (default: `0.1`).
+    pub solid_radius: f64,
     /// The camera whose image the classifier sees (default: [`Camera::default`]); its tile
     /// footprints are computed once.
     pub camera: Camera,
@@ -122,6 +130,11 @@ pub struct NavigatorConfig {
     pub classify_period: f64,
     /// The goal is reached within this distance, m (default: `0.5`).
     pub goal_tolerance: f64,
+    /// Centre the planner's dynamic window on the last command instead of the measured
+    /// velocity (default: `true`). In tall grass a legged body lags its command (the grass
+    /// drags it); a window around the measured speed would lower the command cycle by cycle
+    /// until the robot crawls, which the recovery monitor then takes for freezing.
+    pub window_from_command: bool,
 }
 
 impl Default for NavigatorConfig {
@@ -130,12 +143,16 @@ impl Default for NavigatorConfig {
             grid: GridGeometry::default(),
             slices: SliceConfig::default(),
             obstacle_memory: Some(ObstacleMemoryConfig::default()),
+            vertical: Some(VerticalConfig::default()),
+            lidar_rings: 16,
+            solid_radius: 0.1,
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
             vegetation: VegetationConfig::default(),
             plan_on: PlanOn::Vegetation,
             classify_period: 0.5,
             goal_tolerance: 0.5,
+            window_from_command: true,
         }
     }
 }
@@ -250,6 +267,9 @@ pub struct Navigator {
     slicer: LidarSlicer,
     slices: Slices,
     obstacles: Option<ObstacleMemory>,
+    vertical: Option<(VerticalSurfaces, SolidMemory)>,
+    found: Vec<[f32; 2]>,
+    solids: Vec<Point2<Odom>>,
     costmap: VegetationCostmap,
     /// `C_low` with unsafe spots, for [`PlanOn::LidarLow`].
     low_plan: Grid<f32>,
@@ -258,6 +278,7 @@ pub struct Navigator {
     last_classified: Option<f64>,
     last_time: Option<f64>,
     recovering: Option<Phenomenon>,
+    last_command: Twist2,
     spots_odom: Vec<(Point2<Odom>, f64)>,
     spots: Vec<UnsafeSpot>,
     last_slice: SliceStats,
@@ -299,8 +320,18 @@ impl Navigator {
             .obstacle_memory
             .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
             .transpose()?;
+        let vertical = match config.vertical {
+            Some(v) => Some((
+                VerticalSurfaces::new(v)?,
+                SolidMemory::new(config.grid.resolution(), 60.0)?,
+            )),
+            None => None,
+        };
         Ok(Self {
             obstacles,
+            vertical,
+            found: Vec::new(),
+            solids: Vec::new(),
             classifier,
             planner,
             recovery,
@@ -313,6 +344,7 @@ impl Navigator {
             last_classified: None,
             last_time: None,
             recovering: None,
+            last_command: Twist2::ZERO,
             spots_odom: Vec::new(),
             spots: Vec::new(),
             last_slice: SliceStats::default(),
@@ -406,10 +438,14 @@ impl Navigator {
         if let Some(m) = &mut self.obstacles {
             m.clear();
         }
+        if let Some((_, m)) = &mut self.vertical {
+            m.clear();
+        }
         self.have_tiles = false;
         self.last_classified = None;
         self.last_time = None;
         self.recovering = None;
+        self.last_command = Twist2::ZERO;
         self.planner.reset();
         if let Some(r) = &mut self.recovery {
             r.reset();
@@ -424,6 +460,16 @@ impl Navigator {
     /// earlier than the last cycle's; the parts' errors for input they refuse (a tile count
     /// that does not match the tile grid, an image the classifier cannot read).
     pub fn step(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+    ) -> Result<StepOutput, NavigatorError> {
+        let out = self.cycle(frame, goal)?;
+        self.last_command = out.command;
+        Ok(out)
+    }
+
+    fn cycle(
         &mut self,
         frame: &SensorFrame<'_>,
         goal: Point2<Odom>,
@@ -478,6 +524,20 @@ impl Navigator {
                 .iter()
                 .map(|&(at, radius)| UnsafeSpot { at, radius }),
         );
+        let rings = self.config.lidar_rings;
+        if let Some((detector, memory)) = &mut self.vertical {
+            // An unorganised cloud (a length the rings do not divide) has no columns.
+            if rings > 0 && frame.cloud.len() % rings == 0 {
+                detector.detect(frame.cloud, rings, &mut self.found)?;
+                memory.record(&self.found, frame.pose, frame.time);
+            }
+            let g = self.config.grid;
+            let half = 0.5 * (g.width().max(g.height()) as f64) * g.resolution() * 1.5;
+            memory.near_into(frame.pose, half, &mut self.solids);
+            let radius = self.config.solid_radius;
+            self.spots
+                .extend(self.solids.iter().map(|&at| UnsafeSpot { at, radius }));
+        }
         let fresh = classified || self.costmap.memory().is_none();
         let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
         self.costmap.update(&FrameInput {
@@ -515,7 +575,11 @@ impl Navigator {
         let plan = self.planner.plan(&PlanRequest {
             costmap,
             goal: frame.pose.frame_to_costmap().apply(goal),
-            velocity: frame.velocity,
+            velocity: if self.config.window_from_command {
+                self.last_command
+            } else {
+                frame.velocity
+            },
             regions,
         })?;
         let (command, status) = match plan {
