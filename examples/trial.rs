@@ -1,0 +1,141 @@
+//! Replays one trial of `evaluate` and shows what the navigator saw: a line per cycle (time,
+//! pose, status, the tiles' classes and confidences against their true classes) and, every
+//! `--every` cycles, the cost map `C_VA` with the planner's rollout and the camera image.
+//!
+//! ```sh
+//! cargo run --release --example trial -- --scenario 2 --trial 0 --method vern --every 10
+//! ```
+//!
+//! Flags: `--scenario N` [2] or `--world FILE`, `--trial K` [0], `--seed S` [1], `--method ID`
+//! [vern], `--weights DIR` [`weights/vern-small`], `--every N` [10] (0: no pictures),
+//! `--out DIR` [`out/trial`].
+
+use std::path::PathBuf;
+
+use vern::eval::{EvalConfig, Method, Target, TrialCycle, run_trial_observed};
+use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_costmap::{ColorScale, Picture};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut cfg = EvalConfig::default();
+    let mut target = Target::scenario(2).ok_or("no scenario 2")?;
+    let mut trial = 0usize;
+    let mut method = Method::Vern;
+    let mut weights = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/weights/vern-small"));
+    let mut every = 10usize;
+    let mut out = PathBuf::from("out/trial");
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
+        match a.as_str() {
+            "--scenario" => {
+                let n: u8 = v("--scenario")?.parse()?;
+                target = Target::scenario(n).ok_or("scenarios are 1 to 4")?;
+            }
+            "--world" => target = Target::world_file(v("--world")?)?,
+            "--trial" => trial = v("--trial")?.parse()?,
+            "--seed" => cfg.seed = v("--seed")?.parse()?,
+            "--method" => {
+                let id = v("--method")?;
+                method = Method::parse(&id).ok_or(format!("unknown method {id:?}"))?;
+            }
+            "--weights" => weights = v("--weights")?.into(),
+            "--every" => every = v("--every")?.parse()?,
+            "--out" => out = v("--out")?.into(),
+            other => return Err(format!("unknown argument {other:?}").into()),
+        }
+    }
+    std::fs::create_dir_all(&out)?;
+    let classifier = if method.uses_classifier() {
+        Some(VegetationClassifier::load(&weights, &Device::Cpu)?)
+    } else {
+        None
+    };
+    let scale = ColorScale::default();
+    let mut cycle = 0usize;
+    let mut failure: Option<String> = None;
+    let mut observe = |c: &TrialCycle<'_>| {
+        let nav = c.navigator;
+        let tiles: Vec<String> = nav
+            .tiles()
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let truth = c
+                    .truth
+                    .get(i)
+                    .map(|t| t.class().map_or("-", |c| c.name()))
+                    .unwrap_or("");
+                format!("{}:{:.2}/{}", t.class.name(), t.kappa, truth)
+            })
+            .collect();
+        println!(
+            "t {:5.1} pose ({:6.2}, {:6.2}, {:5.2}) {:?}{} cmd ({:.3}, {:.3}, {:.3}) {}",
+            c.time,
+            c.pose.x,
+            c.pose.y,
+            c.pose.yaw,
+            c.output.status,
+            match (c.output.status, nav.recovery()) {
+                (vern::Status::Recovering(_), Some(r)) => format!(" [{}]", r.name()),
+                _ => String::new(),
+            },
+            c.output.command.vx,
+            c.output.command.vy,
+            c.output.command.wz,
+            if c.output.classified {
+                tiles.join(" ")
+            } else {
+                String::new()
+            }
+        );
+        if every > 0 && cycle % every == 0 {
+            let mut pic = Picture::from_layer(nav.costmap(), 100.0, &scale, 3);
+            for p in nav.planner().rollout() {
+                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.04, [30, 60, 240]);
+            }
+            for t in 0..nav.vegetation().footprints().tiles().len() {
+                pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
+            }
+            let name = out.join(format!("costmap_{cycle:04}.png"));
+            if let Err(e) = pic.save(&name) {
+                failure.get_or_insert(format!("{}: {e}", name.display()));
+            }
+            if let Some(img) = c.image {
+                let name = out.join(format!("camera_{cycle:04}.png"));
+                if let Err(e) = img.save_png(&name) {
+                    failure.get_or_insert(format!("{}: {e}", name.display()));
+                }
+            }
+        }
+        cycle += 1;
+    };
+    let r = run_trial_observed(
+        &target,
+        method,
+        trial,
+        &cfg,
+        classifier.as_ref(),
+        &mut observe,
+    )?;
+    if let Some(f) = failure {
+        return Err(f.into());
+    }
+    println!(
+        "{} on {} trial {}: {} at {:.1} s{}, path {:.2} m (straight {:.2} m), {} recoveries, {} entrapments, \
+         {} of {} non-pliable tiles called grass",
+        method.id(),
+        r.target,
+        trial,
+        r.outcome.name(),
+        r.time,
+        if r.froze { ", froze" } else { "" },
+        r.path_length,
+        r.straight,
+        r.recoveries,
+        r.entrapments,
+        r.npv_as_pv,
+        r.npv_tiles
+    );
+    Ok(())
+}

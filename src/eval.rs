@@ -1,0 +1,834 @@
+//! Closed-loop evaluation in the simulator: the paper's Table I.
+//!
+//! A trial puts a [`Navigator`] in a [`World`] (one of the paper's four
+//! [`Scenario`]s, generated from a seed, or a world file) on the simulated legged robot, with
+//! its lidar at 10 Hz and its camera at the classifier's rate, and runs it until the robot
+//! reaches the goal, collides with a bush, tree or person, or runs out of time. Every method
+//! meets the same worlds, robot seeds and sensor noise in the same trial, so their results
+//! compare pair by pair.
+//!
+//! The metrics, as `DESIGN.md` defines them, over the trials of one method and target:
+//! - success rate: trials that reached the goal without a collision;
+//! - freezing rate: trials in which the robot was stuck or oscillated for more than
+//!   [`EvalConfig::freeze_window`] seconds (its net displacement over that window stayed below
+//!   [`EvalConfig::freeze_distance`]);
+//! - collision rate: trials that ended in a collision;
+//! - normalised trajectory length: path length over the straight distance from the start to
+//!   the goal's tolerance circle (the shortest walk that succeeds), averaged over the
+//!   successful trials;
+//! - false positive rate: non-pliable tiles (bush, tree or person on at least a fifth of the
+//!   tile, by the camera's true surfaces) that the classifier called grass, over all the
+//!   non-pliable tiles it classified; `None` for a method without a classifier.
+//!
+//! # Examples
+//! One trial of VERN with the true tile classes in scenario 2:
+//! ```no_run
+//! use vern::eval::{EvalConfig, Method, Target, run_trial};
+//! let target = Target::scenario(2).unwrap();
+//! let trial = run_trial(&target, Method::VernOracle, 0, &EvalConfig::default(), None)?;
+//! println!("{:?} after {:.1} s", trial.outcome, trial.time);
+//! # Ok::<(), vern::eval::EvalError>(())
+//! ```
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use vern_classify::VegetationClassifier;
+use vern_core::{
+    Odom, Point2, Pose2, TileClassification, TileClassifier, TileGrid, Twist2, VegetationClass,
+};
+use vern_costmap::VegetationConfig;
+use vern_planner::{DwaConfig, DwaPlanner, Sampling};
+use vern_recovery::RecoveryChain;
+use vern_sim::{
+    Camera, CameraConfig, CameraFrame, Lidar, LidarConfig, LidarScan, Light, Robot, RobotConfig,
+    Scenario, SimRng, TopView, Track, World, WorldFrame,
+};
+
+use crate::navigator::{
+    CameraInput, Navigator, NavigatorConfig, NavigatorError, PlanOn, SensorFrame, Status,
+};
+
+/// What can go wrong in an evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The navigator refused its configuration or input.
+    #[error(transparent)]
+    Navigator(#[from] NavigatorError),
+    /// The simulator refused its configuration or input.
+    #[error(transparent)]
+    Sim(#[from] vern_sim::SimError),
+    /// A vern-core error (a tile grid that cannot cut the image, an image view).
+    #[error(transparent)]
+    Core(#[from] vern_core::Error),
+    /// The planner's configuration is invalid.
+    #[error(transparent)]
+    Planner(#[from] vern_planner::PlannerError),
+    /// A method that needs the classifier was run without one.
+    #[error("method {0} needs a classifier, and none was given")]
+    NoClassifier(&'static str),
+    /// A picture or a result file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// A navigation method of Table I.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// DWA over `C_low`, every lidar return an obstacle, no recovery: the paper's baseline.
+    Dwa,
+    /// VERN with `h = 0` in clear().
+    VernNoHeight,
+    /// VERN without the recovery behaviours.
+    VernNoRecovery,
+    /// VERN: classifier, `C_VA`, cautious DWA, recovery.
+    Vern,
+    /// VERN with the true tile classes instead of the classifier's (the classifier's share of
+    /// the gap to perfect perception).
+    VernOracle,
+    /// VERN with the holonomic `(vx, vy, w)` DWA.
+    VernHolonomic,
+}
+
+impl Method {
+    /// Every method, in Table I's order.
+    pub const ALL: [Method; 6] = [
+        Method::Dwa,
+        Method::VernNoHeight,
+        Method::VernNoRecovery,
+        Method::Vern,
+        Method::VernOracle,
+        Method::VernHolonomic,
+    ];
+
+    /// The id used by `--methods` and the JSON.
+    pub const fn id(self) -> &'static str {
+        match self {
+            Method::Dwa => "dwa",
+            Method::VernNoHeight => "vern_no_height",
+            Method::VernNoRecovery => "vern_no_recovery",
+            Method::Vern => "vern",
+            Method::VernOracle => "vern_oracle",
+            Method::VernHolonomic => "vern_holonomic",
+        }
+    }
+
+    /// The method of an id.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern::eval::Method;
+    /// assert_eq!(Method::parse("vern_oracle"), Some(Method::VernOracle));
+    /// assert_eq!(Method::parse("nav2"), None);
+    /// ```
+    pub fn parse(id: &str) -> Option<Method> {
+        Self::ALL.into_iter().find(|m| m.id() == id)
+    }
+
+    /// A name for tables.
+    pub const fn label(self) -> &'static str {
+        match self {
+            Method::Dwa => "DWA",
+            Method::VernNoHeight => "VERN without height",
+            Method::VernNoRecovery => "VERN without recovery",
+            Method::Vern => "VERN",
+            Method::VernOracle => "VERN, true classes",
+            Method::VernHolonomic => "VERN, holonomic",
+        }
+    }
+
+    /// The colour of its trajectory in pictures.
+    pub const fn color(self) -> [u8; 3] {
+        match self {
+            Method::Dwa => [230, 30, 30],
+            Method::VernNoHeight => [255, 150, 0],
+            Method::VernNoRecovery => [170, 40, 200],
+            Method::Vern => [20, 60, 240],
+            Method::VernOracle => [0, 200, 230],
+            Method::VernHolonomic => [20, 20, 20],
+        }
+    }
+
+    /// `true` for the methods that run the classifier.
+    pub const fn uses_classifier(self) -> bool {
+        matches!(
+            self,
+            Method::VernNoHeight | Method::VernNoRecovery | Method::Vern | Method::VernHolonomic
+        )
+    }
+
+    /// `true` for the methods that use the camera (the classifier or the true classes).
+    pub const fn uses_camera(self) -> bool {
+        !matches!(self, Method::Dwa)
+    }
+}
+
+/// Where trials run: a paper scenario (a new world from each trial's seed) or a fixed world.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Target {
+    /// One of the paper's four scenarios.
+    Scenario(Scenario),
+    /// A world (from a file), the same in every trial; `name` names it in results.
+    World {
+        /// The name in tables and JSON (a file's name without its extension).
+        name: String,
+        /// The world.
+        world: Box<World>,
+    },
+}
+
+impl Target {
+    /// Scenario `n` (1 to 4).
+    pub fn scenario(n: u8) -> Option<Target> {
+        Scenario::ALL
+            .into_iter()
+            .find(|s| s.number() == n)
+            .map(Target::Scenario)
+    }
+
+    /// A world file, named by its file name without the extension.
+    ///
+    /// # Errors
+    /// [`EvalError::Sim`] when the file cannot be read or is not a valid world.
+    pub fn world_file(path: impl AsRef<Path>) -> Result<Target, EvalError> {
+        let path = path.as_ref();
+        let world = World::load(path)?;
+        let name = path
+            .file_stem()
+            .map_or_else(|| world.name.clone(), |s| s.to_string_lossy().into_owned());
+        Ok(Target::World {
+            name,
+            world: Box::new(world),
+        })
+    }
+
+    /// The name in tables and JSON: `"1"` to `"4"`, or the world's name.
+    pub fn name(&self) -> String {
+        match self {
+            Target::Scenario(s) => s.number().to_string(),
+            Target::World { name, .. } => name.clone(),
+        }
+    }
+
+    /// The world of trial `trial` under `seed`.
+    pub fn world(&self, seed: u64, trial: usize) -> World {
+        match self {
+            Target::Scenario(s) => s.generate(trial_seed(seed, trial)),
+            Target::World { world, .. } => (**world).clone(),
+        }
+    }
+}
+
+/// The seed of trial `trial`: worlds, robot and sensor noise derive from it.
+fn trial_seed(seed: u64, trial: usize) -> u64 {
+    seed.wrapping_mul(1000).wrapping_add(trial as u64)
+}
+
+/// How trials run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalConfig {
+    /// Trials per method and target (default: `10`).
+    pub trials: usize,
+    /// The base seed (default: `1`).
+    pub seed: u64,
+    /// Control period and simulation step, s (default: `0.1`, 10 Hz).
+    pub dt: f64,
+    /// A trial ends unsuccessfully after this long, s (default: `90`).
+    pub time_limit: f64,
+    /// A trial also ends when the robot's net displacement over this long stayed below
+    /// `freeze_distance`: it is stuck for good, s (default: `20`).
+    pub give_up_after: f64,
+    /// The freezing metric's window, s (default: `5`, the paper's).
+    pub freeze_window: f64,
+    /// Net displacement below which the robot counts as stuck over `freeze_window`, m
+    /// (default: `0.25`).
+    pub freeze_distance: f64,
+    /// The classifier's period, s (default: `0.5`); the camera renders at this rate.
+    pub classify_period: f64,
+    /// Camera image size, px (default: 192 x 144: tiles of 96 x 72, as `make_dataset` cuts).
+    pub camera_size: (u32, u32),
+    /// Lidar azimuth steps a revolution (default: `900`, 0.4 degrees).
+    pub lidar_azimuths: usize,
+    /// The tile grid the image is cut into (default: 2 x 2 quadrants, the paper's).
+    pub tiles: TileGrid,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            trials: 10,
+            seed: 1,
+            dt: 0.1,
+            time_limit: 90.0,
+            give_up_after: 20.0,
+            freeze_window: 5.0,
+            freeze_distance: 0.25,
+            classify_period: 0.5,
+            camera_size: (192, 144),
+            lidar_azimuths: 900,
+            tiles: TileGrid::QUADRANTS,
+        }
+    }
+}
+
+/// How a trial ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// At the goal.
+    Reached,
+    /// Touched a bush, tree or person.
+    Collision,
+    /// Out of time.
+    TimedOut,
+    /// Stuck for [`EvalConfig::give_up_after`] seconds.
+    Stuck,
+}
+
+impl Outcome {
+    /// A short name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Outcome::Reached => "reached",
+            Outcome::Collision => "collision",
+            Outcome::TimedOut => "timed_out",
+            Outcome::Stuck => "stuck",
+        }
+    }
+}
+
+/// One trial's record.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialResult {
+    /// The method.
+    pub method: Method,
+    /// The target's name.
+    pub target: String,
+    /// The trial's index.
+    pub trial: usize,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Stuck or oscillating for more than the freezing window at least once.
+    pub froze: bool,
+    /// Simulated time at the end, s.
+    pub time: f64,
+    /// Path walked, m.
+    pub path_length: f64,
+    /// Straight distance from the start to the goal's tolerance circle, m.
+    pub straight: f64,
+    /// The path in the world frame, one point a cycle.
+    pub path: Vec<[f64; 2]>,
+    /// Where it collided, world frame.
+    pub collision_at: Option<[f64; 2]>,
+    /// What it collided with (bush, tree or person), and whether that object stood in grass
+    /// taller than the camera's and lidar's view over it (hidden: grass at least as tall as
+    /// the object's part the robot touches, 0.6 m).
+    pub collision_with: Option<(vern_sim::Surface, bool)>,
+    /// Non-pliable tiles classified.
+    pub npv_tiles: usize,
+    /// Of those, classified as grass.
+    pub npv_as_pv: usize,
+    /// Recoveries the navigator started.
+    pub recoveries: usize,
+    /// Cycles the planner was frozen.
+    pub frozen_cycles: usize,
+    /// Times the simulated robot was caught by grass.
+    pub entrapments: usize,
+}
+
+impl TrialResult {
+    /// `true` when the trial reached the goal.
+    pub fn success(&self) -> bool {
+        self.outcome == Outcome::Reached
+    }
+}
+
+/// One row of Table I: a method on a target over its trials.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// The method.
+    pub method: Method,
+    /// The target's name.
+    pub scenario: String,
+    /// Trials run.
+    pub trials: usize,
+    /// Share of trials that reached the goal.
+    pub success_rate: f64,
+    /// Share of trials that froze.
+    pub freezing_rate: f64,
+    /// Share of trials that ended in a collision.
+    pub collision_rate: f64,
+    /// Mean path length over straight distance, successful trials; `None` without one.
+    pub norm_traj_length: Option<f64>,
+    /// Non-pliable tiles called grass over non-pliable tiles classified; `None` without a
+    /// classifier or without a non-pliable tile.
+    pub fpr: Option<f64>,
+}
+
+impl Summary {
+    /// The summary of `trials` (all of one method and target; empty gives zero rates).
+    pub fn of(method: Method, scenario: &str, trials: &[&TrialResult]) -> Summary {
+        let n = trials.len();
+        let rate = |f: &dyn Fn(&TrialResult) -> bool| {
+            if n == 0 {
+                0.0
+            } else {
+                trials.iter().filter(|t| f(t)).count() as f64 / n as f64
+            }
+        };
+        let ok: Vec<f64> = trials
+            .iter()
+            .filter(|t| t.success())
+            .map(|t| t.path_length / t.straight.max(1e-9))
+            .collect();
+        let (npv, fp) = trials
+            .iter()
+            .fold((0, 0), |(a, b), t| (a + t.npv_tiles, b + t.npv_as_pv));
+        Summary {
+            method,
+            scenario: scenario.to_owned(),
+            trials: n,
+            success_rate: rate(&|t| t.success()),
+            freezing_rate: rate(&|t| t.froze),
+            collision_rate: rate(&|t| t.outcome == Outcome::Collision),
+            norm_traj_length: (!ok.is_empty()).then(|| ok.iter().sum::<f64>() / ok.len() as f64),
+            fpr: (method.uses_classifier() || method == Method::VernOracle)
+                .then_some(())
+                .filter(|_| npv > 0)
+                .map(|_| fp as f64 / npv as f64),
+        }
+    }
+
+    /// The JSON record: `{"method", "scenario", "trials", "success_rate", "freezing_rate",
+    /// "collision_rate", "norm_traj_length", "fpr"}` (the last two `null` when undefined).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "method": self.method.id(),
+            "scenario": self.scenario,
+            "trials": self.trials,
+            "success_rate": self.success_rate,
+            "freezing_rate": self.freezing_rate,
+            "collision_rate": self.collision_rate,
+            "norm_traj_length": self.norm_traj_length,
+            "fpr": self.fpr,
+        })
+    }
+}
+
+/// Every summary as one JSON array, pretty-printed.
+pub fn summaries_json(summaries: &[Summary]) -> String {
+    let v: Vec<serde_json::Value> = summaries.iter().map(Summary::to_json).collect();
+    serde_json::to_string_pretty(&v).unwrap_or_else(|_| "[]".to_owned())
+}
+
+/// Table I in markdown: one row a method, per target a column group of success, freezing and
+/// collision rates (%), normalised trajectory length and false positive rate.
+pub fn markdown_table(summaries: &[Summary]) -> String {
+    let mut targets: Vec<&str> = Vec::new();
+    let mut methods: Vec<Method> = Vec::new();
+    for s in summaries {
+        if !targets.contains(&s.scenario.as_str()) {
+            targets.push(&s.scenario);
+        }
+        if !methods.contains(&s.method) {
+            methods.push(s.method);
+        }
+    }
+    let mut out = String::from(
+        "| method | scenario | trials | success % | freezing % | collision % | norm. length | FPR |\n",
+    );
+    out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    for m in &methods {
+        for t in &targets {
+            let Some(s) = summaries
+                .iter()
+                .find(|s| s.method == *m && s.scenario == *t)
+            else {
+                continue;
+            };
+            let opt = |v: Option<f64>, p: usize| v.map_or("–".to_owned(), |v| format!("{v:.p$}"));
+            out.push_str(&format!(
+                "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {} | {} |\n",
+                m.label(),
+                t,
+                s.trials,
+                100.0 * s.success_rate,
+                100.0 * s.freezing_rate,
+                100.0 * s.collision_rate,
+                opt(s.norm_traj_length, 2),
+                opt(s.fpr, 2),
+            ));
+        }
+    }
+    out
+}
+
+/// The pose of `p` in odom, the frame whose origin is the world's start.
+fn to_odom(start: Pose2<WorldFrame>, p: Pose2<WorldFrame>) -> Pose2<Odom> {
+    let (s, c) = start.yaw.sin_cos();
+    let (dx, dy) = (p.x - start.x, p.y - start.y);
+    Pose2::new(
+        c * dx + s * dy,
+        -s * dx + c * dy,
+        vern_core::wrap_angle(p.yaw - start.yaw),
+    )
+}
+
+/// The true class of each tile, from the camera's per-pixel surfaces: bush or tree when those
+/// (or a person, taken as a tree) fill a fifth of the tile, else the grass that shows more; a
+/// tile that shows no grass is a bush or tree if it shows any of one (the obstacle its
+/// footprint holds is that one), and sparse grass if it shows only bare ground (whatever the
+/// lidar sees there, the camera does not show it).
+fn oracle_tiles(truth: &[vern_sim::TileTruth], out: &mut Vec<TileClassification>) {
+    use vern_sim::Surface;
+    out.clear();
+    out.extend(truth.iter().map(|t| {
+        let class = t.class().unwrap_or_else(|| {
+            let c = |s: Surface| t.counts[s.index()];
+            if c(Surface::Bush) > c(Surface::Tree) + c(Surface::Person) {
+                VegetationClass::Bush
+            } else if c(Surface::Tree) + c(Surface::Person) > 0 {
+                VegetationClass::Tree
+            } else {
+                VegetationClass::SparseGrass
+            }
+        });
+        TileClassification::certain(class)
+    }));
+}
+
+/// The navigator of `method`, with `classifier` for the methods that use one.
+///
+/// # Errors
+/// [`EvalError::NoClassifier`] when the method needs a classifier and none is given; the
+/// navigator's and planner's configuration errors.
+pub fn navigator_for(
+    method: Method,
+    classifier: Option<&VegetationClassifier>,
+    cfg: &EvalConfig,
+) -> Result<Navigator, EvalError> {
+    let vegetation = VegetationConfig {
+        use_height: method != Method::VernNoHeight,
+        ..VegetationConfig::default()
+    };
+    let nav_cfg = NavigatorConfig {
+        vegetation,
+        plan_on: if method == Method::Dwa {
+            PlanOn::LidarLow
+        } else {
+            PlanOn::Vegetation
+        },
+        classify_period: cfg.classify_period,
+        tiles: cfg.tiles,
+        ..NavigatorConfig::default()
+    };
+    let base = if method == Method::VernHolonomic {
+        DwaConfig {
+            // 7 x 15 x 7 samples: the holonomic window's extra axis at a planning cost near
+            // the unicycle form's.
+            sampling: Sampling::Count { v: 7, w: 15, vy: 7 },
+            ..DwaConfig::spot_holonomic()
+        }
+    } else {
+        DwaConfig::spot()
+    };
+    let planner = DwaPlanner::new(DwaConfig {
+        lethal_threshold: vegetation.weights.lethal_threshold(),
+        control_period: cfg.dt,
+        ..base
+    })?;
+    let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
+        Method::Dwa | Method::VernNoRecovery => None,
+        _ => Some(Box::new(RecoveryChain::standard())),
+    };
+    let classifier: Option<Box<dyn TileClassifier>> = if method.uses_classifier() {
+        Some(Box::new(
+            classifier
+                .ok_or(EvalError::NoClassifier(method.id()))?
+                .clone(),
+        ))
+    } else {
+        None
+    };
+    Ok(Navigator::new(
+        nav_cfg,
+        classifier,
+        Box::new(planner),
+        recovery,
+    )?)
+}
+
+/// One control cycle of a trial, as [`run_trial_observed`] shows it.
+#[derive(Debug)]
+pub struct TrialCycle<'a> {
+    /// Simulated time, s.
+    pub time: f64,
+    /// The robot's pose in the world.
+    pub pose: Pose2<WorldFrame>,
+    /// The world.
+    pub world: &'a World,
+    /// The navigator after its step (cost maps, tiles, planner, recovery).
+    pub navigator: &'a Navigator,
+    /// What the step returned.
+    pub output: crate::navigator::StepOutput,
+    /// The camera's true tile contents, on cycles the camera rendered (else empty).
+    pub truth: &'a [vern_sim::TileTruth],
+    /// The camera image, on cycles it rendered.
+    pub image: Option<&'a CameraFrame>,
+}
+
+/// Runs trial `trial` of `method` on `target`.
+///
+/// # Errors
+/// As [`navigator_for`]; simulator and navigator errors on the way (none on valid worlds).
+pub fn run_trial(
+    target: &Target,
+    method: Method,
+    trial: usize,
+    cfg: &EvalConfig,
+    classifier: Option<&VegetationClassifier>,
+) -> Result<TrialResult, EvalError> {
+    run_trial_observed(target, method, trial, cfg, classifier, &mut |_| {})
+}
+
+/// As [`run_trial`], calling `observe` after every navigator step (to draw or log a trial).
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn run_trial_observed(
+    target: &Target,
+    method: Method,
+    trial: usize,
+    cfg: &EvalConfig,
+    classifier: Option<&VegetationClassifier>,
+    observe: &mut dyn FnMut(&TrialCycle<'_>),
+) -> Result<TrialResult, EvalError> {
+    let seed = trial_seed(cfg.seed, trial);
+    let world = target.world(cfg.seed, trial);
+    let mut nav = navigator_for(method, classifier, cfg)?;
+    let mut robot = Robot::new(RobotConfig::default(), world.start, seed)?;
+    let mut lidar = Lidar::new(LidarConfig {
+        azimuths: cfg.lidar_azimuths,
+        ..LidarConfig::default()
+    })?;
+    let mut camera =
+        Camera::new(CameraConfig::default().resized(cfg.camera_size.0, cfg.camera_size.1))?;
+    let mut lidar_rng = SimRng::stream(seed, 1);
+    let mut camera_rng = SimRng::stream(seed, 2);
+    let light = Light::random(&mut SimRng::stream(seed, 3));
+    let mut scan = LidarScan::default();
+    let mut image = CameraFrame::default();
+    let mut oracle = Vec::new();
+    let goal = {
+        let g = to_odom(world.start, Pose2::new(world.goal.x, world.goal.y, 0.0));
+        Point2::<Odom>::new(g.x, g.y)
+    };
+    let straight = (world.start_goal_distance() - nav.config().goal_tolerance).max(1e-3);
+    let mut path = vec![[world.start.x, world.start.y]];
+    let mut path_length = 0.0;
+    let mut result = TrialResult {
+        method,
+        target: target.name(),
+        trial,
+        outcome: Outcome::TimedOut,
+        froze: false,
+        time: 0.0,
+        path_length: 0.0,
+        straight,
+        path: Vec::new(),
+        collision_at: None,
+        collision_with: None,
+        npv_tiles: 0,
+        npv_as_pv: 0,
+        recoveries: 0,
+        frozen_cycles: 0,
+        entrapments: 0,
+    };
+    let steps = (cfg.time_limit / cfg.dt).ceil() as usize;
+    let freeze_n = (cfg.freeze_window / cfg.dt).round() as usize;
+    let give_up_n = (cfg.give_up_after / cfg.dt).round() as usize;
+    let mut velocity = Twist2::ZERO;
+    let mut last_render: Option<f64> = None;
+    let tiles = cfg.tiles;
+    for k in 0..steps {
+        let time = k as f64 * cfg.dt;
+        let pose_w = robot.pose();
+        lidar.scan_into(&world, pose_w, &mut lidar_rng, &mut scan);
+        let render = method.uses_camera()
+            && last_render.is_none_or(|t| time - t >= cfg.classify_period - 1e-9);
+        let mut truth = Vec::new();
+        if render {
+            camera.render_into(&world, pose_w, &light, &mut camera_rng, &mut image);
+            truth = image.tile_truth(&tiles)?;
+            last_render = Some(time);
+        }
+        let camera_input = match (render, method) {
+            (false, _) => CameraInput::None,
+            (true, Method::VernOracle) => {
+                oracle_tiles(&truth, &mut oracle);
+                CameraInput::Tiles(&oracle)
+            }
+            (true, _) => CameraInput::Image(image.view()?),
+        };
+        let out = nav.step(
+            &SensorFrame {
+                cloud: &scan.points,
+                camera: camera_input,
+                pose: to_odom(world.start, pose_w),
+                velocity,
+                time,
+                collided: false,
+            },
+            goal,
+        )?;
+        observe(&TrialCycle {
+            time,
+            pose: pose_w,
+            world: &world,
+            navigator: &nav,
+            output: out,
+            truth: &truth,
+            image: render.then_some(&image),
+        });
+        if out.classified {
+            for (t, c) in truth.iter().zip(nav.tiles()) {
+                if t.is_non_pliable() {
+                    result.npv_tiles += 1;
+                    result.npv_as_pv += usize::from(c.class.is_pliable());
+                }
+            }
+        }
+        result.time = time;
+        if out.status == Status::Reached {
+            result.outcome = Outcome::Reached;
+            break;
+        }
+        let report = robot.step(&world, out.command, cfg.dt)?;
+        velocity = report.velocity;
+        let last = path[path.len() - 1];
+        path_length += (report.pose.x - last[0]).hypot(report.pose.y - last[1]);
+        path.push([report.pose.x, report.pose.y]);
+        result.time = time + cfg.dt;
+        if let Some(hit) = report.collision {
+            result.outcome = Outcome::Collision;
+            result.collision_at = Some([hit.pose.x, hit.pose.y]);
+            let hidden = world
+                .objects
+                .get(hit.object)
+                .and_then(|o| o.solid_footprint())
+                .and_then(|(at, r)| {
+                    // Grass on the object's side facing the robot.
+                    let (dx, dy) = (hit.pose.x - at[0], hit.pose.y - at[1]);
+                    let d = dx.hypot(dy).max(1e-9);
+                    world.grass_at(at[0] + dx / d * (r + 0.1), at[1] + dy / d * (r + 0.1))
+                })
+                .is_some_and(|g| g.height >= 0.6);
+            result.collision_with = Some((hit.surface, hidden));
+            break;
+        }
+        let now = path.len() - 1;
+        let moved = |n: usize| {
+            let a = path[now - n];
+            let b = path[now];
+            (b[0] - a[0]).hypot(b[1] - a[1])
+        };
+        if now >= freeze_n && moved(freeze_n) < cfg.freeze_distance {
+            result.froze = true;
+        }
+        if now >= give_up_n && moved(give_up_n) < cfg.freeze_distance {
+            result.outcome = Outcome::Stuck;
+            break;
+        }
+    }
+    let stats = nav.stats();
+    result.recoveries = stats.recoveries;
+    result.frozen_cycles = stats.frozen_cycles;
+    result.entrapments = robot.entrapments();
+    result.path_length = path_length;
+    result.path = path;
+    Ok(result)
+}
+
+/// Runs every trial of every method on every target, in parallel, calling `progress(done,
+/// total)` after each. Results come in the order target, method, trial.
+///
+/// # Errors
+/// The first trial's error, as [`run_trial`].
+pub fn run_all(
+    targets: &[Target],
+    methods: &[Method],
+    cfg: &EvalConfig,
+    classifier: Option<&VegetationClassifier>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<TrialResult>, EvalError> {
+    let jobs: Vec<(usize, Method, usize)> = (0..targets.len())
+        .flat_map(|t| {
+            methods
+                .iter()
+                .flat_map(move |&m| (0..cfg.trials).map(move |k| (t, m, k)))
+        })
+        .collect();
+    let total = jobs.len();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    progress(0, total);
+    jobs.par_iter()
+        .map(|&(t, m, k)| {
+            let r = run_trial(&targets[t], m, k, cfg, classifier);
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(n, total);
+            r
+        })
+        .collect()
+}
+
+/// The summaries of `results`, one a (method, target) in the order they first appear.
+pub fn summarise(results: &[TrialResult]) -> Vec<Summary> {
+    let mut keys: Vec<(Method, &str)> = Vec::new();
+    for r in results {
+        if !keys.contains(&(r.method, r.target.as_str())) {
+            keys.push((r.method, &r.target));
+        }
+    }
+    // Rows by method, then target.
+    keys.sort_by_key(|(m, _)| Method::ALL.iter().position(|x| x == m));
+    keys.iter()
+        .map(|&(m, t)| {
+            let trials: Vec<&TrialResult> = results
+                .iter()
+                .filter(|r| r.method == m && r.target == t)
+                .collect();
+            Summary::of(m, t, &trials)
+        })
+        .collect()
+}
+
+/// Draws trial `trial` of `target`: its world from above and each method's path in its colour
+/// (a cross where it collided), to `path` as PNG.
+///
+/// # Errors
+/// [`EvalError::Sim`] when the PNG cannot be written.
+pub fn draw_trial(
+    target: &Target,
+    trial: usize,
+    cfg: &EvalConfig,
+    results: &[TrialResult],
+    path: impl AsRef<Path>,
+) -> Result<(), EvalError> {
+    let world = target.world(cfg.seed, trial);
+    let name = target.name();
+    let tracks: Vec<Track> = results
+        .iter()
+        .filter(|r| r.target == name && r.trial == trial)
+        .map(|r| {
+            let mut t = Track::line(r.path.clone(), r.method.color());
+            t.collision = r.collision_at;
+            t
+        })
+        .collect();
+    TopView::default().save(&world, &tracks, path)?;
+    Ok(())
+}
