@@ -14,6 +14,9 @@
 //!   cycle whose rollout crosses a tile region costlier than the cautious threshold, the next
 //!   cycle's velocity space shrinks by that tile's confidence (never below the floor).
 //!
+//! - [`GuidePath`]: a Dijkstra path over the cost map whose carrot the DWA can head for
+//!   instead of the goal itself, out of the local minima of a short horizon.
+//!
 //! It depends on vern-core only (and nalgebra, through it): feed it any cost map.
 //!
 //! # Examples
@@ -50,6 +53,7 @@
 mod config;
 mod dwa;
 mod error;
+mod guide;
 mod obstacles;
 mod rollout;
 mod window;
@@ -57,5 +61,6 @@ mod window;
 pub use config::{Critic, DwaConfig, Footprint, Form, Sampling, StallRule, WeightedCritic};
 pub use dwa::{CycleStats, DwaPlanner};
 pub use error::{PlannerError, Result};
+pub use guide::{GuideConfig, GuidePath};
 pub use rollout::roll_out;
 pub use window::{DynamicWindow, Interval};

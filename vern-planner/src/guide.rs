@@ -1,0 +1,404 @@
+//! A guide path over the egocentric cost map, for the DWA to follow.
+//!
+//! The paper's DWA scores each rollout's heading against the goal itself; with a 2.5 s horizon
+//! it has no way to see that the way to a goal behind a row of trunks lies through a gap a few
+//! metres to the side, so it stalls in front of them or circles (a local minimum). Nav2 pairs
+//! its local controller with a global plan; [`GuidePath`] is the local map's share of that:
+//! Dijkstra over `C_VA` from the robot's cell, 8-connected, each step costing its length times
+//! `1 + cost_weight * C_VA` (so grass costs more than bare ground but is open); `INFINITY`
+//! cells (unsafe spots, trunks) are closed, other cells at or above the lethal threshold (lidar
+//! returns no tile has classified yet, which surround a robot in grass) open at a high penalty,
+//! and cells within `inflation` of either at a lower one (the robot may start next to one).
+//! The path only guides: the DWA still decides what is admissible. The path ends at the goal's cell, or, for a goal off the map or unreachable, at the
+//! reached cell that minimises path cost plus twice its straight distance to the goal. The point
+//! `lookahead` metres along it is the carrot the DWA heads for.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use vern_core::{Costmap, Grid, Point2};
+
+use crate::error::{PlannerError, Result};
+
+/// How the guide path is planned.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuideConfig {
+    /// Cells at or above this cost cost `lethal_penalty` more a metre; `INFINITY` is closed
+    /// (default: `46.0`, as [`DwaConfig::lethal_threshold`](crate::DwaConfig::lethal_threshold)).
+    pub lethal_threshold: f32,
+    /// Extra cost a metre through a lethal (finite) cell, in metres of free ground (default:
+    /// `30.0`).
+    pub lethal_penalty: f64,
+    /// Cells within this distance of a closed cell cost `inflation_penalty` more a metre, m
+    /// (default: `0.4`, half a Spot's width and a margin).
+    pub inflation: f64,
+    /// Extra cost a metre inside the inflation, in metres of free ground (default: `8.0`).
+    pub inflation_penalty: f64,
+    /// Extra cost a metre per unit of `C_VA` (default: `0.05`: grass at cost 20 costs twice
+    /// bare ground).
+    pub cost_weight: f64,
+    /// Distance along the path to the carrot, m (default: `3.0`).
+    pub lookahead: f64,
+}
+
+impl Default for GuideConfig {
+    fn default() -> Self {
+        Self {
+            lethal_threshold: 46.0,
+            lethal_penalty: 30.0,
+            inflation: 0.4,
+            inflation_penalty: 8.0,
+            cost_weight: 0.05,
+            lookahead: 3.0,
+        }
+    }
+}
+
+impl GuideConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`PlannerError::InvalidConfig`] for a NaN or negative value, or a lookahead that is not
+    /// positive.
+    pub fn validate(&self) -> Result<()> {
+        let check = |field: &'static str, v: f64, positive: bool| {
+            if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
+                Err(PlannerError::InvalidConfig {
+                    field,
+                    value: v,
+                    reason: if positive {
+                        "must be finite and > 0"
+                    } else {
+                        "must be finite and >= 0"
+                    },
+                })
+            } else {
+                Ok(())
+            }
+        };
+        if self.lethal_threshold.is_nan() {
+            return Err(PlannerError::InvalidConfig {
+                field: "lethal_threshold",
+                value: f64::NAN,
+                reason: "must not be NaN",
+            });
+        }
+        check("lethal_penalty", self.lethal_penalty, false)?;
+        check("inflation", self.inflation, false)?;
+        check("inflation_penalty", self.inflation_penalty, false)?;
+        check("cost_weight", self.cost_weight, false)?;
+        check("lookahead", self.lookahead, true)
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+struct Open {
+    cost: f64,
+    cell: u32,
+}
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .cost
+            .total_cmp(&self.cost)
+            .then(other.cell.cmp(&self.cell))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// Plans guide paths over a cost map, reusing its buffers.
+///
+/// # Examples
+/// A wall 2 m ahead with a gap on the left: the carrot lies towards the gap.
+/// ```
+/// use vern_core::*;
+/// use vern_planner::{GuideConfig, GuidePath};
+/// let mut c = Grid::new(GridGeometry::centered(160, 160, 0.05)?, 0.0f32);
+/// for row in 0..160 {
+///     let y = -4.0 + (row as f64 + 0.5) * 0.05;
+///     if !(1.0..2.0).contains(&y) {
+///         *c.get_mut(Cell::new(120, row)).unwrap() = 100.0; // x = 2.0
+///     }
+/// }
+/// let mut guide = GuidePath::new(GuideConfig::default())?;
+/// let carrot = guide.plan(&c, Point2::new(3.5, 0.0)).unwrap();
+/// assert!(carrot.y > 0.5, "{carrot:?}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct GuidePath {
+    config: GuideConfig,
+    closed: Vec<bool>,
+    inflated: Vec<bool>,
+    dist: Vec<f64>,
+    prev: Vec<u32>,
+    heap: BinaryHeap<OpenWrap>,
+    path: Vec<Point2<Costmap>>,
+    offsets: Vec<(i64, i64)>,
+    offsets_for: Option<(f64, f64)>,
+}
+
+/// `BinaryHeap` needs `Debug` on its items for `GuidePath` to derive it.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct OpenWrap(Open);
+
+impl core::fmt::Debug for OpenWrap {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "({}, {})", self.0.cell, self.0.cost)
+    }
+}
+
+impl GuidePath {
+    /// A planner with `config`.
+    ///
+    /// # Errors
+    /// As [`GuideConfig::validate`].
+    pub fn new(config: GuideConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            closed: Vec::new(),
+            inflated: Vec::new(),
+            dist: Vec::new(),
+            prev: Vec::new(),
+            heap: BinaryHeap::new(),
+            path: Vec::new(),
+            offsets: Vec::new(),
+            offsets_for: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &GuideConfig {
+        &self.config
+    }
+
+    /// The last path, egocentric, from the robot's cell on (empty before the first plan or
+    /// when none was found).
+    pub fn path(&self) -> &[Point2<Costmap>] {
+        &self.path
+    }
+
+    /// Plans from the grid's centre (the robot) towards `goal` and returns the carrot, or
+    /// `None` when the goal is not finite or the robot's cell is off the grid.
+    pub fn plan(&mut self, costmap: &Grid<f32>, goal: Point2<Costmap>) -> Option<Point2<Costmap>> {
+        self.path.clear();
+        if !goal.is_finite() {
+            return None;
+        }
+        let g = *costmap.geometry();
+        let (w, h, res) = (g.width(), g.height(), g.resolution());
+        let n = w * h;
+        let start = g.index_of(nalgebra::Point2::new(0.0, 0.0))?;
+        let data = costmap.data();
+        let lethal = self.config.lethal_threshold;
+        // `closed` marks every lethal cell (for the inflation); only infinite ones are shut.
+        self.closed.clear();
+        self.closed
+            .extend(data.iter().map(|&c| c.is_nan() || c >= lethal));
+        // Inflation: every cell within `inflation` of a closed one.
+        if self.offsets_for != Some((self.config.inflation, res)) {
+            let r = (self.config.inflation / res).ceil() as i64;
+            let r2 = (self.config.inflation / res).powi(2);
+            self.offsets.clear();
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if (dx * dx + dy * dy) as f64 <= r2 {
+                        self.offsets.push((dx, dy));
+                    }
+                }
+            }
+            self.offsets_for = Some((self.config.inflation, res));
+        }
+        self.inflated.clear();
+        self.inflated.resize(n, false);
+        for i in 0..n {
+            if !self.closed[i] {
+                continue;
+            }
+            let (cx, cy) = ((i % w) as i64, (i / w) as i64);
+            // Only the rim of a closed region inflates anything new.
+            let interior = cx > 0
+                && cy > 0
+                && cx + 1 < w as i64
+                && cy + 1 < h as i64
+                && self.closed[i - 1]
+                && self.closed[i + 1]
+                && self.closed[i - w]
+                && self.closed[i + w];
+            if interior {
+                continue;
+            }
+            for &(dx, dy) in &self.offsets {
+                let (x, y) = (cx + dx, cy + dy);
+                if x >= 0 && y >= 0 && x < w as i64 && y < h as i64 {
+                    self.inflated[y as usize * w + x as usize] = true;
+                }
+            }
+        }
+
+        // Dijkstra from the robot's cell.
+        self.dist.clear();
+        self.dist.resize(n, f64::INFINITY);
+        self.prev.clear();
+        self.prev.resize(n, u32::MAX);
+        self.heap.clear();
+        self.dist[start] = 0.0;
+        self.heap.push(OpenWrap(Open {
+            cost: 0.0,
+            cell: start as u32,
+        }));
+        let (wc, pen, lp) = (
+            self.config.cost_weight,
+            self.config.inflation_penalty,
+            self.config.lethal_penalty,
+        );
+        const STEPS: [(i64, i64, f64); 8] = [
+            (1, 0, 1.0),
+            (-1, 0, 1.0),
+            (0, 1, 1.0),
+            (0, -1, 1.0),
+            (1, 1, core::f64::consts::SQRT_2),
+            (1, -1, core::f64::consts::SQRT_2),
+            (-1, 1, core::f64::consts::SQRT_2),
+            (-1, -1, core::f64::consts::SQRT_2),
+        ];
+        while let Some(OpenWrap(Open { cost, cell })) = self.heap.pop() {
+            let i = cell as usize;
+            if cost > self.dist[i] {
+                continue;
+            }
+            let (cx, cy) = ((i % w) as i64, (i / w) as i64);
+            for &(dx, dy, len) in &STEPS {
+                let (x, y) = (cx + dx, cy + dy);
+                if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+                    continue;
+                }
+                let j = y as usize * w + x as usize;
+                let c = data[j];
+                if !c.is_finite() {
+                    continue;
+                }
+                let mut step = len * res * (1.0 + wc * c.max(0.0) as f64);
+                if self.closed[j] {
+                    step += len * res * lp;
+                }
+                if self.inflated[j] {
+                    step += len * res * pen;
+                }
+                let next = cost + step;
+                if next < self.dist[j] {
+                    self.dist[j] = next;
+                    self.prev[j] = cell;
+                    self.heap.push(OpenWrap(Open {
+                        cost: next,
+                        cell: j as u32,
+                    }));
+                }
+            }
+        }
+
+        // The end: the goal's cell when reached, else the best approach.
+        let o = g.origin();
+        let centre = |i: usize| {
+            (
+                o.x + ((i % w) as f64 + 0.5) * res,
+                o.y + ((i / w) as f64 + 0.5) * res,
+            )
+        };
+        let end = match g.index_of(nalgebra::Point2::new(goal.x, goal.y)) {
+            Some(gi) if self.dist[gi].is_finite() => gi,
+            _ => {
+                let mut best = (f64::INFINITY, start);
+                for (i, &d) in self.dist.iter().enumerate() {
+                    if d.is_finite() {
+                        let (x, y) = centre(i);
+                        // Remaining distance off the map counts twice: of cells on the way the
+                        // one nearest the goal wins unless reaching it costs a large detour.
+                        let f = d + 2.0 * (goal.x - x).hypot(goal.y - y);
+                        if f < best.0 {
+                            best = (f, i);
+                        }
+                    }
+                }
+                best.1
+            }
+        };
+        let mut i = end;
+        while i != start && self.prev[i] != u32::MAX {
+            let (x, y) = centre(i);
+            self.path.push(Point2::new(x, y));
+            i = self.prev[i] as usize;
+        }
+        self.path.push(Point2::new(0.0, 0.0));
+        self.path.reverse();
+
+        // The carrot: `lookahead` along the path, or its end.
+        let mut along = 0.0;
+        for k in 1..self.path.len() {
+            along += self.path[k].distance(self.path[k - 1]);
+            if along >= self.config.lookahead {
+                return Some(self.path[k]);
+            }
+        }
+        if end == start {
+            // Nothing reached beyond the robot's cell: head for the goal itself.
+            return Some(goal);
+        }
+        self.path.last().copied().map(|p| {
+            // A path that ends at the goal ends at the goal, not its cell's centre.
+            if g.index_of(nalgebra::Point2::new(goal.x, goal.y)) == Some(end) {
+                goal
+            } else {
+                p
+            }
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vern_core::{Cell, GridGeometry};
+
+    #[test]
+    fn free_ground_heads_straight_and_grass_is_open() {
+        let mut c = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 0.0f32);
+        let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
+        let carrot = guide.plan(&c, Point2::new(10.0, 0.0)).unwrap();
+        assert!(carrot.x > 2.0 && carrot.y.abs() < 0.1, "{carrot:?}");
+        // A full band of grass across: crossed, not avoided.
+        for row in 0..100 {
+            for col in 60..70 {
+                *c.get_mut(Cell::new(col, row)).unwrap() = 20.0;
+            }
+        }
+        let carrot = guide.plan(&c, Point2::new(10.0, 0.0)).unwrap();
+        assert!(carrot.x > 2.0 && carrot.y.abs() < 0.2, "{carrot:?}");
+        assert!(guide.path().len() > 40);
+    }
+
+    #[test]
+    fn a_goal_on_the_map_ends_the_path_and_bad_config_is_refused() {
+        let c = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 0.0f32);
+        let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
+        assert_eq!(
+            guide.plan(&c, Point2::new(1.0, 0.5)),
+            Some(Point2::new(1.0, 0.5))
+        );
+        assert_eq!(guide.plan(&c, Point2::new(f64::NAN, 0.5)), None);
+        let bad = GuideConfig {
+            lookahead: 0.0,
+            ..GuideConfig::default()
+        };
+        assert!(GuidePath::new(bad).is_err());
+    }
+}
