@@ -57,7 +57,7 @@ use vern_costmap::{
     SliceConfig, SliceStats, Slices, SolidMemory, TileFootprints, UnsafeSpot, VegetationConfig,
     VegetationCostmap, VerticalConfig, VerticalSurfaces,
 };
-use vern_planner::{DwaConfig, DwaPlanner};
+use vern_planner::{DwaConfig, DwaPlanner, GuideConfig, GuidePath};
 use vern_recovery::RecoveryChain;
 
 /// What can go wrong in a navigator.
@@ -135,6 +135,13 @@ pub struct NavigatorConfig {
     /// drags it); a window around the measured speed would lower the command cycle by cycle
     /// until the robot crawls, which the recovery monitor then takes for freezing.
     pub window_from_command: bool,
+    /// A guide path over the planner's cost map whose carrot the planner heads for instead of
+    /// the goal itself; its lethal threshold is taken from `vegetation`'s weights; `None`
+    /// plans towards the goal, as the paper does (default: [`GuideConfig::default`]).
+    pub guide: Option<GuideConfig>,
+    /// The guide path is replanned at most once in this many seconds; in between its carrot
+    /// is kept in odom (default: `0.3`).
+    pub guide_period: f64,
 }
 
 impl Default for NavigatorConfig {
@@ -153,6 +160,8 @@ impl Default for NavigatorConfig {
             classify_period: 0.5,
             goal_tolerance: 0.5,
             window_from_command: true,
+            guide: Some(GuideConfig::default()),
+            guide_period: 0.3,
         }
     }
 }
@@ -168,6 +177,13 @@ impl NavigatorConfig {
             return Err(NavigatorError::InvalidConfig {
                 field: "classify_period",
                 value: self.classify_period,
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !(self.guide_period.is_finite() && self.guide_period >= 0.0) {
+            return Err(NavigatorError::InvalidConfig {
+                field: "guide_period",
+                value: self.guide_period,
                 reason: "must be finite and >= 0",
             });
         }
@@ -279,6 +295,8 @@ pub struct Navigator {
     last_time: Option<f64>,
     recovering: Option<Phenomenon>,
     last_command: Twist2,
+    guide: Option<GuidePath>,
+    carrot: Option<(Point2<Odom>, f64)>,
     spots_odom: Vec<(Point2<Odom>, f64)>,
     spots: Vec<UnsafeSpot>,
     last_slice: SliceStats,
@@ -320,6 +338,15 @@ impl Navigator {
             .obstacle_memory
             .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
             .transpose()?;
+        let guide = config
+            .guide
+            .map(|g| {
+                GuidePath::new(GuideConfig {
+                    lethal_threshold: config.vegetation.weights.lethal_threshold(),
+                    ..g
+                })
+            })
+            .transpose()?;
         let vertical = match config.vertical {
             Some(v) => Some((
                 VerticalSurfaces::new(v)?,
@@ -345,6 +372,8 @@ impl Navigator {
             last_time: None,
             recovering: None,
             last_command: Twist2::ZERO,
+            guide,
+            carrot: None,
             spots_odom: Vec::new(),
             spots: Vec::new(),
             last_slice: SliceStats::default(),
@@ -411,6 +440,11 @@ impl Navigator {
         if self.have_tiles { &self.tiles } else { &[] }
     }
 
+    /// The last guide path, egocentric at the cycle it was planned (empty without a guide).
+    pub fn guide_path(&self) -> &[Point2<vern_core::Costmap>] {
+        self.guide.as_ref().map_or(&[], |g| g.path())
+    }
+
     /// The planner.
     pub fn planner(&self) -> &dyn LocalPlanner {
         self.planner.as_ref()
@@ -446,6 +480,7 @@ impl Navigator {
         self.last_time = None;
         self.recovering = None;
         self.last_command = Twist2::ZERO;
+        self.carrot = None;
         self.planner.reset();
         if let Some(r) = &mut self.recovery {
             r.reset();
@@ -572,9 +607,24 @@ impl Navigator {
             PlanOn::Vegetation => self.costmap.regions(),
             PlanOn::LidarLow => &[],
         };
+        let to_c = frame.pose.frame_to_costmap();
+        let mut target = goal;
+        if let Some(guide) = &mut self.guide {
+            let due = self
+                .carrot
+                .is_none_or(|(_, t)| frame.time - t >= self.config.guide_period);
+            if due {
+                self.carrot = guide
+                    .plan(costmap, to_c.apply(goal))
+                    .map(|c| (frame.pose.costmap_to_frame().apply(c), frame.time));
+            }
+            if let Some((c, _)) = self.carrot {
+                target = c;
+            }
+        }
         let plan = self.planner.plan(&PlanRequest {
             costmap,
-            goal: frame.pose.frame_to_costmap().apply(goal),
+            goal: to_c.apply(target),
             velocity: if self.config.window_from_command {
                 self.last_command
             } else {
