@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         println!(
-            "t {:5.1} pose ({:6.2}, {:6.2}, {:5.2}) {:?}{} cmd ({:.3}, {:.3}, {:.3}) {}",
+            "t {:5.1} pose ({:6.2}, {:6.2}, {:5.2}) {:?}{} cmd ({:.3}, {:.3}, {:.3}) path {} {}",
             c.time,
             c.pose.x,
             c.pose.y,
@@ -83,6 +83,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             c.output.command.vx,
             c.output.command.vy,
             c.output.command.wz,
+            nav.guide_path().len(),
             if c.output.classified {
                 tiles.join(" ")
             } else {
@@ -91,6 +92,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         if every > 0 && cycle % every == 0 {
             let mut pic = Picture::from_layer(nav.costmap(), 100.0, &scale, 3);
+            for p in nav.guide_path() {
+                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.03, [240, 150, 0]);
+            }
             for p in nav.planner().rollout() {
                 pic.mark(nalgebra::Point2::new(p.x, p.y), 0.04, [30, 60, 240]);
             }

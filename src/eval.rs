@@ -11,7 +11,8 @@
 //! - success rate: trials that reached the goal without a collision;
 //! - freezing rate: trials in which the robot was stuck or oscillated for more than
 //!   [`EvalConfig::freeze_window`] seconds (its net displacement over that window stayed below
-//!   [`EvalConfig::freeze_distance`]);
+//!   [`EvalConfig::freeze_distance`]), or went nowhere for [`EvalConfig::give_up_after`]
+//!   seconds (circling, say), which also ends the trial;
 //! - collision rate: trials that ended in a collision;
 //! - normalised trajectory length: path length over the straight distance from the start to
 //!   the goal's tolerance circle (the shortest walk that succeeds), averaged over the
@@ -318,6 +319,8 @@ pub struct TrialResult {
     pub time: f64,
     /// Path walked, m.
     pub path_length: f64,
+    /// The nearest the robot came to the goal, m.
+    pub closest: f64,
     /// Straight distance from the start to the goal's tolerance circle, m.
     pub straight: f64,
     /// The path in the world frame, one point a cycle.
@@ -638,6 +641,7 @@ pub fn run_trial_observed(
         froze: false,
         time: 0.0,
         path_length: 0.0,
+        closest: world.start_goal_distance(),
         straight,
         path: Vec::new(),
         collision_at: None,
@@ -712,6 +716,9 @@ pub fn run_trial_observed(
         let last = path[path.len() - 1];
         path_length += (report.pose.x - last[0]).hypot(report.pose.y - last[1]);
         path.push([report.pose.x, report.pose.y]);
+        result.closest = result
+            .closest
+            .min((report.pose.x - world.goal.x).hypot(report.pose.y - world.goal.y));
         result.time = time + cfg.dt;
         if let Some(hit) = report.collision {
             result.outcome = Outcome::Collision;
@@ -740,6 +747,8 @@ pub fn run_trial_observed(
             result.froze = true;
         }
         if now >= give_up_n && moved(give_up_n) < cfg.freeze_distance {
+            // Going nowhere for this long (circling included) is freezing too.
+            result.froze = true;
             result.outcome = Outcome::Stuck;
             break;
         }

@@ -1,5 +1,6 @@
-//! A reduced `evaluate`: one trial per scenario and method with the committed classifier;
-//! checks the JSON's shape and that VERN beats the DWA baseline where grass is the only way.
+//! A reduced `evaluate`: one trial per scenario and method with the committed classifier,
+//! checking the JSON's shape; then five trials of VERN and DWA in scenario 2, where grass is
+//! the only way, checking that VERN beats the baseline.
 
 use vern::eval::{EvalConfig, Method, Target, run_all, summaries_json, summarise};
 use vern_classify::{VegetationClassifier, candle_core::Device};
@@ -50,17 +51,33 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
             assert!(v > 0.5, "{v}");
         }
     }
-    let rate = |m: &str| {
-        records
-            .iter()
-            .find(|r| r["method"] == m && r["scenario"] == "2")
-            .and_then(|r| r["success_rate"].as_f64())
-            .unwrap()
+    // VERN beats the baseline in scenario 2, where grass is the only way. One trial is a coin
+    // toss for a method that succeeds about two times in three, so this part runs five.
+    let cfg = EvalConfig {
+        trials: 5,
+        ..EvalConfig::default()
     };
-    assert!(
-        rate("vern") > rate("dwa"),
-        "VERN {} vs DWA {} in scenario 2",
-        rate("vern"),
-        rate("dwa")
+    let two = [Target::scenario(2).unwrap()];
+    let results = run_all(
+        &two,
+        &[Method::Vern, Method::Dwa],
+        &cfg,
+        Some(&classifier),
+        &|_, _| {},
+    )
+    .unwrap();
+    let summaries = summarise(&results);
+    let rate = |m: Method| {
+        summaries
+            .iter()
+            .find(|s| s.method == m)
+            .unwrap()
+            .success_rate
+    };
+    assert_eq!(
+        rate(Method::Dwa),
+        0.0,
+        "DWA crossed the grass: {summaries:?}"
     );
+    assert!(rate(Method::Vern) > rate(Method::Dwa), "{summaries:?}");
 }
