@@ -57,6 +57,6 @@ pub use fallback::{BackUp, BackUpConfig, Fallback, Wait};
 pub use monitor::{MonitorConfig, ProgressMonitor};
 pub use return_to_safe::{ReturnConfig, ReturnToSafe};
 pub use safe_points::{MemoryConfig, SafeMemory};
-/// vern-core's [`Observation`](vern_core::Observation), re-exported: one control cycle, as the
+/// vern-core's [`Observation`], re-exported: one control cycle, as the
 /// monitor sees it.
 pub use vern_core::Observation;
