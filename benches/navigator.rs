@@ -14,6 +14,8 @@
 //! ```
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
 
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
@@ -74,17 +76,7 @@ fn navigator_bench(c: &mut Criterion) {
 criterion_group!(benches, navigator_bench);
 
 fn main() {
-    set_threads(2);
+    common::set_threads(2);
     benches();
     Criterion::default().configure_from_args().final_summary();
-}
-
-/// candle reads `RAYON_NUM_THREADS` before every CPU matrix product; the navigator's trials
-/// share the same pool.
-#[allow(unsafe_code)]
-fn set_threads(n: usize) {
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        // SAFETY: first thing in main, before any other thread exists.
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
-    }
 }
