@@ -139,6 +139,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         cfg.time_limit
     );
 
+    // How often the classifier raised a false wall (grass called bush or tree), per method.
+    for m in &methods {
+        let (pv, wall) = results
+            .iter()
+            .filter(|r| r.method == *m)
+            .fold((0, 0), |(a, b), r| (a + r.pv_tiles, b + r.pv_as_npv));
+        if m.uses_classifier() && pv > 0 {
+            println!(
+                "{}: {wall} of {pv} grass tiles classified as bush or tree ({:.3})",
+                m.id(),
+                wall as f64 / pv as f64
+            );
+        }
+    }
     let json = json.unwrap_or_else(|| out.join("results.json"));
     std::fs::write(&json, summaries_json(&summaries) + "\n")?;
     for target in &targets {

@@ -335,6 +335,10 @@ pub struct TrialResult {
     pub npv_tiles: usize,
     /// Of those, classified as grass.
     pub npv_as_pv: usize,
+    /// Grass tiles (less than a fifth bush, tree or person, some grass) classified.
+    pub pv_tiles: usize,
+    /// Of those, classified as bush or tree: a false wall.
+    pub pv_as_npv: usize,
     /// Recoveries the navigator started.
     pub recoveries: usize,
     /// Cycles the planner was frozen.
@@ -648,6 +652,8 @@ pub fn run_trial_observed(
         collision_with: None,
         npv_tiles: 0,
         npv_as_pv: 0,
+        pv_tiles: 0,
+        pv_as_npv: 0,
         recoveries: 0,
         frozen_cycles: 0,
         entrapments: 0,
@@ -703,6 +709,9 @@ pub fn run_trial_observed(
                 if t.is_non_pliable() {
                     result.npv_tiles += 1;
                     result.npv_as_pv += usize::from(c.class.is_pliable());
+                } else if t.class().is_some() {
+                    result.pv_tiles += 1;
+                    result.pv_as_npv += usize::from(!c.class.is_pliable());
                 }
             }
         }
