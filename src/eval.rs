@@ -11,8 +11,9 @@
 //! - success rate: trials that reached the goal without a collision;
 //! - freezing rate: trials in which the robot was stuck or oscillated for more than
 //!   [`EvalConfig::freeze_window`] seconds (its net displacement over that window stayed below
-//!   [`EvalConfig::freeze_distance`]), or went nowhere for [`EvalConfig::give_up_after`]
-//!   seconds (circling, say), which also ends the trial;
+//!   [`EvalConfig::freeze_distance`]), or came no nearer to the goal for
+//!   [`EvalConfig::give_up_after`] seconds (circling, or to and fro), which also ends the
+//!   trial;
 //! - collision rate: trials that ended in a collision;
 //! - normalised trajectory length: path length over the straight distance from the start to
 //!   the goal's tolerance circle (the shortest walk that succeeds), averaged over the
@@ -38,7 +39,6 @@ use vern_classify::VegetationClassifier;
 use vern_core::{
     Odom, Point2, Pose2, TileClassification, TileClassifier, TileGrid, Twist2, VegetationClass,
 };
-use vern_costmap::VegetationConfig;
 use vern_planner::{DwaConfig, DwaPlanner, Sampling};
 use vern_recovery::RecoveryChain;
 use vern_sim::{
@@ -241,8 +241,10 @@ pub struct EvalConfig {
     pub dt: f64,
     /// A trial ends unsuccessfully after this long, s (default: `90`).
     pub time_limit: f64,
-    /// A trial also ends when the robot's net displacement over this long stayed below
-    /// `freeze_distance`: it is stuck for good, s (default: `20`).
+    /// A trial also ends when the robot has come no nearer to the goal than before by
+    /// `freeze_distance` for this long: it is going nowhere (stuck, circling, or walking to
+    /// and fro), s (default: `30`; a recovery that walks back through a band of grass and
+    /// tries again takes up to 20).
     pub give_up_after: f64,
     /// The freezing metric's window, s (default: `5`, the paper's).
     pub freeze_window: f64,
@@ -266,7 +268,7 @@ impl Default for EvalConfig {
             seed: 1,
             dt: 0.1,
             time_limit: 90.0,
-            give_up_after: 20.0,
+            give_up_after: 30.0,
             freeze_window: 5.0,
             freeze_distance: 0.25,
             classify_period: 0.5,
@@ -286,7 +288,7 @@ pub enum Outcome {
     Collision,
     /// Out of time.
     TimedOut,
-    /// Stuck for [`EvalConfig::give_up_after`] seconds.
+    /// No nearer to the goal for [`EvalConfig::give_up_after`] seconds.
     Stuck,
 }
 
@@ -518,9 +520,9 @@ pub fn navigator_for(
     classifier: Option<&VegetationClassifier>,
     cfg: &EvalConfig,
 ) -> Result<Navigator, EvalError> {
-    let vegetation = VegetationConfig {
+    let vegetation = vern_costmap::VegetationConfig {
         use_height: method != Method::VernNoHeight,
-        ..VegetationConfig::default()
+        ..NavigatorConfig::default().vegetation
     };
     let nav_cfg = NavigatorConfig {
         vegetation,
@@ -661,6 +663,8 @@ pub fn run_trial_observed(
     let steps = (cfg.time_limit / cfg.dt).ceil() as usize;
     let freeze_n = (cfg.freeze_window / cfg.dt).round() as usize;
     let give_up_n = (cfg.give_up_after / cfg.dt).round() as usize;
+    // The nearest the robot has come to the goal by a step of `freeze_distance`, and when.
+    let mut best_progress = (world.start_goal_distance(), 0usize);
     let mut velocity = Twist2::ZERO;
     let mut last_render: Option<f64> = None;
     let tiles = cfg.tiles;
@@ -755,8 +759,12 @@ pub fn run_trial_observed(
         if now >= freeze_n && moved(freeze_n) < cfg.freeze_distance {
             result.froze = true;
         }
-        if now >= give_up_n && moved(give_up_n) < cfg.freeze_distance {
-            // Going nowhere for this long (circling included) is freezing too.
+        let to_goal = (report.pose.x - world.goal.x).hypot(report.pose.y - world.goal.y);
+        if to_goal < best_progress.0 - cfg.freeze_distance {
+            best_progress = (to_goal, now);
+        }
+        if now - best_progress.1 >= give_up_n {
+            // Going nowhere for this long (circling or to and fro included) is freezing too.
             result.froze = true;
             result.outcome = Outcome::Stuck;
             break;

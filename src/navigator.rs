@@ -116,6 +116,9 @@ pub struct NavigatorConfig {
     pub lidar_rings: usize,
     /// Radius of the lethal disc drawn at each remembered vertical surface, m (default: `0.1`).
     pub solid_radius: f64,
+    /// Radius of a circle around the robot's body, m: the recovery's unsafe spots it overlaps
+    /// are not drawn (default: `0.6`, a Spot-sized half length).
+    pub body_radius: f64,
     /// The camera whose image the classifier sees (default: [`Camera::default`]); its tile
     /// footprints are computed once.
     pub camera: Camera,
@@ -153,6 +156,7 @@ impl Default for NavigatorConfig {
             vertical: Some(VerticalConfig::default()),
             lidar_rings: 16,
             solid_radius: 0.1,
+            body_radius: 0.6,
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
             vegetation: VegetationConfig::default(),
@@ -554,9 +558,15 @@ impl Navigator {
             self.spots_odom.clear();
         }
         self.spots.clear();
+        // A spot the robot's body still overlaps (it froze or was caught there a moment ago)
+        // is not drawn: drawn, it would make every motion lethal, and the robot could never
+        // leave it. Once the robot is out, the spot is lethal again.
+        let here = frame.pose.position();
+        let body = self.config.body_radius;
         self.spots.extend(
             self.spots_odom
                 .iter()
+                .filter(|(at, radius)| at.distance(here) > radius + body)
                 .map(|&(at, radius)| UnsafeSpot { at, radius }),
         );
         let rings = self.config.lidar_rings;
