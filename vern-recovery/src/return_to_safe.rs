@@ -28,8 +28,7 @@ pub struct ReturnConfig {
     pub min_distance: f64,
     /// Safe points closer than this to the edge of an unsafe spot are not candidates: the
     /// robot's body standing there would overlap the spot, which the cost map draws as lethal,
-    /// and it would freeze again at once, or stand so close that it cannot turn to pass it
-    /// (default: `1.0`, a Spot-sized length).
+    /// and it would freeze again at once (default: `0.6`, a Spot-sized half length).
     pub unsafe_margin: f64,
 }
 
@@ -42,7 +41,7 @@ impl Default for ReturnConfig {
             timeout: 10.0,
             clearance: 0.3,
             min_distance: 0.3,
-            unsafe_margin: 1.0,
+            unsafe_margin: 0.6,
         }
     }
 }

@@ -19,7 +19,8 @@ pub struct MemoryConfig {
     pub safe_capacity: usize,
     /// Most unsafe spots kept (default: `64`).
     pub unsafe_capacity: usize,
-    /// Radius of the lethal disc drawn for an unsafe spot, m (default: `0.6`).
+    /// Radius of the lethal disc drawn for an unsafe spot, m (default: `0.3`: a disc of 0.6 m
+    /// would close the 1.3 m gaps between trunks in a band of grass).
     pub unsafe_radius: f64,
     /// A new unsafe spot this close to an existing one is merged into it, m (default: `0.4`).
     pub merge_radius: f64,
@@ -31,7 +32,7 @@ impl Default for MemoryConfig {
             safe_spacing: 0.5,
             safe_capacity: 1000,
             unsafe_capacity: 64,
-            unsafe_radius: 0.6,
+            unsafe_radius: 0.3,
             merge_radius: 0.4,
         }
     }

@@ -313,9 +313,9 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
-    // Frozen at -0.9: the body standing at -1 or -2 would overlap the spot's lethal disc
-    // (0.6 m) within the margin (0.6 m), so -3 is the point to return to.
-    memory.mark_unsafe(Point2::new(-0.9, 0.0));
+    // Frozen at -1.4: the body standing at -1 or -2 would overlap the spot's lethal disc
+    // (0.3 m) within the margin (0.6 m), so -3 is the point to return to.
+    memory.mark_unsafe(Point2::new(-1.4, 0.0));
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-3.0, 0.0)));
 }
