@@ -26,10 +26,10 @@
 //! One trial of VERN with the true tile classes in scenario 2:
 //! ```no_run
 //! use vern::eval::{EvalConfig, Method, Target, run_trial};
-//! let target = Target::scenario(2).unwrap();
+//! let target = Target::scenario(2).ok_or("no scenario 2")?;
 //! let trial = run_trial(&target, Method::VernOracle, 0, &EvalConfig::default(), None)?;
 //! println!("{:?} after {:.1} s", trial.outcome, trial.time);
-//! # Ok::<(), vern::eval::EvalError>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use std::path::Path;
@@ -37,7 +37,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use vern_classify::VegetationClassifier;
 use vern_core::{
-    Odom, Point2, Pose2, TileClassification, TileClassifier, TileGrid, Twist2, VegetationClass,
+    Odom, Pose2, TileClassification, TileClassifier, TileGrid, Twist2, VegetationClass,
 };
 use vern_planner::{DwaConfig, DwaPlanner, Sampling};
 use vern_recovery::RecoveryChain;
@@ -476,15 +476,9 @@ pub fn markdown_table(summaries: &[Summary]) -> String {
     out
 }
 
-/// The pose of `p` in odom, the frame whose origin is the world's start.
-fn to_odom(start: Pose2<WorldFrame>, p: Pose2<WorldFrame>) -> Pose2<Odom> {
-    let (s, c) = start.yaw.sin_cos();
-    let (dx, dy) = (p.x - start.x, p.y - start.y);
-    Pose2::new(
-        c * dx + s * dy,
-        -s * dx + c * dy,
-        vern_core::wrap_angle(p.yaw - start.yaw),
-    )
+/// The transform from the world frame into odom, whose origin is the world's start pose.
+fn world_to_odom(start: Pose2<WorldFrame>) -> vern_core::Transform2<WorldFrame, Odom> {
+    vern_core::Transform2::<Odom, WorldFrame>::new(start.x, start.y, start.yaw).inverse()
 }
 
 /// The true class of each tile, from the camera's per-pixel surfaces: bush or tree when those
@@ -632,10 +626,8 @@ pub fn run_trial_observed(
     let mut scan = LidarScan::default();
     let mut image = CameraFrame::default();
     let mut oracle = Vec::new();
-    let goal = {
-        let g = to_odom(world.start, Pose2::new(world.goal.x, world.goal.y, 0.0));
-        Point2::<Odom>::new(g.x, g.y)
-    };
+    let to_odom = world_to_odom(world.start);
+    let goal = to_odom.apply(world.goal);
     let straight = (world.start_goal_distance() - nav.config().goal_tolerance).max(1e-3);
     let mut path = vec![[world.start.x, world.start.y]];
     let mut path_length = 0.0;
@@ -692,7 +684,7 @@ pub fn run_trial_observed(
             &SensorFrame {
                 cloud: &scan.points,
                 camera: camera_input,
-                pose: to_odom(world.start, pose_w),
+                pose: to_odom.apply_pose(pose_w),
                 velocity,
                 time,
                 collided: false,

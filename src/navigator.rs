@@ -55,7 +55,7 @@ use vern_core::{
 use vern_costmap::{
     Camera, CostmapError, FrameInput, LidarSlicer, ObstacleMemory, ObstacleMemoryConfig,
     SliceConfig, SliceStats, Slices, SolidMemory, TileFootprints, UnsafeSpot, VegetationConfig,
-    VegetationCostmap, VerticalConfig, VerticalSurfaces,
+    VegetationCostmap, VerticalConfig, VerticalSurfaces, draw_unsafe_spots,
 };
 use vern_planner::{DwaConfig, DwaPlanner, GuideConfig, GuidePath};
 use vern_recovery::RecoveryChain;
@@ -85,6 +85,16 @@ pub enum NavigatorError {
     /// The classifier, planner or recovery behaviour refused its input.
     #[error(transparent)]
     Component(#[from] vern_core::Error),
+}
+
+impl From<vern_core::ConfigViolation> for NavigatorError {
+    fn from(v: vern_core::ConfigViolation) -> Self {
+        NavigatorError::InvalidConfig {
+            field: v.field,
+            value: v.value,
+            reason: v.reason,
+        }
+    }
 }
 
 /// Which cost map the planner plans over.
@@ -174,30 +184,15 @@ impl NavigatorConfig {
     /// Checks the navigator's own fields (the parts check theirs when they are built).
     ///
     /// # Errors
-    /// [`NavigatorError::InvalidConfig`] for a `classify_period` that is negative or not finite,
-    /// or a `goal_tolerance` that is not finite and positive.
+    /// [`NavigatorError::InvalidConfig`] for a `classify_period`, `guide_period`,
+    /// `solid_radius` or `body_radius` that is negative or not finite, or a `goal_tolerance`
+    /// that is not finite and positive.
     pub fn validate(&self) -> Result<(), NavigatorError> {
-        if !(self.classify_period.is_finite() && self.classify_period >= 0.0) {
-            return Err(NavigatorError::InvalidConfig {
-                field: "classify_period",
-                value: self.classify_period,
-                reason: "must be finite and >= 0",
-            });
-        }
-        if !(self.guide_period.is_finite() && self.guide_period >= 0.0) {
-            return Err(NavigatorError::InvalidConfig {
-                field: "guide_period",
-                value: self.guide_period,
-                reason: "must be finite and >= 0",
-            });
-        }
-        if !(self.goal_tolerance.is_finite() && self.goal_tolerance > 0.0) {
-            return Err(NavigatorError::InvalidConfig {
-                field: "goal_tolerance",
-                value: self.goal_tolerance,
-                reason: "must be finite and > 0",
-            });
-        }
+        vern_core::require_non_negative("classify_period", self.classify_period)?;
+        vern_core::require_non_negative("guide_period", self.guide_period)?;
+        vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
+        vern_core::require_non_negative("solid_radius", self.solid_radius)?;
+        vern_core::require_non_negative("body_radius", self.body_radius)?;
         Ok(())
     }
 }
@@ -596,7 +591,7 @@ impl Navigator {
             self.low_plan
                 .data_mut()
                 .copy_from_slice(self.slices.low.data());
-            draw_spots(&mut self.low_plan, frame.pose, &self.spots);
+            draw_unsafe_spots(&mut self.low_plan, frame.pose, &self.spots);
         }
         let traversable_below = self.config.vegetation.weights.lethal_threshold();
 
@@ -765,17 +760,6 @@ impl Navigator {
                 })
             }
         })
-    }
-}
-
-/// Draws lethal discs at odom `spots` into the egocentric `grid` of a robot at `pose`.
-fn draw_spots(grid: &mut Grid<f32>, pose: Pose2<Odom>, spots: &[UnsafeSpot]) {
-    let to_c = pose.frame_to_costmap();
-    for s in spots {
-        let c = to_c.apply(s.at);
-        grid.for_each_in_disc(nalgebra::Point2::new(c.x, c.y), s.radius, |_, v| {
-            *v = f32::INFINITY
-        });
     }
 }
 

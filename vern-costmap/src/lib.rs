@@ -81,5 +81,7 @@ pub use render::{ColorScale, Picture};
 pub use slices::{
     Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,
 };
-pub use vegetation::{CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap};
+pub use vegetation::{
+    CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap, draw_unsafe_spots,
+};
 pub use vertical::{SolidMemory, VerticalConfig, VerticalSurfaces};

@@ -15,7 +15,7 @@ use std::collections::HashMap;
 
 use vern_core::{Odom, Pose2};
 
-use crate::error::{Result, finite, positive};
+use crate::error::{Result, positive};
 use crate::slices::Slices;
 
 /// How the blind zone's obstacles are remembered.
@@ -55,14 +55,7 @@ impl ObstacleMemoryConfig {
         positive("record_radius", self.record_radius)?;
         positive("fade_s", self.fade_s)?;
         for v in self.body_half {
-            finite("body_half", v)?;
-            if v < 0.0 {
-                return Err(crate::CostmapError::InvalidConfig {
-                    field: "body_half",
-                    value: v,
-                    reason: "must be >= 0",
-                });
-            }
+            vern_core::require_non_negative("body_half", v)?;
         }
         if self.record_radius < self.blind_radius {
             return Err(crate::CostmapError::InvalidConfig {
@@ -109,7 +102,7 @@ pub struct PersistStats {
 /// memory.apply(&mut slices, Pose2::default(), 0.0);
 /// slicer.slice(&[], &mut slices)?; // 0.5 m further on: the bush is under every ring
 /// memory.apply(&mut slices, Pose2::new(0.5, 0.0, 0.0), 0.5);
-/// assert_eq!(*slices.low.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 100.0);
+/// assert_eq!(slices.low.value_at(nalgebra::Point2::new(1.0, 0.0)), Some(&100.0));
 /// # Ok::<(), vern_costmap::CostmapError>(())
 /// ```
 #[derive(Clone, Debug)]

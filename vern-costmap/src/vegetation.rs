@@ -354,25 +354,48 @@ impl VegetationCostmap {
             va[i] = low[i] * factor;
         }
 
-        // Unsafe spots: lethal discs, transformed into the egocentric frame.
-        let to_c = input.pose.frame_to_costmap();
-        let min_r = 0.5 * geometry.resolution();
-        for spot in input.unsafe_spots {
-            if !spot.at.is_finite() || spot.radius.is_nan() || spot.radius < 0.0 {
-                continue;
-            }
-            let c = to_c.apply(spot.at);
-            self.va
-                .for_each_in_disc(c.coords(), spot.radius.max(min_r), |_, v| {
-                    if *v != f32::INFINITY {
-                        stats.unsafe_cells += 1;
-                        *v = f32::INFINITY;
-                    }
-                });
-        }
+        stats.unsafe_cells = draw_unsafe_spots(&mut self.va, input.pose, input.unsafe_spots);
         self.stats = stats;
         Ok(&self.va)
     }
+}
+
+/// Draws `spots` (odom) as lethal discs (`INFINITY`, at least half a cell wide) into the
+/// egocentric `grid` of a robot at `pose`, and returns how many cells turned lethal. Spots with
+/// a non-finite centre or a NaN or negative radius are skipped; a non-finite pose draws nothing.
+///
+/// # Examples
+/// ```
+/// use vern_core::*;
+/// use vern_costmap::{UnsafeSpot, draw_unsafe_spots};
+/// let mut grid = Grid::new(GridGeometry::centered(100, 100, 0.05)?, 0.0f32);
+/// let spots = [UnsafeSpot { at: Point2::new(2.0, 1.0), radius: 0.3 }];
+/// // The robot at (1, 1) facing +y: the spot is 1 m to its right.
+/// let n = draw_unsafe_spots(&mut grid, Pose2::new(1.0, 1.0, core::f64::consts::FRAC_PI_2), &spots);
+/// assert!(n > 100);
+/// assert!(grid.value_at(nalgebra::Point2::new(0.0, -1.0)).is_some_and(|v| v.is_infinite()));
+/// # Ok::<(), vern_core::Error>(())
+/// ```
+pub fn draw_unsafe_spots(grid: &mut Grid<f32>, pose: Pose2<Odom>, spots: &[UnsafeSpot]) -> usize {
+    if !pose.is_finite() {
+        return 0;
+    }
+    let to_c = pose.frame_to_costmap();
+    let min_r = 0.5 * grid.resolution();
+    let mut n = 0;
+    for spot in spots {
+        if !spot.at.is_finite() || spot.radius.is_nan() || spot.radius < 0.0 {
+            continue;
+        }
+        let c = to_c.apply(spot.at);
+        grid.for_each_in_disc(c.coords(), spot.radius.max(min_r), |_, v| {
+            if *v != f32::INFINITY {
+                n += 1;
+                *v = f32::INFINITY;
+            }
+        });
+    }
+    n
 }
 
 /// The row-major indices of the cells with a positive value, into `out` (cleared first). Chunks

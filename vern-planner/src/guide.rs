@@ -16,7 +16,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use vern_core::{Costmap, Grid, Point2};
+use vern_core::{Costmap, Grid, Point2, require_non_negative, require_positive};
 
 use crate::error::{PlannerError, Result};
 
@@ -61,21 +61,6 @@ impl GuideConfig {
     /// [`PlannerError::InvalidConfig`] for a NaN or negative value, or a lookahead that is not
     /// positive.
     pub fn validate(&self) -> Result<()> {
-        let check = |field: &'static str, v: f64, positive: bool| {
-            if !v.is_finite() || v < 0.0 || (positive && v == 0.0) {
-                Err(PlannerError::InvalidConfig {
-                    field,
-                    value: v,
-                    reason: if positive {
-                        "must be finite and > 0"
-                    } else {
-                        "must be finite and >= 0"
-                    },
-                })
-            } else {
-                Ok(())
-            }
-        };
         if self.lethal_threshold.is_nan() {
             return Err(PlannerError::InvalidConfig {
                 field: "lethal_threshold",
@@ -83,15 +68,17 @@ impl GuideConfig {
                 reason: "must not be NaN",
             });
         }
-        check("lethal_penalty", self.lethal_penalty, false)?;
-        check("inflation", self.inflation, false)?;
-        check("inflation_penalty", self.inflation_penalty, false)?;
-        check("cost_weight", self.cost_weight, false)?;
-        check("lookahead", self.lookahead, true)
+        require_non_negative("lethal_penalty", self.lethal_penalty)?;
+        require_non_negative("inflation", self.inflation)?;
+        require_non_negative("inflation_penalty", self.inflation_penalty)?;
+        require_non_negative("cost_weight", self.cost_weight)?;
+        require_positive("lookahead", self.lookahead)?;
+        Ok(())
     }
 }
 
-#[derive(Clone, Copy, PartialEq)]
+/// A cell on Dijkstra's open list; ordered so that `BinaryHeap` pops the cheapest first.
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Open {
     cost: f64,
     cell: u32,
@@ -125,11 +112,13 @@ impl PartialOrd for Open {
 /// for row in 0..160 {
 ///     let y = -4.0 + (row as f64 + 0.5) * 0.05;
 ///     if !(1.0..2.0).contains(&y) {
-///         *c.get_mut(Cell::new(120, row)).unwrap() = 100.0; // x = 2.0
+///         if let Some(v) = c.get_mut(Cell::new(120, row)) {
+///             *v = 100.0; // x = 2.0
+///         }
 ///     }
 /// }
 /// let mut guide = GuidePath::new(GuideConfig::default())?;
-/// let carrot = guide.plan(&c, Point2::new(3.5, 0.0)).unwrap();
+/// let carrot = guide.plan(&c, Point2::new(3.5, 0.0)).ok_or("no carrot")?;
 /// assert!(carrot.y > 0.5, "{carrot:?}");
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
@@ -140,20 +129,10 @@ pub struct GuidePath {
     inflated: Vec<bool>,
     dist: Vec<f64>,
     prev: Vec<u32>,
-    heap: BinaryHeap<OpenWrap>,
+    heap: BinaryHeap<Open>,
     path: Vec<Point2<Costmap>>,
     offsets: Vec<(i64, i64)>,
     offsets_for: Option<(f64, f64)>,
-}
-
-/// `BinaryHeap` needs `Debug` on its items for `GuidePath` to derive it.
-#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-struct OpenWrap(Open);
-
-impl core::fmt::Debug for OpenWrap {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "({}, {})", self.0.cell, self.0.cost)
-    }
 }
 
 impl GuidePath {
@@ -252,10 +231,10 @@ impl GuidePath {
         self.prev.resize(n, u32::MAX);
         self.heap.clear();
         self.dist[start] = 0.0;
-        self.heap.push(OpenWrap(Open {
+        self.heap.push(Open {
             cost: 0.0,
             cell: start as u32,
-        }));
+        });
         let (wc, pen, lp) = (
             self.config.cost_weight,
             self.config.inflation_penalty,
@@ -271,7 +250,7 @@ impl GuidePath {
             (-1, 1, core::f64::consts::SQRT_2),
             (-1, -1, core::f64::consts::SQRT_2),
         ];
-        while let Some(OpenWrap(Open { cost, cell })) = self.heap.pop() {
+        while let Some(Open { cost, cell }) = self.heap.pop() {
             let i = cell as usize;
             if cost > self.dist[i] {
                 continue;
@@ -298,10 +277,10 @@ impl GuidePath {
                 if next < self.dist[j] {
                     self.dist[j] = next;
                     self.prev[j] = cell;
-                    self.heap.push(OpenWrap(Open {
+                    self.heap.push(Open {
                         cost: next,
                         cell: j as u32,
-                    }));
+                    });
                 }
             }
         }
