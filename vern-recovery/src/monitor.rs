@@ -1,8 +1,9 @@
 //! The progress monitor: the paper's adverse phenomena (VERN, Sec. III-B) detected from the
 //! history it keeps.
 //!
-//! - Freezing: the planner reports `V_r` empty, or the robot's net displacement over
-//!   `freeze_window` stays below `min_progress` (stuck or oscillating; the paper counts 5 s).
+//! - Freezing: the planner reports `V_r` empty on every cycle for `frozen_for` seconds, or the
+//!   robot's net displacement over `freeze_window` stays below `min_progress` (stuck or
+//!   oscillating; the paper counts 5 s).
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
 //!   than `trap_motion` and turns less than `trap_rotation`.
 //! - Collision: reported by the robot or the simulator.
@@ -15,7 +16,7 @@ use std::collections::VecDeque;
 
 use vern_core::{Observation, Odom, Phenomenon, Pose2, wrap_angle};
 
-use crate::error::{RecoveryError, Result, positive};
+use crate::error::{RecoveryError, Result, non_negative, positive};
 
 /// The monitor's windows and thresholds.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,6 +38,13 @@ pub struct MonitorConfig {
     pub jump: f64,
     /// Most observations kept (default: `4096`).
     pub capacity: usize,
+    /// How long the planner must report `V_r` empty, cycle after cycle, before that is freezing,
+    /// s (default: `0.25`; `0` reports the first empty cycle). A robot walking at speed that
+    /// meets a newly seen obstacle can have every sample of its narrow dynamic window
+    /// condemned for a cycle; it brakes, and from a lower speed the window holds admissible
+    /// samples again. Taking that cycle for freezing would start a recovery (and mark the
+    /// place unsafe) where braking was all it needed.
+    pub frozen_for: f64,
 }
 
 impl Default for MonitorConfig {
@@ -50,6 +58,7 @@ impl Default for MonitorConfig {
             command_eps: 0.05,
             jump: 1.0,
             capacity: 4096,
+            frozen_for: 0.25,
         }
     }
 }
@@ -68,6 +77,7 @@ impl MonitorConfig {
         positive("trap_rotation", self.trap_rotation)?;
         positive("command_eps", self.command_eps)?;
         positive("jump", self.jump)?;
+        non_negative("frozen_for", self.frozen_for)?;
         if self.capacity < 2 {
             return Err(RecoveryError::InvalidConfig {
                 field: "capacity",
@@ -93,6 +103,7 @@ pub struct ProgressMonitor {
     history: VecDeque<Sample>,
     skipped: usize,
     restarts: usize,
+    frozen_since: Option<f64>,
 }
 
 impl ProgressMonitor {
@@ -128,6 +139,7 @@ impl ProgressMonitor {
             cfg,
             skipped: 0,
             restarts: 0,
+            frozen_since: None,
         }
     }
 
@@ -159,6 +171,7 @@ impl ProgressMonitor {
     /// Forgets the history (after a recovery, so the old window does not trigger again).
     pub fn reset(&mut self) {
         self.history.clear();
+        self.frozen_since = None;
     }
 
     /// Adds an observation and reports the phenomenon it reveals, if any (collision first,
@@ -197,7 +210,12 @@ impl ProgressMonitor {
             return Some(Phenomenon::Collision);
         }
         if obs.frozen {
-            return Some(Phenomenon::Freezing);
+            let since = *self.frozen_since.get_or_insert(obs.time);
+            if obs.time - since >= self.cfg.frozen_for - 1e-9 {
+                return Some(Phenomenon::Freezing);
+            }
+        } else {
+            self.frozen_since = None;
         }
         if self.entrapped(obs) {
             return Some(Phenomenon::Entrapment);

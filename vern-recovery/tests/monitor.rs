@@ -23,14 +23,52 @@ fn walking_is_no_phenomenon() {
 }
 
 #[test]
-fn planner_frozen_is_freezing_and_collision_is_reported() {
+fn planner_frozen_for_a_quarter_second_is_freezing_and_collision_is_reported() {
     let mut m = monitor();
     let mut o = obs(0.0, Pose2::default(), Twist2::ZERO);
     o.frozen = true;
+    // Empty windows for 0.0, 0.1, 0.2 s: a robot braking for a newly seen obstacle.
+    for k in 0..3 {
+        o.time = k as f64 * 0.1;
+        assert_eq!(m.update(&o), None, "at {} s", o.time);
+    }
+    o.time = 0.3;
     assert_eq!(m.update(&o), Some(Phenomenon::Freezing));
-    o.time = 0.1;
+    o.time = 0.4;
     o.collided = true;
     assert_eq!(m.update(&o), Some(Phenomenon::Collision));
+}
+
+#[test]
+fn an_admissible_cycle_restarts_the_frozen_count() {
+    let mut m = monitor();
+    for k in 0..20 {
+        let mut o = obs(
+            k as f64 * 0.1,
+            Pose2::new(k as f64 * 0.05, 0.0, 0.0),
+            Twist2::ZERO,
+        );
+        // Frozen on two cycles of every three: never 0.25 s in a row.
+        o.frozen = k % 3 != 2;
+        assert_eq!(m.update(&o), None, "at cycle {k}");
+    }
+}
+
+#[test]
+fn frozen_for_zero_reports_the_first_empty_cycle() {
+    let cfg = MonitorConfig {
+        frozen_for: 0.0,
+        ..MonitorConfig::default()
+    };
+    let mut m = ProgressMonitor::new(cfg).unwrap();
+    let mut o = obs(0.0, Pose2::default(), Twist2::ZERO);
+    o.frozen = true;
+    assert_eq!(m.update(&o), Some(Phenomenon::Freezing));
+    let bad = MonitorConfig {
+        frozen_for: -1.0,
+        ..MonitorConfig::default()
+    };
+    assert!(ProgressMonitor::new(bad).is_err());
 }
 
 #[test]
