@@ -159,6 +159,7 @@ fn planner_bench(c: &mut Criterion) {
         goal,
         velocity: Twist2::ZERO,
         regions: &[],
+        path: &[],
     };
     peer.plan(&req).unwrap();
     assert_eq!(peer.stats().samples, 400);
@@ -172,6 +173,7 @@ fn planner_bench(c: &mut Criterion) {
         goal: Point2::new(4.0, 0.5),
         velocity: Twist2::unicycle(0.5, 0.1),
         regions: &regions,
+        path: &[],
     };
     let mut spot = DwaPlanner::new(DwaConfig::spot()).unwrap();
     g.bench_function("spot_vegetation_200x200", |b| {

@@ -51,6 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             goal: to_c.apply(goal),
             velocity,
             regions: &[],
+            path: &[],
         };
         let t0 = Instant::now();
         let plan = planner.plan(&req)?;

@@ -296,6 +296,8 @@ pub struct Navigator {
     last_command: Twist2,
     guide: Option<GuidePath>,
     carrot: Option<(Point2<Odom>, f64)>,
+    path_odom: Vec<Point2<Odom>>,
+    path_ego: Vec<Point2<vern_core::Costmap>>,
     spots_odom: Vec<(Point2<Odom>, f64)>,
     spots: Vec<UnsafeSpot>,
     last_slice: SliceStats,
@@ -373,6 +375,8 @@ impl Navigator {
             last_command: Twist2::ZERO,
             guide,
             carrot: None,
+            path_odom: Vec::new(),
+            path_ego: Vec::new(),
             spots_odom: Vec::new(),
             spots: Vec::new(),
             last_slice: SliceStats::default(),
@@ -480,6 +484,7 @@ impl Navigator {
         self.recovering = None;
         self.last_command = Twist2::ZERO;
         self.carrot = None;
+        self.path_odom.clear();
         self.planner.reset();
         if let Some(r) = &mut self.recovery {
             r.reset();
@@ -619,14 +624,29 @@ impl Navigator {
                 .carrot
                 .is_none_or(|(_, t)| frame.time - t >= self.config.guide_period);
             if due {
+                let to_odom = frame.pose.costmap_to_frame();
                 self.carrot = guide
                     .plan(costmap, to_c.apply(goal))
-                    .map(|c| (frame.pose.costmap_to_frame().apply(c), frame.time));
+                    .map(|c| (to_odom.apply(c), frame.time));
+                // The path as far as the carrot, kept in odom until the next plan.
+                self.path_odom.clear();
+                if let Some((carrot, _)) = self.carrot {
+                    let carrot_c = to_c.apply(carrot);
+                    for &p in guide.path() {
+                        self.path_odom.push(to_odom.apply(p));
+                        if p.distance(carrot_c) < 1e-9 {
+                            break;
+                        }
+                    }
+                }
             }
             if let Some((c, _)) = self.carrot {
                 target = c;
             }
         }
+        self.path_ego.clear();
+        self.path_ego
+            .extend(self.path_odom.iter().map(|&p| to_c.apply(p)));
         let plan = self.planner.plan(&PlanRequest {
             costmap,
             goal: to_c.apply(target),
@@ -636,6 +656,7 @@ impl Navigator {
                 frame.velocity
             },
             regions,
+            path: &self.path_ego,
         })?;
         let (command, status) = match plan {
             Plan::Move(cmd) if cmd.scale < 1.0 => (cmd.twist, Status::Cautious(cmd.scale)),

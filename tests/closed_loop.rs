@@ -105,6 +105,7 @@ fn run(vern: bool) -> Run {
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: if vern { costmap.regions() } else { &[] },
+            path: &[],
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,

@@ -79,6 +79,9 @@ pub struct PlanRequest<'a> {
     pub velocity: Twist2,
     /// The tiles' regions of the cost map, for cautious navigation (may be empty).
     pub regions: &'a [TileRegion],
+    /// A guide path from the robot towards the goal in the egocentric frame, nearest point
+    /// first (may be empty: a planner then heads for `goal` alone).
+    pub path: &'a [Point2<Costmap>],
 }
 
 /// The velocity a planner chose.

@@ -20,7 +20,7 @@ use crate::obstacles::ObstacleField;
 use crate::rollout::roll_out;
 use crate::window::DynamicWindow;
 
-const N_CRITICS: usize = 4;
+const N_CRITICS: usize = 5;
 
 fn critic_index(c: Critic) -> usize {
     match c {
@@ -28,6 +28,7 @@ fn critic_index(c: Critic) -> usize {
         Critic::Obstacle => 1,
         Critic::Clearance => 2,
         Critic::Velocity => 3,
+        Critic::PathProgress => 4,
     }
 }
 
@@ -90,6 +91,7 @@ impl DwaPlanner {
     ///     goal: Point2::new(3.0, 0.0),
     ///     velocity: Twist2::ZERO,
     ///     regions: &[],
+    ///     path: &[],
     /// })?;
     /// let Plan::Move(cmd) = plan else { panic!("free space: not frozen") };
     /// assert!(cmd.twist.vx > 0.0 && cmd.twist.vx <= 0.1 + 1e-9); // one period of acceleration
@@ -179,6 +181,20 @@ impl DwaPlanner {
             req.costmap,
             Pose2::default(),
         );
+        // A robot already nearer a lethal cell than the safety margin (it slid there, or the
+        // cell appeared beside it) would have every sample condemned, staying still included,
+        // and could never leave: the margin shrinks to what the start pose keeps.
+        let margin = if start_d2.is_some() {
+            start_margin(
+                &self.circles,
+                self.cfg.safety_margin,
+                &self.field,
+                req.costmap,
+            )
+        } else {
+            0.0
+        };
+        self.probe.set_margin(&self.circles, margin);
         for (k, &twist) in self.samples.iter().enumerate() {
             roll_out(twist, self.cfg.dt, &mut self.states);
             match evaluate(
@@ -190,6 +206,7 @@ impl DwaPlanner {
                 twist,
                 &self.states,
                 start_d2,
+                margin,
                 &self.enabled,
             ) {
                 Verdict::Lethal => lethal += 1,
@@ -325,6 +342,30 @@ fn footprint_clear(
     Some(centre.unwrap_or_else(|| field.dist2(pose.x, pose.y)))
 }
 
+/// The largest margin up to `margin` by which the footprint at the start pose can grow
+/// without touching a lethal cell (to 1 mm), for a start pose that is clear with none.
+fn start_margin(
+    circles: &[(f64, f64)],
+    margin: f64,
+    field: &ObstacleField,
+    costmap: &Grid<f32>,
+) -> f64 {
+    let start = Pose2::default();
+    if footprint_clear(circles, margin, field, costmap, start).is_some() {
+        return margin;
+    }
+    let (mut lo, mut hi) = (0.0, margin);
+    while hi - lo > 1e-3 {
+        let mid = 0.5 * (lo + hi);
+        if footprint_clear(circles, mid, field, costmap, start).is_some() {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 /// Per-cycle scratch of the rollout checks: query points and their distances.
 #[derive(Clone, Debug, Default)]
 struct Probe {
@@ -339,6 +380,13 @@ struct Probe {
 }
 
 impl Probe {
+    /// Grows the footprint's circles by `margin` (the centre-only probe stays as it is).
+    fn set_margin(&mut self, footprint: &[(f64, f64)], margin: f64) {
+        for (c, &(_, r)) in self.circles.iter_mut().zip(footprint) {
+            c.1 = ((r + margin) * (r + margin)) as f32;
+        }
+    }
+
     fn new(footprint: &[(f64, f64)], margin: f64, steps: usize) -> Self {
         let mut circles: Vec<(f64, f32)> = footprint
             .iter()
@@ -372,6 +420,7 @@ fn evaluate(
     twist: Twist2,
     states: &[Pose2<Costmap>],
     start_d2: Option<f32>,
+    margin: f64,
     enabled: &[bool; N_CRITICS],
 ) -> Verdict {
     let Some(start_d2) = start_d2 else {
@@ -451,7 +500,7 @@ fn evaluate(
                 pose.y + (twist.vx * s + twist.vy * c) * cfg.dt,
                 pose.yaw + twist.wz * cfg.dt,
             );
-            if footprint_clear(circles, cfg.safety_margin, field, req.costmap, pose).is_none() {
+            if footprint_clear(circles, margin, field, req.costmap, pose).is_none() {
                 return Verdict::Braking;
             }
         }
@@ -463,7 +512,35 @@ fn evaluate(
         Form::Unicycle => cfg.v_max - twist.vx,
         Form::Holonomic => cfg.v_max - speed,
     };
-    Verdict::Admissible([heading, obs, clearance, vel])
+    let progress = if enabled[4] {
+        path_progress(req.path, end)
+    } else {
+        0.0
+    };
+    Verdict::Admissible([heading, obs, clearance, vel, progress])
+}
+
+/// [`Critic::PathProgress`] of a rollout ending at `end`: the distance to the nearest point of
+/// `path` minus the arc length at that point; 0 for an empty path.
+fn path_progress(path: &[vern_core::Point2<Costmap>], end: Pose2<Costmap>) -> f64 {
+    let mut along = 0.0;
+    let mut best = (f64::INFINITY, 0.0);
+    let mut prev: Option<vern_core::Point2<Costmap>> = None;
+    for &p in path {
+        if let Some(q) = prev {
+            along += p.distance(q);
+        }
+        prev = Some(p);
+        let d = (p.x - end.x).hypot(p.y - end.y);
+        if d < best.0 {
+            best = (d, along);
+        }
+    }
+    if best.0.is_finite() {
+        best.0 - best.1
+    } else {
+        0.0
+    }
 }
 
 /// The scale of `V_s` for the next cycle: the smallest confidence of the tile regions costlier

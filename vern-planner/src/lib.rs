@@ -35,7 +35,7 @@
 //! let mut planner = DwaPlanner::new(DwaConfig::default())?;
 //! let mut velocity = Twist2::ZERO;
 //! for _ in 0..10 {
-//!     let req = PlanRequest { costmap: &costmap, goal: Point2::new(3.5, 1.0), velocity, regions: &[] };
+//!     let req = PlanRequest { costmap: &costmap, goal: Point2::new(3.5, 1.0), velocity, regions: &[], path: &[] };
 //!     match planner.plan(&req)? {
 //!         Plan::Move(cmd) => velocity = cmd.twist,
 //!         Plan::Frozen(f) => panic!("frozen: {f:?}"),

@@ -42,6 +42,7 @@ fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
                 goal: Point2::new(3.0, 1.0),
                 velocity,
                 regions,
+                path: &[],
             };
             if let Plan::Move(cmd) = planner.plan(&req).unwrap() {
                 velocity = cmd.twist;

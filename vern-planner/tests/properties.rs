@@ -64,6 +64,26 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
     true
 }
 
+/// The safety margin the planner works with: the configured one, or, for a start pose inside
+/// it, the largest margin that start pose keeps clear (found here by bisection with the brute
+/// force check, to 1 mm); 0 for a start that touches.
+fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> f64 {
+    let start = Pose2::default();
+    if clear_brute_force(cfg, map, start, cfg.safety_margin) {
+        return cfg.safety_margin;
+    }
+    let (mut lo, mut hi) = (0.0, cfg.safety_margin);
+    while hi - lo > 1e-3 {
+        let mid = 0.5 * (lo + hi);
+        if clear_brute_force(cfg, map, start, mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
@@ -78,7 +98,7 @@ proptest! {
         let cfg = config(holonomic);
         let map = costmap(&map);
         let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
-        let req = PlanRequest { costmap: &map, goal: Point2::new(gx, gy), velocity, regions: &[] };
+        let req = PlanRequest { costmap: &map, goal: Point2::new(gx, gy), velocity, regions: &[], path: &[] };
         let mut a = DwaPlanner::new(cfg.clone()).unwrap();
         let mut b = DwaPlanner::new(cfg.clone()).unwrap();
         let pa = a.plan(&req).unwrap();
@@ -95,8 +115,10 @@ proptest! {
                 if cfg.form == Form::Unicycle { prop_assert_eq!(t.vy, 0.0); }
                 prop_assert!(t.vy.abs() <= cfg.vy_max + 1e-9);
                 prop_assert_eq!(a.rollout(), b.rollout());
+                // Within the margin the start pose keeps, less the bisection's 1 mm.
+                let margin = (start_margin(&cfg, &map) - 1e-3).max(0.0);
                 for p in a.rollout() {
-                    prop_assert!(clear_brute_force(&cfg, &map, *p, cfg.safety_margin), "{:?}", p);
+                    prop_assert!(clear_brute_force(&cfg, &map, *p, margin), "{:?}", p);
                 }
                 prop_assert!(stats.admissible > 0);
             }
@@ -116,7 +138,7 @@ proptest! {
     ) {
         let cfg = DwaConfig { brake_accel: 1e9, ..config(holonomic) };
         let map = costmap(&map);
-        let req = PlanRequest { costmap: &map, goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[] };
+        let req = PlanRequest { costmap: &map, goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[] };
         let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
         let plan = planner.plan(&req).unwrap();
         let w = planner.stats().window.unwrap();
@@ -133,10 +155,13 @@ proptest! {
             states.clone()
         };
         let rollouts: Vec<_> = samples.iter().map(&mut rolled).collect();
+        // The margin as the planner shrinks it for a start inside it (both bisect to 1 mm).
+        let margin = start_margin(&cfg, &map);
+        let tol = if margin < cfg.safety_margin { tol + 1e-3 } else { tol };
         let any_clear = start_clear
-            && rollouts.iter().any(|r| r.iter().all(|p| clear_brute_force(&cfg, &map, *p, cfg.safety_margin + tol)));
+            && rollouts.iter().any(|r| r.iter().all(|p| clear_brute_force(&cfg, &map, *p, margin + tol)));
         let all_touching = start_touching
-            || rollouts.iter().all(|r| r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, cfg.safety_margin - tol)));
+            || rollouts.iter().all(|r| r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, margin - tol)));
         if any_clear {
             prop_assert!(matches!(plan, Plan::Move(_)), "a sample is clear, yet {:?}", plan);
         }
@@ -152,7 +177,7 @@ proptest! {
         let cells: Vec<_> = (0..SIDE * SIDE / 3).map(|i| (i * 7 % SIDE, i * 3 % SIDE, 100.0f32)).collect();
         let map = costmap(&cells);
         let mut planner = DwaPlanner::new(config(holonomic)).unwrap();
-        let req = PlanRequest { costmap: &map, goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[] };
+        let req = PlanRequest { costmap: &map, goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[] };
         prop_assert!(planner.plan(&req).is_ok());
     }
 
@@ -164,7 +189,7 @@ proptest! {
         let mut map = costmap(&[]);
         if bad { map.data_mut()[17] = f32::NAN; }
         let mut planner = DwaPlanner::new(config(true)).unwrap();
-        let req = PlanRequest { costmap: &map, goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[] };
+        let req = PlanRequest { costmap: &map, goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[] };
         let out = planner.plan(&req);
         let valid = goal.0.is_finite() && goal.1.is_finite() && vel.0.is_finite() && vel.1.is_finite() && vel.2.is_finite() && !bad;
         prop_assert_eq!(out.is_ok(), valid);

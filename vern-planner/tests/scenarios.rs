@@ -34,6 +34,7 @@ fn wall_with_a_gap_is_crossed_through_the_gap() {
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &[],
+            path: &[],
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen at {pose:?} vel {vel:?} {:?}", planner.stats());
@@ -76,6 +77,7 @@ fn wall_without_a_gap_is_never_crossed() {
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &[],
+            path: &[],
         };
         match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => vel = cmd.twist,
@@ -110,6 +112,7 @@ fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
         goal: Point2::new(4.0, 0.0),
         velocity: Twist2::unicycle(1.0, 0.0),
         regions: &[],
+        path: &[],
     };
     match planner.plan(&req).unwrap() {
         Plan::Frozen(f) => {
@@ -138,6 +141,7 @@ fn robot_inside_an_unsafe_spot_is_frozen() {
             goal: Point2::new(2.0, 0.0),
             velocity: Twist2::ZERO,
             regions: &[],
+            path: &[],
         })
         .unwrap();
     assert!(matches!(plan, Plan::Frozen(f) if f.lethal == f.candidates));
@@ -169,6 +173,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &regions,
+            path: &[],
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen in grass");
@@ -188,4 +193,77 @@ fn dense_grass_is_crossed_slower_where_kappa_is_low() {
     // V_s shrinks to kappa * V_s: at most 0.9 and 0.4 m/s.
     assert!(sure <= 0.9 + 1e-6 && sure > 0.8, "{sure}");
     assert!(unsure <= 0.4 + 1e-6 && unsure > 0.3, "{unsure}");
+}
+
+#[test]
+fn a_robot_inside_its_safety_margin_is_not_frozen_and_does_not_go_nearer() {
+    // A wall whose cell centres lie 0.325 m to the right of a Spot-sized robot: clear of its
+    // footprint circles (0.31 m), inside them grown by the 0.05 m margin.
+    let cfg = DwaConfig::spot();
+    let points: Vec<(f64, f64)> = (0..=80).map(|k| (-2.0 + k as f64 * 0.05, -0.325)).collect();
+    let mut planner = DwaPlanner::new(cfg).unwrap();
+    let mut costmap = grid(200, 0.05, 0.0);
+    let goal: Point2<Odom> = Point2::new(1.5, 0.0);
+    let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.0, 0.0), Twist2::ZERO);
+    let start = min_clearance(pose, &points);
+    for _ in 0..30 {
+        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
+        let req = PlanRequest {
+            costmap: &costmap,
+            goal: pose.frame_to_costmap().apply(goal),
+            velocity: vel,
+            regions: &[],
+            path: &[],
+        };
+        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+            panic!("frozen at {pose:?}: {:?}", planner.stats());
+        };
+        vel = cmd.twist;
+        pose = pose.moved_by(vel, 0.1);
+        // The rear and front circles sit on the centre line too when the robot stays parallel;
+        // any turn towards the wall would bring a corner nearer.
+        assert!(
+            min_clearance(pose, &points) >= start - 0.02,
+            "went nearer the wall: {pose:?}"
+        );
+    }
+    assert!(pose.x > 0.5, "made no headway along the wall: {pose:?}");
+}
+
+#[test]
+fn path_progress_follows_the_guide_path_round_to_either_side() {
+    let costmap = grid(200, 0.05, 0.0);
+    for side in [1.0, -1.0] {
+        let cfg = DwaConfig {
+            critics: vec![vern_planner::WeightedCritic::new(
+                vern_planner::Critic::PathProgress,
+                1.0,
+            )],
+            ..DwaConfig::spot()
+        };
+        let mut planner = DwaPlanner::new(cfg).unwrap();
+        // The goal is straight ahead; the path there swings out to one side (round an obstacle
+        // the map does not show, so that only the critic decides).
+        let path: Vec<Point2<Costmap>> = (0..=40)
+            .map(|k| {
+                let x = k as f64 * 0.1;
+                Point2::new(x, side * 1.2 * (core::f64::consts::PI * x / 4.0).sin())
+            })
+            .collect();
+        let req = PlanRequest {
+            costmap: &costmap,
+            goal: Point2::new(4.0, 0.0),
+            velocity: Twist2::unicycle(0.5, 0.0),
+            regions: &[],
+            path: &path,
+        };
+        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+            panic!("frozen on a free map");
+        };
+        assert!(
+            cmd.twist.wz * side > 0.1,
+            "side {side}: turned {} rad/s",
+            cmd.twist.wz
+        );
+    }
 }

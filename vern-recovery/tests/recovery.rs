@@ -234,6 +234,7 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &[],
+            path: &[],
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,
