@@ -15,6 +15,26 @@ fn min_clearance(pose: Pose2<Odom>, points: &[(f64, f64)]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// One cycle over the walls `points` seen from `pose`: the plan for heading to `goal`.
+fn plan_among(
+    planner: &mut DwaPlanner,
+    costmap: &mut Grid<f32>,
+    points: &[(f64, f64)],
+    pose: Pose2<Odom>,
+    vel: Twist2,
+    goal: Point2<Odom>,
+) -> Plan {
+    rasterise(costmap, pose, points, 0.0, 100.0);
+    let req = PlanRequest {
+        costmap,
+        goal: pose.frame_to_costmap().apply(goal),
+        velocity: vel,
+        regions: &[],
+        path: &[],
+    };
+    planner.plan(&req).unwrap()
+}
+
 #[test]
 fn wall_with_a_gap_is_crossed_through_the_gap() {
     // A 1.4 m gap for a robot of 0.7 m.
@@ -28,15 +48,8 @@ fn wall_with_a_gap_is_crossed_through_the_gap() {
     let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.6, 0.0), Twist2::ZERO);
     let mut crossed = false;
     for _ in 0..400 {
-        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
-        let req = PlanRequest {
-            costmap: &costmap,
-            goal: pose.frame_to_costmap().apply(goal),
-            velocity: vel,
-            regions: &[],
-            path: &[],
-        };
-        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+        let plan = plan_among(&mut planner, &mut costmap, &points, pose, vel, goal);
+        let Plan::Move(cmd) = plan else {
             panic!("frozen at {pose:?} vel {vel:?} {:?}", planner.stats());
         };
         vel = cmd.twist;
@@ -71,15 +84,7 @@ fn wall_without_a_gap_is_never_crossed() {
     let goal: Point2<Odom> = Point2::new(4.0, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
     for _ in 0..300 {
-        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
-        let req = PlanRequest {
-            costmap: &costmap,
-            goal: pose.frame_to_costmap().apply(goal),
-            velocity: vel,
-            regions: &[],
-            path: &[],
-        };
-        match planner.plan(&req).unwrap() {
+        match plan_among(&mut planner, &mut costmap, &points, pose, vel, goal) {
             Plan::Move(cmd) => vel = cmd.twist,
             Plan::Frozen(f) => {
                 assert_eq!(f.lethal + f.braking, f.candidates);
@@ -207,15 +212,8 @@ fn a_robot_inside_its_safety_margin_is_not_frozen_and_does_not_go_nearer() {
     let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.0, 0.0), Twist2::ZERO);
     let start = min_clearance(pose, &points);
     for _ in 0..30 {
-        rasterise(&mut costmap, pose, &points, 0.0, 100.0);
-        let req = PlanRequest {
-            costmap: &costmap,
-            goal: pose.frame_to_costmap().apply(goal),
-            velocity: vel,
-            regions: &[],
-            path: &[],
-        };
-        let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
+        let plan = plan_among(&mut planner, &mut costmap, &points, pose, vel, goal);
+        let Plan::Move(cmd) = plan else {
             panic!("frozen at {pose:?}: {:?}", planner.stats());
         };
         vel = cmd.twist;
