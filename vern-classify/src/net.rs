@@ -90,6 +90,8 @@ impl Conv {
             ops::depthwise_conv2d(x, w, self.stride, self.pad)?
         } else if k == 1 && self.stride == 1 && self.groups == 1 {
             ops::pointwise_conv(x, w, train)?
+        } else if self.groups == 1 {
+            ops::dense_conv2d(x, w, self.stride, self.pad)?
         } else {
             x.conv2d(w, self.pad, self.stride, 1, self.groups)?
         };

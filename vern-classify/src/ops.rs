@@ -1,10 +1,11 @@
 //! The operations candle lacks or runs slowly for MobileNetV3: a depthwise convolution with
 //! its backward pass (candle runs a grouped convolution as one convolution per group), a
-//! 1 x 1 convolution as one matrix product, and the hard activations.
+//! 1 x 1 convolution as one matrix product, a dense k x k convolution (the stem) as
+//! im2col and one matrix product, and the hard activations.
 
 use std::sync::{Arc, Mutex};
 
-use candle_core::{CpuStorage, CustomOp2, CustomOp3, Layout, Shape, Tensor};
+use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 use crate::error::Result;
@@ -142,6 +143,132 @@ pub(crate) fn pointwise_conv(x: &Tensor, w: &Tensor, one_product: bool) -> Resul
     Ok(y.reshape((n, o, h, wd))?)
 }
 
+/// A dense convolution (`groups` 1): `x` `[N, C, H, W]`, `w` `[O, C, k, k]`, zero padding
+/// `pad`, stride `stride`. On the CPU it is im2col (one custom operation with its backward)
+/// and one matrix product a batch item, which runs in `gemm`'s vectorised kernels where
+/// candle's direct convolution loops over the 27 taps of the stem; on other devices it is
+/// candle's convolution.
+pub(crate) fn dense_conv2d(x: &Tensor, w: &Tensor, stride: usize, pad: usize) -> Result<Tensor> {
+    if !(x.device().is_cpu() && x.dtype() == candle_core::DType::F32) {
+        return Ok(x.conv2d(w, pad, stride, 1, 1)?);
+    }
+    let (n, c, h, wd) = x.dims4()?;
+    let (o, k) = (w.dim(0)?, w.dim(2)?);
+    if w.dims() != [o, c, k, k] || h + 2 * pad < k || wd + 2 * pad < k || !(1..=2).contains(&stride)
+    {
+        // Let candle report a mismatch in its words, and run strides above 2.
+        return Ok(x.conv2d(w, pad, stride, 1, 1)?);
+    }
+    let (oh, ow) = (
+        (h + 2 * pad - k) / stride + 1,
+        (wd + 2 * pad - k) / stride + 1,
+    );
+    let cols = x.contiguous()?.apply_op1(Im2col { k, stride, pad })?;
+    let w2 = w.reshape((o, c * k * k))?;
+    let y = w2.broadcast_left(n)?.matmul(&cols)?;
+    Ok(y.reshape((n, o, oh, ow))?)
+}
+
+/// `[N, C, H, W]` to `[N, C k k, OH OW]`: row `(c, ky, kx)` holds, for every output pixel, the
+/// input pixel that tap meets (0 in the padding).
+#[derive(Clone, Copy, Debug)]
+struct Im2col {
+    k: usize,
+    stride: usize,
+    pad: usize,
+}
+
+impl Im2col {
+    fn geom(&self, n: usize, c: usize, h: usize, w: usize) -> Geom {
+        Geom {
+            n,
+            c,
+            h,
+            w,
+            k: self.k,
+            oh: (h + 2 * self.pad - self.k) / self.stride + 1,
+            ow: (w + 2 * self.pad - self.k) / self.stride + 1,
+            stride: self.stride,
+            pad: self.pad,
+        }
+    }
+}
+
+impl CustomOp1 for Im2col {
+    fn name(&self) -> &'static str {
+        "im2col"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, c, h, w) = l.shape().dims4()?;
+        let g = self.geom(n, c, h, w);
+        let x = contiguous(s, l)?;
+        let (k, plane_out) = (g.k, g.oh * g.ow);
+        let mut out = vec![0f32; n * c * k * k * plane_out];
+        if g.stride > 2 {
+            candle_core::bail!("im2col: stride {} (only 1 and 2)", g.stride);
+        }
+        // A plane a task: its k x k rows, each output row one contiguous copy from the
+        // padded, parity-split plane.
+        out.par_chunks_mut(k * k * plane_out)
+            .enumerate()
+            .for_each_init(Vec::new, |input, (p, rows)| {
+                let (sub, ww) = split_padded(&g, &x[p * h * w..(p + 1) * h * w], input);
+                for (t, o) in rows.chunks_exact_mut(plane_out).enumerate() {
+                    let off = tap_offset(&g, sub, ww, t / k, t % k);
+                    for (oy, dst) in o.chunks_exact_mut(g.ow).enumerate() {
+                        let at = off + oy * ww;
+                        dst.copy_from_slice(&input[at..at + g.ow]);
+                    }
+                }
+            });
+        Ok((CpuStorage::F32(out), Shape::from((n, c * k * k, plane_out))))
+    }
+
+    fn bwd(&self, x: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        let (n, c, h, w) = x.dims4()?;
+        let op = Col2im {
+            geom: self.geom(n, c, h, w),
+        };
+        Ok(Some(grad.contiguous()?.apply_op1_no_bwd(&op)?))
+    }
+}
+
+/// The adjoint of [`Im2col`]: each column entry's gradient added back to its input pixel.
+struct Col2im {
+    geom: Geom,
+}
+
+impl CustomOp1 for Col2im {
+    fn name(&self) -> &'static str {
+        "col2im"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let g = self.geom;
+        let cols = contiguous(s, l)?;
+        let (k, plane_in, plane_out) = (g.k, g.h * g.w, g.oh * g.ow);
+        let mut dx = vec![0f32; g.n * g.c * plane_in];
+        par_planes(&mut dx, plane_in, |p, d| {
+            for ky in 0..k {
+                let (oy0, oy1) = g.valid(ky, g.h, g.oh);
+                for kx in 0..k {
+                    let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+                    let row = (p * k + ky) * k + kx;
+                    let gc = &cols[row * plane_out..(row + 1) * plane_out];
+                    for oy in oy0..oy1 {
+                        let iy = oy * g.stride + ky - g.pad;
+                        for ox in ox0..ox1 {
+                            d[iy * g.w + ox * g.stride + kx - g.pad] += gc[oy * g.ow + ox];
+                        }
+                    }
+                }
+            }
+        });
+        Ok((CpuStorage::F32(dx), Shape::from((g.n, g.c, g.h, g.w))))
+    }
+}
+
 /// A depthwise convolution: `x` `[N, C, H, W]`, `w` `[C, 1, k, k]`, zero padding `pad`,
 /// stride `stride`. On the CPU it runs as one custom operation (with its backward pass); on
 /// other devices as candle's grouped convolution.
@@ -245,12 +372,84 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32
 
 /// `out[plane] = sum_{ky,kx} w[c, ky, kx] * x[plane, oy*s + ky - p, ox*s + kx - p]`.
 ///
-/// The plane is first copied into `scratch` with its zero padding (at stride 2, with even and
-/// odd columns split apart), so that every inner loop is one contiguous, full-length
-/// multiply-add over an output row, which vectorises.
-fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Vec<f32>) {
+/// At stride 1 and 2 the plane is first copied into `scratch` with its zero padding, split by
+/// the parity of its rows and columns at stride 2 (four sub-planes), so that for one tap
+/// `(ky, kx)` every output is read at one fixed offset from its own index in an output plane
+/// as wide as a sub-plane: each tap is then a single multiply-add over the whole plane, long
+/// enough to vectorise even for the 7 x 7 planes of the last blocks (a row of 7 would not),
+/// at the price of a few columns past `ow` that are computed and dropped.
+///
+/// Compiled twice: for AVX2 with fused multiply-adds, taken when the CPU has them (checked at
+/// run time, so the library still runs on any x86-64), and for the baseline target.
+#[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
+fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Scratch) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        return unsafe { forward_plane_avx2_fma(g, x, w, out, scratch) };
+    }
+    forward_plane_impl::<false>(g, x, w, out, scratch);
+}
+
+/// [`forward_plane`] for CPUs with AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn forward_plane_avx2_fma(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Scratch) {
+    forward_plane_impl::<true>(g, x, w, out, scratch);
+}
+
+/// Copies the plane `x` of `g` into `input` with its zero padding, at stride 2 split by the
+/// parity of its rows and columns into four sub-planes: padded pixel `(r, c)` lies in
+/// sub-plane `(r % s, c % s)` at `(r / s, c / s)`. Returns the sub-plane's size and width;
+/// `input` runs `k` values past the last sub-plane, for the reads of dropped columns.
+fn split_padded(g: &Geom, x: &[f32], input: &mut Vec<f32>) -> (usize, usize) {
+    let (s, p) = (g.stride, g.pad);
+    let (hh, ww) = ((g.h + 2 * p).div_ceil(s), (g.w + 2 * p).div_ceil(s));
+    let sub = hh * ww;
+    input.clear();
+    input.resize(s * s * sub + g.k, 0.0);
+    for y in 0..g.h {
+        let row = &x[y * g.w..(y + 1) * g.w];
+        let r = y + p;
+        if s == 1 {
+            input[r * ww + p..r * ww + p + g.w].copy_from_slice(row);
+        } else {
+            let base = (r % 2) * 2 * sub + (r / 2) * ww;
+            for (i, v) in row.iter().enumerate() {
+                let c = i + p;
+                input[base + (c % 2) * sub + c / 2] = *v;
+            }
+        }
+    }
+    (sub, ww)
+}
+
+/// Where in [`split_padded`]'s buffer tap `(ky, kx)` of output `(0, 0)` reads; output
+/// `(oy, ox)` reads `oy * ww + ox` further on.
+#[inline]
+fn tap_offset(g: &Geom, sub: usize, ww: usize, ky: usize, kx: usize) -> usize {
+    let s = g.stride;
+    ((ky % s) * s + kx % s) * sub + (ky / s) * ww + kx / s
+}
+
+/// Per-task buffers of [`forward_plane`]: the padded, parity-split input and the wide output.
+#[derive(Default)]
+struct Scratch {
+    input: Vec<f32>,
+    wide: Vec<f32>,
+}
+
+/// The body of [`forward_plane`]; `FMA` fuses each multiply-add (only where the target has
+/// fused multiply-adds in hardware: elsewhere `mul_add` is a slow library call).
+#[inline(always)]
+fn forward_plane_impl<const FMA: bool>(
+    g: &Geom,
+    x: &[f32],
+    w: &[f32],
+    out: &mut [f32],
+    scratch: &mut Scratch,
+) {
     let (k, p) = (g.k, g.pad);
-    let (ph, pw) = (g.h + 2 * p, g.w + 2 * p);
     let s = g.stride;
     if s > 2 {
         // Any other stride: direct, with bounds (not used by MobileNetV3).
@@ -273,43 +472,29 @@ fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut 
         }
         return;
     }
-    // Padded copy; at stride 2 the columns of each padded row are stored as
-    // [even columns..., odd columns...].
-    let we = pw.div_ceil(2);
-    scratch.clear();
-    scratch.resize(ph * pw, 0.0);
-    for y in 0..g.h {
-        let row = &x[y * g.w..(y + 1) * g.w];
-        let dst = &mut scratch[(y + p) * pw..(y + p + 1) * pw];
-        if s == 1 {
-            dst[p..p + g.w].copy_from_slice(row);
-        } else {
-            for (i, v) in row.iter().enumerate() {
-                let c = i + p;
-                dst[if c % 2 == 0 { c / 2 } else { we + c / 2 }] = *v;
-            }
-        }
-    }
-    let ow = g.ow;
-    for oy in 0..g.oh {
-        let dst = &mut out[oy * ow..(oy + 1) * ow];
-        for ky in 0..k {
-            let row = &scratch[(oy * s + ky) * pw..(oy * s + ky + 1) * pw];
-            for kx in 0..k {
-                let wv = w[ky * k + kx];
-                let start = if s == 1 {
-                    kx
-                } else if kx % 2 == 0 {
-                    kx / 2
-                } else {
-                    we + kx / 2
-                };
-                let src = &row[start..start + ow];
-                for (d, v) in dst.iter_mut().zip(src) {
+    let (sub, ww) = split_padded(g, x, &mut scratch.input);
+    let n = g.oh * ww;
+    let wide = &mut scratch.wide;
+    wide.clear();
+    wide.resize(n, 0.0);
+    for ky in 0..k {
+        for kx in 0..k {
+            let wv = w[ky * k + kx];
+            let off = tap_offset(g, sub, ww, ky, kx);
+            let src = &scratch.input[off..off + n];
+            if FMA {
+                for (d, v) in wide.iter_mut().zip(src) {
+                    *d = wv.mul_add(*v, *d);
+                }
+            } else {
+                for (d, v) in wide.iter_mut().zip(src) {
                     *d += wv * v;
                 }
             }
         }
+    }
+    for (o, row) in out.chunks_exact_mut(g.ow).zip(wide.chunks_exact(ww)) {
+        o.copy_from_slice(&row[..g.ow]);
     }
 }
 
@@ -335,7 +520,7 @@ impl CustomOp2 for Depthwise {
         let per = planes_per_task(plane_out);
         out.par_chunks_mut(plane_out * per)
             .enumerate()
-            .for_each_init(Vec::new, |scratch, (t, chunk)| {
+            .for_each_init(Scratch::default, |scratch, (t, chunk)| {
                 for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
                     let p = t * per + j;
                     let c = p % g.c;
@@ -664,6 +849,70 @@ mod tests {
     /// Forward against candle's grouped convolution for each kernel and stride, square and
     /// not; backward against candle's on square inputs (candle's grouped backward is wrong on
     /// non-square ones, so those are checked by finite differences).
+    #[test]
+    fn dense_conv_matches_candle_forward_and_backward() {
+        for (k, s, h, w) in [(3, 2, 9, 9), (3, 1, 6, 7), (3, 2, 8, 11), (5, 2, 7, 7)] {
+            let (n, c, o) = (2, 3, 4);
+            let x = var(data(n * c * h * w, 5), (n, c, h, w));
+            let wt = var(data(o * c * k * k, 9), (o, c, k, k));
+            let p = (k - 1) / 2;
+            let ours = dense_conv2d(x.as_tensor(), wt.as_tensor(), s, p).unwrap();
+            let theirs = x.as_tensor().conv2d(wt.as_tensor(), p, s, 1, 1).unwrap();
+            assert_eq!(ours.dims(), theirs.dims());
+            assert!(max_diff(&ours, &theirs) < 1e-5, "forward k{k} s{s} {h}x{w}");
+            let r =
+                Tensor::from_vec(data(ours.elem_count(), 13), ours.shape(), &Device::Cpu).unwrap();
+            let g1 = (&ours * &r).unwrap().sum_all().unwrap().backward().unwrap();
+            if h == w {
+                // candle's own backward is wrong on non-square inputs (see the depthwise test).
+                let g2 = (&theirs * &r)
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    .backward()
+                    .unwrap();
+                for v in [&x, &wt] {
+                    let (a, b) = (
+                        g1.get(v.as_tensor()).unwrap(),
+                        g2.get(v.as_tensor()).unwrap(),
+                    );
+                    assert!(max_diff(a, b) < 1e-4, "gradient k{k} s{s} {h}x{w}");
+                }
+            }
+            // The input's gradient against central differences, at a few pixels.
+            let base = x
+                .as_tensor()
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap();
+            let grad = g1.get(x.as_tensor()).unwrap();
+            let grad = grad.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+            let loss = |d: &[f32]| {
+                let xt = Tensor::from_vec(d.to_vec(), x.shape(), &Device::Cpu).unwrap();
+                let y = dense_conv2d(&xt, wt.as_tensor(), s, p).unwrap();
+                (y * &r)
+                    .unwrap()
+                    .sum_all()
+                    .unwrap()
+                    .to_scalar::<f32>()
+                    .unwrap() as f64
+            };
+            for idx in [0, base.len() / 2 + 1, base.len() - 1] {
+                let eps = 1e-2f32;
+                let (mut plus, mut minus) = (base.clone(), base.clone());
+                plus[idx] += eps;
+                minus[idx] -= eps;
+                let num = (loss(&plus) - loss(&minus)) / (2.0 * eps as f64);
+                assert!(
+                    (num - grad[idx] as f64).abs() < 2e-2,
+                    "k{k} s{s} {h}x{w} [{idx}]: {num} vs {}",
+                    grad[idx]
+                );
+            }
+        }
+    }
+
     #[test]
     fn depthwise_matches_grouped_conv() {
         for (k, s, h, w) in [
