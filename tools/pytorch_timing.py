@@ -5,9 +5,11 @@ same thread count, so that the two can be run side by side:
     python3 -m venv /tmp/tv && /tmp/tv/bin/pip install torch torchvision
     /tmp/tv/bin/python tools/pytorch_timing.py [--threads 2] [--repeats 30]
 
-- frame_4x224_small: 4 tiles of 224 x 224 through MobileNetV3-Small (width 1) without its
-  head, a linear embedding to 64 dimensions, L2 normalisation, and the distances to 32
-  cached references; eval mode, no autograd;
+- frame_4x224_small: a 640 x 480 RGB image cut into its 4 quadrants, each resized
+  (bilinear) to 224 x 224 and ImageNet-normalised, through MobileNetV3-Small (width 1)
+  without its head, a linear embedding to 64 dimensions, L2 normalisation, and the distances
+  to 32 cached references; eval mode, no autograd (the bench's frame does the same, its
+  preprocessing included);
 - train_step_8pairs_112: 16 images of 112 x 112 (8 pairs) in training mode, the contrastive
   loss, backward and an AdamW step.
 
@@ -55,11 +57,20 @@ def main():
     refs = torch.nn.functional.normalize(torch.randn(32, 64), dim=1)
 
     net.eval()
-    tiles = torch.randn(4, 3, 224, 224)
+    image = torch.randint(0, 256, (480, 640, 3), dtype=torch.uint8)
+    mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1)
+    std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+
+    def tiles_of(img):
+        x = img.permute(2, 0, 1).unsqueeze(0).float() / 255.0
+        quads = [x[:, :, r:r + 240, c:c + 320] for r in (0, 240) for c in (0, 320)]
+        t = torch.nn.functional.interpolate(
+            torch.cat(quads), size=(224, 224), mode="bilinear", align_corners=False)
+        return (t - mean) / std
 
     def frame():
         with torch.no_grad():
-            e = net(tiles)
+            e = net(tiles_of(image))
             d = torch.cdist(e, refs) / 2
             return d.view(4, 4, 8).min(dim=2).values.argmin(dim=1)
 
