@@ -548,54 +548,128 @@ impl CustomOp2 for Depthwise {
         let wv = w.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let gv = grad.contiguous()?.flatten_all()?.to_vec1::<f32>()?;
         let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
-        // dx: scatter each output's gradient back through the kernel.
+        // dx: scatter each output's gradient back through the kernel. At stride 1 that is
+        // the gradient plane correlated with the kernel turned half a turn, padded by
+        // k - 1 - pad: the forward pass's vectorised plane loop.
         let mut dx = vec![0f32; xv.len()];
-        par_planes(&mut dx, plane_in, |p, d| {
-            let c = p % g.c;
-            let wk = &wv[c * kk..(c + 1) * kk];
-            let go = &gv[p * plane_out..(p + 1) * plane_out];
-            for ky in 0..g.k {
-                let (oy0, oy1) = g.valid(ky, g.h, g.oh);
-                for kx in 0..g.k {
-                    let wvk = wk[ky * g.k + kx];
-                    let (ox0, ox1) = g.valid(kx, g.w, g.ow);
-                    for oy in oy0..oy1 {
-                        let iy = oy * g.stride + ky - g.pad;
-                        for ox in ox0..ox1 {
-                            d[iy * g.w + ox * g.stride + kx - g.pad] += wvk * go[oy * g.ow + ox];
-                        }
+        if g.stride == 1 && g.pad < g.k {
+            let back = Geom {
+                h: g.oh,
+                w: g.ow,
+                oh: g.h,
+                ow: g.w,
+                pad: g.k - 1 - g.pad,
+                ..g
+            };
+            let turned: Vec<f32> = wv
+                .chunks_exact(kk)
+                .flat_map(|wk| wk.iter().rev().copied())
+                .collect();
+            let per = planes_per_task(plane_in);
+            dx.par_chunks_mut(plane_in * per).enumerate().for_each_init(
+                Scratch::default,
+                |scratch, (t, chunk)| {
+                    for (j, d) in chunk.chunks_mut(plane_in).enumerate() {
+                        let p = t * per + j;
+                        let c = p % g.c;
+                        forward_plane(
+                            &back,
+                            &gv[p * plane_out..(p + 1) * plane_out],
+                            &turned[c * kk..(c + 1) * kk],
+                            d,
+                            scratch,
+                        );
                     }
-                }
-            }
-        });
-        // dw: correlate the input with the output's gradient, per channel over the batch.
+                },
+            );
+        } else {
+            dx_scatter(&g, &wv, &gv, &mut dx);
+        }
+        // dw: correlate the input with the output's gradient, per channel over the batch:
+        // per tap, one dot product of the padded, parity-split input with the gradient laid
+        // out as wide as its sub-planes (zeros in the columns past `ow`).
         let mut dw = vec![0f32; wv.len()];
-        dw.par_chunks_mut(kk).enumerate().for_each(|(c, d)| {
-            for n in 0..g.n {
-                let p = n * g.c + c;
-                let xi = &xv[p * plane_in..(p + 1) * plane_in];
-                let go = &gv[p * plane_out..(p + 1) * plane_out];
-                for ky in 0..g.k {
-                    let (oy0, oy1) = g.valid(ky, g.h, g.oh);
-                    for kx in 0..g.k {
-                        let (ox0, ox1) = g.valid(kx, g.w, g.ow);
-                        let mut acc = 0f32;
-                        for oy in oy0..oy1 {
-                            let iy = oy * g.stride + ky - g.pad;
-                            for ox in ox0..ox1 {
-                                acc +=
-                                    xi[iy * g.w + ox * g.stride + kx - g.pad] * go[oy * g.ow + ox];
-                            }
-                        }
-                        d[ky * g.k + kx] += acc;
+        dw.par_chunks_mut(kk).enumerate().for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(input, wide), (c, d)| {
+                for n in 0..g.n {
+                    let p = n * g.c + c;
+                    let (sub, ww) = split_padded(&g, &xv[p * plane_in..(p + 1) * plane_in], input);
+                    let go = &gv[p * plane_out..(p + 1) * plane_out];
+                    wide.clear();
+                    wide.resize(g.oh * ww, 0.0);
+                    for (row, src) in wide.chunks_exact_mut(ww).zip(go.chunks_exact(g.ow)) {
+                        row[..g.ow].copy_from_slice(src);
+                    }
+                    for (t, dt) in d.iter_mut().enumerate() {
+                        let off = tap_offset(&g, sub, ww, t / g.k, t % g.k);
+                        *dt += dot(wide, &input[off..off + wide.len()]);
                     }
                 }
-            }
-        });
+            },
+        );
         let dx = Tensor::from_vec(dx, x.shape(), x.device())?;
         let dw = Tensor::from_vec(dw, w.shape(), w.device())?;
         Ok((Some(dx), Some(dw)))
     }
+}
+
+/// The depthwise convolution's input gradient by scattering each output's gradient through
+/// the kernel (any stride).
+fn dx_scatter(g: &Geom, wv: &[f32], gv: &[f32], dx: &mut [f32]) {
+    let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
+    par_planes(dx, plane_in, |p, d| {
+        let c = p % g.c;
+        let wk = &wv[c * kk..(c + 1) * kk];
+        let go = &gv[p * plane_out..(p + 1) * plane_out];
+        for ky in 0..g.k {
+            let (oy0, oy1) = g.valid(ky, g.h, g.oh);
+            for kx in 0..g.k {
+                let wvk = wk[ky * g.k + kx];
+                let (ox0, ox1) = g.valid(kx, g.w, g.ow);
+                for oy in oy0..oy1 {
+                    let iy = oy * g.stride + ky - g.pad;
+                    for ox in ox0..ox1 {
+                        d[iy * g.w + ox * g.stride + kx - g.pad] += wvk * go[oy * g.ow + ox];
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// `sum a[i] b[i]` in eight lanes (so that it vectorises), with fused multiply-adds where the
+/// CPU has them.
+#[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        #[target_feature(enable = "avx2,fma")]
+        fn dot_avx2_fma(a: &[f32], b: &[f32]) -> f32 {
+            dot_lanes::<true>(a, b)
+        }
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        return unsafe { dot_avx2_fma(a, b) };
+    }
+    dot_lanes::<false>(a, b)
+}
+
+#[inline(always)]
+fn dot_lanes<const FMA: bool>(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] = if FMA {
+                x[l].mul_add(y[l], acc[l])
+            } else {
+                acc[l] + x[l] * y[l]
+            };
+        }
+    }
+    let tail: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f32>() + tail
 }
 
 /// What follows a batch norm in evaluation mode.
