@@ -432,6 +432,28 @@ fn tap_offset(g: &Geom, sub: usize, ww: usize, ky: usize, kx: usize) -> usize {
     ((ky % s) * s + kx % s) * sub + (ky / s) * ww + kx / s
 }
 
+/// [`forward_plane`] over every plane of `x` into `out`, several small planes a task in
+/// parallel (one task a 7 x 7 plane costs more than the plane).
+fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
+    let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
+    let per = planes_per_task(plane_out);
+    out.par_chunks_mut(plane_out * per)
+        .enumerate()
+        .for_each_init(Scratch::default, |scratch, (t, chunk)| {
+            for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
+                let p = t * per + j;
+                let c = p % g.c;
+                forward_plane(
+                    g,
+                    &x[p * plane_in..(p + 1) * plane_in],
+                    &w[c * kk..(c + 1) * kk],
+                    o,
+                    scratch,
+                );
+            }
+        });
+}
+
 /// Per-task buffers of [`forward_plane`]: the padded, parity-split input and the wide output.
 #[derive(Default)]
 struct Scratch {
@@ -513,26 +535,8 @@ impl CustomOp2 for Depthwise {
         let g = Geom::new(l1.dims(), l2.dims(), self.stride, self.pad)?;
         let x = contiguous(s1, l1)?;
         let w = contiguous(s2, l2)?;
-        let plane_in = g.h * g.w;
-        let plane_out = g.oh * g.ow;
-        let mut out = vec![0f32; g.n * g.c * plane_out];
-        // Several small planes a task: one task a 7 x 7 plane costs more than the plane.
-        let per = planes_per_task(plane_out);
-        out.par_chunks_mut(plane_out * per)
-            .enumerate()
-            .for_each_init(Scratch::default, |scratch, (t, chunk)| {
-                for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
-                    let p = t * per + j;
-                    let c = p % g.c;
-                    forward_plane(
-                        &g,
-                        &x[p * plane_in..(p + 1) * plane_in],
-                        &w[c * g.k * g.k..(c + 1) * g.k * g.k],
-                        o,
-                        scratch,
-                    );
-                }
-            });
+        let mut out = vec![0f32; g.n * g.c * g.oh * g.ow];
+        depthwise_planes(&g, x, w, &mut out);
         Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
     }
 
@@ -565,23 +569,7 @@ impl CustomOp2 for Depthwise {
                 .chunks_exact(kk)
                 .flat_map(|wk| wk.iter().rev().copied())
                 .collect();
-            let per = planes_per_task(plane_in);
-            dx.par_chunks_mut(plane_in * per).enumerate().for_each_init(
-                Scratch::default,
-                |scratch, (t, chunk)| {
-                    for (j, d) in chunk.chunks_mut(plane_in).enumerate() {
-                        let p = t * per + j;
-                        let c = p % g.c;
-                        forward_plane(
-                            &back,
-                            &gv[p * plane_out..(p + 1) * plane_out],
-                            &turned[c * kk..(c + 1) * kk],
-                            d,
-                            scratch,
-                        );
-                    }
-                },
-            );
+            depthwise_planes(&back, &gv, &turned, &mut dx);
         } else {
             dx_scatter(&g, &wv, &gv, &mut dx);
         }
