@@ -1,6 +1,8 @@
 //! Replays one trial of `evaluate` and shows what the navigator saw: a line per cycle (time,
 //! pose, status, the tiles' classes and confidences against their true classes) and, every
-//! `--every` cycles, the cost map `C_VA` with the planner's rollout and the camera image.
+//! `--every` cycles, the cost map `C_VA` with the guide path (orange), the planner's rollout
+//! (blue), the tiles' outlines and, on top, the closed cells (magenta: unsafe spots and
+//! remembered trunks), and the camera image.
 //!
 //! ```sh
 //! cargo run --release --example trial -- --scenario 2 --trial 0 --method vern --every 10
@@ -100,6 +102,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             for t in 0..nav.vegetation().footprints().tiles().len() {
                 pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
+            }
+            // Closed cells (unsafe spots, remembered trunks) on top, where outlines hide them.
+            let map = nav.costmap();
+            let g = map.geometry();
+            for (i, v) in map.data().iter().enumerate() {
+                if v.is_infinite() {
+                    if let Some(c) = g.cell(i).and_then(|c| g.cell_center(c)) {
+                        pic.mark(c, 0.02, [200, 0, 200]);
+                    }
+                }
             }
             let name = out.join(format!("costmap_{cycle:04}.png"));
             if let Err(e) = pic.save(&name) {
