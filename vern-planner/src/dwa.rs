@@ -183,16 +183,24 @@ impl DwaPlanner {
         );
         // A robot already nearer a lethal cell than the safety margin (it slid there, or the
         // cell appeared beside it) would have every sample condemned, staying still included,
-        // and could never leave: the margin shrinks to what the start pose keeps.
-        let margin = if start_d2.is_some() {
-            start_margin(
-                &self.circles,
-                self.cfg.safety_margin,
-                &self.field,
-                req.costmap,
-            )
-        } else {
-            0.0
+        // and could never leave. For that cycle the margin is dropped, and a rollout must end
+        // at least as far from lethal cells as the start is (`gap`): it may pass along an
+        // obstacle's edge, coming nearer for a moment, but not creep into the margin.
+        let (margin, gap) = match start_d2 {
+            Some(_) => {
+                let gap = start_gap(
+                    &self.circles,
+                    self.cfg.safety_margin,
+                    &self.field,
+                    req.costmap,
+                );
+                if gap >= self.cfg.safety_margin {
+                    (self.cfg.safety_margin, None)
+                } else {
+                    (0.0, Some(gap))
+                }
+            }
+            None => (0.0, None),
         };
         self.probe.set_margin(&self.circles, margin);
         for (k, &twist) in self.samples.iter().enumerate() {
@@ -207,6 +215,7 @@ impl DwaPlanner {
                 &self.states,
                 start_d2,
                 margin,
+                gap,
                 &self.enabled,
             ) {
                 Verdict::Lethal => lethal += 1,
@@ -343,8 +352,8 @@ fn footprint_clear(
 }
 
 /// The largest margin up to `margin` by which the footprint at the start pose can grow
-/// without touching a lethal cell (to 1 mm), for a start pose that is clear with none.
-fn start_margin(
+/// without touching a lethal cell (to 1 mm below), for a start pose that is clear with none.
+fn start_gap(
     circles: &[(f64, f64)],
     margin: f64,
     field: &ObstacleField,
@@ -421,6 +430,7 @@ fn evaluate(
     states: &[Pose2<Costmap>],
     start_d2: Option<f32>,
     margin: f64,
+    gap: Option<f64>,
     enabled: &[bool; N_CRITICS],
 ) -> Verdict {
     let Some(start_d2) = start_d2 else {
@@ -506,6 +516,11 @@ fn evaluate(
         }
     }
     let end = states[states.len() - 1];
+    if let Some(gap) = gap {
+        if footprint_clear(circles, gap, field, req.costmap, end).is_none() {
+            return Verdict::Lethal;
+        }
+    }
     let heading = wrap_angle((req.goal.y - end.y).atan2(req.goal.x - end.x) - end.yaw).abs();
     let clearance = 1.0 / (min_d2 as f64).sqrt().max(1e-3);
     let vel = match cfg.form {

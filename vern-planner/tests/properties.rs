@@ -64,13 +64,13 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
     true
 }
 
-/// The safety margin the planner works with: the configured one, or, for a start pose inside
-/// it, the largest margin that start pose keeps clear (found here by bisection with the brute
-/// force check, to 1 mm); 0 for a start that touches.
-fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> f64 {
+/// The safety margin the planner works with, and the gap a rollout must keep at its end: the
+/// configured margin and none, or, for a start pose inside the margin, no margin and the
+/// largest margin that start pose keeps (bisected with the brute force check, to 1 mm).
+fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
     let start = Pose2::default();
     if clear_brute_force(cfg, map, start, cfg.safety_margin) {
-        return cfg.safety_margin;
+        return (cfg.safety_margin, None);
     }
     let (mut lo, mut hi) = (0.0, cfg.safety_margin);
     while hi - lo > 1e-3 {
@@ -81,7 +81,7 @@ fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> f64 {
             hi = mid;
         }
     }
-    lo
+    (0.0, Some(lo))
 }
 
 proptest! {
@@ -115,10 +115,13 @@ proptest! {
                 if cfg.form == Form::Unicycle { prop_assert_eq!(t.vy, 0.0); }
                 prop_assert!(t.vy.abs() <= cfg.vy_max + 1e-9);
                 prop_assert_eq!(a.rollout(), b.rollout());
-                // Within the margin the start pose keeps, less the bisection's 1 mm.
-                let margin = (start_margin(&cfg, &map) - 1e-3).max(0.0);
+                let (margin, gap) = start_margin(&cfg, &map);
                 for p in a.rollout() {
                     prop_assert!(clear_brute_force(&cfg, &map, *p, margin), "{:?}", p);
+                }
+                if let (Some(gap), Some(end)) = (gap, a.rollout().last()) {
+                    // As far from lethal cells at its end as the start (less the bisection's 1 mm).
+                    prop_assert!(clear_brute_force(&cfg, &map, *end, (gap - 1e-3).max(0.0)), "{:?}", end);
                 }
                 prop_assert!(stats.admissible > 0);
             }
@@ -155,13 +158,22 @@ proptest! {
             states.clone()
         };
         let rollouts: Vec<_> = samples.iter().map(&mut rolled).collect();
-        // The margin as the planner shrinks it for a start inside it (both bisect to 1 mm).
-        let margin = start_margin(&cfg, &map);
-        let tol = if margin < cfg.safety_margin { tol + 1e-3 } else { tol };
+        // The margin as the planner drops it for a start inside it, and the gap its rollouts
+        // must then keep at their end (both bisect to 1 mm).
+        let (margin, gap) = start_margin(&cfg, &map);
+        let end_ok = |r: &Vec<Pose2<Costmap>>, t: f64| match (gap, r.last()) {
+            (Some(g), Some(end)) => clear_brute_force(&cfg, &map, *end, (g + t).max(0.0)),
+            _ => true,
+        };
         let any_clear = start_clear
-            && rollouts.iter().any(|r| r.iter().all(|p| clear_brute_force(&cfg, &map, *p, margin + tol)));
+            && rollouts.iter().any(|r| {
+                r.iter().all(|p| clear_brute_force(&cfg, &map, *p, margin + tol)) && end_ok(r, tol)
+            });
         let all_touching = start_touching
-            || rollouts.iter().all(|r| r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, margin - tol)));
+            || rollouts.iter().all(|r| {
+                r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, margin - tol))
+                    || !end_ok(r, -tol - 1e-3)
+            });
         if any_clear {
             prop_assert!(matches!(plan, Plan::Move(_)), "a sample is clear, yet {:?}", plan);
         }

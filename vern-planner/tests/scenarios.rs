@@ -201,16 +201,19 @@ fn dense_grass_is_crossed_slower_where_kappa_is_low() {
 }
 
 #[test]
-fn a_robot_inside_its_safety_margin_is_not_frozen_and_does_not_go_nearer() {
+fn a_robot_inside_its_safety_margin_is_not_frozen_and_never_touches() {
     // A wall whose cell centres lie 0.325 m to the right of a Spot-sized robot: clear of its
-    // footprint circles (0.31 m), inside them grown by the 0.05 m margin.
+    // footprint circles (0.31 m), inside them grown by the 0.05 m margin; a post just ahead of
+    // the robot's middle on that side, whose distance shrinks for the first centimetres of any
+    // forward motion.
     let cfg = DwaConfig::spot();
-    let points: Vec<(f64, f64)> = (0..=80).map(|k| (-2.0 + k as f64 * 0.05, -0.325)).collect();
+    let radius = cfg.footprint.circles()[0].1;
+    let mut points: Vec<(f64, f64)> = (0..=80).map(|k| (-2.0 + k as f64 * 0.05, -0.325)).collect();
+    points.push((0.03, -0.32));
     let mut planner = DwaPlanner::new(cfg).unwrap();
     let mut costmap = grid(200, 0.05, 0.0);
     let goal: Point2<Odom> = Point2::new(1.5, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.0, 0.0), Twist2::ZERO);
-    let start = min_clearance(pose, &points);
     for _ in 0..30 {
         let plan = plan_among(&mut planner, &mut costmap, &points, pose, vel, goal);
         let Plan::Move(cmd) = plan else {
@@ -218,11 +221,9 @@ fn a_robot_inside_its_safety_margin_is_not_frozen_and_does_not_go_nearer() {
         };
         vel = cmd.twist;
         pose = pose.moved_by(vel, 0.1);
-        // The rear and front circles sit on the centre line too when the robot stays parallel;
-        // any turn towards the wall would bring a corner nearer.
         assert!(
-            min_clearance(pose, &points) >= start - 0.02,
-            "went nearer the wall: {pose:?}"
+            min_clearance(pose, &points) > radius - 0.03,
+            "touched the wall: {pose:?}"
         );
     }
     assert!(pose.x > 0.5, "made no headway along the wall: {pose:?}");
