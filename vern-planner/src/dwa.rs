@@ -22,6 +22,10 @@ use crate::window::DynamicWindow;
 
 const N_CRITICS: usize = 5;
 
+/// How much nearer than the start pose a rollout may come to a lethal cell on its way, m, when
+/// the start is already inside the safety margin (it must still end no nearer than it began).
+const PASS_SLACK: f64 = 0.02;
+
 fn critic_index(c: Critic) -> usize {
     match c {
         Critic::Heading => 0,
@@ -183,9 +187,9 @@ impl DwaPlanner {
         );
         // A robot already nearer a lethal cell than the safety margin (it slid there, or the
         // cell appeared beside it) would have every sample condemned, staying still included,
-        // and could never leave. For that cycle the margin is dropped, and a rollout must end
-        // at least as far from lethal cells as the start is (`gap`): it may pass along an
-        // obstacle's edge, coming nearer for a moment, but not creep into the margin.
+        // and could never leave. For that cycle the margin is what the start keeps (`gap`) less
+        // `PASS_SLACK`, and a rollout must end at least `gap` from lethal cells: it may pass
+        // along an obstacle's edge, coming a little nearer for a moment, but not creep in.
         let (margin, gap) = match start_d2 {
             Some(_) => {
                 let gap = start_gap(
@@ -197,7 +201,7 @@ impl DwaPlanner {
                 if gap >= self.cfg.safety_margin {
                     (self.cfg.safety_margin, None)
                 } else {
-                    (0.0, Some(gap))
+                    ((gap - PASS_SLACK).max(0.0), Some(gap))
                 }
             }
             None => (0.0, None),

@@ -65,8 +65,9 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
 }
 
 /// The safety margin the planner works with, and the gap a rollout must keep at its end: the
-/// configured margin and none, or, for a start pose inside the margin, no margin and the
-/// largest margin that start pose keeps (bisected with the brute force check, to 1 mm).
+/// configured margin and none, or, for a start pose inside the margin, the largest margin that
+/// start pose keeps (bisected with the brute force check, to 1 mm) less the planner's 2 cm
+/// slack, and that largest margin.
 fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
     let start = Pose2::default();
     if clear_brute_force(cfg, map, start, cfg.safety_margin) {
@@ -81,7 +82,7 @@ fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
             hi = mid;
         }
     }
-    (0.0, Some(lo))
+    ((lo - 0.02).max(0.0), Some(lo))
 }
 
 proptest! {
