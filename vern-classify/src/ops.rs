@@ -10,6 +10,13 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 
+/// `true` when the CPU has AVX2 and FMA (detected once, then cached by the standard library).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// `x * relu6(x + 3) / 6`, one pass forward and one backward on the CPU.
 pub(crate) fn hard_swish(x: &Tensor) -> Result<Tensor> {
     if x.device().is_cpu() && x.dtype() == candle_core::DType::F32 {
@@ -384,7 +391,7 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32
 #[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
 fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Scratch) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if has_avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA, checked just above.
         return unsafe { forward_plane_avx2_fma(g, x, w, out, scratch) };
     }
@@ -631,7 +638,7 @@ fn dx_scatter(g: &Geom, wv: &[f32], gv: &[f32], dx: &mut [f32]) {
 #[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+    if has_avx2_fma() {
         #[target_feature(enable = "avx2,fma")]
         fn dot_avx2_fma(a: &[f32], b: &[f32]) -> f32 {
             dot_lanes::<true>(a, b)
@@ -911,6 +918,40 @@ mod tests {
     /// Forward against candle's grouped convolution for each kernel and stride, square and
     /// not; backward against candle's on square inputs (candle's grouped backward is wrong on
     /// non-square ones, so those are checked by finite differences).
+    /// Checks `ours` against candle's `theirs` (forward to 1e-5; gradients of
+    /// `sum(out * r)` for `vars` to 1e-4 when `square`: candle's own backward is wrong on
+    /// non-square inputs); returns `r` and our gradients, for the callers' finite differences.
+    fn against_candle(
+        ours: &Tensor,
+        theirs: &Tensor,
+        vars: [&Var; 2],
+        square: bool,
+        seed: u32,
+        tag: &str,
+    ) -> (Tensor, candle_core::backprop::GradStore) {
+        assert_eq!(ours.dims(), theirs.dims());
+        assert!(max_diff(ours, theirs) < 1e-5, "forward {tag}");
+        let r =
+            Tensor::from_vec(data(ours.elem_count(), seed), ours.shape(), &Device::Cpu).unwrap();
+        let g1 = (ours * &r).unwrap().sum_all().unwrap().backward().unwrap();
+        if square {
+            let g2 = (theirs * &r)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
+            for v in vars {
+                let d = max_diff(
+                    g1.get(v.as_tensor()).unwrap(),
+                    g2.get(v.as_tensor()).unwrap(),
+                );
+                assert!(d < 1e-4, "backward {tag}: {d}");
+            }
+        }
+        (r, g1)
+    }
+
     #[test]
     fn dense_conv_matches_candle_forward_and_backward() {
         for (k, s, h, w) in [(3, 2, 9, 9), (3, 1, 6, 7), (3, 2, 8, 11), (5, 2, 7, 7)] {
@@ -920,27 +961,8 @@ mod tests {
             let p = (k - 1) / 2;
             let ours = dense_conv2d(x.as_tensor(), wt.as_tensor(), s, p).unwrap();
             let theirs = x.as_tensor().conv2d(wt.as_tensor(), p, s, 1, 1).unwrap();
-            assert_eq!(ours.dims(), theirs.dims());
-            assert!(max_diff(&ours, &theirs) < 1e-5, "forward k{k} s{s} {h}x{w}");
-            let r =
-                Tensor::from_vec(data(ours.elem_count(), 13), ours.shape(), &Device::Cpu).unwrap();
-            let g1 = (&ours * &r).unwrap().sum_all().unwrap().backward().unwrap();
-            if h == w {
-                // candle's own backward is wrong on non-square inputs (see the depthwise test).
-                let g2 = (&theirs * &r)
-                    .unwrap()
-                    .sum_all()
-                    .unwrap()
-                    .backward()
-                    .unwrap();
-                for v in [&x, &wt] {
-                    let (a, b) = (
-                        g1.get(v.as_tensor()).unwrap(),
-                        g2.get(v.as_tensor()).unwrap(),
-                    );
-                    assert!(max_diff(a, b) < 1e-4, "gradient k{k} s{s} {h}x{w}");
-                }
-            }
+            let tag = format!("k{k} s{s} {h}x{w}");
+            let (r, g1) = against_candle(&ours, &theirs, [&x, &wt], h == w, 13, &tag);
             // The input's gradient against central differences, at a few pixels.
             let base = x
                 .as_tensor()
@@ -995,26 +1017,9 @@ mod tests {
                 .apply_op2(wt.as_tensor(), Depthwise { stride: s, pad: p })
                 .unwrap();
             let theirs = x.as_tensor().conv2d(wt.as_tensor(), p, s, 1, c).unwrap();
-            assert_eq!(ours.dims(), theirs.dims());
-            assert!(max_diff(&ours, &theirs) < 1e-5, "forward k{k} s{s} {h}x{w}");
-            let r =
-                Tensor::from_vec(data(ours.elem_count(), 11), ours.shape(), &Device::Cpu).unwrap();
-            let g1 = (&ours * &r).unwrap().sum_all().unwrap().backward().unwrap();
-            if h == w {
-                let g2 = (theirs * &r)
-                    .unwrap()
-                    .sum_all()
-                    .unwrap()
-                    .backward()
-                    .unwrap();
-                for v in [&x, &wt] {
-                    let d = max_diff(
-                        g1.get(v.as_tensor()).unwrap(),
-                        g2.get(v.as_tensor()).unwrap(),
-                    );
-                    assert!(d < 1e-4, "backward k{k} s{s} {h}x{w}: {d}");
-                }
-            } else {
+            let tag = format!("k{k} s{s} {h}x{w}");
+            let (r, g1) = against_candle(&ours, &theirs, [&x, &wt], h == w, 11, &tag);
+            if h != w {
                 // Central differences of L = sum(out * r) on a few elements of x and w.
                 let loss = |xv: &Tensor, wv: &Tensor| {
                     let o = xv.apply_op2(wv, Depthwise { stride: s, pad: p }).unwrap();

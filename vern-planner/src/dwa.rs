@@ -75,6 +75,8 @@ pub struct DwaPlanner {
     candidates: Vec<usize>,
     field: ObstacleField,
     probe: Probe,
+    /// Arc lengths along the request's guide path, for [`Critic::PathProgress`].
+    path_along: Vec<f64>,
     stats: CycleStats,
 }
 
@@ -125,6 +127,7 @@ impl DwaPlanner {
             raw: Vec::with_capacity(max_samples),
             candidates: Vec::with_capacity(max_samples),
             field: ObstacleField::default(),
+            path_along: Vec::new(),
             probe: Probe::new(&cfg.footprint.circles(), cfg.safety_margin, steps),
             stats: CycleStats::default(),
             cfg,
@@ -207,6 +210,9 @@ impl DwaPlanner {
             None => (0.0, None),
         };
         self.probe.set_margin(&self.circles, margin);
+        if self.enabled[4] {
+            arc_lengths(req.path, &mut self.path_along);
+        }
         for (k, &twist) in self.samples.iter().enumerate() {
             roll_out(twist, self.cfg.dt, &mut self.states);
             match evaluate(
@@ -220,6 +226,7 @@ impl DwaPlanner {
                 start_d2,
                 margin,
                 gap,
+                &self.path_along,
                 &self.enabled,
             ) {
                 Verdict::Lethal => lethal += 1,
@@ -435,6 +442,7 @@ fn evaluate(
     start_d2: Option<f32>,
     margin: f64,
     gap: Option<f64>,
+    path_along: &[f64],
     enabled: &[bool; N_CRITICS],
 ) -> Verdict {
     let Some(start_d2) = start_d2 else {
@@ -532,27 +540,34 @@ fn evaluate(
         Form::Holonomic => cfg.v_max - speed,
     };
     let progress = if enabled[4] {
-        path_progress(req.path, end)
+        path_progress(req.path, path_along, end)
     } else {
         0.0
     };
     Verdict::Admissible([heading, obs, clearance, vel, progress])
 }
 
+/// The arc length of `path` at each of its points, into `out`.
+fn arc_lengths(path: &[vern_core::Point2<Costmap>], out: &mut Vec<f64>) {
+    out.clear();
+    let mut along = 0.0;
+    for (i, &p) in path.iter().enumerate() {
+        if i > 0 {
+            along += p.distance(path[i - 1]);
+        }
+        out.push(along);
+    }
+}
+
 /// [`Critic::PathProgress`] of a rollout ending at `end`: the distance to the nearest point of
 /// `path` minus the arc length at that point; 0 for an empty path.
-fn path_progress(path: &[vern_core::Point2<Costmap>], end: Pose2<Costmap>) -> f64 {
-    let mut along = 0.0;
+/// `along[i]` is the arc length at `path[i]` ([`arc_lengths`], once a cycle).
+fn path_progress(path: &[vern_core::Point2<Costmap>], along: &[f64], end: Pose2<Costmap>) -> f64 {
     let mut best = (f64::INFINITY, 0.0);
-    let mut prev: Option<vern_core::Point2<Costmap>> = None;
-    for &p in path {
-        if let Some(q) = prev {
-            along += p.distance(q);
-        }
-        prev = Some(p);
+    for (&p, &s) in path.iter().zip(along) {
         let d = (p.x - end.x).hypot(p.y - end.y);
         if d < best.0 {
-            best = (d, along);
+            best = (d, s);
         }
     }
     if best.0.is_finite() {
