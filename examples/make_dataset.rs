@@ -10,7 +10,7 @@
 //!
 //! ```text
 //! cargo run --release --example make_dataset -- --out DIR [--per-class N] [--tile-width W]
-//!     [--seed S] [--min-purity P] [--robot-views F]
+//!     [--seed S] [--min-purity P] [--min-purity-npv P] [--robot-views F]
 //! ```
 //!
 //! - `--out DIR`: where to write (default `out/dataset`);
@@ -19,7 +19,9 @@
 //!   (default 96, so 96 x 72);
 //! - `--seed S`: the seed of worlds, viewpoints and light (default 0): the same seed writes
 //!   the same files;
-//! - `--min-purity P`: the smallest share of a tile its class must cover (default 0.45);
+//! - `--min-purity P`: the smallest share of a grass tile its class must cover (default 0.45);
+//! - `--min-purity-npv P`: the same for bush and tree tiles (default 0.45; 0.2 is the share
+//!   at which the evaluation counts a tile as non-pliable);
 //! - `--robot-views F`: the share of views from the robot's own camera mount on the way from
 //!   a scenario's start to its goal, as the navigator sees them (default 0; the committed
 //!   classifier was trained with 0.5).
@@ -29,7 +31,7 @@ use std::path::PathBuf;
 use vern::progress::ProgressBar;
 use vern_sim::dataset::{DatasetConfig, DatasetGenerator};
 
-const USAGE: &str = "usage: make_dataset --out DIR [--per-class N] [--tile-width W] [--seed S] [--min-purity P] [--robot-views F]";
+const USAGE: &str = "usage: make_dataset --out DIR [--per-class N] [--tile-width W] [--seed S] [--min-purity P] [--min-purity-npv P] [--robot-views F]";
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut out = PathBuf::from("out/dataset");
@@ -44,6 +46,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "--tile-width" => config.tile_width = value("--tile-width")?.parse()?,
             "--seed" => config.seed = value("--seed")?.parse()?,
             "--min-purity" => config.min_purity = value("--min-purity")?.parse()?,
+            "--min-purity-npv" => {
+                config.min_purity_non_pliable = value("--min-purity-npv")?.parse()?
+            }
             "--robot-views" => config.robot_views = value("--robot-views")?.parse()?,
             "-h" | "--help" => {
                 println!("{USAGE}");

@@ -5,7 +5,8 @@
 //! Each tile is a quadrant of a camera image aimed at an object of the wanted class from 0.5
 //! to 4 m away, with the camera's pitch, height and heading varied. A tile is kept when its
 //! [true class](crate::TileTruth::class) is the wanted one and that class covers at least
-//! [`DatasetConfig::min_purity`] of it: tiles are often partly occluded or mixed, as outdoors.
+//! [`DatasetConfig::min_purity`] of it (grass) or [`DatasetConfig::min_purity_non_pliable`]
+//! (bush, tree): tiles are often partly occluded or mixed, as outdoors.
 //!
 //! # Examples
 //! ```
@@ -36,8 +37,13 @@ pub struct DatasetConfig {
     pub tile_width: u32,
     /// Seed of the worlds, viewpoints, light and noise (default 0).
     pub seed: u64,
-    /// Smallest share of a tile its class must cover (default 0.45).
+    /// Smallest share of a grass tile its class must cover (default 0.45).
     pub min_purity: f64,
+    /// Smallest share of a bush or tree tile its class must cover (default 0.45, as grass).
+    /// Down to [`TileTruth::NON_PLIABLE_SHARE`] (0.2, the share at which the evaluation counts
+    /// a tile as non-pliable), tiles partly showing a trunk or bush are learnt as such rather
+    /// than left out: fewer trunks are called grass, more grass is called a bush or tree.
+    pub min_purity_non_pliable: f64,
     /// Largest share of sky a tile may show (default 0.25).
     pub max_sky: f64,
     /// The share of views taken from the robot's own camera mount (height and pitch of
@@ -53,6 +59,7 @@ impl Default for DatasetConfig {
             tile_width: 96,
             seed: 0,
             min_purity: 0.45,
+            min_purity_non_pliable: 0.45,
             max_sky: 0.25,
             robot_views: 0.0,
         }
@@ -102,6 +109,7 @@ impl DatasetGenerator {
         }
         for (f, v) in [
             ("min_purity", config.min_purity),
+            ("min_purity_non_pliable", config.min_purity_non_pliable),
             ("max_sky", config.max_sky),
             ("robot_views", config.robot_views),
         ] {
@@ -259,7 +267,12 @@ impl DatasetGenerator {
             let img = frame.to_image();
             for (i, t) in truths.iter().enumerate() {
                 let Some(c) = t.class() else { continue };
-                if t.purity() < self.config.min_purity
+                let min_purity = if c.is_pliable() {
+                    self.config.min_purity
+                } else {
+                    self.config.min_purity_non_pliable
+                };
+                if t.purity() < min_purity
                     || t.fraction(crate::world::Surface::Sky) > self.config.max_sky
                     || self.pending[c.index()].len() >= 4
                 {

@@ -163,7 +163,41 @@ fn bad_dataset_configs_are_rejected() {
             min_purity: 1.5,
             ..DatasetConfig::default()
         },
+        DatasetConfig {
+            min_purity_non_pliable: -0.1,
+            ..DatasetConfig::default()
+        },
     ] {
         assert!(DatasetGenerator::new(c).is_err());
     }
+}
+
+#[test]
+fn non_pliable_tiles_have_their_own_purity() {
+    // Bush and tree tiles down to a fifth of their class; grass tiles keep the grass purity.
+    let mut g = DatasetGenerator::new(DatasetConfig {
+        tile_width: 24,
+        seed: 3,
+        min_purity_non_pliable: 0.2,
+        ..DatasetConfig::default()
+    })
+    .unwrap();
+    let mut below_grass_purity = 0;
+    for _ in 0..12 {
+        for class in VegetationClass::ALL {
+            let tile = g.tile(class).unwrap();
+            assert_eq!(tile.class, class);
+            let purity = tile.truth.purity();
+            if class.is_pliable() {
+                assert!(purity >= 0.45, "{class:?} tile of purity {purity}");
+            } else {
+                assert!(purity >= 0.2, "{class:?} tile of purity {purity}");
+                below_grass_purity += usize::from(purity < 0.45);
+            }
+        }
+    }
+    assert!(
+        below_grass_purity > 0,
+        "some bush or tree tiles show less than 0.45 of their class"
+    );
 }
