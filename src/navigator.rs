@@ -134,6 +134,13 @@ pub struct NavigatorConfig {
     pub camera: Camera,
     /// The tile grid the image is cut into (default: 2 x 2 quadrants).
     pub tiles: TileGrid,
+    /// An obstacle's cells are judged by the tile that shows its foot and by the tile that
+    /// shows the point this far above it, the costlier verdict winning (see
+    /// [`TileFootprints::compute_with_body`]); `0` judges them by their foot alone, as the
+    /// paper's ground homography does. Must lie below the camera (default: `0.3` m: a trunk
+    /// whose foot is in a bottom tile and whose body fills the top one, which the bottom tile
+    /// took for grass, is an obstacle).
+    pub body_height: f64,
     /// How `C_VA` is built (default: [`VegetationConfig::default`]).
     pub vegetation: VegetationConfig,
     /// Which cost map the planner plans over (default: [`PlanOn::Vegetation`]).
@@ -169,6 +176,7 @@ impl Default for NavigatorConfig {
             body_radius: 0.6,
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
+            body_height: 0.3,
             vegetation: VegetationConfig::default(),
             plan_on: PlanOn::Vegetation,
             classify_period: 0.5,
@@ -332,7 +340,12 @@ impl Navigator {
         recovery: Option<Box<dyn RecoveryBehavior>>,
     ) -> Result<Self, NavigatorError> {
         config.validate()?;
-        let footprints = TileFootprints::compute(&config.camera, config.tiles, &config.grid)?;
+        let footprints = TileFootprints::compute_with_body(
+            &config.camera,
+            config.tiles,
+            &config.grid,
+            config.body_height,
+        )?;
         let costmap = VegetationCostmap::new(config.vegetation, footprints)?;
         let slicer = LidarSlicer::new(config.slices, config.grid)?;
         let obstacles = config

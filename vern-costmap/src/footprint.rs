@@ -9,6 +9,11 @@
 //! maximum range (rows at or above the horizon included) clipped at that range. The tiles'
 //! rectangles are disjoint, so a cell belongs to at most one tile. Footprints depend only on the
 //! camera and the two grids, so they are computed once and reused every frame.
+//!
+//! Our extension: the homography puts an obstacle where its foot is, while the camera shows its
+//! body above the foot, often in the next tile up. [`TileFootprints::compute_with_body`] also
+//! records, per cell, the tile that shows the point a body height above it, so that the cost
+//! map can judge an obstacle by both tiles (see [`VegetationCostmap`](crate::VegetationCostmap)).
 
 use nalgebra::Point2;
 use vern_core::{Cell, GridGeometry, TileGrid};
@@ -33,6 +38,11 @@ pub struct TileFootprints {
     geometry: GridGeometry,
     cells: Vec<Vec<u32>>,
     owner: Vec<u16>,
+    /// Per cell, the tile that sees it at the body height when that is not its owner.
+    above: Vec<u16>,
+    /// Per tile, the cells it sees only at the body height.
+    above_cells: Vec<Vec<u32>>,
+    body_height: f64,
 }
 
 /// The owner value of a cell that no tile sees.
@@ -60,11 +70,54 @@ impl TileFootprints {
     /// # Ok::<(), vern_costmap::CostmapError>(())
     /// ```
     pub fn compute(camera: &Camera, tiles: TileGrid, geometry: &GridGeometry) -> Result<Self> {
+        Self::compute_with_body(camera, tiles, geometry, 0.0)
+    }
+
+    /// As [`TileFootprints::compute`], and a cell is also seen by the tile that shows the point
+    /// `body_height` metres above its centre, where that is not the cell's own tile.
+    ///
+    /// The ground homography places an obstacle where its foot is, but the camera shows its
+    /// body above the foot, often in the tile above: the foot of a trunk 1.9 m ahead lies in
+    /// a bottom tile of the default camera while the trunk fills a top one. With a body height,
+    /// the cells of obstacles are judged by both tiles and the costlier verdict wins (as where
+    /// the footprints of a finer tile grid overlap). `0` gives the ground footprints alone.
+    ///
+    /// # Errors
+    /// As [`TileFootprints::compute`]; [`CostmapError::InvalidConfig`] for a `body_height` that
+    /// is negative, not finite, or not below the camera.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{GridGeometry, TileGrid};
+    /// use vern_costmap::{Camera, TileFootprints};
+    /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
+    /// let fp = TileFootprints::compute_with_body(&Camera::default(), TileGrid::QUADRANTS, &geometry, 0.3)?;
+    /// // The foot of an obstacle 1.6 m ahead, a little to the left, is in the bottom-left tile
+    /// // (Q3); 0.3 m above the ground it shows in the top-left one (Q1).
+    /// let cell = geometry.cell_of(nalgebra::Point2::new(1.6, 0.1)).unwrap();
+    /// assert_eq!(fp.tile_of(cell), Some(2));
+    /// assert_eq!(fp.tile_above(cell), Some(0));
+    /// # Ok::<(), vern_costmap::CostmapError>(())
+    /// ```
+    pub fn compute_with_body(
+        camera: &Camera,
+        tiles: TileGrid,
+        geometry: &GridGeometry,
+        body_height: f64,
+    ) -> Result<Self> {
         if tiles.len() >= NO_TILE as usize {
             return Err(CostmapError::InvalidConfig {
                 field: "tiles",
                 value: tiles.len() as f64,
                 reason: "at most 65534 tiles",
+            });
+        }
+        let eye = camera.pose().translation.vector;
+        if !(body_height.is_finite() && body_height >= 0.0 && body_height < eye.z) {
+            return Err(CostmapError::InvalidConfig {
+                field: "body_height",
+                value: body_height,
+                reason: "must be finite, non-negative and below the camera",
             });
         }
         let intr = camera.intrinsics();
@@ -73,30 +126,18 @@ impl TileFootprints {
             rects.extend(tiles.tile_rect(i, intr.width, intr.height)?);
         }
         let h = camera.homography();
-        let foot = camera.pose().translation.vector;
         let range2 = camera.max_range() * camera.max_range();
         let (w, hgt) = (intr.width as f64, intr.height as f64);
-        let mut cells = vec![Vec::new(); tiles.len()];
-        let mut owner = vec![NO_TILE; geometry.len()];
-        for (i, slot) in owner.iter_mut().enumerate() {
-            let Some(centre) = geometry.cell(i).and_then(|c| geometry.cell_center(c)) else {
-                continue;
-            };
-            let (dx, dy) = (centre.x - foot.x, centre.y - foot.y);
-            if dx * dx + dy * dy > range2 {
-                continue;
-            }
-            let Some((u, v)) = h.ground_to_pixel(Point2::new(centre.x, centre.y)) else {
-                continue;
-            };
+        // The tile whose rectangle holds the ground point's pixel.
+        let tile_at = |ground: Point2<f64>| -> Option<usize> {
+            let (u, v) = h.ground_to_pixel(ground)?;
             if !(u >= 0.0 && u < w && v >= 0.0 && v < hgt) {
-                continue;
+                return None;
             }
-            // The tile whose rectangle holds the pixel; the even split puts it within one of
-            // the estimate.
+            // The even split puts the pixel within one tile of the estimate.
             let c0 = ((u * tiles.cols() as f64 / w) as usize).min(tiles.cols() - 1);
             let r0 = ((v * tiles.rows() as f64 / hgt) as usize).min(tiles.rows() - 1);
-            let found = [0isize, -1, 1]
+            [0isize, -1, 1]
                 .iter()
                 .flat_map(|&dr| [0isize, -1, 1].map(move |dc| (dr, dc)))
                 .find_map(|(dr, dc)| {
@@ -104,10 +145,33 @@ impl TileFootprints {
                     let c = c0.checked_add_signed(dc)?;
                     let t = tiles.index(r, c)?;
                     rects[t].contains(u, v).then_some(t)
-                });
-            if let Some(t) = found {
-                *slot = t as u16;
+                })
+        };
+        // A point `body_height` above a cell shows where the ray through it meets the ground.
+        let lift = eye.z / (eye.z - body_height);
+        let mut cells = vec![Vec::new(); tiles.len()];
+        let mut above_cells = vec![Vec::new(); tiles.len()];
+        let mut owner = vec![NO_TILE; geometry.len()];
+        let mut above = vec![NO_TILE; geometry.len()];
+        for i in 0..geometry.len() {
+            let Some(centre) = geometry.cell(i).and_then(|c| geometry.cell_center(c)) else {
+                continue;
+            };
+            let (dx, dy) = (centre.x - eye.x, centre.y - eye.y);
+            if dx * dx + dy * dy > range2 {
+                continue;
+            }
+            let own = tile_at(Point2::new(centre.x, centre.y));
+            if let Some(t) = own {
+                owner[i] = t as u16;
                 cells[t].push(i as u32);
+            }
+            if body_height > 0.0 {
+                let top = Point2::new(eye.x + dx * lift, eye.y + dy * lift);
+                if let Some(t) = tile_at(top).filter(|&t| Some(t) != own) {
+                    above[i] = t as u16;
+                    above_cells[t].push(i as u32);
+                }
             }
         }
         Ok(Self {
@@ -115,6 +179,9 @@ impl TileFootprints {
             geometry: *geometry,
             cells,
             owner,
+            above,
+            above_cells,
+            body_height,
         })
     }
 
@@ -148,6 +215,34 @@ impl TileFootprints {
         }
     }
 
+    /// The body height the footprints were computed with, m (0: ground footprints only).
+    pub fn body_height(&self) -> f64 {
+        self.body_height
+    }
+
+    /// Row-major indices of the cells tile `tile` sees only at the body height (empty without
+    /// one).
+    pub fn above_indices(&self, tile: usize) -> &[u32] {
+        self.above_cells.get(tile).map_or(&[], Vec::as_slice)
+    }
+
+    /// The tile that sees `cell` at the body height, when that is not the tile of its ground
+    /// point; `None` otherwise.
+    pub fn tile_above(&self, cell: Cell) -> Option<usize> {
+        self.geometry
+            .index(cell)
+            .and_then(|i| self.tile_above_index(i))
+    }
+
+    /// As [`TileFootprints::tile_above`], for the cell of row-major index `i`.
+    #[inline]
+    pub fn tile_above_index(&self, i: usize) -> Option<usize> {
+        match self.above.get(i) {
+            Some(&t) if t != NO_TILE => Some(t as usize),
+            _ => None,
+        }
+    }
+
     /// The tile that sees `cell`, `None` when no tile does.
     pub fn tile_of(&self, cell: Cell) -> Option<usize> {
         self.geometry
@@ -169,6 +264,67 @@ impl TileFootprints {
 mod tests {
     use super::*;
     use crate::camera::PinholeIntrinsics;
+
+    #[test]
+    fn body_height_adds_the_tile_above_and_keeps_the_ground_footprints() {
+        let g = GridGeometry::centered(200, 200, 0.05).unwrap();
+        let cam = Camera::default();
+        let ground = TileFootprints::compute(&cam, TileGrid::QUADRANTS, &g).unwrap();
+        let body = TileFootprints::compute_with_body(&cam, TileGrid::QUADRANTS, &g, 0.3).unwrap();
+        assert_eq!(ground.body_height(), 0.0);
+        assert_eq!(body.body_height(), 0.3);
+        let h = cam.homography();
+        let eye = cam.pose().translation.vector;
+        let mut n_above = 0;
+        for i in 0..g.len() {
+            assert_eq!(ground.tile_of_index(i), body.tile_of_index(i));
+            assert_eq!(ground.tile_above_index(i), None);
+            let Some(t) = body.tile_above_index(i) else {
+                continue;
+            };
+            n_above += 1;
+            assert_ne!(Some(t), body.tile_of_index(i));
+            // The point 0.3 m above the cell shows in the tile above: a top tile (Q1 or Q2)
+            // over a bottom one on the same side, or any tile over a foot below the image.
+            let c = g.cell_center(g.cell(i).unwrap()).unwrap();
+            if let Some(own) = body.tile_of_index(i) {
+                assert_eq!(own, t + 2, "cell {c:?}");
+            }
+            let k = eye.z / (eye.z - 0.3);
+            let top = Point2::new(eye.x + (c.x - eye.x) * k, eye.y + (c.y - eye.y) * k);
+            let (_, v) = h.ground_to_pixel(top).unwrap();
+            assert!(v < 480.0, "cell {c:?} shows at row {v}");
+            if body.tile_of_index(i).is_some() {
+                assert!(v < 240.0, "cell {c:?} shows at row {v}");
+            }
+            assert!(body.above_indices(t).contains(&(i as u32)));
+        }
+        // A band of the bottom tiles nearest the top ones, 1.0 to 1.9 m ahead (measured: about
+        // 700 cells of 5 cm).
+        assert!(n_above > 300, "{n_above} cells seen above");
+        for t in 0..4 {
+            assert!(ground.above_indices(t).is_empty());
+        }
+    }
+
+    #[test]
+    fn body_height_must_lie_below_the_camera() {
+        let g = GridGeometry::centered(20, 20, 0.1).unwrap();
+        for bad in [-0.1, 0.6, 1.0, f64::NAN, f64::INFINITY] {
+            let r =
+                TileFootprints::compute_with_body(&Camera::default(), TileGrid::QUADRANTS, &g, bad);
+            assert!(
+                matches!(
+                    r,
+                    Err(CostmapError::InvalidConfig {
+                        field: "body_height",
+                        ..
+                    })
+                ),
+                "{bad}: {r:?}"
+            );
+        }
+    }
 
     #[test]
     fn camera_looking_at_the_sky_sees_nothing() {

@@ -5,7 +5,10 @@
 //! obstacle cells; `clear()` of each tile's class, confidence and height, divided by the global
 //! maximum `clear_max` (so costs keep their order across frames); cells that no tile sees take
 //! the class the [class memory](crate::ClassMemory) remembers for them, and cells never
-//! classified keep `C_low`. Unsafe spots, kept in odom by the recovery behaviour, are drawn as
+//! classified keep `C_low`. Footprints computed with a body height
+//! ([`TileFootprints::compute_with_body`]) give some cells a second tile, the one that shows
+//! their obstacle's body: such a cell takes the costlier of the two tiles' `clear()` factors,
+//! counts towards both tiles' heights, and the memory keeps the costlier verdict. Unsafe spots, kept in odom by the recovery behaviour, are drawn as
 //! `INFINITY` after transforming them into the egocentric frame.
 
 use vern_core::{Grid, Odom, Point2, Pose2, TileClassification, TileRegion};
@@ -84,6 +87,10 @@ pub struct CostmapStats {
     pub unsafe_cells: usize,
 }
 
+/// Cell centres a tile sees only at the body height, with the tile (if any) that sees their
+/// ground point.
+type AboveGroup = (Option<usize>, Vec<[f64; 2]>);
+
 /// Builds the vegetation-aware cost map frame by frame, reusing its buffers.
 #[derive(Clone, Debug)]
 pub struct VegetationCostmap {
@@ -91,6 +98,9 @@ pub struct VegetationCostmap {
     footprints: TileFootprints,
     /// Cell centres (egocentric, m) of each footprint's cells, in the order of its indices.
     centres: Vec<Vec<[f64; 2]>>,
+    /// Per tile, the cell centres it sees only at the body height, grouped by the tile (if
+    /// any) that sees their ground point.
+    above: Vec<Vec<AboveGroup>>,
     memory: Option<ClassMemory>,
     crit: Grid<f32>,
     va: Grid<f32>,
@@ -154,6 +164,25 @@ impl VegetationCostmap {
                     .collect()
             })
             .collect();
+        let above = (0..n_tiles)
+            .map(|t| {
+                let mut groups: Vec<AboveGroup> = Vec::new();
+                for &i in footprints.above_indices(t) {
+                    let own = footprints.tile_of_index(i as usize);
+                    let Some(p) = geometry
+                        .cell(i as usize)
+                        .and_then(|c| geometry.cell_center(c))
+                    else {
+                        continue;
+                    };
+                    match groups.iter_mut().find(|(o, _)| *o == own) {
+                        Some((_, g)) => g.push([p.x, p.y]),
+                        None => groups.push((own, vec![[p.x, p.y]])),
+                    }
+                }
+                groups
+            })
+            .collect();
         let regions = (0..n_tiles)
             .map(|t| TileRegion {
                 tile: t,
@@ -166,6 +195,7 @@ impl VegetationCostmap {
         Ok(Self {
             config,
             centres,
+            above,
             memory,
             crit: Grid::new(geometry, 0.0),
             va: Grid::new(geometry, 0.0),
@@ -275,7 +305,11 @@ impl VegetationCostmap {
         collect_obstacles(low, &mut self.occupied);
         self.sums.fill((0.0, 0));
         for &i in &self.occupied {
-            if let Some(t) = self.footprints.tile_of_index(i as usize) {
+            let (own, above) = (
+                self.footprints.tile_of_index(i as usize),
+                self.footprints.tile_above_index(i as usize),
+            );
+            for t in own.into_iter().chain(above) {
                 let s = &mut self.sums[t];
                 s.0 += crit[i as usize] as f64;
                 s.1 += 1;
@@ -309,6 +343,18 @@ impl VegetationCostmap {
                 let h = quantise(self.heights[t], MEMORY_HEIGHT_MAX);
                 memory.record_many((px, py), (sin, cos), centres, c.class, kappa, h, seen);
             }
+            // Then what a tile sees above cells whose ground point a cheaper tile (or none)
+            // sees: the costlier verdict is the one remembered.
+            for (t, groups) in self.above.iter().enumerate() {
+                let c = tiles[t];
+                let kappa = quantise(c.kappa, 1.0);
+                let h = quantise(self.heights[t], MEMORY_HEIGHT_MAX);
+                for (own, centres) in groups {
+                    if own.is_none_or(|o| self.factors[t] > self.factors[o]) {
+                        memory.record_many((px, py), (sin, cos), centres, c.class, kappa, h, seen);
+                    }
+                }
+            }
         }
 
         // C_VA: C_low scaled by the tile's clear() factor, the remembered one, or kept.
@@ -321,11 +367,18 @@ impl VegetationCostmap {
         let use_height = self.config.use_height;
         for &i in &self.occupied {
             let i = i as usize;
-            let current = input.tiles.and(self.footprints.tile_of_index(i));
+            let current = input.tiles.and_then(|_| {
+                let own = self.footprints.tile_of_index(i).map(|t| self.factors[t]);
+                let above = self.footprints.tile_above_index(i).map(|t| self.factors[t]);
+                match (own, above) {
+                    (Some(a), Some(b)) => Some(a.max(b)),
+                    (a, b) => a.or(b),
+                }
+            });
             let factor = match current {
-                Some(t) => {
+                Some(f) => {
                     stats.classified_now += 1;
-                    self.factors[t]
+                    f
                 }
                 None => {
                     let remembered = self.memory.as_ref().and_then(|m| {

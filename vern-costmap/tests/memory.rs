@@ -158,3 +158,55 @@ fn memory_fades() {
         .unwrap();
     assert_eq!(v2, 100.0);
 }
+
+/// A trunk whose foot lies in a bottom tile and whose body fills the top one: the bottom tile
+/// calls it grass, the top one tree. With a body height the costlier verdict wins, this frame
+/// and, through the memory, the frames without a classification after it.
+#[test]
+fn a_trunk_judged_by_the_tile_that_shows_its_body_stays_lethal() {
+    let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slices = Slices::new(geometry);
+    // A trunk face 1.6 m ahead, a little to the left, returning from 0.1 to 0.7 m.
+    let cloud: Vec<[f32; 3]> = (0..12).map(|k| [1.6, 0.1, 0.1 + 0.05 * k as f32]).collect();
+    slicer.slice(&cloud, &mut slices).unwrap();
+    let grass = TileClassification::new(VegetationClass::SparseGrass, 0.1, 0.9).unwrap();
+    let tree = TileClassification::new(VegetationClass::Tree, 0.1, 0.9).unwrap();
+    // Q1 (top left) sees the trunk's body, Q3 (bottom left) its foot.
+    let tiles = [tree, grass, grass, grass];
+    let cost_at_trunk = |body: f64| {
+        let fp = TileFootprints::compute_with_body(
+            &Camera::default(),
+            TileGrid::QUADRANTS,
+            &geometry,
+            body,
+        )
+        .unwrap();
+        let mut costmap = VegetationCostmap::new(VegetationConfig::default(), fp).unwrap();
+        let lethal = costmap.lethal_threshold();
+        let mut costs = Vec::new();
+        for (k, tiles) in [Some(&tiles[..]), None, None].into_iter().enumerate() {
+            let va = costmap
+                .update(&FrameInput {
+                    slices: &slices,
+                    tiles,
+                    pose: Pose2::default(),
+                    time: 0.1 * k as f64,
+                    unsafe_spots: &[],
+                })
+                .unwrap();
+            costs.push(*va.value_at(P::new(1.6, 0.1)).unwrap());
+        }
+        (costs, lethal)
+    };
+    let (ground_only, lethal) = cost_at_trunk(0.0);
+    assert!(
+        ground_only.iter().all(|&c| c > 0.0 && c < lethal),
+        "judged by its foot's tile alone the trunk is grass: {ground_only:?}"
+    );
+    let (with_body, lethal) = cost_at_trunk(0.3);
+    assert!(
+        with_body.iter().all(|&c| c >= lethal),
+        "judged by its body's tile too, the trunk is lethal: {with_body:?} (lethal {lethal})"
+    );
+}
