@@ -36,6 +36,22 @@ impl Corridor {
         }
     }
 
+    /// The distance from the robot (the origin) to the centre of the nearest cell at or above
+    /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
+    pub(crate) fn start_clearance(costmap: &Grid<f32>, traversable_below: f32, up_to: f64) -> f64 {
+        let g = costmap.geometry();
+        let mut nearest = up_to.max(0.0);
+        for (i, &v) in costmap.data().iter().enumerate() {
+            if v < traversable_below {
+                continue;
+            }
+            if let Some(c) = g.cell(i).and_then(|c| g.cell_center(c)) {
+                nearest = nearest.min(c.x.hypot(c.y));
+            }
+        }
+        nearest
+    }
+
     /// `true` when every point of the segment from the robot (the origin) to `to` lies on the
     /// map on a cell that is not blocked. Sampled every half cell.
     pub(crate) fn clear_to(&self, to: Point2<Costmap>) -> bool {
@@ -79,5 +95,21 @@ mod tests {
         *map.get_mut(Cell::new(0, 0)).unwrap() = f32::NAN;
         corridor.build(&map, 46.0, 0.0);
         assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
+    }
+
+    #[test]
+    fn start_clearance_is_the_distance_to_the_nearest_blocked_cell() {
+        let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
+        assert_eq!(Corridor::start_clearance(&map, 46.0, 0.3), 0.3);
+        let c = map
+            .geometry()
+            .cell_of(nalgebra::Point2::new(0.0, 0.26))
+            .unwrap();
+        *map.get_mut(c).unwrap() = f32::INFINITY;
+        let d = Corridor::start_clearance(&map, 46.0, 0.3);
+        // The cell's centre, 0.275 m to the left of the origin (cells of 5 cm on a grid
+        // centred on a corner).
+        assert!((d - 0.025f64.hypot(0.275)).abs() < 1e-9, "{d}");
+        assert_eq!(Corridor::start_clearance(&map, 46.0, 0.1), 0.1);
     }
 }

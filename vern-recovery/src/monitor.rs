@@ -5,7 +5,9 @@
 //!   robot's net displacement over `freeze_window` stays below `min_progress` (stuck or
 //!   oscillating; the paper counts 5 s).
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
-//!   than `trap_motion` and turns less than `trap_rotation`.
+//!   than `trap_motion` and turns less than `trap_rotation`; when every command asked to walk
+//!   (fast enough to cover twice `trap_motion` over the window), turning does not count as
+//!   moving.
 //! - Collision: reported by the robot or the simulator.
 //!
 //! Observations with a NaN or infinite value, or going back in time, are skipped and counted;
@@ -30,7 +32,9 @@ pub struct MonitorConfig {
     pub trap_window: f64,
     /// Motion below which the robot has not moved over `trap_window`, m (default: `0.03`).
     pub trap_motion: f64,
-    /// Rotation below which the robot has not turned over `trap_window`, rad (default: `0.03`).
+    /// Rotation below which the robot has not turned over `trap_window`, rad (default: `0.03`);
+    /// not tested when every command of the window asked to walk, since a robot whose legs
+    /// are held can still turn its body.
     pub trap_rotation: f64,
     /// A command component above this is non-zero, m/s or rad/s (default: `0.05`).
     pub command_eps: f64,
@@ -94,6 +98,9 @@ struct Sample {
     time: f64,
     pose: Pose2<Odom>,
     moving_command: bool,
+    /// The command asks to walk: over `trap_window` it would move at least twice
+    /// `trap_motion`.
+    walking_command: bool,
 }
 
 /// Detects freezing, entrapment and collision from the history of observations.
@@ -195,6 +202,7 @@ impl ProgressMonitor {
             time: obs.time,
             pose: obs.pose,
             moving_command: c.vx.abs() > eps || c.vy.abs() > eps || c.wz.abs() > eps,
+            walking_command: c.vx.hypot(c.vy) * self.cfg.trap_window > 2.0 * self.cfg.trap_motion,
         });
         // Keep one observation at or before the longest window's start, and no more than the
         // capacity.
@@ -243,10 +251,14 @@ impl ProgressMonitor {
             return false;
         };
         let origin = self.history[start].pose;
-        self.history.range(start..).all(|s| {
+        let window = || self.history.range(start..);
+        // A robot told to walk that only turns on the spot is caught too (legs held in grass
+        // can still turn the body); the rotation test is for commands that only turn.
+        let walking = window().all(|s| s.walking_command);
+        window().all(|s| {
             s.moving_command
                 && s.pose.position().distance(origin.position()) < self.cfg.trap_motion
-                && wrap_angle(s.pose.yaw - origin.yaw).abs() < self.cfg.trap_rotation
+                && (walking || wrap_angle(s.pose.yaw - origin.yaw).abs() < self.cfg.trap_rotation)
         })
     }
 

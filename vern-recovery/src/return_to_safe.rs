@@ -21,7 +21,9 @@ pub struct ReturnConfig {
     pub tolerance: f64,
     /// Time allowed per candidate before the next one is tried, s (default: `10.0`).
     pub timeout: f64,
-    /// Half-width of the corridor that must be free or pliable, m (default: `0.3`).
+    /// Half-width of the corridor that must be free or pliable, m (default: `0.3`). A robot
+    /// that already stands nearer a lethal cell gets, for that choice, a corridor as wide as
+    /// its own clearance less a cell, so that it can leave the way it is facing.
     pub clearance: f64,
     /// Safe points nearer than this to the robot are not candidates (it is there already), m
     /// (default: `0.3`).
@@ -149,8 +151,19 @@ impl ReturnToSafe {
         if self.order.is_empty() {
             return None;
         }
+        // A robot already nearer a lethal cell than the clearance (it slid there, or a trunk
+        // turned up beside it) would find every corridor blocked at its own feet: for this
+        // request the clearance is what the start keeps, less a cell (the segment is tested
+        // cell by cell, and the robot's cell centre may lie nearer than the robot).
+        let start =
+            Corridor::start_clearance(req.costmap, req.traversable_below, self.cfg.clearance);
+        let clearance = if start < self.cfg.clearance {
+            (start - req.costmap.resolution()).max(0.0)
+        } else {
+            self.cfg.clearance
+        };
         self.corridor
-            .build(req.costmap, req.traversable_below, self.cfg.clearance);
+            .build(req.costmap, req.traversable_below, clearance);
         let to_c = req.pose.frame_to_costmap();
         self.order.iter().find_map(|&(_, i)| {
             let p = memory.safe_point(i)?;

@@ -172,3 +172,29 @@ fn vern_core_rng(seed: u64) -> impl FnMut() -> f64 {
         (s >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+#[test]
+fn a_robot_told_to_walk_that_only_turns_is_entrapped() {
+    // Told to walk at 1 m/s while turning; its position stays put and its heading turns
+    // 0.012 rad a cycle, far more than `trap_rotation` over the window.
+    let mut m = monitor();
+    let mut hit = None;
+    for k in 0..40 {
+        let p = Pose2::new(1.0, 1.0, 0.012 * k as f64);
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(1.0, 0.12))) {
+            hit.get_or_insert((k, ph));
+        }
+    }
+    let (k, ph) = hit.unwrap();
+    assert_eq!(ph, Phenomenon::Entrapment);
+    assert!((14..=16).contains(&k), "{k}");
+    // Turning on the spot as told is not entrapment.
+    let mut m = monitor();
+    for k in 0..40 {
+        let p = Pose2::new(1.0, 1.0, 0.03 * k as f64);
+        assert_eq!(
+            m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(0.0, 0.3))),
+            None
+        );
+    }
+}

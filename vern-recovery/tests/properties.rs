@@ -41,7 +41,8 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
 
     /// The chosen recovery point's segment never passes a non-pliable or lethal cell closer than
-    /// the corridor allows (less a cell, for sampling and cell centres); its command stays
+    /// the corridor allows (less a cell, for sampling and cell centres; a robot already nearer
+    /// than the corridor's half-width gets what it keeps, less a cell); its command stays
     /// within limits and never turns.
     #[test]
     fn chosen_segment_is_traversable_and_commands_in_limits(
@@ -64,7 +65,11 @@ proptest! {
         let mut back = ReturnToSafe::new(cfg).unwrap();
         if let Some(p) = back.choose(&req, &memory) {
             let to = pose.frame_to_costmap().apply(p);
-            prop_assert!(segment_clearance(&map, to) > cfg.clearance - 0.1, "{p:?}");
+            // A robot nearer a lethal cell than the clearance gets its own clearance less a
+            // cell for this choice.
+            let start = segment_clearance(&map, Point2::new(0.0, 0.0));
+            let clearance = if start < cfg.clearance { (start - 0.1).max(0.0) } else { cfg.clearance };
+            prop_assert!(segment_clearance(&map, to) > clearance - 0.1, "{p:?}");
             // The nearest to the goal among the points whose segments are clear by a margin.
             let d = p.distance(req.goal);
             for q in memory.safe_points() {

@@ -320,3 +320,30 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-3.0, 0.0)));
 }
+
+#[test]
+fn a_robot_standing_beside_a_trunk_can_still_return() {
+    // Grass all over, a trunk whose edge is 0.27 m to the robot's left: nearer than the
+    // corridor's 0.3 m half-width, so every corridor would be blocked at the robot's feet.
+    let mut map = Grid::new(GridGeometry::centered(200, 200, 0.05).unwrap(), 10.0f32);
+    map.for_each_in_disc(nalgebra::Point2::new(0.0, 0.47), 0.2, |_, v| *v = 100.0);
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for x in [-3.0, -2.0, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    let req = RecoveryRequest {
+        time: 0.0,
+        pose: Pose2::default(),
+        goal: Point2::new(5.0, 0.0),
+        costmap: &map,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Freezing,
+    };
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
+    // A safe point beyond the trunk stays out of reach: the narrower corridor still may not
+    // cross it.
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    memory.observe_safe(Pose2::new(0.0, 1.5, 0.0));
+    assert_eq!(back.choose(&req, &memory), None);
+}
