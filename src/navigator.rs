@@ -638,8 +638,12 @@ impl Navigator {
                 .is_none_or(|(_, t)| frame.time - t >= self.config.guide_period);
             if due {
                 let to_odom = frame.pose.costmap_to_frame();
+                // The previous path, in this cycle's frame, for the guide's hysteresis.
+                self.path_ego.clear();
+                self.path_ego
+                    .extend(self.path_odom.iter().map(|&p| to_c.apply(p)));
                 self.carrot = guide
-                    .plan(costmap, to_c.apply(goal))
+                    .plan_from(costmap, to_c.apply(goal), &self.path_ego)
                     .map(|c| (to_odom.apply(c), frame.time));
                 // The path as far as the carrot, kept in odom until the next plan.
                 self.path_odom.clear();

@@ -45,7 +45,9 @@ pub enum Footprint {
         radius: f64,
     },
     /// A rectangle centred on the robot, `length` along x and `width` along y, m. It is checked
-    /// as the smallest row of equal circles along its axis that covers it (conservative).
+    /// as the smallest row of equal circles along its axis that covers it and bulges beyond
+    /// its sides by at most a tenth of its half width (conservative: 5 circles of 0.273 m for
+    /// Spot's 1.1 x 0.5 m).
     Rect {
         /// Length along x, m.
         length: f64,
@@ -70,15 +72,19 @@ impl Footprint {
     /// # Examples
     /// ```
     /// let c = vern_planner::Footprint::rect(1.0, 0.5).circles();
-    /// assert_eq!(c.len(), 2);
-    /// // Every corner of the rectangle lies in a circle.
+    /// assert_eq!(c.len(), 5);
+    /// // Every corner of the rectangle lies in a circle, and no circle bulges more than a
+    /// // tenth of the half width beyond the sides.
     /// assert!(c.iter().any(|(x, r)| (0.5 - x).hypot(0.25) <= r + 1e-12));
+    /// assert!(c.iter().all(|&(_, r)| r <= 0.25 * 1.1));
     /// ```
     pub fn circles(&self) -> Vec<(f64, f64)> {
         match *self {
             Footprint::Circle { radius } => vec![(0.0, radius)],
             Footprint::Rect { length, width } => {
-                let n = (length / width).ceil().max(1.0) as usize;
+                // Circles bulge beyond the sides by at most a tenth of the half width.
+                let seg_max = width * (1.1f64 * 1.1 - 1.0).sqrt();
+                let n = (length / seg_max).ceil().max(1.0) as usize;
                 let seg = length / n as f64;
                 let r = (seg / 2.0).hypot(width / 2.0);
                 (0..n)

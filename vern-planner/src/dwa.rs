@@ -26,6 +26,12 @@ const N_CRITICS: usize = 5;
 /// the start is already inside the safety margin (it must still end no nearer than it began).
 const PASS_SLACK: f64 = 0.02;
 
+/// How far the footprint's circles may shrink for a start pose that touches a lethal cell
+/// with them, m. The circles of a rectangle bulge beyond its sides, so a robot can stand with
+/// its circles on a trunk that its body does not touch; it may then leave by rollouts that
+/// end no deeper in and never come more than `PASS_SLACK` deeper on their way.
+const MAX_SHRINK: f64 = 0.1;
+
 fn critic_index(c: Critic) -> usize {
     match c {
         Critic::Heading => 0,
@@ -181,7 +187,7 @@ impl DwaPlanner {
         self.raw.clear();
         self.candidates.clear();
         let (mut lethal, mut braking) = (0, 0);
-        let start_d2 = footprint_clear(
+        let mut start_d2 = footprint_clear(
             &self.circles,
             0.0,
             &self.field,
@@ -192,7 +198,9 @@ impl DwaPlanner {
         // cell appeared beside it) would have every sample condemned, staying still included,
         // and could never leave. For that cycle the margin is what the start keeps (`gap`) less
         // `PASS_SLACK`, and a rollout must end at least `gap` from lethal cells: it may pass
-        // along an obstacle's edge, coming a little nearer for a moment, but not creep in.
+        // along an obstacle's edge, coming a little nearer for a moment, but not creep in. A
+        // start whose circles already touch is treated alike with a negative gap (the circles
+        // shrunk, by at most `MAX_SHRINK`).
         let (margin, gap) = match start_d2 {
             Some(_) => {
                 let gap = start_gap(
@@ -204,10 +212,23 @@ impl DwaPlanner {
                 if gap >= self.cfg.safety_margin {
                     (self.cfg.safety_margin, None)
                 } else {
-                    ((gap - PASS_SLACK).max(0.0), Some(gap))
+                    (
+                        (gap - PASS_SLACK).max(-smallest_radius(&self.circles)),
+                        Some(gap),
+                    )
                 }
             }
-            None => (0.0, None),
+            None => match start_overlap(&self.circles, &self.field, req.costmap) {
+                // The start touches with its circles but clears them shrunk by `-gap`.
+                Some((gap, d2)) => {
+                    start_d2 = Some(d2);
+                    (
+                        (gap - PASS_SLACK).max(-smallest_radius(&self.circles)),
+                        Some(gap),
+                    )
+                }
+                None => (0.0, None),
+            },
         };
         self.probe.set_margin(&self.circles, margin);
         if self.enabled[4] {
@@ -374,7 +395,19 @@ fn start_gap(
     if footprint_clear(circles, margin, field, costmap, start).is_some() {
         return margin;
     }
-    let (mut lo, mut hi) = (0.0, margin);
+    largest_clear_margin(circles, field, costmap, 0.0, margin)
+}
+
+/// Bisects to 1 mm the largest margin in `[lo, hi]` with which the footprint at the start pose
+/// clears every lethal cell, given that it does with `lo`.
+fn largest_clear_margin(
+    circles: &[(f64, f64)],
+    field: &ObstacleField,
+    costmap: &Grid<f32>,
+    mut lo: f64,
+    mut hi: f64,
+) -> f64 {
+    let start = Pose2::default();
     while hi - lo > 1e-3 {
         let mid = 0.5 * (lo + hi);
         if footprint_clear(circles, mid, field, costmap, start).is_some() {
@@ -384,6 +417,31 @@ fn start_gap(
         }
     }
     lo
+}
+
+/// The radius of the footprint's smallest circle, m.
+fn smallest_radius(circles: &[(f64, f64)]) -> f64 {
+    circles
+        .iter()
+        .map(|&(_, r)| r)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// For a start pose whose circles touch a lethal cell: the negative margin, down to
+/// `-MAX_SHRINK` (and never below a circle's radius), by which they clear it (to 1 mm), and
+/// the squared distance from the centre to the nearest lethal cell; `None` when even that
+/// shrink touches, or the start is off the map.
+fn start_overlap(
+    circles: &[(f64, f64)],
+    field: &ObstacleField,
+    costmap: &Grid<f32>,
+) -> Option<(f64, f32)> {
+    let start = Pose2::default();
+    let smallest = smallest_radius(circles);
+    let deepest = -MAX_SHRINK.min(smallest - PASS_SLACK).max(0.0);
+    footprint_clear(circles, deepest, field, costmap, start)?;
+    let gap = largest_clear_margin(circles, field, costmap, deepest, 0.0);
+    footprint_clear(circles, gap, field, costmap, start).map(|d2| (gap, d2))
 }
 
 /// Per-cycle scratch of the rollout checks: query points and their distances.

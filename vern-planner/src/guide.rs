@@ -39,7 +39,16 @@ pub struct GuideConfig {
     pub cost_weight: f64,
     /// Distance along the path to the carrot, m (default: `3.0`).
     pub lookahead: f64,
+    /// Cells within `HYSTERESIS_RADIUS` (0.25 m) of the previous path handed to
+    /// [`GuidePath::plan_from`] cost this fraction less, in `[0, 1)` (default: `0.2`). Of two
+    /// near-equal ways round an obstacle the robot keeps the one it took: without it, the path
+    /// round an unsafe spot straight ahead flipped sides with every replanning and the robot
+    /// turned to and fro in front of it.
+    pub hysteresis: f64,
 }
+
+/// How near the previous path a cell gets [`GuideConfig::hysteresis`]'s discount, m.
+pub const HYSTERESIS_RADIUS: f64 = 0.25;
 
 impl Default for GuideConfig {
     fn default() -> Self {
@@ -50,6 +59,7 @@ impl Default for GuideConfig {
             inflation_penalty: 8.0,
             cost_weight: 0.05,
             lookahead: 3.0,
+            hysteresis: 0.2,
         }
     }
 }
@@ -58,8 +68,8 @@ impl GuideConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`PlannerError::InvalidConfig`] for a NaN or negative value, or a lookahead that is not
-    /// positive.
+    /// [`PlannerError::InvalidConfig`] for a NaN or negative value, a lookahead that is not
+    /// positive, or a hysteresis outside `[0, 1)`.
     pub fn validate(&self) -> Result<()> {
         if self.lethal_threshold.is_nan() {
             return Err(PlannerError::InvalidConfig {
@@ -73,6 +83,13 @@ impl GuideConfig {
         require_non_negative("inflation_penalty", self.inflation_penalty)?;
         require_non_negative("cost_weight", self.cost_weight)?;
         require_positive("lookahead", self.lookahead)?;
+        if !(0.0..1.0).contains(&self.hysteresis) {
+            return Err(PlannerError::InvalidConfig {
+                field: "hysteresis",
+                value: self.hysteresis,
+                reason: "must lie in [0, 1)",
+            });
+        }
         Ok(())
     }
 }
@@ -127,6 +144,7 @@ pub struct GuidePath {
     config: GuideConfig,
     closed: Vec<bool>,
     inflated: Vec<bool>,
+    near_previous: Vec<bool>,
     dist: Vec<f64>,
     prev: Vec<u32>,
     heap: BinaryHeap<Open>,
@@ -146,6 +164,7 @@ impl GuidePath {
             config,
             closed: Vec::new(),
             inflated: Vec::new(),
+            near_previous: Vec::new(),
             dist: Vec::new(),
             prev: Vec::new(),
             heap: BinaryHeap::new(),
@@ -169,6 +188,33 @@ impl GuidePath {
     /// Plans from the grid's centre (the robot) towards `goal` and returns the carrot, or
     /// `None` when the goal is not finite or the robot's cell is off the grid.
     pub fn plan(&mut self, costmap: &Grid<f32>, goal: Point2<Costmap>) -> Option<Point2<Costmap>> {
+        self.plan_from(costmap, goal, &[])
+    }
+
+    /// As [`GuidePath::plan`], with the previous path (egocentric in the current frame) to keep
+    /// to: cells near it cost [`GuideConfig::hysteresis`] less.
+    ///
+    /// # Examples
+    /// A post straight ahead; the previous path passed it on the right, so the new one does too.
+    /// ```
+    /// use vern_core::*;
+    /// use vern_planner::{GuideConfig, GuidePath};
+    /// let mut c = Grid::new(GridGeometry::centered(160, 160, 0.05)?, 0.0f32);
+    /// c.for_each_in_disc(nalgebra::Point2::new(1.5, 0.0), 0.3, |_, v| *v = f32::INFINITY);
+    /// let previous: Vec<Point2<Costmap>> =
+    ///     (0..=30).map(|k| Point2::new(k as f64 * 0.1, -0.8 * (k as f64 * 0.1047).sin())).collect();
+    /// let mut guide = GuidePath::new(GuideConfig::default())?;
+    /// let carrot = guide.plan_from(&c, Point2::new(3.5, 0.0), &previous).ok_or("no carrot")?;
+    /// assert!(guide.path().iter().any(|p| (p.x - 1.5).abs() < 0.05 && p.y < -0.3));
+    /// # let _ = carrot;
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn plan_from(
+        &mut self,
+        costmap: &Grid<f32>,
+        goal: Point2<Costmap>,
+        previous: &[Point2<Costmap>],
+    ) -> Option<Point2<Costmap>> {
         self.path.clear();
         if !goal.is_finite() {
             return None;
@@ -224,6 +270,34 @@ impl GuidePath {
             }
         }
 
+        // The previous path's neighbourhood, discounted.
+        self.near_previous.clear();
+        self.near_previous.resize(n, false);
+        let keep = 1.0 - self.config.hysteresis;
+        if keep < 1.0 {
+            let r = (HYSTERESIS_RADIUS / res).ceil() as i64;
+            let r2 = (HYSTERESIS_RADIUS / res).powi(2);
+            for p in previous {
+                let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) else {
+                    continue;
+                };
+                let (cx, cy) = ((i % w) as i64, (i / w) as i64);
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        let (x, y) = (cx + dx, cy + dy);
+                        if (dx * dx + dy * dy) as f64 <= r2
+                            && x >= 0
+                            && y >= 0
+                            && x < w as i64
+                            && y < h as i64
+                        {
+                            self.near_previous[y as usize * w + x as usize] = true;
+                        }
+                    }
+                }
+            }
+        }
+
         // Dijkstra from the robot's cell.
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
@@ -272,6 +346,9 @@ impl GuidePath {
                 }
                 if self.inflated[j] {
                     step += len * res * pen;
+                }
+                if self.near_previous[j] {
+                    step *= keep;
                 }
                 let next = cost + step;
                 if next < self.dist[j] {
@@ -379,5 +456,69 @@ mod tests {
             ..GuideConfig::default()
         };
         assert!(GuidePath::new(bad).is_err());
+        for h in [-0.1, 1.0, f64::NAN] {
+            let bad = GuideConfig {
+                hysteresis: h,
+                ..GuideConfig::default()
+            };
+            assert!(GuidePath::new(bad).is_err(), "{h}");
+        }
+    }
+
+    #[test]
+    fn the_path_keeps_to_the_side_of_the_previous_one() {
+        // A closed disc straight ahead: either side is as short. The path passes on the side
+        // the previous path took, and so does a path whose previous one was a little off
+        // (the robot has moved).
+        let mut c = Grid::new(GridGeometry::centered(160, 160, 0.05).unwrap(), 0.0f32);
+        c.for_each_in_disc(nalgebra::Point2::new(1.5, 0.0), 0.3, |_, v| {
+            *v = f32::INFINITY
+        });
+        let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
+        let side_at_post = |guide: &GuidePath| {
+            let p = guide
+                .path()
+                .iter()
+                .min_by(|a, b| (a.x - 1.5).abs().total_cmp(&(b.x - 1.5).abs()))
+                .copied()
+                .unwrap();
+            p.y.signum()
+        };
+        for side in [1.0, -1.0] {
+            for shift in [0.0, 0.1] {
+                let previous: Vec<Point2<Costmap>> = (0..=30)
+                    .map(|k| {
+                        let x = k as f64 * 0.1;
+                        Point2::new(
+                            x,
+                            shift + side * 0.8 * (x * core::f64::consts::PI / 3.0).sin(),
+                        )
+                    })
+                    .collect();
+                guide
+                    .plan_from(&c, Point2::new(3.5, 0.0), &previous)
+                    .unwrap();
+                assert_eq!(side_at_post(&guide), side, "side {side}, shift {shift}");
+            }
+        }
+        // With no hysteresis the previous path makes no difference.
+        let mut plain = GuidePath::new(GuideConfig {
+            hysteresis: 0.0,
+            ..GuideConfig::default()
+        })
+        .unwrap();
+        plain.plan(&c, Point2::new(3.5, 0.0)).unwrap();
+        let free_side = side_at_post(&plain);
+        let other: Vec<Point2<Costmap>> = (0..=30)
+            .map(|k| {
+                let x = k as f64 * 0.1;
+                Point2::new(
+                    x,
+                    -free_side * 0.8 * (x * core::f64::consts::PI / 3.0).sin(),
+                )
+            })
+            .collect();
+        plain.plan_from(&c, Point2::new(3.5, 0.0), &other).unwrap();
+        assert_eq!(side_at_post(&plain), free_side);
     }
 }

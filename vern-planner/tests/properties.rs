@@ -64,16 +64,37 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
     true
 }
 
+/// How far the planner shrinks the footprint's circles for a start pose that touches with
+/// them: 10 cm, and never below a circle's radius less the 2 cm slack.
+fn deepest_shrink(cfg: &DwaConfig) -> f64 {
+    let smallest = cfg
+        .footprint
+        .circles()
+        .iter()
+        .map(|&(_, r)| r)
+        .fold(f64::INFINITY, f64::min);
+    -(0.1f64.min(smallest - 0.02).max(0.0))
+}
+
 /// The safety margin the planner works with, and the gap a rollout must keep at its end: the
 /// configured margin and none, or, for a start pose inside the margin, the largest margin that
 /// start pose keeps (bisected with the brute force check, to 1 mm) less the planner's 2 cm
-/// slack, and that largest margin.
+/// slack (so possibly negative: the circles shrunk), and that largest margin; for a start whose
+/// circles touch, the same with a negative
+/// margin down to [`deepest_shrink`]. `None` gap with a zero margin: the start touches even
+/// with its circles shrunk (every sample is condemned).
 fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
     let start = Pose2::default();
     if clear_brute_force(cfg, map, start, cfg.safety_margin) {
         return (cfg.safety_margin, None);
     }
-    let (mut lo, mut hi) = (0.0, cfg.safety_margin);
+    let (mut lo, mut hi) = if clear_brute_force(cfg, map, start, 0.0) {
+        (0.0, cfg.safety_margin)
+    } else if clear_brute_force(cfg, map, start, deepest_shrink(cfg)) {
+        (deepest_shrink(cfg), 0.0)
+    } else {
+        return (0.0, None);
+    };
     while hi - lo > 1e-3 {
         let mid = 0.5 * (lo + hi);
         if clear_brute_force(cfg, map, start, mid) {
@@ -82,7 +103,7 @@ fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
             hi = mid;
         }
     }
-    ((lo - 0.02).max(0.0), Some(lo))
+    (lo - 0.02, Some(lo))
 }
 
 proptest! {
@@ -122,7 +143,7 @@ proptest! {
                 }
                 if let (Some(gap), Some(end)) = (gap, a.rollout().last()) {
                     // As far from lethal cells at its end as the start (less the bisection's 1 mm).
-                    prop_assert!(clear_brute_force(&cfg, &map, *end, (gap - 1e-3).max(0.0)), "{:?}", end);
+                    prop_assert!(clear_brute_force(&cfg, &map, *end, gap - 1e-3), "{:?}", end);
                 }
                 prop_assert!(stats.admissible > 0);
             }
@@ -152,8 +173,11 @@ proptest! {
         // Clear by a margin of 2 mm more than the planner needs, or touching by 2 mm less: the
         // cases the planner's f32 distances cannot get wrong.
         let tol = 2e-3;
-        let start_clear = clear_brute_force(&cfg, &map, Pose2::default(), tol);
-        let start_touching = !clear_brute_force(&cfg, &map, Pose2::default(), -tol);
+        // A start touching with its circles may still leave, by rollouts that go no deeper in;
+        // one touching with them shrunk as far as the planner shrinks them may not.
+        let deepest = deepest_shrink(&cfg);
+        let start_clear = clear_brute_force(&cfg, &map, Pose2::default(), deepest + tol);
+        let start_touching = !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol);
         let mut rolled = |s: &Twist2| {
             roll_out(*s, cfg.dt, &mut states);
             states.clone()
@@ -163,7 +187,7 @@ proptest! {
         // must then keep at their end (both bisect to 1 mm).
         let (margin, gap) = start_margin(&cfg, &map);
         let end_ok = |r: &Vec<Pose2<Costmap>>, t: f64| match (gap, r.last()) {
-            (Some(g), Some(end)) => clear_brute_force(&cfg, &map, *end, (g + t).max(0.0)),
+            (Some(g), Some(end)) => clear_brute_force(&cfg, &map, *end, g + t),
             _ => true,
         };
         let any_clear = start_clear

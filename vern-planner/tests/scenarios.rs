@@ -200,33 +200,63 @@ fn dense_grass_is_crossed_slower_where_kappa_is_low() {
     assert!(unsure <= 0.4 + 1e-6 && unsure > 0.3, "{unsure}");
 }
 
-#[test]
-fn a_robot_inside_its_safety_margin_is_not_frozen_and_never_touches() {
-    // A wall whose cell centres lie 0.325 m to the right of a Spot-sized robot: clear of its
-    // footprint circles (0.31 m), inside them grown by the 0.05 m margin; a post just ahead of
-    // the robot's middle on that side, whose distance shrinks for the first centimetres of any
-    // forward motion.
-    let cfg = DwaConfig::spot();
-    let radius = cfg.footprint.circles()[0].1;
-    let mut points: Vec<(f64, f64)> = (0..=80).map(|k| (-2.0 + k as f64 * 0.05, -0.325)).collect();
-    points.push((0.03, -0.32));
-    let mut planner = DwaPlanner::new(cfg).unwrap();
-    let mut costmap = grid(200, 0.05, 0.0);
+/// Drives a Spot-sized robot from the origin towards (1.5, 0) beside the wall `points` on
+/// `costmap` for `cycles` cycles: it must never freeze nor come nearer the wall's cells than
+/// `nearest`; returns where it ended.
+fn walk_beside_wall(
+    costmap: &mut Grid<f32>,
+    points: &[(f64, f64)],
+    cycles: usize,
+    nearest: f64,
+) -> Pose2<Odom> {
+    let mut planner = DwaPlanner::new(DwaConfig::spot()).unwrap();
     let goal: Point2<Odom> = Point2::new(1.5, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.0, 0.0), Twist2::ZERO);
-    for _ in 0..30 {
-        let plan = plan_among(&mut planner, &mut costmap, &points, pose, vel, goal);
+    for _ in 0..cycles {
+        let plan = plan_among(&mut planner, costmap, points, pose, vel, goal);
         let Plan::Move(cmd) = plan else {
             panic!("frozen at {pose:?}: {:?}", planner.stats());
         };
         vel = cmd.twist;
         pose = pose.moved_by(vel, 0.1);
         assert!(
-            min_clearance(pose, &points) > radius - 0.03,
-            "touched the wall: {pose:?}"
+            min_clearance(pose, points) > nearest,
+            "came too near the wall: {pose:?}"
         );
     }
+    pose
+}
+
+#[test]
+fn a_robot_inside_its_safety_margin_is_not_frozen_and_never_touches() {
+    // A wall whose cell centres lie 1.5 cm beyond a Spot-sized robot's footprint circles, on
+    // its right: clear of them, inside them grown by the 0.05 m margin; a post just ahead of
+    // the robot's middle on that side, whose distance shrinks for the first centimetres of any
+    // forward motion.
+    let radius = DwaConfig::spot().footprint.circles()[0].1;
+    let mut points: Vec<(f64, f64)> = (0..=80)
+        .map(|k| (-2.0 + k as f64 * 0.05, -(radius + 0.015)))
+        .collect();
+    points.push((0.03, -(radius + 0.01)));
+    let pose = walk_beside_wall(&mut grid(200, 0.05, 0.0), &points, 30, radius - 0.03);
     assert!(pose.x > 0.5, "made no headway along the wall: {pose:?}");
+}
+
+#[test]
+fn a_robot_whose_circles_touch_a_wall_its_body_clears_is_not_frozen() {
+    // Spot's 1.1 x 0.5 m body 1.25 cm from a wall on its right (cell centres at -0.2625 m on
+    // a 2.5 cm grid): its footprint circles (0.273 m), which bulge beyond the body's sides,
+    // overlap the wall by a centimetre. The robot must not freeze, and must never come more
+    // than the 2 cm slack deeper in.
+    let radius = DwaConfig::spot().footprint.circles()[0].1;
+    let wall = -0.2625;
+    assert!(
+        radius > -wall && -wall > 0.25,
+        "the wall is clear of the body only"
+    );
+    let points: Vec<(f64, f64)> = (0..=160).map(|k| (-2.0 + k as f64 * 0.025, wall)).collect();
+    let pose = walk_beside_wall(&mut grid(400, 0.025, 0.0), &points, 20, -wall - 0.025);
+    assert!(pose.x > 0.3, "made no headway along the wall: {pose:?}");
 }
 
 #[test]
