@@ -117,7 +117,9 @@ pub enum Critic {
     /// Fox's distance term as a cost: `1 / (smallest distance from a rollout state to a lethal
     /// cell)`, 1/m.
     Clearance,
-    /// `vel`: `v_max - v` (the planar speed for the holonomic form), m/s.
+    /// `vel`: `v_max - v`, `v` the forward speed in both forms, m/s. A holonomic robot earns
+    /// nothing for walking sideways: rewarded for its planar speed it crabbed at full sideways
+    /// speed wherever it went, into the ground its forward camera had not classified.
     Velocity,
     /// Progress along the request's guide path: the distance from the rollout's end to the
     /// nearest path point, minus how far along the path that point lies, m (lower is better;

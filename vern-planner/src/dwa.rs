@@ -593,10 +593,7 @@ fn evaluate(
     }
     let heading = wrap_angle((req.goal.y - end.y).atan2(req.goal.x - end.x) - end.yaw).abs();
     let clearance = 1.0 / (min_d2 as f64).sqrt().max(1e-3);
-    let vel = match cfg.form {
-        Form::Unicycle => cfg.v_max - twist.vx,
-        Form::Holonomic => cfg.v_max - speed,
-    };
+    let vel = cfg.v_max - twist.vx;
     let progress = if enabled[4] {
         path_progress(req.path, path_along, end)
     } else {
