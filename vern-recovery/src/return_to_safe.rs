@@ -4,7 +4,7 @@
 //! saturated, with no rotation (Spot recovers best without turning). Done within a tolerance; a
 //! candidate that takes longer than the timeout is dropped for the next one.
 
-use vern_core::{Odom, Point2, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2};
+use vern_core::{Costmap, Odom, Point2, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2};
 
 use crate::corridor::Corridor;
 use crate::error::{Result, non_negative, positive};
@@ -21,6 +21,14 @@ pub struct ReturnConfig {
     pub tolerance: f64,
     /// Time allowed per candidate before the next one is tried, s (default: `10.0`).
     pub timeout: f64,
+    /// A candidate the robot has not come `STALL_PROGRESS` (5 cm) nearer to within this many
+    /// seconds is stalled, s (default: `1.5`, the monitor's entrapment window): the robot
+    /// steps `SIDESTEP` (0.5 m) to the side of the way, without turning, where the corridor
+    /// test allows, and heads for the point again; stalled a second time, the point is given
+    /// up for the next, as on a timeout. Dense grass can catch the robot again on its way
+    /// back, the monitor does not watch a recovery, and pushing on for the whole timeout, or
+    /// on to the next point behind, held it for 10 s and more.
+    pub stall: f64,
     /// Half-width of the corridor that must be free or pliable, m (default: `0.3`). A robot
     /// that already stands nearer a lethal cell gets, for that choice, a corridor as wide as
     /// its own clearance less a cell, so that it can leave the way it is facing.
@@ -41,6 +49,7 @@ impl Default for ReturnConfig {
             v_max: 0.5,
             tolerance: 0.15,
             timeout: 10.0,
+            stall: 1.5,
             clearance: 0.3,
             min_distance: 0.3,
             unsafe_margin: 0.6,
@@ -59,6 +68,7 @@ impl ReturnConfig {
         positive("v_max", self.v_max)?;
         positive("tolerance", self.tolerance)?;
         positive("timeout", self.timeout)?;
+        positive("stall", self.stall)?;
         non_negative("clearance", self.clearance)?;
         non_negative("min_distance", self.min_distance)?;
         non_negative("unsafe_margin", self.unsafe_margin)?;
@@ -74,8 +84,21 @@ pub struct ReturnToSafe {
     corridor: Corridor,
     order: Vec<(f64, usize)>,
     target: Option<(Point2<Odom>, f64)>,
+    /// The nearest the robot came to the target so far, and when.
+    best: (f64, f64),
+    /// A sidestep under way: its point and when it began.
+    sidestep: Option<(Point2<Odom>, f64)>,
+    /// Whether the current target has had its sidestep.
+    sidestepped: bool,
     tried: Vec<Point2<Odom>>,
 }
+
+/// How much nearer the target counts as progress for [`ReturnConfig::stall`], m.
+pub const STALL_PROGRESS: f64 = 0.05;
+
+/// How far a stalled return steps aside before it heads for its point again, m (more than
+/// the simulator's 0.4 m release distance).
+pub const SIDESTEP: f64 = 0.5;
 
 impl ReturnToSafe {
     /// The behaviour with `cfg`.
@@ -94,6 +117,9 @@ impl ReturnToSafe {
             corridor: Corridor::default(),
             order: Vec::new(),
             target: None,
+            best: (f64::INFINITY, 0.0),
+            sidestep: None,
+            sidestepped: false,
             tried: Vec::new(),
         }
     }
@@ -151,10 +177,20 @@ impl ReturnToSafe {
         if self.order.is_empty() {
             return None;
         }
-        // A robot already nearer a lethal cell than the clearance (it slid there, or a trunk
-        // turned up beside it) would find every corridor blocked at its own feet: for this
-        // request the clearance is what the start keeps, less a cell (the segment is tested
-        // cell by cell, and the robot's cell centre may lie nearer than the robot).
+        self.build_corridor(req);
+        let to_c = req.pose.frame_to_costmap();
+        self.order.iter().find_map(|&(_, i)| {
+            let p = memory.safe_point(i)?;
+            self.corridor.clear_to(to_c.apply(p)).then_some(p)
+        })
+    }
+
+    /// Builds the corridor test for `req`. A robot already nearer a lethal cell than the
+    /// clearance (it slid there, or a trunk turned up beside it) would find every corridor
+    /// blocked at its own feet: for this request the clearance is what the start keeps, less a
+    /// cell (the segment is tested cell by cell, and the robot's cell centre may lie nearer
+    /// than the robot).
+    fn build_corridor(&mut self, req: &RecoveryRequest<'_>) {
         let start =
             Corridor::start_clearance(req.costmap, req.traversable_below, self.cfg.clearance);
         let clearance = if start < self.cfg.clearance {
@@ -164,9 +200,26 @@ impl ReturnToSafe {
         };
         self.corridor
             .build(req.costmap, req.traversable_below, clearance);
+    }
+
+    /// A point `SIDESTEP` metres to the left or right of the way to `target`, whichever the
+    /// corridor test clears (left first), `None` when neither.
+    fn sidestep_point(
+        &mut self,
+        req: &RecoveryRequest<'_>,
+        target: Point2<Odom>,
+    ) -> Option<Point2<Odom>> {
+        let robot = req.pose.position();
+        let (dx, dy) = (target.x - robot.x, target.y - robot.y);
+        let len = dx.hypot(dy);
+        if len.is_nan() || len <= 1e-9 {
+            return None;
+        }
+        let (nx, ny) = (-dy / len * SIDESTEP, dx / len * SIDESTEP);
+        self.build_corridor(req);
         let to_c = req.pose.frame_to_costmap();
-        self.order.iter().find_map(|&(_, i)| {
-            let p = memory.safe_point(i)?;
+        [1.0, -1.0].into_iter().find_map(|side| {
+            let p = Point2::new(robot.x + side * nx, robot.y + side * ny);
             self.corridor.clear_to(to_c.apply(p)).then_some(p)
         })
     }
@@ -176,15 +229,39 @@ impl ReturnToSafe {
     /// # Errors
     /// None of its own yet; the chain checks the request's values.
     pub fn step(&mut self, req: &RecoveryRequest<'_>, memory: &SafeMemory) -> Result<RecoveryStep> {
+        // A sidestep under way: towards its point until there, or stalled too.
+        if let Some((p, since)) = self.sidestep {
+            let e = req.pose.frame_to_costmap().apply(p);
+            if e.x.hypot(e.y) > self.cfg.tolerance && req.time - since <= self.cfg.stall {
+                return Ok(RecoveryStep::Command(self.command_to(e)));
+            }
+            self.sidestep = None;
+            self.best = (f64::INFINITY, req.time);
+        }
         if let Some((t, since)) = self.target {
-            if req.time - since > self.cfg.timeout {
+            let stalled = req.time - self.best.1 > self.cfg.stall;
+            if stalled && !self.sidestepped {
+                // Caught on the way: legs held by grass come free moving across the way they
+                // were caught, so step aside once, then head for the same point again.
+                self.sidestepped = true;
+                if let Some(p) = self.sidestep_point(req, t) {
+                    self.sidestep = Some((p, req.time));
+                    let e = req.pose.frame_to_costmap().apply(p);
+                    return Ok(RecoveryStep::Command(self.command_to(e)));
+                }
+            }
+            if req.time - since > self.cfg.timeout || stalled {
                 self.tried.push(t);
                 self.target = None;
             }
         }
         if self.target.is_none() {
             match self.choose(req, memory) {
-                Some(p) => self.target = Some((p, req.time)),
+                Some(p) => {
+                    self.target = Some((p, req.time));
+                    self.best = (f64::INFINITY, req.time);
+                    self.sidestepped = false;
+                }
                 None => {
                     let failure = if self.tried.is_empty() {
                         RecoveryFailure::NoReachableSafePoint
@@ -201,22 +278,32 @@ impl ReturnToSafe {
         };
         let e = req.pose.frame_to_costmap().apply(target);
         let dist = e.x.hypot(e.y);
+        if dist < self.best.0 - STALL_PROGRESS || self.best.0.is_infinite() {
+            self.best = (dist, req.time);
+        }
         if dist <= self.cfg.tolerance {
             self.reset();
             return Ok(RecoveryStep::Done);
         }
+        Ok(RecoveryStep::Command(self.command_to(e)))
+    }
+
+    /// `[vx, vy] = k_p * e`, saturated at `v_max`, no rotation; `e` in the robot's frame.
+    fn command_to(&self, e: Point2<Costmap>) -> Twist2 {
         let (mut vx, mut vy) = (self.cfg.k_p * e.x, self.cfg.k_p * e.y);
         let speed = vx.hypot(vy);
         if speed > self.cfg.v_max {
             vx *= self.cfg.v_max / speed;
             vy *= self.cfg.v_max / speed;
         }
-        Ok(RecoveryStep::Command(Twist2::new(vx, vy, 0.0)))
+        Twist2::new(vx, vy, 0.0)
     }
 
-    /// Forgets the target and the candidates tried.
+    /// Forgets the target, a sidestep and the candidates tried.
     pub fn reset(&mut self) {
         self.target = None;
+        self.sidestep = None;
+        self.sidestepped = false;
         self.tried.clear();
     }
 }

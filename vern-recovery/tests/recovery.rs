@@ -347,3 +347,46 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
     memory.observe_safe(Pose2::new(0.0, 1.5, 0.0));
     assert_eq!(back.choose(&req, &memory), None);
 }
+
+#[test]
+fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
+    // Grass all over; two safe points, one behind and one to the left. The robot heads for
+    // the one nearer the goal and does not move (caught again): after `stall` seconds it steps
+    // aside, then tries the same point again, and stalled once more turns to the other.
+    let map = Grid::new(GridGeometry::centered(200, 200, 0.05).unwrap(), 10.0f32);
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    memory.observe_safe(Pose2::new(-1.0, 0.0, 0.0));
+    memory.observe_safe(Pose2::new(0.0, 1.2, 0.0));
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let goal = Point2::new(-5.0, 0.0);
+    let mut phases = Vec::new();
+    for k in 0..70 {
+        let req = RecoveryRequest {
+            time: k as f64 * 0.1,
+            pose: Pose2::default(),
+            goal,
+            costmap: &map,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        };
+        let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
+            panic!("cycle {k}: no command");
+        };
+        assert_eq!(c.wz, 0.0);
+        let phase = if c.vx < -0.4 {
+            "back"
+        } else if c.vy < -0.4 {
+            "aside"
+        } else if c.vy > 0.4 {
+            "left point"
+        } else {
+            panic!("cycle {k}: {c:?}")
+        };
+        if phases.last() != Some(&phase) {
+            phases.push(phase);
+        }
+    }
+    // The last: the left point stalls too, and its own sidestep is backwards.
+    assert_eq!(phases, ["back", "aside", "back", "left point", "back"]);
+    assert_eq!(back.target(), Some(Point2::new(0.0, 1.2)));
+}
