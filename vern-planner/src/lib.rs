@@ -61,6 +61,6 @@ mod window;
 pub use config::{Critic, DwaConfig, Footprint, Form, Sampling, StallRule, WeightedCritic};
 pub use dwa::{CycleStats, DwaPlanner};
 pub use error::{PlannerError, Result};
-pub use guide::{GuideConfig, GuidePath};
+pub use guide::{GuideConfig, GuidePath, HYSTERESIS_RADIUS};
 pub use rollout::roll_out;
 pub use window::{DynamicWindow, Interval};
