@@ -3,7 +3,7 @@
 //! 1 x 1 convolution as one matrix product, a dense k x k convolution (the stem) as
 //! im2col and one matrix product, and the hard activations.
 
-use std::sync::{Arc, Mutex, PoisonError};
+use std::sync::{Arc, Mutex};
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, CustomOp3, Layout, Shape, Tensor};
 use rayon::prelude::*;
@@ -76,16 +76,13 @@ impl candle_core::CustomOp1 for Hard {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let x = contiguous(s, l)?;
         let mut out = vec![0f32; x.len()];
-        pool_pieces(
-            &mut out,
-            4096,
-            || (),
-            |_, i, o| {
-                for (o, &x) in o.iter_mut().zip(&x[i * 4096..]) {
+        out.par_chunks_mut(4096)
+            .zip(x.par_chunks(4096))
+            .for_each(|(o, x)| {
+                for (o, &x) in o.iter_mut().zip(x) {
                     *o = self.value(x);
                 }
-            },
-        );
+            });
         Ok((CpuStorage::F32(out), l.shape().clone()))
     }
 
@@ -114,16 +111,13 @@ impl CustomOp2 for HardGrad {
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (x, g) = (contiguous(s1, l1)?, contiguous(s2, l2)?);
         let mut out = vec![0f32; x.len()];
-        pool_pieces(
-            &mut out,
-            4096,
-            || (),
-            |_, i, o| {
-                for ((o, &x), &g) in o.iter_mut().zip(&x[i * 4096..]).zip(&g[i * 4096..]) {
+        out.par_chunks_mut(4096)
+            .zip(x.par_chunks(4096).zip(g.par_chunks(4096)))
+            .for_each(|(o, (x, g))| {
+                for ((o, &x), &g) in o.iter_mut().zip(x).zip(g) {
                     *o = g * self.0.slope(x);
                 }
-            },
-        );
+            });
         Ok((CpuStorage::F32(out), l1.shape().clone()))
     }
 }
@@ -223,16 +217,18 @@ impl CustomOp1 for Im2col {
         }
         // A plane a task: its k x k rows, each output row one contiguous copy from the
         // padded, parity-split plane.
-        pool_pieces(&mut out, k * k * plane_out, Vec::new, |input, p, rows| {
-            let (sub, ww) = split_padded(&g, &x[p * h * w..(p + 1) * h * w], input);
-            for (t, o) in rows.chunks_exact_mut(plane_out).enumerate() {
-                let off = tap_offset(&g, sub, ww, t / k, t % k);
-                for (oy, dst) in o.chunks_exact_mut(g.ow).enumerate() {
-                    let at = off + oy * ww;
-                    dst.copy_from_slice(&input[at..at + g.ow]);
+        out.par_chunks_mut(k * k * plane_out)
+            .enumerate()
+            .for_each_init(Vec::new, |input, (p, rows)| {
+                let (sub, ww) = split_padded(&g, &x[p * h * w..(p + 1) * h * w], input);
+                for (t, o) in rows.chunks_exact_mut(plane_out).enumerate() {
+                    let off = tap_offset(&g, sub, ww, t / k, t % k);
+                    for (oy, dst) in o.chunks_exact_mut(g.ow).enumerate() {
+                        let at = off + oy * ww;
+                        dst.copy_from_slice(&input[at..at + g.ow]);
+                    }
                 }
-            }
-        });
+            });
         Ok((CpuStorage::F32(out), Shape::from((n, c * k * k, plane_out))))
     }
 
@@ -303,28 +299,6 @@ struct Depthwise {
     pad: usize,
 }
 
-/// Runs `f(state, i, piece_i)` over the `piece`-long pieces of `out` (the last may be shorter)
-/// on candle's CPU thread pool, `state` made by `init` once per run of pieces a thread takes.
-///
-/// Candle's own kernels (matrix products, reductions, element-wise maps) run on that pool; a
-/// second pool beside it (rayon's) left each pool's threads spinning for cores the other held.
-fn pool_pieces<S>(
-    out: &mut [f32],
-    piece: usize,
-    init: impl Fn() -> S + Sync,
-    f: impl Fn(&mut S, usize, &mut [f32]) + Sync,
-) {
-    let pieces: Vec<Mutex<&mut [f32]>> = out.chunks_mut(piece.max(1)).map(Mutex::new).collect();
-    candle_core::utils::barrier_pool().execute_chunked(pieces.len(), |range| {
-        let mut state = init();
-        for i in range {
-            // Each piece is locked by its one task only: the lock is never contended.
-            let mut p = pieces[i].lock().unwrap_or_else(PoisonError::into_inner);
-            f(&mut state, i, &mut p);
-        }
-    });
-}
-
 /// How many planes of `plane` values one parallel task takes: about 4096 values a task.
 fn planes_per_task(plane: usize) -> usize {
     (4096 / plane.max(1)).max(1)
@@ -333,16 +307,13 @@ fn planes_per_task(plane: usize) -> usize {
 /// Runs `f(p, plane_p)` over the planes of `out` in parallel, several small planes a task.
 fn par_planes(out: &mut [f32], plane: usize, f: impl Fn(usize, &mut [f32]) + Sync) {
     let per = planes_per_task(plane);
-    pool_pieces(
-        out,
-        plane * per,
-        || (),
-        |_, t, chunk| {
+    out.par_chunks_mut(plane * per)
+        .enumerate()
+        .for_each(|(t, chunk)| {
             for (j, o) in chunk.chunks_mut(plane).enumerate() {
                 f(t * per + j, o);
             }
-        },
-    );
+        });
 }
 
 /// Geometry of one depthwise convolution.
@@ -473,11 +444,9 @@ fn tap_offset(g: &Geom, sub: usize, ww: usize, ky: usize, kx: usize) -> usize {
 fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
     let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
     let per = planes_per_task(plane_out);
-    pool_pieces(
-        out,
-        plane_out * per,
-        Scratch::default,
-        |scratch, t, chunk| {
+    out.par_chunks_mut(plane_out * per)
+        .enumerate()
+        .for_each_init(Scratch::default, |scratch, (t, chunk)| {
             for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
                 let p = t * per + j;
                 let c = p % g.c;
@@ -489,8 +458,7 @@ fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
                     scratch,
                 );
             }
-        },
-    );
+        });
 }
 
 /// Per-task buffers of [`forward_plane`]: the padded, parity-split input and the wide output.
