@@ -99,9 +99,11 @@ fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
         .lethal_threshold();
     // Without tiles the wall keeps C_low: lethal, and the planner brakes before it.
     let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
-    let mut x = 0.0;
+    let (mut x, mut seen_from) = (0.0, 0.0);
     let mut velocity = Twist2::ZERO;
     for k in 0..40 {
+        // The cost map of a cycle is the one of the cloud seen from where the robot stood.
+        seen_from = x;
         let cloud = wall(1.6 - x as f32);
         let out = nav
             .step(
@@ -122,9 +124,9 @@ fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
     }
     let c = *nav
         .costmap()
-        .value_at(nalgebra::Point2::new(1.62 - x, 0.0))
+        .value_at(nalgebra::Point2::new(1.62 - seen_from, 0.0))
         .unwrap();
-    assert!(c >= lethal, "{c}");
+    assert!(c >= lethal, "{c} at x = {x}");
     assert!(
         x < 1.6 - 0.55,
         "the lidar-only navigator drove into the wall: x = {x}"

@@ -27,10 +27,19 @@ const N_CRITICS: usize = 5;
 const PASS_SLACK: f64 = 0.02;
 
 /// How far the footprint's circles may shrink for a start pose that touches a lethal cell
-/// with them, m. The circles of a rectangle bulge beyond its sides, so a robot can stand with
-/// its circles on a trunk that its body does not touch; it may then leave by rollouts that
-/// end no deeper in and never come more than `PASS_SLACK` deeper on their way.
-const MAX_SHRINK: f64 = 0.1;
+/// with them, m: as far as they bulge beyond a rectangle's sides (none for a circle). A robot
+/// can stand with its circles on a trunk beside it that its body does not touch; it may then
+/// leave by rollouts that end no deeper in and never come more than `PASS_SLACK` deeper on
+/// their way. The circles pass through the rectangle's corners, so a deeper shrink would let
+/// a corner swing into what lies ahead while turning.
+fn max_shrink(footprint: &crate::config::Footprint, circles: &[(f64, f64)]) -> f64 {
+    match *footprint {
+        crate::config::Footprint::Circle { .. } => 0.0,
+        crate::config::Footprint::Rect { width, .. } => {
+            (smallest_radius(circles) - 0.5 * width).max(0.0)
+        }
+    }
+}
 
 fn critic_index(c: Critic) -> usize {
     match c {
@@ -200,7 +209,7 @@ impl DwaPlanner {
         // `PASS_SLACK`, and a rollout must end at least `gap` from lethal cells: it may pass
         // along an obstacle's edge, coming a little nearer for a moment, but not creep in. A
         // start whose circles already touch is treated alike with a negative gap (the circles
-        // shrunk, by at most `MAX_SHRINK`).
+        // shrunk, by at most their bulge beyond the body's sides).
         let (margin, gap) = match start_d2 {
             Some(_) => {
                 let gap = start_gap(
@@ -218,7 +227,12 @@ impl DwaPlanner {
                     )
                 }
             }
-            None => match start_overlap(&self.circles, &self.field, req.costmap) {
+            None => match start_overlap(
+                &self.circles,
+                max_shrink(&self.cfg.footprint, &self.circles),
+                &self.field,
+                req.costmap,
+            ) {
                 // The start touches with its circles but clears them shrunk by `-gap`.
                 Some((gap, d2)) => {
                     start_d2 = Some(d2);
@@ -428,17 +442,18 @@ fn smallest_radius(circles: &[(f64, f64)]) -> f64 {
 }
 
 /// For a start pose whose circles touch a lethal cell: the negative margin, down to
-/// `-MAX_SHRINK` (and never below a circle's radius), by which they clear it (to 1 mm), and
+/// `-shrink` (and never below a circle's radius), by which they clear it (to 1 mm), and
 /// the squared distance from the centre to the nearest lethal cell; `None` when even that
 /// shrink touches, or the start is off the map.
 fn start_overlap(
     circles: &[(f64, f64)],
+    shrink: f64,
     field: &ObstacleField,
     costmap: &Grid<f32>,
 ) -> Option<(f64, f32)> {
     let start = Pose2::default();
     let smallest = smallest_radius(circles);
-    let deepest = -MAX_SHRINK.min(smallest - PASS_SLACK).max(0.0);
+    let deepest = -shrink.min(smallest - PASS_SLACK).max(0.0);
     footprint_clear(circles, deepest, field, costmap, start)?;
     let gap = largest_clear_margin(circles, field, costmap, deepest, 0.0);
     footprint_clear(circles, gap, field, costmap, start).map(|d2| (gap, d2))

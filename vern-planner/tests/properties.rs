@@ -65,7 +65,8 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
 }
 
 /// How far the planner shrinks the footprint's circles for a start pose that touches with
-/// them: 10 cm, and never below a circle's radius less the 2 cm slack.
+/// them: as far as they bulge beyond a rectangle's sides (none for a circle), and never below a
+/// circle's radius less the 2 cm slack.
 fn deepest_shrink(cfg: &DwaConfig) -> f64 {
     let smallest = cfg
         .footprint
@@ -73,7 +74,11 @@ fn deepest_shrink(cfg: &DwaConfig) -> f64 {
         .iter()
         .map(|&(_, r)| r)
         .fold(f64::INFINITY, f64::min);
-    -(0.1f64.min(smallest - 0.02).max(0.0))
+    let bulge = match cfg.footprint {
+        vern_planner::Footprint::Circle { .. } => 0.0,
+        vern_planner::Footprint::Rect { width, .. } => (smallest - 0.5 * width).max(0.0),
+    };
+    -(bulge.min(smallest - 0.02).max(0.0))
 }
 
 /// The safety margin the planner works with, and the gap a rollout must keep at its end: the
