@@ -237,10 +237,7 @@ impl TileFootprints {
     /// As [`TileFootprints::tile_above`], for the cell of row-major index `i`.
     #[inline]
     pub fn tile_above_index(&self, i: usize) -> Option<usize> {
-        match self.above.get(i) {
-            Some(&t) if t != NO_TILE => Some(t as usize),
-            _ => None,
-        }
+        slot_tile(&self.above, i)
     }
 
     /// The tile that sees `cell`, `None` when no tile does.
@@ -253,10 +250,17 @@ impl TileFootprints {
     /// The tile that sees the cell of row-major index `i`, `None` when no tile does.
     #[inline]
     pub fn tile_of_index(&self, i: usize) -> Option<usize> {
-        match self.owner.get(i) {
-            Some(&t) if t != NO_TILE => Some(t as usize),
-            _ => None,
-        }
+        slot_tile(&self.owner, i)
+    }
+}
+
+/// The tile stored for cell `i` in a per-cell table (`owner` or `above`), `None` for
+/// [`NO_TILE`] or a cell off the grid.
+#[inline]
+fn slot_tile(slots: &[u16], i: usize) -> Option<usize> {
+    match slots.get(i) {
+        Some(&t) if t != NO_TILE => Some(t as usize),
+        _ => None,
     }
 }
 
