@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use candle_core::{Device, Tensor};
+use rayon::prelude::*;
 use serde_json::{Value, json};
 use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
 
@@ -145,14 +146,20 @@ impl VegetationClassifier {
         let s = self.net.config().input_size;
         let per = 3 * s * s;
         self.buf.resize(tiles.len() * per, 0.0);
-        for i in 0..tiles.len() {
-            let Some(rect) = tiles.tile_rect(i, image.width(), image.height())? else {
-                continue;
-            };
-            preprocess_into(image, rect, s, &mut self.buf[i * per..(i + 1) * per])?;
-        }
+        let rects = (0..tiles.len())
+            .map(|i| tiles.tile_rect(i, image.width(), image.height()))
+            .collect::<Result<Vec<_>, _>>()?;
+        // One tile a task: the resizing is a tenth of a frame's work on one thread.
+        self.buf
+            .par_chunks_mut(per)
+            .zip(rects)
+            .try_for_each(|(out, rect)| match rect {
+                Some(rect) => preprocess_into(image, rect, s, out),
+                None => Ok(()),
+            })?;
         let x = Tensor::from_slice(&self.buf, (tiles.len(), 3, s, s), self.ps.device())?;
-        self.net.embed(&x, false)
+        let net = &self.net;
+        rayon::scope(|_| net.embed(&x, false))
     }
 
     /// The classification of each tile: `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`,

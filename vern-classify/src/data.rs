@@ -65,15 +65,44 @@ pub fn preprocess_into(
             IMAGENET_MEAN[c] / IMAGENET_STD[c],
         )
     });
+    // Separable: each source row a tile needs is resampled across once, into channel-major
+    // floats (most rows serve two output rows), then each output row blends two of them in
+    // contiguous, vectorisable runs.
+    let across = |y: usize, dst: &mut [f32]| {
+        let r = &data[(rect.v0 as usize + y) * stride..];
+        for (ox, &(a, b, tx)) in cols.iter().enumerate() {
+            for c in 0..3 {
+                let (l, rr) = (r[a + c] as f32, r[b + c] as f32);
+                dst[c * size + ox] = l * (1.0 - tx) + rr * tx;
+            }
+        }
+    };
+    // The two rows last resampled, and which source rows they are.
+    let (mut top, mut bot) = (vec![0f32; 3 * size], vec![0f32; 3 * size]);
+    let (mut top_y, mut bot_y) = (usize::MAX, usize::MAX);
     for oy in 0..size {
         let (y0, y1, ty) = taps(h, sy, oy);
-        let r0 = &data[(rect.v0 as usize + y0) * stride..];
-        let r1 = &data[(rect.v0 as usize + y1) * stride..];
-        for (ox, &(a, b, tx)) in cols.iter().enumerate() {
-            for (c, &(k, m)) in norm.iter().enumerate() {
-                let top = r0[a + c] as f32 * (1.0 - tx) + r0[b + c] as f32 * tx;
-                let bot = r1[a + c] as f32 * (1.0 - tx) + r1[b + c] as f32 * tx;
-                out[c * plane + oy * size + ox] = (top * (1.0 - ty) + bot * ty) * k - m;
+        if top_y != y0 {
+            if bot_y == y0 {
+                std::mem::swap(&mut top, &mut bot);
+                std::mem::swap(&mut top_y, &mut bot_y);
+            } else {
+                across(y0, &mut top);
+                top_y = y0;
+            }
+        }
+        if bot_y != y1 {
+            across(y1, &mut bot);
+            bot_y = y1;
+        }
+        for (c, &(k, m)) in norm.iter().enumerate() {
+            let o = &mut out[c * plane + oy * size..c * plane + (oy + 1) * size];
+            let (t, b) = (
+                &top[c * size..(c + 1) * size],
+                &bot[c * size..(c + 1) * size],
+            );
+            for ((o, t), b) in o.iter_mut().zip(t).zip(b) {
+                *o = (t * (1.0 - ty) + b * ty) * k - m;
             }
         }
     }
@@ -274,7 +303,14 @@ mod tests {
             u1: 30,
             v1: 21,
         };
-        let size = 16;
+        // Down (27 x 19 to 16) and up (to 40, where source rows repeat).
+        for size in [16, 40] {
+            check_resize(&px, view, rect, size);
+        }
+    }
+
+    fn check_resize(px: &[u8], view: RgbImageView<'_>, rect: PixelRect, size: usize) {
+        let iw = view.width();
         let mut got = vec![0f32; 3 * size * size];
         preprocess_into(view, rect, size, &mut got).unwrap();
         // Outside the image, or into too small a buffer: errors.

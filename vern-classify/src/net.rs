@@ -83,10 +83,17 @@ impl Conv {
         })
     }
 
+    /// A depthwise convolution: a group a channel, one input channel a group.
+    fn is_depthwise(&self) -> bool {
+        self.groups > 1
+            && self.w.as_tensor().dim(1).is_ok_and(|c| c == 1)
+            && self.groups == self.cout
+    }
+
     fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
         let w = self.w.as_tensor();
-        let (k, cin_g) = (w.dim(2)?, w.dim(1)?);
-        let y = if self.groups > 1 && cin_g == 1 && self.groups == self.cout {
+        let k = w.dim(2)?;
+        let y = if self.is_depthwise() {
             ops::depthwise_conv2d(x, w, self.stride, self.pad)?
         } else if k == 1 && self.stride == 1 && self.groups == 1 {
             ops::pointwise_conv(x, w, train)?
@@ -187,6 +194,34 @@ impl BatchNorm {
         }
     }
 
+    /// Evaluation mode folded into `y = post(x * scale + shift)` per channel, as plain values
+    /// (six tensor operations on a few hundred values cost more than the arithmetic).
+    fn affine(&self, post: ops::Post) -> Result<ops::Affine> {
+        let v = |t: &Var| {
+            t.as_tensor()
+                .to_dtype(candle_core::DType::F32)?
+                .to_vec1::<f32>()
+        };
+        let (g, b, m, var) = (
+            v(&self.weight)?,
+            v(&self.bias)?,
+            v(&self.mean)?,
+            v(&self.var)?,
+        );
+        let scale: Vec<f32> = g
+            .iter()
+            .zip(&var)
+            .map(|(g, v)| g / (v + BN_EPS as f32).sqrt())
+            .collect();
+        let shift = b
+            .iter()
+            .zip(&m)
+            .zip(&scale)
+            .map(|((b, m), k)| b - m * k)
+            .collect();
+        Ok(ops::Affine { scale, shift, post })
+    }
+
     /// Evaluation mode folded into `y = x * scale + shift` per channel.
     fn folded(&self) -> Result<(Tensor, Tensor)> {
         let scale = (self.var.as_tensor() + BN_EPS)?.sqrt()?.recip()?;
@@ -234,19 +269,30 @@ impl ConvBnAct {
     }
 
     fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        let y = self.conv.forward(x, train)?;
-        if !train {
-            // Inference: batch norm and the activation in one pass.
-            let (scale, shift) = self.bn.folded()?;
+        if !train && x.device().is_cpu() {
+            // Inference on the CPU: batch norm and the activation in the pass that writes
+            // the convolution's output.
             let post = match self.act {
                 Act::None => ops::Post::None,
                 Act::Relu => ops::Post::Relu,
                 Act::HardSwish => ops::Post::HardSwish,
             };
-            if let Some(out) = ops::scale_shift_act(&y, &scale, &shift, post)? {
-                return Ok(out);
+            let affine = self.bn.affine(post)?;
+            if self.conv.is_depthwise() {
+                let w = self.conv.w.as_tensor();
+                let (s, p) = (self.conv.stride, self.conv.pad);
+                if let Some(y) = ops::depthwise_affine(x, w, s, p, &affine)? {
+                    return Ok(y);
+                }
             }
+            let y = self.conv.forward(x, train)?;
+            if ops::apply_affine(&y, &affine)? {
+                return Ok(y);
+            }
+            let y = self.bn.forward(&y, train)?;
+            return self.act.apply(&y);
         }
+        let y = self.conv.forward(x, train)?;
         let y = self.bn.forward(&y, train)?;
         self.act.apply(&y)
     }

@@ -219,16 +219,19 @@ impl CustomOp1 for Im2col {
         // padded, parity-split plane.
         out.par_chunks_mut(k * k * plane_out)
             .enumerate()
-            .for_each_init(Vec::new, |input, (p, rows)| {
-                let (sub, ww) = split_padded(&g, &x[p * h * w..(p + 1) * h * w], input);
-                for (t, o) in rows.chunks_exact_mut(plane_out).enumerate() {
-                    let off = tap_offset(&g, sub, ww, t / k, t % k);
-                    for (oy, dst) in o.chunks_exact_mut(g.ow).enumerate() {
-                        let at = off + oy * ww;
-                        dst.copy_from_slice(&input[at..at + g.ow]);
+            .for_each_init(
+                || (Vec::new(), [0; 5]),
+                |(input, key), (p, rows)| {
+                    let (sub, ww) = split_padded(&g, &x[p * h * w..(p + 1) * h * w], input, key);
+                    for (t, o) in rows.chunks_exact_mut(plane_out).enumerate() {
+                        let off = tap_offset(&g, sub, ww, t / k, t % k);
+                        for (oy, dst) in o.chunks_exact_mut(g.ow).enumerate() {
+                            let at = off + oy * ww;
+                            dst.copy_from_slice(&input[at..at + g.ow]);
+                        }
                     }
-                }
-            });
+                },
+            );
         Ok((CpuStorage::F32(out), Shape::from((n, c * k * k, plane_out))))
     }
 
@@ -297,6 +300,25 @@ pub(crate) fn depthwise_conv2d(
 struct Depthwise {
     stride: usize,
     pad: usize,
+}
+
+impl Depthwise {
+    /// The forward pass on the CPU, `affine` applied to each output plane where given.
+    fn run(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        affine: Option<&Affine>,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let g = Geom::new(l1.dims(), l2.dims(), self.stride, self.pad)?;
+        let x = contiguous(s1, l1)?;
+        let w = contiguous(s2, l2)?;
+        let mut out = vec![0f32; g.n * g.c * g.oh * g.ow];
+        depthwise_planes(&g, x, w, &mut out, affine);
+        Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
+    }
 }
 
 /// How many planes of `plane` values one parallel task takes: about 4096 values a task.
@@ -389,32 +411,59 @@ fn contiguous<'a>(s: &'a CpuStorage, l: &Layout) -> candle_core::Result<&'a [f32
 /// Compiled twice: for AVX2 with fused multiply-adds, taken when the CPU has them (checked at
 /// run time, so the library still runs on any x86-64), and for the baseline target.
 #[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
-fn forward_plane(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Scratch) {
+fn forward_plane(
+    g: &Geom,
+    x: &[f32],
+    w: &[f32],
+    out: &mut [f32],
+    scratch: &mut Scratch,
+    post: Option<(f32, f32, Post)>,
+) {
     #[cfg(target_arch = "x86_64")]
     if has_avx2_fma() {
         // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-        return unsafe { forward_plane_avx2_fma(g, x, w, out, scratch) };
+        return unsafe { forward_plane_avx2_fma(g, x, w, out, scratch, post) };
     }
-    forward_plane_impl::<false>(g, x, w, out, scratch);
+    forward_plane_impl::<false>(g, x, w, out, scratch, post);
 }
 
 /// [`forward_plane`] for CPUs with AVX2 and FMA.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn forward_plane_avx2_fma(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], scratch: &mut Scratch) {
-    forward_plane_impl::<true>(g, x, w, out, scratch);
+fn forward_plane_avx2_fma(
+    g: &Geom,
+    x: &[f32],
+    w: &[f32],
+    out: &mut [f32],
+    scratch: &mut Scratch,
+    post: Option<(f32, f32, Post)>,
+) {
+    forward_plane_impl::<true>(g, x, w, out, scratch, post);
 }
 
 /// Copies the plane `x` of `g` into `input` with its zero padding, at stride 2 split by the
 /// parity of its rows and columns into four sub-planes: padded pixel `(r, c)` lies in
 /// sub-plane `(r % s, c % s)` at `(r / s, c / s)`. Returns the sub-plane's size and width;
-/// `input` runs `k` values past the last sub-plane, for the reads of dropped columns.
-fn split_padded(g: &Geom, x: &[f32], input: &mut Vec<f32>) -> (usize, usize) {
+/// `input` runs `k + LANES` values past the last sub-plane, for the reads of dropped columns
+/// and of the sums [`plane_sums`] rounds up to whole registers.
+///
+/// Every plane of one geometry writes the same positions, so the buffer is zeroed only when
+/// `key` says it last held another geometry: the padding stays zero between planes.
+fn split_padded(g: &Geom, x: &[f32], input: &mut Vec<f32>, key: &mut [usize; 5]) -> (usize, usize) {
     let (s, p) = (g.stride, g.pad);
     let (hh, ww) = ((g.h + 2 * p).div_ceil(s), (g.w + 2 * p).div_ceil(s));
     let sub = hh * ww;
-    input.clear();
-    input.resize(s * s * sub + g.k, 0.0);
+    let geometry = [g.h, g.w, g.k, s, p];
+    let len = s * s * sub + g.k + LANES;
+    if *key != geometry || input.len() != len {
+        input.clear();
+        input.resize(len, 0.0);
+        *key = geometry;
+    }
+    // At stride 2, the first column of `x` whose padded column is even, and where the pairs
+    // (even, odd) that follow it land in their sub-plane rows.
+    let e0 = p % 2;
+    let half = (e0 + p) / 2;
     for y in 0..g.h {
         let row = &x[y * g.w..(y + 1) * g.w];
         let r = y + p;
@@ -422,9 +471,23 @@ fn split_padded(g: &Geom, x: &[f32], input: &mut Vec<f32>) -> (usize, usize) {
             input[r * ww + p..r * ww + p + g.w].copy_from_slice(row);
         } else {
             let base = (r % 2) * 2 * sub + (r / 2) * ww;
-            for (i, v) in row.iter().enumerate() {
-                let c = i + p;
-                input[base + (c % 2) * sub + c / 2] = *v;
+            let (ev, od) = (base + half, base + sub + half);
+            if e0 == 1 && g.w > 0 {
+                input[od - 1] = row[0];
+            }
+            let body = &row[e0.min(row.len())..];
+            let pairs = body.len() / 2;
+            let (a, b) = input.split_at_mut(od);
+            for ((e, o), pair) in a[ev..ev + pairs]
+                .iter_mut()
+                .zip(&mut b[..pairs])
+                .zip(body.chunks_exact(2))
+            {
+                *e = pair[0];
+                *o = pair[1];
+            }
+            if body.len() % 2 == 1 {
+                input[ev + pairs] = body[body.len() - 1];
             }
         }
     }
@@ -441,7 +504,7 @@ fn tap_offset(g: &Geom, sub: usize, ww: usize, ky: usize, kx: usize) -> usize {
 
 /// [`forward_plane`] over every plane of `x` into `out`, several small planes a task in
 /// parallel (one task a 7 x 7 plane costs more than the plane).
-fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
+fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32], affine: Option<&Affine>) {
     let (plane_in, plane_out, kk) = (g.h * g.w, g.oh * g.ow, g.k * g.k);
     let per = planes_per_task(plane_out);
     out.par_chunks_mut(plane_out * per)
@@ -450,15 +513,42 @@ fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
             for (j, o) in chunk.chunks_mut(plane_out).enumerate() {
                 let p = t * per + j;
                 let c = p % g.c;
+                let post = affine.map(|a| (a.scale[c], a.shift[c], a.post));
                 forward_plane(
                     g,
                     &x[p * plane_in..(p + 1) * plane_in],
                     &w[c * kk..(c + 1) * kk],
                     o,
                     scratch,
+                    post,
                 );
             }
         });
+}
+
+/// Sums a block of [`plane_sums`] keeps in registers: eight AVX2 registers.
+const SUM_BLOCK: usize = 64;
+
+/// Values in one AVX2 register.
+const LANES: usize = 8;
+
+/// `B` sums from `start` of the wide plane: `d[i] = sum_t w[t] * input[offsets[t] + start + i]`.
+#[inline(always)]
+fn block_sums<const FMA: bool, const B: usize>(
+    start: usize,
+    w: &[f32],
+    offsets: &[usize],
+    input: &[f32],
+    d: &mut [f32],
+) {
+    let mut acc = [0f32; B];
+    for (&wv, &off) in w.iter().zip(offsets) {
+        let src = &input[off + start..off + start + B];
+        for (a, v) in acc.iter_mut().zip(src) {
+            *a = if FMA { wv.mul_add(*v, *a) } else { *a + wv * v };
+        }
+    }
+    d.copy_from_slice(&acc);
 }
 
 /// Per-task buffers of [`forward_plane`]: the padded, parity-split input and the wide output.
@@ -466,12 +556,33 @@ fn depthwise_planes(g: &Geom, x: &[f32], w: &[f32], out: &mut [f32]) {
 struct Scratch {
     input: Vec<f32>,
     wide: Vec<f32>,
+    /// Each tap's read offset into `input`, for the geometry `offsets_for`.
+    offsets: Vec<usize>,
+    offsets_for: [usize; 5],
+    /// The geometry (`h, w, k, stride, pad`) `input`'s padding was laid out for.
+    key: [usize; 5],
 }
 
 /// The body of [`forward_plane`]; `FMA` fuses each multiply-add (only where the target has
 /// fused multiply-adds in hardware: elsewhere `mul_add` is a slow library call).
 #[inline(always)]
 fn forward_plane_impl<const FMA: bool>(
+    g: &Geom,
+    x: &[f32],
+    w: &[f32],
+    out: &mut [f32],
+    scratch: &mut Scratch,
+    post: Option<(f32, f32, Post)>,
+) {
+    plane_sums::<FMA>(g, x, w, out, scratch);
+    if let Some((k, b, post)) = post {
+        affine_in_place(out, k, b, post);
+    }
+}
+
+/// The sums of [`forward_plane_impl`], before the affine map.
+#[inline(always)]
+fn plane_sums<const FMA: bool>(
     g: &Geom,
     x: &[f32],
     w: &[f32],
@@ -501,26 +612,32 @@ fn forward_plane_impl<const FMA: bool>(
         }
         return;
     }
-    let (sub, ww) = split_padded(g, x, &mut scratch.input);
-    let n = g.oh * ww;
-    let wide = &mut scratch.wide;
-    wide.clear();
-    wide.resize(n, 0.0);
-    for ky in 0..k {
-        for kx in 0..k {
-            let wv = w[ky * k + kx];
-            let off = tap_offset(g, sub, ww, ky, kx);
-            let src = &scratch.input[off..off + n];
-            if FMA {
-                for (d, v) in wide.iter_mut().zip(src) {
-                    *d = wv.mul_add(*v, *d);
-                }
-            } else {
-                for (d, v) in wide.iter_mut().zip(src) {
-                    *d += wv * v;
-                }
+    let (sub, ww) = split_padded(g, x, &mut scratch.input, &mut scratch.key);
+    // The sums run to a whole number of registers (the input has the slack for it).
+    let n = (g.oh * ww).next_multiple_of(LANES);
+    let kk = k * k;
+    if scratch.offsets_for != scratch.key || scratch.offsets.len() != kk {
+        scratch.offsets.clear();
+        for ky in 0..k {
+            for kx in 0..k {
+                scratch.offsets.push(tap_offset(g, sub, ww, ky, kx));
             }
         }
+        scratch.offsets_for = scratch.key;
+    }
+    let (input, offsets, wide) = (&scratch.input, &scratch.offsets, &mut scratch.wide);
+    wide.resize(n, 0.0);
+    // A block of sums stays in registers through every tap, so that each tap costs one
+    // load a value, not a load and a store of the running sums as well: blocks of eight
+    // registers, then of one.
+    let mut blocks = wide.chunks_exact_mut(SUM_BLOCK);
+    for (b, d) in (&mut blocks).enumerate() {
+        block_sums::<FMA, SUM_BLOCK>(b * SUM_BLOCK, w, offsets, input, d);
+    }
+    let tail = blocks.into_remainder();
+    let start = n - tail.len();
+    for (b, d) in tail.chunks_exact_mut(LANES).enumerate() {
+        block_sums::<FMA, LANES>(start + b * LANES, w, offsets, input, d);
     }
     for (o, row) in out.chunks_exact_mut(g.ow).zip(wide.chunks_exact(ww)) {
         o.copy_from_slice(&row[..g.ow]);
@@ -539,12 +656,7 @@ impl CustomOp2 for Depthwise {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let g = Geom::new(l1.dims(), l2.dims(), self.stride, self.pad)?;
-        let x = contiguous(s1, l1)?;
-        let w = contiguous(s2, l2)?;
-        let mut out = vec![0f32; g.n * g.c * g.oh * g.ow];
-        depthwise_planes(&g, x, w, &mut out);
-        Ok((CpuStorage::F32(out), Shape::from((g.n, g.c, g.oh, g.ow))))
+        self.run(s1, l1, s2, l2, None)
     }
 
     fn bwd(
@@ -576,7 +688,7 @@ impl CustomOp2 for Depthwise {
                 .chunks_exact(kk)
                 .flat_map(|wk| wk.iter().rev().copied())
                 .collect();
-            depthwise_planes(&back, &gv, &turned, &mut dx);
+            depthwise_planes(&back, &gv, &turned, &mut dx, None);
         } else {
             dx_scatter(&g, &wv, &gv, &mut dx);
         }
@@ -585,13 +697,14 @@ impl CustomOp2 for Depthwise {
         // out as wide as its sub-planes (zeros in the columns past `ow`).
         let mut dw = vec![0f32; wv.len()];
         dw.par_chunks_mut(kk).enumerate().for_each_init(
-            || (Vec::new(), Vec::new()),
-            |(input, wide), (c, d)| {
+            || (Vec::new(), Vec::new(), [0; 5]),
+            |(input, wide, key), (c, d)| {
                 for n in 0..g.n {
                     let p = n * g.c + c;
-                    let (sub, ww) = split_padded(&g, &xv[p * plane_in..(p + 1) * plane_in], input);
+                    let (sub, ww) =
+                        split_padded(&g, &xv[p * plane_in..(p + 1) * plane_in], input, key);
                     let go = &gv[p * plane_out..(p + 1) * plane_out];
-                    wide.clear();
+                    // One geometry throughout: the columns past `ow` stay zero.
                     wide.resize(g.oh * ww, 0.0);
                     for (row, src) in wide.chunks_exact_mut(ww).zip(go.chunks_exact(g.ow)) {
                         row[..g.ow].copy_from_slice(src);
@@ -675,52 +788,119 @@ pub(crate) enum Post {
     HardSwish,
 }
 
-/// `post(x * scale + shift)` per channel (`scale`, `shift`: `[C]`), one pass, for inference
-/// on the CPU (no backward); `None` elsewhere.
-pub(crate) fn scale_shift_act(
+/// A batch norm in evaluation mode folded into `x * scale[c] + shift[c]`, and the activation
+/// after it: inference applies both in the pass that writes a convolution's output (in place
+/// after a matrix product, at the copy-out of a depthwise convolution's plane).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Affine {
+    /// Per channel, what multiplies the convolution's output.
+    pub(crate) scale: Vec<f32>,
+    /// Per channel, what is added after the product.
+    pub(crate) shift: Vec<f32>,
+    /// The activation that follows.
+    pub(crate) post: Post,
+}
+
+/// `o = post(o * k + b)`.
+#[inline(always)]
+fn affine_in_place(o: &mut [f32], k: f32, b: f32, post: Post) {
+    match post {
+        Post::None => o.iter_mut().for_each(|v| *v = *v * k + b),
+        Post::Relu => o.iter_mut().for_each(|v| *v = (*v * k + b).max(0.0)),
+        Post::HardSwish => o
+            .iter_mut()
+            .for_each(|v| *v = Hard::Swish.value(*v * k + b)),
+    }
+}
+
+/// [`affine_in_place`], in AVX2 where the CPU has it.
+#[allow(unsafe_code)] // the one call of a `target_feature` function, after the CPU check
+fn affine_plane(o: &mut [f32], k: f32, b: f32, post: Post) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2_fma() {
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        return unsafe { affine_plane_avx2_fma(o, k, b, post) };
+    }
+    affine_in_place(o, k, b, post);
+}
+
+/// [`affine_plane`] for CPUs with AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn affine_plane_avx2_fma(o: &mut [f32], k: f32, b: f32, post: Post) {
+    affine_in_place(o, k, b, post);
+}
+
+/// Applies `affine` to `y` (`[N, C, H, W]`) in place, a plane a task in parallel: `true`
+/// when done, `false` (and `y` untouched) unless `y` is a contiguous f32 tensor on the CPU
+/// with `affine`'s channel count. Only for a tensor nothing else holds: a convolution's
+/// fresh output in evaluation mode.
+pub(crate) fn apply_affine(y: &Tensor, affine: &Affine) -> Result<bool> {
+    if !(y.device().is_cpu()
+        && y.dtype() == candle_core::DType::F32
+        && y.is_contiguous()
+        && y.rank() == 4
+        && y.dim(1)? == affine.scale.len()
+        && affine.shift.len() == affine.scale.len())
+    {
+        return Ok(false);
+    }
+    y.inplace_op1(&InPlaceAffine(affine))?;
+    Ok(true)
+}
+
+struct InPlaceAffine<'a>(&'a Affine);
+
+impl candle_core::InplaceOp1 for InPlaceAffine<'_> {
+    fn name(&self) -> &'static str {
+        "batch-norm-activation-in-place"
+    }
+
+    fn cpu_fwd(&self, s: &mut CpuStorage, l: &Layout) -> candle_core::Result<()> {
+        let (_, c, h, w) = l.shape().dims4()?;
+        let a = self.0;
+        match (s, l.contiguous_offsets()) {
+            (CpuStorage::F32(v), Some((lo, hi))) => {
+                par_planes(&mut v[lo..hi], h * w, |p, o| {
+                    affine_plane(o, a.scale[p % c], a.shift[p % c], a.post)
+                });
+                Ok(())
+            }
+            _ => candle_core::bail!("batch norm in place: needs a contiguous f32 tensor"),
+        }
+    }
+}
+
+/// The depthwise convolution followed by `affine` (evaluation mode, no backward), applied as
+/// each output plane is written; `None` off the CPU or for other than f32.
+pub(crate) fn depthwise_affine(
     x: &Tensor,
-    scale: &Tensor,
-    shift: &Tensor,
-    post: Post,
+    w: &Tensor,
+    stride: usize,
+    pad: usize,
+    affine: &Affine,
 ) -> Result<Option<Tensor>> {
-    if !(x.device().is_cpu() && x.dtype() == candle_core::DType::F32) {
+    if !(x.device().is_cpu() && x.dtype() == candle_core::DType::F32)
+        || affine.scale.len() != x.dim(1)?
+        || affine.shift.len() != affine.scale.len()
+    {
         return Ok(None);
     }
-    Ok(Some(x.contiguous()?.apply_op3_no_bwd(
-        scale,
-        shift,
-        &ScaleShift(post),
-    )?))
+    let op = DepthwiseAffine {
+        conv: Depthwise { stride, pad },
+        affine,
+    };
+    Ok(Some(x.apply_op2_no_bwd(w, &op)?))
 }
 
-struct ScaleShift(Post);
-
-/// `post(x * k[c] + b[c])` over the `[N, C, plane]` values of `x`, a plane at a time in
-/// parallel.
-fn affine_planes(x: &[f32], c: usize, plane: usize, k: &[f32], b: &[f32], post: Post) -> Vec<f32> {
-    let mut out = vec![0f32; x.len()];
-    par_planes(&mut out, plane, |p, o| {
-        let ch = p % c;
-        let (k, b) = (k[ch], b[ch]);
-        let xs = &x[p * plane..(p + 1) * plane];
-        match post {
-            Post::None => o.iter_mut().zip(xs).for_each(|(o, &v)| *o = v * k + b),
-            Post::Relu => o
-                .iter_mut()
-                .zip(xs)
-                .for_each(|(o, &v)| *o = (v * k + b).max(0.0)),
-            Post::HardSwish => o
-                .iter_mut()
-                .zip(xs)
-                .for_each(|(o, &v)| *o = Hard::Swish.value(v * k + b)),
-        }
-    });
-    out
+struct DepthwiseAffine<'a> {
+    conv: Depthwise,
+    affine: &'a Affine,
 }
 
-impl CustomOp3 for ScaleShift {
+impl CustomOp2 for DepthwiseAffine<'_> {
     fn name(&self) -> &'static str {
-        "scale-shift-activation"
+        "depthwise-conv2d-batch-norm-activation"
     }
 
     fn cpu_fwd(
@@ -729,17 +909,8 @@ impl CustomOp3 for ScaleShift {
         l1: &Layout,
         s2: &CpuStorage,
         l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let (_, c, h, w) = l1.shape().dims4()?;
-        let (x, k, b) = (
-            contiguous(s1, l1)?,
-            contiguous(s2, l2)?,
-            contiguous(s3, l3)?,
-        );
-        let out = affine_planes(x, c, h * w, k, b, self.0);
-        Ok((CpuStorage::F32(out), l1.shape().clone()))
+        self.conv.run(s1, l1, s2, l2, Some(self.affine))
     }
 }
 
@@ -831,7 +1002,10 @@ impl CustomOp3 for BnTrain {
             .map(|ch| g[ch] / (var[ch] + self.eps).sqrt())
             .collect();
         let shift: Vec<f32> = (0..c).map(|ch| b[ch] - mean[ch] * k[ch]).collect();
-        let out = affine_planes(x, c, plane, &k, &shift, Post::None);
+        let mut out = x.to_vec();
+        par_planes(&mut out, plane, |p, o| {
+            affine_plane(o, k[p % c], shift[p % c], Post::None)
+        });
         if let Ok(mut s) = self.stats.lock() {
             *s = Some((mean, var));
         }
