@@ -5,7 +5,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{Device, Tensor, Var};
+use candle_core::{DType, Device, Tensor, Var};
+use rayon::prelude::*;
 use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
@@ -178,19 +179,23 @@ impl AdamW {
         self.step += 1;
         let t = self.step as i32;
         let (c1, c2) = (1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t));
-        for (_, var, m, v) in &mut self.params {
-            let Some(g) = grads.get(var.as_tensor()) else {
-                continue;
-            };
-            *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
-            *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
-            let mhat = (&*m / c1)?;
-            let vhat = (&*v / c2)?;
-            let update = (mhat / (vhat.sqrt()? + ADAM_EPS)?)?;
-            let decayed = (var.as_tensor() * (1.0 - self.lr * self.weight_decay))?;
-            var.set(&(decayed - (update * self.lr)?)?)?;
-        }
-        Ok(())
+        let (lr, decay) = (self.lr, 1.0 - self.lr * self.weight_decay);
+        let on_cpu = loss.device().is_cpu();
+        // On the CPU one pass over plain values a parameter, the parameters in parallel:
+        // the same arithmetic as tensor ops costs about 12 small ops a parameter (some 1800 a
+        // step for MobileNetV3-Small), each allocating and dispatching.
+        self.params
+            .par_iter_mut()
+            .try_for_each(|(_, var, m, v)| -> Result<()> {
+                let Some(g) = grads.get(var.as_tensor()) else {
+                    return Ok(());
+                };
+                if on_cpu && g.dtype() == DType::F32 && var.dtype() == DType::F32 {
+                    adamw_values(var, m, v, g, [c1, c2, lr, decay])
+                } else {
+                    adamw_tensors(var, m, v, g, [c1, c2, lr, decay])
+                }
+            })
     }
 
     fn state(&self, out: &mut HashMap<String, Tensor>) {
@@ -225,6 +230,46 @@ impl AdamW {
         self.step = step;
         Ok(())
     }
+}
+
+/// One AdamW update of `var` with its moments `m`, `v` from the gradient `g`, in tensor ops;
+/// `k` holds the two bias corrections, the learning rate and the decay factor.
+fn adamw_tensors(var: &Var, m: &mut Tensor, v: &mut Tensor, g: &Tensor, k: [f64; 4]) -> Result<()> {
+    let [c1, c2, lr, decay] = k;
+    *m = ((&*m * BETA1)? + (g * (1.0 - BETA1))?)?;
+    *v = ((&*v * BETA2)? + (g.sqr()? * (1.0 - BETA2))?)?;
+    let mhat = (&*m / c1)?;
+    let vhat = (&*v / c2)?;
+    let update = (mhat / (vhat.sqrt()? + ADAM_EPS)?)?;
+    let decayed = (var.as_tensor() * decay)?;
+    var.set(&(decayed - (update * lr)?)?)?;
+    Ok(())
+}
+
+/// [`adamw_tensors`] in one pass over the values (f32 tensors on the CPU).
+fn adamw_values(var: &Var, m: &mut Tensor, v: &mut Tensor, g: &Tensor, k: [f64; 4]) -> Result<()> {
+    let [c1, c2, lr, decay] = k;
+    let values = |t: &Tensor| t.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>();
+    let (gv, mut mv, mut vv, mut pv) = (values(g)?, values(m)?, values(v)?, values(var)?);
+    let (b1, b2) = (BETA1 as f32, BETA2 as f32);
+    let (c1, c2, lr, decay, eps) = (
+        c1 as f32,
+        c2 as f32,
+        lr as f32,
+        decay as f32,
+        ADAM_EPS as f32,
+    );
+    for (((p, m), v), g) in pv.iter_mut().zip(&mut mv).zip(&mut vv).zip(&gv) {
+        *m = *m * b1 + g * (1.0 - b1);
+        *v = *v * b2 + g * g * (1.0 - b2);
+        let update = (*m / c1) / ((*v / c2).sqrt() + eps);
+        *p = *p * decay - update * lr;
+    }
+    let (shape, dev) = (var.shape().clone(), var.device().clone());
+    *m = Tensor::from_vec(mv, shape.clone(), &dev)?;
+    *v = Tensor::from_vec(vv, shape.clone(), &dev)?;
+    var.set(&Tensor::from_vec(pv, shape, &dev)?)?;
+    Ok(())
 }
 
 /// What an epoch did.
@@ -359,6 +404,12 @@ impl Trainer {
     /// # Errors
     /// candle's.
     pub fn step(&mut self) -> Result<f32> {
+        // In one rayon task: the step's few thousand ops then split their loops from inside
+        // the pool rather than each crossing into it from outside.
+        rayon::scope(|_| self.step_in_pool())
+    }
+
+    fn step_in_pool(&mut self) -> Result<f32> {
         let (idx, flip, y) = self.sample_pairs();
         let n = y.len();
         let x = self.train.batch(&idx, &flip, self.ps.device())?;
@@ -542,5 +593,36 @@ mod tests {
         let want = 0.899 * (1.0 - 0.001) - 0.1 * upd;
         let got = x.as_tensor().to_vec1::<f32>().unwrap()[0] as f64;
         assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+    }
+
+    /// The CPU's one-pass update and the tensor-op update (other devices) agree over steps
+    /// with gradients of both signs and sizes.
+    #[test]
+    fn adamw_in_values_matches_adamw_in_tensor_ops() {
+        let dev = Device::Cpu;
+        let start = Tensor::randn(0f32, 1.0, (3, 5), &dev).unwrap();
+        let (a, b) = (
+            Var::from_tensor(&start.copy().unwrap()).unwrap(),
+            Var::from_tensor(&start.copy().unwrap()).unwrap(),
+        );
+        let z = start.zeros_like().unwrap();
+        let (mut ma, mut va, mut mb, mut vb) = (z.clone(), z.clone(), z.clone(), z);
+        for t in 1..=4 {
+            let g = (Tensor::randn(0f32, 1.0, (3, 5), &dev).unwrap() * 10f64.powi(t - 2)).unwrap();
+            let k = [1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t), 0.01, 1.0 - 1e-4];
+            adamw_values(&a, &mut ma, &mut va, &g, k).unwrap();
+            adamw_tensors(&b, &mut mb, &mut vb, &g, k).unwrap();
+        }
+        let flat = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        for (x, y) in [(a.as_tensor(), b.as_tensor()), (&ma, &mb), (&va, &vb)] {
+            for (p, q) in flat(x).iter().zip(flat(y)) {
+                assert!((p - q).abs() <= 1e-4 * q.abs().max(1.0), "{p} vs {q}");
+            }
+        }
+        assert_ne!(
+            flat(a.as_tensor()),
+            flat(&start),
+            "the update moved nothing"
+        );
     }
 }
