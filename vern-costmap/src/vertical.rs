@@ -21,9 +21,11 @@ use crate::slices::Band;
 /// How vertical surfaces are found.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VerticalConfig {
-    /// The height band searched, robot frame, m (default: 1.55-2.2: above the tallest grass
-    /// of the simulator's scenarios, and below the steep sides of their canopies, which would
-    /// look vertical too).
+    /// The height band searched, robot frame, m (default: 1.35-2.2: above the tallest grass
+    /// of the simulator's scenarios, 1.3 m, and below the steep sides of their canopies, which
+    /// would look vertical too). Its floor sets how near a surface can first be found: with
+    /// 16 rings 2 degrees apart up to +15 degrees from 0.6 m, two rings reach 1.35 m from
+    /// 3.25 m on (1.55 m: from 4.1 m, too late for a trunk or person that near at the start).
     pub band: Band,
     /// Rings that must return at one horizontal range (default: `2`).
     pub min_rings: usize,
@@ -36,7 +38,7 @@ pub struct VerticalConfig {
 impl Default for VerticalConfig {
     fn default() -> Self {
         Self {
-            band: Band::new(1.55, 2.2),
+            band: Band::new(1.35, 2.2),
             min_rings: 2,
             max_spread: 0.08,
             max_range: 9.0,
@@ -261,7 +263,7 @@ mod tests {
     #[test]
     fn a_column_of_grass_returns_below_the_band_is_no_surface() {
         let mut v = VerticalSurfaces::new(VerticalConfig::default()).unwrap();
-        let cloud = [[2.0, 0.0, 1.2], [2.01, 0.0, 1.4]];
+        let cloud = [[2.0, 0.0, 1.2], [2.01, 0.0, 1.3]];
         let mut out = Vec::new();
         assert_eq!(v.detect(&cloud, 2, &mut out).unwrap(), 0);
         assert!(v.detect(&cloud, 3, &mut out).is_err());
@@ -272,6 +274,29 @@ mod tests {
             })
             .is_err()
         );
+    }
+
+    /// A trunk 3.4 m ahead of a VLP-16 0.6 m up (rings every 2 degrees from -15): only the
+    /// two top rings clear the grass there, at 1.39 m and 1.51 m; the band's floor lets both
+    /// count (from 1.55 m neither would).
+    #[test]
+    fn a_trunk_3_4_m_ahead_is_found_by_the_two_top_rings() {
+        let cloud: Vec<[f32; 3]> = (0..16)
+            .map(|k| {
+                let el = (-15.0 + 2.0 * k as f32).to_radians();
+                [3.4, 0.0, 0.6 + 3.4 * el.tan()]
+            })
+            .collect();
+        let mut out = Vec::new();
+        let mut v = VerticalSurfaces::new(VerticalConfig::default()).unwrap();
+        assert_eq!(v.detect(&cloud, 16, &mut out).unwrap(), 1);
+        assert!((out[0][0] - 3.4).abs() < 1e-3 && out[0][1].abs() < 1e-3);
+        let old_floor = VerticalConfig {
+            band: Band::new(1.55, 2.2),
+            ..Default::default()
+        };
+        let mut v = VerticalSurfaces::new(old_floor).unwrap();
+        assert_eq!(v.detect(&cloud, 16, &mut out).unwrap(), 0);
     }
 
     #[test]
