@@ -29,7 +29,8 @@ pub struct VegetationConfig {
     /// ablation (default: `true`).
     pub use_height: bool,
     /// Seconds after which a remembered class fades; `None` turns the class memory off
-    /// (default: `Some(20.0)`).
+    /// (default: `Some(60.0)`: longer than an entrapment in dense grass with its return and
+    /// retry, after which a shorter memory left the grass behind the robot lethal).
     pub memory_fade_s: Option<f64>,
 }
 
@@ -38,7 +39,7 @@ impl Default for VegetationConfig {
         Self {
             weights: ClearWeights::default(),
             use_height: true,
-            memory_fade_s: Some(20.0),
+            memory_fade_s: Some(60.0),
         }
     }
 }

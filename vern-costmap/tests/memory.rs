@@ -117,11 +117,26 @@ fn without_memory_the_same_grass_is_lethal() {
 
 #[test]
 fn memory_fades() {
+    grass_seen_once_is_remembered_then_fades(Some(2.0), 1.5, 2.5);
+}
+
+/// With the default fade (60 s) grass seen once stays pliable through what an entrapment in
+/// dense grass costs (its return and a retry, 20-40 s in the simulator's trials; with 20 s the
+/// grass behind a returned robot turned lethal and boxed it in).
+#[test]
+fn the_default_memory_outlasts_an_entrapment_and_its_return() {
+    assert_eq!(VegetationConfig::default().memory_fade_s, Some(60.0));
+    grass_seen_once_is_remembered_then_fades(None, 45.0, 61.0);
+}
+
+/// Grass 2 m ahead, classified at time 0 only: remembered at `kept`, faded at `gone`.
+/// `fade`: the configuration's, or `None` for the default.
+fn grass_seen_once_is_remembered_then_fades(fade: Option<f64>, kept: f64, gone: f64) {
     let geometry = GridGeometry::centered(100, 100, 0.05).unwrap();
     let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
     let fp = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     let config = VegetationConfig {
-        memory_fade_s: Some(2.0),
+        memory_fade_s: fade.or(VegetationConfig::default().memory_fade_s),
         ..VegetationConfig::default()
     };
     let mut costmap = VegetationCostmap::new(config, fp).unwrap();
@@ -144,7 +159,7 @@ fn memory_fades() {
     assert!(v0 < 10.0);
     // Later frames without classification: remembered, then faded.
     let v1 = *costmap
-        .update(&frame(1.5, None))
+        .update(&frame(kept, None))
         .unwrap()
         .value_at(P::new(2.0, 0.0))
         .unwrap();
@@ -152,7 +167,7 @@ fn memory_fades() {
     assert!((v1 - v0).abs() < 1e-3, "{v1} vs {v0}");
     assert_eq!(costmap.stats().from_memory, 1);
     let v2 = *costmap
-        .update(&frame(2.5, None))
+        .update(&frame(gone, None))
         .unwrap()
         .value_at(P::new(2.0, 0.0))
         .unwrap();
