@@ -424,7 +424,8 @@ fn forward_plane(
         // SAFETY: the CPU supports AVX2 and FMA, checked just above.
         return unsafe { forward_plane_avx2_fma(g, x, w, out, scratch, post) };
     }
-    forward_plane_impl::<false>(g, x, w, out, scratch, post);
+    plane_sums::<false>(g, x, w, out, scratch);
+    apply_post(out, post);
 }
 
 /// [`forward_plane`] for CPUs with AVX2 and FMA.
@@ -438,7 +439,8 @@ fn forward_plane_avx2_fma(
     scratch: &mut Scratch,
     post: Option<(f32, f32, Post)>,
 ) {
-    forward_plane_impl::<true>(g, x, w, out, scratch, post);
+    plane_sums::<true>(g, x, w, out, scratch);
+    apply_post(out, post);
 }
 
 /// Copies the plane `x` of `g` into `input` with its zero padding, at stride 2 split by the
@@ -563,24 +565,17 @@ struct Scratch {
     key: [usize; 5],
 }
 
-/// The body of [`forward_plane`]; `FMA` fuses each multiply-add (only where the target has
-/// fused multiply-adds in hardware: elsewhere `mul_add` is a slow library call).
+/// `post` (a batch norm's scale and shift and the activation) applied to a plane of sums.
 #[inline(always)]
-fn forward_plane_impl<const FMA: bool>(
-    g: &Geom,
-    x: &[f32],
-    w: &[f32],
-    out: &mut [f32],
-    scratch: &mut Scratch,
-    post: Option<(f32, f32, Post)>,
-) {
-    plane_sums::<FMA>(g, x, w, out, scratch);
+fn apply_post(out: &mut [f32], post: Option<(f32, f32, Post)>) {
     if let Some((k, b, post)) = post {
         affine_in_place(out, k, b, post);
     }
 }
 
-/// The sums of [`forward_plane_impl`], before the affine map.
+/// The sums of [`forward_plane`], before `post`; `FMA` fuses each multiply-add (only where
+/// the target has fused multiply-adds in hardware: elsewhere `mul_add` is a slow library
+/// call).
 #[inline(always)]
 fn plane_sums<const FMA: bool>(
     g: &Geom,
