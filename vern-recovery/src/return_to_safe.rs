@@ -4,7 +4,9 @@
 //! saturated, with no rotation (Spot recovers best without turning). Done within a tolerance; a
 //! candidate that takes longer than the timeout is dropped for the next one.
 
-use vern_core::{Costmap, Odom, Point2, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2};
+use vern_core::{
+    Costmap, Odom, Phenomenon, Point2, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2,
+};
 
 use crate::corridor::Corridor;
 use crate::error::{Result, non_negative, positive};
@@ -90,6 +92,8 @@ pub struct ReturnToSafe {
     sidestep: Option<(Point2<Odom>, f64)>,
     /// Whether the current target has had its sidestep.
     sidestepped: bool,
+    /// Whether the sidestep under way is a release (no safe point to return to).
+    releasing: bool,
     tried: Vec<Point2<Odom>>,
 }
 
@@ -120,6 +124,7 @@ impl ReturnToSafe {
             best: (f64::INFINITY, 0.0),
             sidestep: None,
             sidestepped: false,
+            releasing: false,
             tried: Vec::new(),
         }
     }
@@ -202,12 +207,13 @@ impl ReturnToSafe {
             .build(req.costmap, req.traversable_below, clearance);
     }
 
-    /// A point `SIDESTEP` metres to the left or right of the way to `target`, whichever the
+    /// A point `dist` metres to the left or right of the way to `target`, whichever the
     /// corridor test clears (left first), `None` when neither.
     fn sidestep_point(
         &mut self,
         req: &RecoveryRequest<'_>,
         target: Point2<Odom>,
+        dist: f64,
     ) -> Option<Point2<Odom>> {
         let robot = req.pose.position();
         let (dx, dy) = (target.x - robot.x, target.y - robot.y);
@@ -215,7 +221,7 @@ impl ReturnToSafe {
         if len.is_nan() || len <= 1e-9 {
             return None;
         }
-        let (nx, ny) = (-dy / len * SIDESTEP, dx / len * SIDESTEP);
+        let (nx, ny) = (-dy / len * dist, dx / len * dist);
         self.build_corridor(req);
         let to_c = req.pose.frame_to_costmap();
         [1.0, -1.0].into_iter().find_map(|side| {
@@ -237,6 +243,11 @@ impl ReturnToSafe {
             }
             self.sidestep = None;
             self.best = (f64::INFINITY, req.time);
+            if self.releasing {
+                // Stepped off the line it was caught on: planning may go on from here.
+                self.reset();
+                return Ok(RecoveryStep::Done);
+            }
         }
         if let Some((t, since)) = self.target {
             let stalled = req.time - self.best.1 > self.cfg.stall;
@@ -244,7 +255,7 @@ impl ReturnToSafe {
                 // Caught on the way: legs held by grass come free moving across the way they
                 // were caught, so step aside once, then head for the same point again.
                 self.sidestepped = true;
-                if let Some(p) = self.sidestep_point(req, t) {
+                if let Some(p) = self.sidestep_point(req, t, SIDESTEP) {
                     self.sidestep = Some((p, req.time));
                     let e = req.pose.frame_to_costmap().apply(p);
                     return Ok(RecoveryStep::Command(self.command_to(e)));
@@ -263,6 +274,22 @@ impl ReturnToSafe {
                     self.sidestepped = false;
                 }
                 None => {
+                    if self.tried.is_empty() && req.phenomenon == Phenomenon::Entrapment {
+                        // Entrapped with no safe point in reach: legs held by grass come free
+                        // moving across the way they were caught, so step to the side of
+                        // the robot's heading, where the corridor allows, the whole `SIDESTEP`
+                        // (the point is set the tolerance further).
+                        let h = req.pose.yaw;
+                        let at = req.pose.position();
+                        let ahead = Point2::new(at.x + h.cos(), at.y + h.sin());
+                        let dist = SIDESTEP + self.cfg.tolerance;
+                        if let Some(p) = self.sidestep_point(req, ahead, dist) {
+                            self.sidestep = Some((p, req.time));
+                            self.releasing = true;
+                            let e = req.pose.frame_to_costmap().apply(p);
+                            return Ok(RecoveryStep::Command(self.command_to(e)));
+                        }
+                    }
                     let failure = if self.tried.is_empty() {
                         RecoveryFailure::NoReachableSafePoint
                     } else {
@@ -304,6 +331,7 @@ impl ReturnToSafe {
         self.target = None;
         self.sidestep = None;
         self.sidestepped = false;
+        self.releasing = false;
         self.tried.clear();
     }
 }

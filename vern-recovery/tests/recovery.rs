@@ -390,3 +390,59 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     assert_eq!(phases, ["back", "aside", "back", "left point", "back"]);
     assert_eq!(back.target(), Some(Point2::new(0.0, 1.2)));
 }
+
+#[test]
+fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
+    // Grass all over and no safe point yet (caught in its first metres of grass), with a
+    // trunk 0.4-0.8 m to the left: the robot steps 0.5 m to its right, without turning, and the
+    // recovery is done there. Frozen instead (not entrapped), it reports no safe point.
+    let world = World {
+        ground: 10.0,
+        discs: vec![(2.0, 1.6, 0.2, f32::INFINITY)],
+    };
+    let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let mut pose = Pose2::<Odom>::new(2.0, 1.0, 0.0);
+    let mut done = false;
+    for k in 0..40 {
+        let m = world.costmap(pose);
+        let req = RecoveryRequest {
+            time: k as f64 * 0.1,
+            pose,
+            goal: Point2::new(8.0, 1.0),
+            costmap: &m,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        };
+        match back.step(&req, &memory).unwrap() {
+            RecoveryStep::Command(c) => {
+                assert_eq!(c.wz, 0.0);
+                assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
+                pose = pose.moved_by(c, 0.1);
+            }
+            RecoveryStep::Done => {
+                done = true;
+                break;
+            }
+            other => panic!("cycle {k}: {other:?}"),
+        }
+    }
+    assert!(done, "never done; at {pose:?}");
+    assert!(
+        (pose.y - 0.5).abs() < 0.1 && (pose.x - 2.0).abs() < 1e-6,
+        "{pose:?}"
+    );
+    let m = world.costmap(pose);
+    let frozen = RecoveryRequest {
+        time: 10.0,
+        pose,
+        goal: Point2::new(8.0, 1.0),
+        costmap: &m,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Freezing,
+    };
+    assert!(matches!(
+        back.step(&frozen, &memory).unwrap(),
+        RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
+    ));
+}
