@@ -8,7 +8,8 @@
 //!
 //! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
-//! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`.
+//! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
+//!   aside when a return stalls or an entrapped robot has no point to return to.
 //! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest.
 //! - [`RecoveryChain`]: all of it, implementing vern-core's
 //!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
