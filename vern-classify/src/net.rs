@@ -269,7 +269,7 @@ impl ConvBnAct {
     }
 
     fn forward(&self, x: &Tensor, train: bool) -> Result<Tensor> {
-        if !train && x.device().is_cpu() {
+        let y = if !train && x.device().is_cpu() {
             // Inference on the CPU: batch norm and the activation in the pass that writes
             // the convolution's output.
             let post = match self.act {
@@ -289,10 +289,10 @@ impl ConvBnAct {
             if ops::apply_affine(&y, &affine)? {
                 return Ok(y);
             }
-            let y = self.bn.forward(&y, train)?;
-            return self.act.apply(&y);
-        }
-        let y = self.conv.forward(x, train)?;
+            y
+        } else {
+            self.conv.forward(x, train)?
+        };
         let y = self.bn.forward(&y, train)?;
         self.act.apply(&y)
     }

@@ -558,11 +558,10 @@ fn block_sums<const FMA: bool, const B: usize>(
 struct Scratch {
     input: Vec<f32>,
     wide: Vec<f32>,
-    /// Each tap's read offset into `input`, for the geometry `offsets_for`.
-    offsets: Vec<usize>,
-    offsets_for: [usize; 5],
     /// The geometry (`h, w, k, stride, pad`) `input`'s padding was laid out for.
     key: [usize; 5],
+    /// Each tap's read offset into `input`, for the geometry `key`.
+    offsets: Vec<usize>,
 }
 
 /// `post` (a batch norm's scale and shift and the activation) applied to a plane of sums.
@@ -607,18 +606,18 @@ fn plane_sums<const FMA: bool>(
         }
         return;
     }
+    let laid_out_for = scratch.key;
     let (sub, ww) = split_padded(g, x, &mut scratch.input, &mut scratch.key);
     // The sums run to a whole number of registers (the input has the slack for it).
     let n = (g.oh * ww).next_multiple_of(LANES);
-    let kk = k * k;
-    if scratch.offsets_for != scratch.key || scratch.offsets.len() != kk {
+    if scratch.key != laid_out_for || scratch.offsets.is_empty() {
+        // A new geometry: its taps' read offsets.
         scratch.offsets.clear();
         for ky in 0..k {
             for kx in 0..k {
                 scratch.offsets.push(tap_offset(g, sub, ww, ky, kx));
             }
         }
-        scratch.offsets_for = scratch.key;
     }
     let (input, offsets, wide) = (&scratch.input, &scratch.offsets, &mut scratch.wide);
     wide.resize(n, 0.0);
