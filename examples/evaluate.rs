@@ -174,8 +174,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             )?;
         }
     }
-    // One line per trial that did not reach the goal, for reading its picture.
-    for r in results.iter().filter(|r| !r.success()) {
+    // One line per trial that did not reach the goal or froze on its way, for reading its
+    // picture or replaying it with the `trial` example.
+    for r in results.iter().filter(|r| !r.success() || r.froze) {
         let with = match r.collision_with {
             Some((s, hidden)) => format!(
                 " with a {}{}",
@@ -195,7 +196,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.trial,
             r.outcome.name(),
             r.time,
-            if r.froze { ", froze" } else { "" },
+            r.froze_at
+                .map_or(String::new(), |t| format!(", froze from {t:.1} s")),
             r.recoveries,
             r.entrapments
         );

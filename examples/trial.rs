@@ -145,7 +145,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         trial,
         r.outcome.name(),
         r.time,
-        if r.froze { ", froze" } else { "" },
+        r.froze_at
+            .map_or(String::new(), |t| format!(", froze from {t:.1} s")),
         r.path_length,
         r.straight,
         r.recoveries,

@@ -317,6 +317,8 @@ pub struct TrialResult {
     pub outcome: Outcome,
     /// Stuck or oscillating for more than the freezing window at least once.
     pub froze: bool,
+    /// When the first such window began, s: where to look in a replay of the trial.
+    pub froze_at: Option<f64>,
     /// Simulated time at the end, s.
     pub time: f64,
     /// Path walked, m.
@@ -637,6 +639,7 @@ pub fn run_trial_observed(
         trial,
         outcome: Outcome::TimedOut,
         froze: false,
+        froze_at: None,
         time: 0.0,
         path_length: 0.0,
         closest: world.start_goal_distance(),
@@ -750,6 +753,9 @@ pub fn run_trial_observed(
         };
         if now >= freeze_n && moved(freeze_n) < cfg.freeze_distance {
             result.froze = true;
+            result
+                .froze_at
+                .get_or_insert((now - freeze_n) as f64 * cfg.dt);
         }
         let to_goal = (report.pose.x - world.goal.x).hypot(report.pose.y - world.goal.y);
         if to_goal < best_progress.0 - cfg.freeze_distance {
@@ -758,6 +764,9 @@ pub fn run_trial_observed(
         if now - best_progress.1 >= give_up_n {
             // Going nowhere for this long (circling or to and fro included) is freezing too.
             result.froze = true;
+            result
+                .froze_at
+                .get_or_insert(best_progress.1 as f64 * cfg.dt);
             result.outcome = Outcome::Stuck;
             break;
         }
