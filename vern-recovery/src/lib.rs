@@ -4,12 +4,14 @@
 //! vegetation may still freeze (no admissible velocity, or no progress for 5 s) or be entrapped
 //! (legs caught: commands without motion). It then returns, without turning, to the safe point
 //! nearest the goal that it can reach through free or pliable cells, and marks where it was
-//! caught as unsafe so that the planner goes around it.
+//! caught as unsafe so that the planner goes around it. An entrapped robot first steps aside
+//! across its heading instead, where it can (our addition: legs come free that way, and the
+//! robot does not walk back over ground it has just crossed).
 //!
 //! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
 //! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
-//!   aside when a return stalls or an entrapped robot has no point to return to.
+//!   aside when a robot is entrapped (before any return) or a return stalls.
 //! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest.
 //! - [`RecoveryChain`]: all of it, implementing vern-core's
 //!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
@@ -31,11 +33,11 @@
 //!     phenomenon = phenomenon.or(chain.observe(&obs));
 //! }
 //! assert_eq!(phenomenon, Some(Phenomenon::Entrapment));
-//! // Recover: back, without turning, to the last safe point before the trap.
+//! // Recover: step aside, across the heading and without turning, out of the trap.
 //! let req = RecoveryRequest { time: 8.0, pose: Pose2::new(2.0, 0.0, 0.0), goal, costmap: &c_va,
 //!     traversable_below: 46.0, phenomenon: Phenomenon::Entrapment };
 //! let RecoveryStep::Command(cmd) = chain.step(&req)? else { panic!("expected a command") };
-//! assert!(cmd.vx < 0.0 && cmd.wz == 0.0);
+//! assert!(cmd.vx.abs() < 1e-9 && cmd.vy.abs() > 0.0 && cmd.wz == 0.0);
 //! # Ok::<(), vern_core::Error>(())
 //! ```
 //!

@@ -42,6 +42,14 @@ pub struct ReturnConfig {
     /// robot's body standing there would overlap the spot, which the cost map draws as lethal,
     /// and it would freeze again at once (default: `0.6`, a Spot-sized half length).
     pub unsafe_margin: f64,
+    /// An entrapped robot first steps [`SIDESTEP`] plus the tolerance across its heading,
+    /// to the side nearer the goal where the corridor allows, and is done there; only when
+    /// neither side is clear does it return to a safe point (default: `true`; `false` is the
+    /// paper's behaviour, a return to the safe point nearest the goal). Legs held by grass
+    /// come free moving across the way they were caught; walking back to a safe point behind
+    /// the unsafe spot's margin (1 m and more) and turning there took 4-6 s, over ground
+    /// the robot had just walked, which is the to and fro the paper counts as freezing.
+    pub release_first: bool,
 }
 
 impl Default for ReturnConfig {
@@ -55,6 +63,7 @@ impl Default for ReturnConfig {
             clearance: 0.3,
             min_distance: 0.3,
             unsafe_margin: 0.6,
+            release_first: true,
         }
     }
 }
@@ -211,12 +220,14 @@ impl ReturnToSafe {
     }
 
     /// A point `dist` metres to the left or right of the way to `target`, whichever the
-    /// corridor test clears (left first), `None` when neither.
+    /// corridor test clears (left first, or with `toward_goal` the side nearer the goal
+    /// first), `None` when neither.
     fn sidestep_point(
         &mut self,
         req: &RecoveryRequest<'_>,
         target: Point2<Odom>,
         dist: f64,
+        toward_goal: bool,
     ) -> Option<Point2<Odom>> {
         let robot = req.pose.position();
         let (dx, dy) = (target.x - robot.x, target.y - robot.y);
@@ -225,12 +236,19 @@ impl ReturnToSafe {
             return None;
         }
         let (nx, ny) = (-dy / len * dist, dx / len * dist);
+        let left = Point2::new(robot.x + nx, robot.y + ny);
+        let right = Point2::new(robot.x - nx, robot.y - ny);
+        // Left first unless the right is nearer the goal by more than a centimetre.
+        let sides = if toward_goal && right.distance(req.goal) < left.distance(req.goal) - 0.01 {
+            [right, left]
+        } else {
+            [left, right]
+        };
         self.build_corridor(req);
         let to_c = req.pose.frame_to_costmap();
-        [1.0, -1.0].into_iter().find_map(|side| {
-            let p = Point2::new(robot.x + side * nx, robot.y + side * ny);
-            self.corridor.clear_to(to_c.apply(p)).then_some(p)
-        })
+        sides
+            .into_iter()
+            .find(|&p| self.corridor.clear_to(to_c.apply(p)))
     }
 
     /// One step of the behaviour, with the safe points of `memory`.
@@ -238,10 +256,16 @@ impl ReturnToSafe {
     /// # Errors
     /// None of its own yet; the chain checks the request's values.
     pub fn step(&mut self, req: &RecoveryRequest<'_>, memory: &SafeMemory) -> Result<RecoveryStep> {
-        // A sidestep under way: towards its point until there, or stalled too.
-        if let Some((p, since)) = self.sidestep {
+        // A sidestep under way: towards its point until there, or stalled too (no nearer
+        // by `STALL_PROGRESS` for `stall` seconds: legs still walking the other way must
+        // first brake, and dense grass slows a step aside to a fifth of its pace).
+        if let Some((p, _)) = self.sidestep {
             let e = req.pose.frame_to_costmap().apply(p);
-            if e.x.hypot(e.y) > self.cfg.tolerance && req.time - since <= self.cfg.stall {
+            let dist = e.x.hypot(e.y);
+            if dist < self.best.0 - STALL_PROGRESS {
+                self.best = (dist, req.time);
+            }
+            if dist > self.cfg.tolerance && req.time - self.best.1 <= self.cfg.stall {
                 return Ok(RecoveryStep::Command(self.command_to(e)));
             }
             self.sidestep = None;
@@ -258,8 +282,9 @@ impl ReturnToSafe {
                 // Caught on the way: legs held by grass come free moving across the way they
                 // were caught, so step aside once, then head for the same point again.
                 self.sidestepped = true;
-                if let Some(p) = self.sidestep_point(req, t, SIDESTEP) {
+                if let Some(p) = self.sidestep_point(req, t, SIDESTEP, false) {
                     self.sidestep = Some((p, req.time));
+                    self.best = (f64::INFINITY, req.time);
                     let e = req.pose.frame_to_costmap().apply(p);
                     return Ok(RecoveryStep::Command(self.command_to(e)));
                 }
@@ -267,6 +292,14 @@ impl ReturnToSafe {
             if req.time - since > self.cfg.timeout || stalled {
                 self.tried.push(t);
                 self.target = None;
+            }
+        }
+        let fresh_entrapment = self.target.is_none()
+            && self.tried.is_empty()
+            && req.phenomenon == Phenomenon::Entrapment;
+        if fresh_entrapment && self.cfg.release_first {
+            if let Some(step) = self.release(req) {
+                return Ok(step);
             }
         }
         if self.target.is_none() {
@@ -277,20 +310,9 @@ impl ReturnToSafe {
                     self.sidestepped = false;
                 }
                 None => {
-                    if self.tried.is_empty() && req.phenomenon == Phenomenon::Entrapment {
-                        // Entrapped with no safe point in reach: legs held by grass come free
-                        // moving across the way they were caught, so step to the side of
-                        // the robot's heading, where the corridor allows, the whole `SIDESTEP`
-                        // (the point is set the tolerance further).
-                        let h = req.pose.yaw;
-                        let at = req.pose.position();
-                        let ahead = Point2::new(at.x + h.cos(), at.y + h.sin());
-                        let dist = SIDESTEP + self.cfg.tolerance;
-                        if let Some(p) = self.sidestep_point(req, ahead, dist) {
-                            self.sidestep = Some((p, req.time));
-                            self.releasing = true;
-                            let e = req.pose.frame_to_costmap().apply(p);
-                            return Ok(RecoveryStep::Command(self.command_to(e)));
+                    if fresh_entrapment && !self.cfg.release_first {
+                        if let Some(step) = self.release(req) {
+                            return Ok(step);
                         }
                     }
                     let failure = if self.tried.is_empty() {
@@ -316,6 +338,23 @@ impl ReturnToSafe {
             return Ok(RecoveryStep::Done);
         }
         Ok(RecoveryStep::Command(self.command_to(e)))
+    }
+
+    /// The release of an entrapped robot: legs held by grass come free moving across the way
+    /// they were caught, so it steps to the side of its heading, the side nearer the goal
+    /// first, where the corridor allows, the whole [`SIDESTEP`] (the point is set the
+    /// tolerance further), and is done there. `None` when neither side is clear.
+    fn release(&mut self, req: &RecoveryRequest<'_>) -> Option<RecoveryStep> {
+        let h = req.pose.yaw;
+        let at = req.pose.position();
+        let ahead = Point2::new(at.x + h.cos(), at.y + h.sin());
+        let dist = SIDESTEP + self.cfg.tolerance;
+        let p = self.sidestep_point(req, ahead, dist, true)?;
+        self.sidestep = Some((p, req.time));
+        self.best = (f64::INFINITY, req.time);
+        self.releasing = true;
+        let e = req.pose.frame_to_costmap().apply(p);
+        Some(RecoveryStep::Command(self.command_to(e)))
     }
 
     /// `[vx, vy] = k_p * e`, saturated at `v_max`, no rotation; `e` in the robot's frame.

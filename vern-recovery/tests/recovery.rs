@@ -41,13 +41,35 @@ fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     (t, caught)
 }
 
+/// The paper's return: no release step aside before the return to a safe point.
+fn paper_return() -> ReturnConfig {
+    ReturnConfig {
+        release_first: false,
+        ..ReturnConfig::default()
+    }
+}
+
+/// The standard chain with the paper's return.
+fn paper_chain() -> RecoveryChain {
+    RecoveryChain::new(
+        MonitorConfig::default(),
+        MemoryConfig::default(),
+        vec![
+            Fallback::ReturnToSafe(ReturnToSafe::new(paper_return()).unwrap()),
+            Fallback::BackUp(BackUp::new(BackUpConfig::default()).unwrap()),
+            Fallback::Wait(Wait::new(2.0).unwrap()),
+        ],
+    )
+    .unwrap()
+}
+
 #[test]
 fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
     let world = World {
         ground: GRASS,
         discs: vec![(1.0, 1.0, 0.5, 100.0)], // a tree
     };
-    let mut chain = RecoveryChain::standard();
+    let mut chain = paper_chain();
     let (mut t, mut pose) = walk_and_get_caught(&mut chain);
     let goal: Point2<Odom> = Point2::new(-1.0, -1.0);
     // The safe points nearest the goal, (0, 0) and (0.5, 0), lie behind the tree; (1, 0) and
@@ -151,7 +173,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
     };
     let cfg = ReturnConfig {
         timeout: 1.0,
-        ..ReturnConfig::default()
+        ..paper_return()
     };
     let mut back = ReturnToSafe::new(cfg).unwrap();
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
@@ -357,7 +379,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     memory.observe_safe(Pose2::new(-1.0, 0.0, 0.0));
     memory.observe_safe(Pose2::new(0.0, 1.2, 0.0));
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let mut back = ReturnToSafe::new(paper_return()).unwrap();
     let goal = Point2::new(-5.0, 0.0);
     let mut phases = Vec::new();
     for k in 0..70 {
@@ -445,4 +467,65 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         back.step(&frozen, &memory).unwrap(),
         RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
     ));
+}
+
+#[test]
+fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
+    // Grass all over and safe points behind the robot: entrapped, it does not walk back but
+    // steps across its heading to the side nearer the goal (here its right), without
+    // turning, and is done there. With the paper's return instead, it heads back.
+    let world = World {
+        ground: 10.0,
+        discs: vec![],
+    };
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for x in [-2.0, -1.5, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    fn request(pose: Pose2<Odom>, time: f64, map: &Grid<f32>) -> RecoveryRequest<'_> {
+        RecoveryRequest {
+            time,
+            pose,
+            goal: Point2::new(6.0, -2.0),
+            costmap: map,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        }
+    }
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let mut pose = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let mut done = false;
+    for k in 0..40 {
+        let m = world.costmap(pose);
+        match back
+            .step(&request(pose, k as f64 * 0.1, &m), &memory)
+            .unwrap()
+        {
+            RecoveryStep::Command(c) => {
+                assert_eq!(c.wz, 0.0);
+                assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
+                pose = pose.moved_by(c, 0.1);
+            }
+            RecoveryStep::Done => {
+                done = true;
+                break;
+            }
+            other => panic!("cycle {k}: {other:?}"),
+        }
+    }
+    assert!(done, "never done; at {pose:?}");
+    assert!(
+        (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
+        "{pose:?}"
+    );
+    assert_eq!(back.target(), None);
+
+    let mut paper = ReturnToSafe::new(paper_return()).unwrap();
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let m = world.costmap(start);
+    let RecoveryStep::Command(c) = paper.step(&request(start, 0.0, &m), &memory).unwrap() else {
+        panic!("no command");
+    };
+    assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
+    assert_eq!(paper.target(), Some(Point2::new(-1.0, 0.0)));
 }
