@@ -28,7 +28,10 @@ pub struct MonitorConfig {
     /// Net displacement below which the robot made no progress over `freeze_window`, m
     /// (default: `0.3`).
     pub min_progress: f64,
-    /// Window of the entrapment test, s (default: `1.5`).
+    /// Window of the entrapment test, s (default: `1.0`). Legs held by grass keep their pace
+    /// while the body stands, and every second of pushing on is a second the robot must
+    /// first brake away before it can back out; the slowest walk the planner commands in
+    /// dense grass (0.1 m/s, slowed to 0.04 m/s) still covers `trap_motion` in this window.
     pub trap_window: f64,
     /// Motion below which the robot has not moved over `trap_window`, m (default: `0.03`).
     pub trap_motion: f64,
@@ -56,7 +59,7 @@ impl Default for MonitorConfig {
         Self {
             freeze_window: 5.0,
             min_progress: 0.3,
-            trap_window: 1.5,
+            trap_window: 1.0,
             trap_motion: 0.03,
             trap_rotation: 0.03,
             command_eps: 0.05,

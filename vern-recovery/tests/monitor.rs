@@ -109,7 +109,7 @@ fn entrapment_needs_commands_and_no_motion_for_the_window() {
     for k in 0..14 {
         assert_eq!(m.update(&obs(k as f64 * 0.1, p, Twist2::ZERO)), None);
     }
-    // Commanded, not moving: entrapment once the 1.5 s window holds only such samples.
+    // Commanded, not moving: entrapment once the 1 s window holds only such samples.
     let mut hit = None;
     for k in 14..50 {
         if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, Twist2::new(0.0, 0.3, 0.0))) {
@@ -118,7 +118,7 @@ fn entrapment_needs_commands_and_no_motion_for_the_window() {
     }
     let (k, ph) = hit.unwrap();
     assert_eq!(ph, Phenomenon::Entrapment);
-    assert!((29..=31).contains(&k), "{k}");
+    assert!((24..=26).contains(&k), "{k}");
 }
 
 #[test]
@@ -187,7 +187,7 @@ fn a_robot_told_to_walk_that_only_turns_is_entrapped() {
     }
     let (k, ph) = hit.unwrap();
     assert_eq!(ph, Phenomenon::Entrapment);
-    assert!((14..=16).contains(&k), "{k}");
+    assert!((9..=11).contains(&k), "{k}");
     // Turning on the spot as told is not entrapment.
     let mut m = monitor();
     for k in 0..40 {
