@@ -7,7 +7,8 @@
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
 //!   than `trap_motion` and turns less than `trap_rotation`; when every command asked to walk
 //!   (fast enough to cover twice `trap_motion` over the window), turning does not count as
-//!   moving.
+//!   moving, and a robot whose path covered less than `trap_ratio` of the distance its
+//!   commands asked for is caught too (held legs let the body creep as it turns).
 //! - Collision: reported by the robot or the simulator.
 //!
 //! Observations with a NaN or infinite value, or going back in time, are skipped and counted;
@@ -39,6 +40,13 @@ pub struct MonitorConfig {
     /// not tested when every command of the window asked to walk, since a robot whose legs
     /// are held can still turn its body.
     pub trap_rotation: f64,
+    /// A robot told to walk over the whole `trap_window` whose path was shorter than this
+    /// share of the distance its commands asked for is entrapped too, even when it moved more than
+    /// `trap_motion` (default: `0.15`). Legs caught in grass while the body turns a little
+    /// let it creep sideways at a centimetre a cycle, which hid an entrapment from the motion
+    /// test until the robot froze there; dense grass 1.5 m tall, the densest the simulator
+    /// makes, still lets a third of the pace through.
+    pub trap_ratio: f64,
     /// A command component above this is non-zero, m/s or rad/s (default: `0.05`).
     pub command_eps: f64,
     /// A pose step longer than this restarts the history (an odometry reset), m (default: `1.0`).
@@ -62,6 +70,7 @@ impl Default for MonitorConfig {
             trap_window: 1.0,
             trap_motion: 0.03,
             trap_rotation: 0.03,
+            trap_ratio: 0.15,
             command_eps: 0.05,
             jump: 1.0,
             capacity: 4096,
@@ -82,6 +91,7 @@ impl MonitorConfig {
         positive("trap_window", self.trap_window)?;
         positive("trap_motion", self.trap_motion)?;
         positive("trap_rotation", self.trap_rotation)?;
+        non_negative("trap_ratio", self.trap_ratio)?;
         positive("command_eps", self.command_eps)?;
         positive("jump", self.jump)?;
         non_negative("frozen_for", self.frozen_for)?;
@@ -104,6 +114,8 @@ struct Sample {
     /// The command asks to walk: over `trap_window` it would move at least twice
     /// `trap_motion`.
     walking_command: bool,
+    /// The command's planar speed, m/s.
+    speed: f64,
 }
 
 /// Detects freezing, entrapment and collision from the history of observations.
@@ -206,6 +218,7 @@ impl ProgressMonitor {
             pose: obs.pose,
             moving_command: c.vx.abs() > eps || c.vy.abs() > eps || c.wz.abs() > eps,
             walking_command: c.vx.hypot(c.vy) * self.cfg.trap_window > 2.0 * self.cfg.trap_motion,
+            speed: c.vx.hypot(c.vy),
         });
         // Keep one observation at or before the longest window's start, and no more than the
         // capacity.
@@ -258,11 +271,25 @@ impl ProgressMonitor {
         // A robot told to walk that only turns on the spot is caught too (legs held in grass
         // can still turn the body); the rotation test is for commands that only turn.
         let walking = window().all(|s| s.walking_command);
-        window().all(|s| {
+        let still = window().all(|s| {
             s.moving_command
                 && s.pose.position().distance(origin.position()) < self.cfg.trap_motion
                 && (walking || wrap_angle(s.pose.yaw - origin.yaw).abs() < self.cfg.trap_rotation)
-        })
+        });
+        if still || !walking {
+            return still;
+        }
+        // Told to walk all along: the distance asked for against the path walked.
+        let (asked, made) =
+            window()
+                .zip(window().skip(1))
+                .fold((0.0, 0.0), |(asked, made), (a, b)| {
+                    (
+                        asked + a.speed * (b.time - a.time),
+                        made + a.pose.position().distance(b.pose.position()),
+                    )
+                });
+        made < self.cfg.trap_ratio * asked
     }
 
     fn no_progress(&self, obs: &Observation) -> bool {

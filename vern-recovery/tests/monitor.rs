@@ -198,3 +198,30 @@ fn a_robot_told_to_walk_that_only_turns_is_entrapped() {
         );
     }
 }
+
+#[test]
+fn a_robot_that_creeps_at_a_tenth_of_its_pace_is_entrapped() {
+    // Told to walk at 1 m/s, it creeps 1 cm a cycle (0.1 m/s) as it turns: more than
+    // `trap_motion` over the window, yet a tenth of the distance asked for.
+    let mut m = monitor();
+    let mut hit = None;
+    for k in 0..40 {
+        let p = Pose2::new(1.0, 1.0 + 0.01 * k as f64, 0.005 * k as f64);
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(1.0, 0.05))) {
+            hit.get_or_insert((k, ph));
+        }
+    }
+    let (k, ph) = hit.expect("detected");
+    assert_eq!(ph, Phenomenon::Entrapment);
+    assert!((9..=11).contains(&k), "{k}");
+    // Slowed to a third of its pace by tall dense grass, it walks on.
+    let mut m = monitor();
+    for k in 0..40 {
+        let p = Pose2::new(1.0 + 0.033 * k as f64, 1.0, 0.0);
+        assert_eq!(
+            m.update(&obs(k as f64 * 0.1, p, Twist2::unicycle(1.0, 0.0))),
+            None,
+            "cycle {k}"
+        );
+    }
+}
