@@ -207,8 +207,9 @@ fn a_boxed_planner_and_no_recovery_swap_in() {
     assert_eq!(nav.stats().frozen_cycles, 60);
 }
 
-#[test]
-fn freezing_starts_the_recovery_which_backs_off() {
+/// A navigator with the Spot preset and the standard recovery chain that has walked 2 m east
+/// over empty ground (safe points behind), standing at (2, 0); the time of its next cycle.
+fn walked_two_metres() -> (Navigator, f64) {
     let mut nav = Navigator::new(
         NavigatorConfig::default(),
         None,
@@ -216,8 +217,6 @@ fn freezing_starts_the_recovery_which_backs_off() {
         Some(Box::new(RecoveryChain::standard())),
     )
     .unwrap();
-    let goal = Point2::new(6.0, 0.0);
-    // Walk 2 m over empty ground (safe points behind), then a wall appears ahead.
     let mut t = 0.0;
     for k in 0..20 {
         nav.step(
@@ -227,18 +226,58 @@ fn freezing_starts_the_recovery_which_backs_off() {
                 Pose2::new(k as f64 * 0.1, 0.0, 0.0),
                 t,
             ),
-            goal,
+            Point2::new(6.0, 0.0),
         )
         .unwrap();
         t += 0.1;
     }
+    (nav, t)
+}
+
+#[test]
+fn a_wall_just_ahead_is_backed_away_from() {
+    // A wall appears 5 cm off the nose: the planner stops, then moves off it (backing or
+    // turning away), never walking on into it.
+    let (mut nav, mut t) = walked_two_metres();
     let cloud = wall(0.6);
+    let mut moved_off = false;
+    for k in 0..10 {
+        let out = nav
+            .step(
+                &frame(&cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), t),
+                Point2::new(6.0, 0.0),
+            )
+            .unwrap();
+        t += 0.1;
+        assert!(out.command.vx <= 0.05, "cycle {k}: {out:?}");
+        moved_off |= out.status == Status::Moving && out.command != Twist2::ZERO;
+    }
+    assert!(moved_off);
+}
+
+#[test]
+fn freezing_starts_the_recovery() {
+    // Boxed in 5 cm off the nose and the tail and 5 cm off each side: the planner can
+    // neither walk nor turn, and the recovery takes over, without turning.
+    let (mut nav, mut t) = walked_two_metres();
+    let mut cloud = Vec::new();
+    for i in 0..=24 {
+        let a = -0.6 + i as f32 * 0.05;
+        for z in [0.2f32, 0.35, 0.6, 0.7] {
+            cloud.extend([
+                [0.6, a * 0.5, z],
+                [-0.6, a * 0.5, z],
+                [a, 0.3, z],
+                [a, -0.3, z],
+            ]);
+        }
+    }
     let mut recovering = None;
     for _ in 0..10 {
         let out = nav
             .step(
                 &frame(&cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), t),
-                goal,
+                Point2::new(6.0, 0.0),
             )
             .unwrap();
         t += 0.1;
@@ -249,7 +288,7 @@ fn freezing_starts_the_recovery_which_backs_off() {
     }
     let (p, cmd) = recovering.expect("no recovery started");
     assert_eq!(p, Phenomenon::Freezing);
-    assert!(cmd.vx < 0.0 && cmd.wz == 0.0, "{cmd:?}");
+    assert_eq!(cmd.wz, 0.0, "{cmd:?}");
     assert_eq!(nav.stats().recoveries, 1);
 }
 

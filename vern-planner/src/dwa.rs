@@ -26,6 +26,15 @@ const N_CRITICS: usize = 5;
 /// the start is already inside the safety margin (it must still end no nearer than it began).
 const PASS_SLACK: f64 = 0.02;
 
+/// The planar speed at or below which a robot counts as standing, m/s: one deeper in a lethal
+/// cell with a front circle than any shrink clears may then still move, if no circle comes
+/// nearer to it.
+const REST_SPEED: f64 = 0.1;
+
+/// How much further from its nearest lethal cell than at the start one held circle must end,
+/// m: a held start is for leaving.
+const LEAVE: f64 = 0.01;
+
 /// How far the footprint's circles may shrink for a start pose that touches a lethal cell
 /// with them, m: as far as they bulge beyond a rectangle's sides (none for a circle). A robot
 /// can stand with its circles on a trunk beside it that its body does not touch; it may then
@@ -245,6 +254,29 @@ impl DwaPlanner {
             },
         };
         self.probe.set_margin(&self.circles, margin);
+        if start_d2.is_none()
+            && start_on_map(req.costmap)
+            && !body_touches(&self.cfg.footprint, req.costmap, self.cfg.lethal_threshold)
+        {
+            // Deeper in than any shrink, yet only with the rear circles' bulge beyond the body
+            // (a lethal cell just off its rear, where grass the camera never saw stays
+            // lethal): each circle may not come nearer to a lethal cell than it starts (less
+            // `PASS_SLACK`), so the robot can still step away, and not turn a corner further
+            // in. A body that itself covers a lethal cell stays frozen, and so does one still
+            // walking (above `REST_SPEED`) with a lethal cell in a front circle: that is what
+            // it is walking into, and braking is the answer.
+            let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
+            start_d2 = self.probe.hold_start(&self.field, at_rest);
+            if start_d2.is_some() {
+                let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
+                self.probe.keep_cells_near(
+                    &self.cfg.footprint,
+                    req.costmap,
+                    self.cfg.lethal_threshold,
+                    reach,
+                );
+            }
+        }
         if self.enabled[4] {
             arc_lengths(req.path, &mut self.path_along);
         }
@@ -433,6 +465,41 @@ fn largest_clear_margin(
     lo
 }
 
+/// Whether the body at the start pose (the footprint's rectangle or circle, not its covering
+/// circles) covers a lethal cell's centre.
+fn body_touches(footprint: &crate::config::Footprint, costmap: &Grid<f32>, lethal: f32) -> bool {
+    let (hx, hy, radius) = match *footprint {
+        crate::config::Footprint::Circle { radius } => (radius, radius, Some(radius)),
+        crate::config::Footprint::Rect { length, width } => (0.5 * length, 0.5 * width, None),
+    };
+    let g = costmap.geometry();
+    let res = g.resolution();
+    let (x0, y0) = (g.origin().x, g.origin().y);
+    let cols = (((-hx - x0) / res).floor().max(0.0) as usize)
+        ..=((((hx - x0) / res).ceil().max(0.0)) as usize).min(g.width().saturating_sub(1));
+    let rows = (((-hy - y0) / res).floor().max(0.0) as usize)
+        ..=((((hy - y0) / res).ceil().max(0.0)) as usize).min(g.height().saturating_sub(1));
+    let data = costmap.data();
+    rows.into_iter().any(|row| {
+        cols.clone().any(|col| {
+            let (cx, cy) = (x0 + (col as f64 + 0.5) * res, y0 + (row as f64 + 0.5) * res);
+            let inside = match radius {
+                Some(r) => cx.hypot(cy) <= r,
+                None => cx.abs() <= hx && cy.abs() <= hy,
+            };
+            inside && data[row * g.width() + col] >= lethal
+        })
+    })
+}
+
+/// Whether the start pose (the cost map's origin) lies on the map.
+fn start_on_map(costmap: &Grid<f32>) -> bool {
+    costmap
+        .geometry()
+        .index_of(nalgebra::Point2::new(0.0, 0.0))
+        .is_some()
+}
+
 /// The radius of the footprint's smallest circle, m.
 fn smallest_radius(circles: &[(f64, f64)]) -> f64 {
     circles
@@ -467,6 +534,15 @@ struct Probe {
     circles: Vec<(f64, f32)>,
     /// Which of `circles` is the centre.
     centre: usize,
+    /// Per circle, for a start held by [`Probe::hold_start`]: the squared distance from the
+    /// nearest lethal cell its circle had at the start, which a rollout must keep at its end
+    /// (negative: none); empty otherwise.
+    hold_end: Vec<f32>,
+    /// For a held start: the lethal cell centres within reach, which the body's rectangle
+    /// (its circles held below its half width no longer cover its corners) may cover at no
+    /// state of a rollout; and the rectangle's half length and half width.
+    hold_cells: Vec<(f64, f64)>,
+    half: (f64, f64),
     qx: Vec<f32>,
     qy: Vec<f32>,
     qd: Vec<f32>,
@@ -478,6 +554,82 @@ impl Probe {
         for (c, &(_, r)) in self.circles.iter_mut().zip(footprint) {
             c.1 = ((r + margin) * (r + margin)) as f32;
         }
+        self.hold_end.clear();
+        self.hold_cells.clear();
+    }
+
+    /// Keeps the lethal cell centres within the body's half diagonal plus `reach` of the
+    /// start, for the rectangle test of a held start.
+    fn keep_cells_near(
+        &mut self,
+        footprint: &crate::config::Footprint,
+        costmap: &Grid<f32>,
+        lethal: f32,
+        reach: f64,
+    ) {
+        self.half = match *footprint {
+            crate::config::Footprint::Circle { radius } => (radius, radius),
+            crate::config::Footprint::Rect { length, width } => (0.5 * length, 0.5 * width),
+        };
+        let r = self.half.0.hypot(self.half.1) + reach;
+        let g = costmap.geometry();
+        let res = g.resolution();
+        let (x0, y0) = (g.origin().x, g.origin().y);
+        let span = |lo: f64, n: usize| {
+            let a = ((-r - lo) / res).floor().max(0.0) as usize;
+            let b = (((r - lo) / res).ceil().max(0.0) as usize).min(n.saturating_sub(1));
+            a..=b
+        };
+        let data = costmap.data();
+        self.hold_cells.clear();
+        for row in span(y0, g.height()) {
+            for col in span(x0, g.width()) {
+                let (cx, cy) = (x0 + (col as f64 + 0.5) * res, y0 + (row as f64 + 0.5) * res);
+                if data[row * g.width() + col] >= lethal && cx.hypot(cy) <= r {
+                    self.hold_cells.push((cx, cy));
+                }
+            }
+        }
+    }
+
+    /// Whether the body's rectangle at `p` covers a kept lethal cell centre.
+    fn body_covers(&self, p: &Pose2<Costmap>) -> bool {
+        let (s, c) = p.yaw.sin_cos();
+        let (hx, hy) = self.half;
+        self.hold_cells.iter().any(|&(x, y)| {
+            let (dx, dy) = (x - p.x, y - p.y);
+            (c * dx + s * dy).abs() <= hx && (-s * dx + c * dy).abs() <= hy
+        })
+    }
+
+    /// For a start pose deeper in a lethal cell than any shrink clears: lowers each circle's
+    /// radius to its distance from the nearest lethal cell at the start, less `PASS_SLACK`
+    /// (zero at the least), and returns the centre's squared distance there; `None`, with the
+    /// radii as they were, when a circle ahead of the centre would be lowered and the robot
+    /// is not `at_rest`.
+    fn hold_start(&mut self, field: &ObstacleField, at_rest: bool) -> Option<f32> {
+        // A circle's held radius and its start distance, squared, if it must be held.
+        let held = |c: &(f64, f32)| {
+            if c.1 < 0.0 {
+                return None;
+            }
+            let r = (c.1 as f64).sqrt();
+            let d2 = field.exact_dist2(c.0, 0.0, r + PASS_SLACK);
+            let d = ((d2 as f64).sqrt() - PASS_SLACK).max(0.0);
+            (d * d < c.1 as f64).then_some(((d * d) as f32, d2))
+        };
+        if !at_rest && self.circles.iter().any(|c| c.0 > 0.0 && held(c).is_some()) {
+            return None;
+        }
+        self.hold_end.clear();
+        for k in 0..self.circles.len() {
+            let h = held(&self.circles[k]);
+            self.hold_end.push(h.map_or(-1.0, |(_, d2)| d2));
+            if let Some((r2, _)) = h {
+                self.circles[k].1 = r2;
+            }
+        }
+        Some(field.dist2(0.0, 0.0))
     }
 
     fn new(footprint: &[(f64, f64)], margin: f64, steps: usize) -> Self {
@@ -496,6 +648,9 @@ impl Probe {
         Self {
             circles,
             centre,
+            hold_end: Vec::new(),
+            hold_cells: Vec::new(),
+            half: (0.0, 0.0),
             qx: vec![0.0; n],
             qy: vec![0.0; n],
             qd: vec![0.0; n],
@@ -569,7 +724,9 @@ fn evaluate(
         for p in states {
             if let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) {
                 if i != last_cell {
-                    obs += data[i] as f64;
+                    // A cell counts at most the lethal cost: a robot leaving a lethal cell it
+                    // already stands on would sum an infinite one.
+                    obs += data[i].min(cfg.lethal_threshold) as f64;
                     last_cell = i;
                 }
             }
@@ -603,6 +760,32 @@ fn evaluate(
     let end = states[states.len() - 1];
     if let Some(gap) = gap {
         if footprint_clear(circles, gap, field, req.costmap, end).is_none() {
+            return Verdict::Lethal;
+        }
+    }
+    // A held start: the body itself covers no lethal cell on the way (its held circles no
+    // longer cover its corners), each held circle ends no nearer to one than it began, and
+    // one ends `LEAVE` further: the robot leaves, rather than stand or turn where it is.
+    if !probe.hold_end.is_empty() {
+        if states.iter().any(|p| probe.body_covers(p)) {
+            return Verdict::Lethal;
+        }
+        let last = (states.len() - 1) * nc;
+        let mut leaves = false;
+        for (j, &d2) in probe.hold_end.iter().enumerate() {
+            let i = last + j;
+            if d2 < 0.0 {
+                continue;
+            }
+            let (x, y) = (probe.qx[i] as f64, probe.qy[i] as f64);
+            if probe.qd[i] < d2 && field.confirm(x, y, d2 * (1.0 - 1e-5)) {
+                return Verdict::Lethal;
+            }
+            let away = ((d2 as f64).sqrt() + LEAVE).powi(2) as f32;
+            // `qd` is exact without the transform and a lower bound with it.
+            leaves = leaves || probe.qd[i] > away || !field.confirm(x, y, away);
+        }
+        if !leaves {
             return Verdict::Lethal;
         }
     }

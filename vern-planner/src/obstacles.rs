@@ -180,6 +180,45 @@ impl ObstacleField {
         false
     }
 
+    /// The exact squared distance from `(x, y)` to the nearest lethal cell centre when it is
+    /// at most `limit` m; infinite when none is that near. [`ObstacleField::dist2`] with the
+    /// distance transform is a lower bound only.
+    pub(crate) fn exact_dist2(&self, x: f64, y: f64, limit: f64) -> f32 {
+        if !self.use_edt {
+            return self.dist2(x, y);
+        }
+        let Some(g) = &self.geometry else {
+            return f32::INFINITY;
+        };
+        let res = g.resolution();
+        let reach = (limit.max(0.0) / res).ceil().min(1e6) as i64 + 1;
+        let (c0, r0) = (
+            floor_i64((x - g.origin().x) / res),
+            floor_i64((y - g.origin().y) / res),
+        );
+        let mut best = f32::INFINITY;
+        let rows =
+            r0.saturating_sub(reach).max(0)..=r0.saturating_add(reach).min(g.height() as i64 - 1);
+        for row in rows {
+            let cols = c0.saturating_sub(reach).max(0)
+                ..=c0.saturating_add(reach).min(g.width() as i64 - 1);
+            for col in cols {
+                let i = row as usize * g.width() + col as usize;
+                if self.edt[i] == 0.0 {
+                    let cx = g.origin().x + (col as f64 + 0.5) * res;
+                    let cy = g.origin().y + (row as f64 + 0.5) * res;
+                    let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
+                    best = best.min(dx * dx + dy * dy);
+                }
+            }
+        }
+        if (best as f64) <= limit * limit {
+            best
+        } else {
+            f32::INFINITY
+        }
+    }
+
     /// [`ObstacleField::dist2`] of every point `(xs[i], ys[i])`, into `out[i]`: the list scan
     /// runs obstacle by obstacle over all the points, so that it vectorises.
     pub(crate) fn dist2_batch(&self, xs: &[f32], ys: &[f32], out: &mut [f32]) {

@@ -43,6 +43,17 @@ fn config(holonomic: bool) -> DwaConfig {
 /// `true` when the footprint circles at `pose`, grown by `margin`, keep clear of every lethal
 /// cell centre and the pose is on the map: checked cell by cell, independently of the planner.
 fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, margin: f64) -> bool {
+    let radii: Vec<f64> = cfg
+        .footprint
+        .circles()
+        .iter()
+        .map(|&(_, r)| r + margin)
+        .collect();
+    clear_radii(cfg, map, pose, &radii)
+}
+
+/// The same with a radius for each circle.
+fn clear_radii(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, radii: &[f64]) -> bool {
     let g = map.geometry();
     if g.cell_of(nalgebra::Point2::new(pose.x, pose.y)).is_none() {
         return false;
@@ -53,15 +64,76 @@ fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, mar
             continue;
         }
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
-        for (off, r) in cfg.footprint.circles() {
+        for ((off, _), r) in cfg.footprint.circles().into_iter().zip(radii) {
             let (x, y) = (pose.x + off * c, pose.y + off * s);
             // A small tolerance for the planner's f32 distances.
-            if (p.x - x).hypot(p.y - y) <= r + margin - 1e-4 {
+            if (p.x - x).hypot(p.y - y) <= r - 1e-4 {
                 return false;
             }
         }
     }
     true
+}
+
+/// For a start deeper in than any shrink clears: each circle's radius held to its distance
+/// at the start from the nearest lethal cell centre, less the planner's 2 cm slack (zero at
+/// the least), and never above the circle's own radius, and the distance each held circle
+/// must keep at a rollout's end (its start distance; zero for one not held); `None` when the
+/// body itself (the
+/// rectangle or the circle) covers a lethal cell centre at the start, or a circle ahead of
+/// the centre would be held while the robot walks (faster than 0.1 m/s).
+fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f64>, Vec<f64>)> {
+    let g = map.geometry();
+    let in_body = |x: f64, y: f64| match cfg.footprint {
+        vern_planner::Footprint::Circle { radius } => x.hypot(y) <= radius,
+        vern_planner::Footprint::Rect { length, width } => {
+            x.abs() <= 0.5 * length && y.abs() <= 0.5 * width
+        }
+    };
+    let touches = map.data().iter().enumerate().any(|(i, v)| {
+        let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+        *v >= cfg.lethal_threshold && in_body(p.x, p.y)
+    });
+    if touches {
+        return None;
+    }
+    let starts: Vec<f64> = cfg
+        .footprint
+        .circles()
+        .iter()
+        .map(|&(off, _)| {
+            map.data()
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| **v >= cfg.lethal_threshold)
+                .map(|(i, _)| {
+                    let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+                    (p.x - off).hypot(p.y)
+                })
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let circles = cfg.footprint.circles();
+    let radii: Vec<f64> = circles
+        .iter()
+        .zip(&starts)
+        .map(|(&(_, r), &d)| r.min((d - 0.02).max(0.0)))
+        .collect();
+    // A held circle must end as far from lethal cells as it starts.
+    let ends = circles
+        .iter()
+        .zip(radii.iter().zip(&starts))
+        .map(|(&(_, r), (&h, &d))| if h < r { d } else { 0.0 })
+        .collect();
+    // A lethal cell in a circle ahead of the centre is one a walking robot walks into: frozen.
+    let front_held = !at_rest
+        && cfg
+            .footprint
+            .circles()
+            .iter()
+            .zip(&radii)
+            .any(|(&(off, r), &h)| off > 0.0 && h < r);
+    (!front_held).then_some((radii, ends))
 }
 
 /// How far the planner shrinks the footprint's circles for a start pose that touches with
@@ -81,24 +153,32 @@ fn deepest_shrink(cfg: &DwaConfig) -> f64 {
     -(bulge.min(smallest - 0.02).max(0.0))
 }
 
-/// The safety margin the planner works with, and the gap a rollout must keep at its end: the
-/// configured margin and none, or, for a start pose inside the margin, the largest margin that
-/// start pose keeps (bisected with the brute force check, to 1 mm) less the planner's 2 cm
-/// slack (so possibly negative: the circles shrunk), and that largest margin; for a start whose
-/// circles touch, the same with a negative
-/// margin down to [`deepest_shrink`]. `None` gap with a zero margin: the start touches even
-/// with its circles shrunk (every sample is condemned).
-fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
+/// The radii the planner checks the footprint's circles with, and the gap a rollout must
+/// keep at its end: the circles grown by the configured margin and no gap, or, for a start
+/// pose inside the margin, grown by the largest margin that start pose keeps (bisected with
+/// the brute force check, to 1 mm) less the planner's 2 cm slack (so possibly shrunk), and
+/// that largest margin as the gap; for a start whose circles touch, the same with a negative
+/// margin down to [`deepest_shrink`]; for a start that touches even then, [`held_radii`] with
+/// their end distances, and `None` when the body itself touches (every sample is condemned).
+fn start_radii(cfg: &DwaConfig, map: &Grid<f32>, velocity: Twist2) -> Option<(Vec<f64>, End)> {
+    let grown = |m: f64| {
+        cfg.footprint
+            .circles()
+            .iter()
+            .map(|&(_, r)| r + m)
+            .collect()
+    };
     let start = Pose2::default();
     if clear_brute_force(cfg, map, start, cfg.safety_margin) {
-        return (cfg.safety_margin, None);
+        return Some((grown(cfg.safety_margin), End::Free));
     }
     let (mut lo, mut hi) = if clear_brute_force(cfg, map, start, 0.0) {
         (0.0, cfg.safety_margin)
     } else if clear_brute_force(cfg, map, start, deepest_shrink(cfg)) {
         (deepest_shrink(cfg), 0.0)
     } else {
-        return (0.0, None);
+        let at_rest = velocity.vx.hypot(velocity.vy) <= 0.1;
+        return held_radii(cfg, map, at_rest).map(|(r, d)| (r, End::Held(d)));
     };
     while hi - lo > 1e-3 {
         let mid = 0.5 * (lo + hi);
@@ -108,7 +188,88 @@ fn start_margin(cfg: &DwaConfig, map: &Grid<f32>) -> (f64, Option<f64>) {
             hi = mid;
         }
     }
-    (lo - 0.02, Some(lo))
+    Some((grown(lo - 0.02), End::Gap(lo)))
+}
+
+/// What a rollout's end must keep: nothing more, a gap all round, or each held circle's start
+/// distance.
+enum End {
+    Free,
+    Gap(f64),
+    Held(Vec<f64>),
+}
+
+/// Whether the circle at `off` on the axis of `pose` keeps `r` from every lethal cell centre.
+fn circle_clear(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, off: f64, r: f64) -> bool {
+    let g = map.geometry();
+    let (s, c) = pose.yaw.sin_cos();
+    let (x, y) = (pose.x + off * c, pose.y + off * s);
+    map.data().iter().enumerate().all(|(i, v)| {
+        let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+        *v < cfg.lethal_threshold || (p.x - x).hypot(p.y - y) > r
+    })
+}
+
+/// Whether the body (rectangle or circle, not its covering circles) at `pose` covers no lethal
+/// cell centre.
+fn body_clear(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>) -> bool {
+    let g = map.geometry();
+    let (s, c) = pose.yaw.sin_cos();
+    map.data().iter().enumerate().all(|(i, v)| {
+        if *v < cfg.lethal_threshold {
+            return true;
+        }
+        let p = g.cell_center(g.cell(i).unwrap()).unwrap();
+        let (dx, dy) = (p.x - pose.x, p.y - pose.y);
+        let (bx, by) = (c * dx + s * dy, -s * dx + c * dy);
+        match cfg.footprint {
+            vern_planner::Footprint::Circle { radius } => bx.hypot(by) > radius,
+            vern_planner::Footprint::Rect { length, width } => {
+                bx.abs() > 0.5 * length || by.abs() > 0.5 * width
+            }
+        }
+    })
+}
+
+/// Whether a state keeps clear with `radii` grown by `t` and, for a held start, with its
+/// body too.
+fn state_clear(
+    cfg: &DwaConfig,
+    map: &Grid<f32>,
+    pose: Pose2<Costmap>,
+    radii: &[f64],
+    rule: &End,
+    t: f64,
+) -> bool {
+    clear_radii(cfg, map, pose, &plus(radii, t))
+        && (!matches!(rule, End::Held(_)) || body_clear(cfg, map, pose))
+}
+
+/// Whether `end` keeps what `rule` asks, to a tolerance `t` (negative: looser).
+fn end_clear(cfg: &DwaConfig, map: &Grid<f32>, end: Pose2<Costmap>, rule: &End, t: f64) -> bool {
+    match rule {
+        End::Free => true,
+        End::Gap(g) => clear_brute_force(cfg, map, end, g + t),
+        End::Held(d) => {
+            // No held circle nearer than it started, and one 1 cm further.
+            let further: Vec<f64> = d
+                .iter()
+                .map(|&x| if x > 0.0 { x + 0.01 } else { 0.0 })
+                .collect();
+            clear_radii(cfg, map, end, &plus(d, t))
+                && cfg
+                    .footprint
+                    .circles()
+                    .iter()
+                    .zip(&further)
+                    .any(|(&(off, _), &f)| f > 0.0 && circle_clear(cfg, map, end, off, f + t))
+        }
+    }
+}
+
+/// Each radius grown by `t` (negative: shrunk).
+fn plus(radii: &[f64], t: f64) -> Vec<f64> {
+    radii.iter().map(|r| r + t).collect()
 }
 
 proptest! {
@@ -124,6 +285,14 @@ proptest! {
     ) {
         let cfg = config(holonomic);
         let map = costmap(&map);
+        // Near the line between a start the planner shrinks its circles for and one it holds
+        // them at their start distances, its f32 distances may take either side.
+        let deepest = deepest_shrink(&cfg);
+        let tol = 2e-3;
+        prop_assume!(
+            clear_brute_force(&cfg, &map, Pose2::default(), deepest + tol)
+                || !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol)
+        );
         let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
         let req = PlanRequest { costmap: &map, goal: Point2::new(gx, gy), velocity, regions: &[], path: &[] };
         let mut a = DwaPlanner::new(cfg.clone()).unwrap();
@@ -142,13 +311,13 @@ proptest! {
                 if cfg.form == Form::Unicycle { prop_assert_eq!(t.vy, 0.0); }
                 prop_assert!(t.vy.abs() <= cfg.vy_max + 1e-9);
                 prop_assert_eq!(a.rollout(), b.rollout());
-                let (margin, gap) = start_margin(&cfg, &map);
+                let (radii, gap) = start_radii(&cfg, &map, velocity).expect("a body on a lethal cell moved");
                 for p in a.rollout() {
-                    prop_assert!(clear_brute_force(&cfg, &map, *p, margin), "{:?}", p);
+                    prop_assert!(state_clear(&cfg, &map, *p, &radii, &gap, 0.0), "{:?}", p);
                 }
-                if let (Some(gap), Some(end)) = (gap, a.rollout().last()) {
+                if let Some(end) = a.rollout().last() {
                     // As far from lethal cells at its end as the start (less the bisection's 1 mm).
-                    prop_assert!(clear_brute_force(&cfg, &map, *end, gap - 1e-3), "{:?}", end);
+                    prop_assert!(end_clear(&cfg, &map, *end, &gap, -1e-3), "{:?}", end);
                 }
                 prop_assert!(stats.admissible > 0);
             }
@@ -179,31 +348,35 @@ proptest! {
         // cases the planner's f32 distances cannot get wrong.
         let tol = 2e-3;
         // A start touching with its circles may still leave, by rollouts that go no deeper in;
-        // one touching with them shrunk as far as the planner shrinks them may not.
+        // one touching with them shrunk as far as the planner shrinks them, by rollouts on
+        // which no circle comes nearer than it starts. Near the line between the two the
+        // planner's f32 distances may take either side.
         let deepest = deepest_shrink(&cfg);
-        let start_clear = clear_brute_force(&cfg, &map, Pose2::default(), deepest + tol);
-        let start_touching = !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol);
+        let shrunk_clear = clear_brute_force(&cfg, &map, Pose2::default(), deepest + tol);
+        let shrunk_touching = !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol);
+        prop_assume!(shrunk_clear || shrunk_touching);
         let mut rolled = |s: &Twist2| {
             roll_out(*s, cfg.dt, &mut states);
             states.clone()
         };
         let rollouts: Vec<_> = samples.iter().map(&mut rolled).collect();
-        // The margin as the planner drops it for a start inside it, and the gap its rollouts
-        // must then keep at their end (both bisect to 1 mm).
-        let (margin, gap) = start_margin(&cfg, &map);
-        let end_ok = |r: &Vec<Pose2<Costmap>>, t: f64| match (gap, r.last()) {
-            (Some(g), Some(end)) => clear_brute_force(&cfg, &map, *end, g + t),
-            _ => true,
+        // The radii as the planner checks them, and the gap its rollouts must then keep at
+        // their end (both bisect to 1 mm).
+        let Some((radii, gap)) = start_radii(&cfg, &map, req.velocity) else {
+            // The body covers a lethal cell: every sample is condemned.
+            prop_assert!(matches!(plan, Plan::Frozen(_)), "the body touches, yet {:?}", plan);
+            return Ok(());
         };
-        let any_clear = start_clear
-            && rollouts.iter().any(|r| {
-                r.iter().all(|p| clear_brute_force(&cfg, &map, *p, margin + tol)) && end_ok(r, tol)
-            });
-        let all_touching = start_touching
-            || rollouts.iter().all(|r| {
-                r.iter().any(|p| !clear_brute_force(&cfg, &map, *p, margin - tol))
-                    || !end_ok(r, -tol - 1e-3)
-            });
+        let end_ok = |r: &Vec<Pose2<Costmap>>, t: f64| {
+            r.last().is_none_or(|end| end_clear(&cfg, &map, *end, &gap, t))
+        };
+        let any_clear = rollouts.iter().any(|r| {
+            r.iter().all(|p| state_clear(&cfg, &map, *p, &radii, &gap, tol)) && end_ok(r, tol)
+        });
+        let all_touching = rollouts.iter().all(|r| {
+            r.iter().any(|p| !state_clear(&cfg, &map, *p, &radii, &gap, -tol))
+                || !end_ok(r, -tol - 1e-3)
+        });
         if any_clear {
             prop_assert!(matches!(plan, Plan::Move(_)), "a sample is clear, yet {:?}", plan);
         }

@@ -296,3 +296,58 @@ fn path_progress_follows_the_guide_path_round_to_either_side() {
         );
     }
 }
+
+#[test]
+fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it() {
+    // A Spot-sized body (1.1 m x 0.5 m) with a lethal cell 7 cm off its rear or its nose:
+    // inside an end's covering circle, deeper than the circles may shrink, but off the body.
+    // Standing, the robot may move so that no circle comes nearer to it: on forward, away
+    // from one behind; not forward into one in front. Walking into one in front it stays
+    // frozen (braking), and with the cell under the body it stays frozen, standing or not.
+    let cfg = DwaConfig {
+        footprint: vern_planner::Footprint::rect(1.1, 0.5),
+        ..DwaConfig::default()
+    };
+    let walking = Twist2::new(0.5, 0.0, 0.0);
+    for (x, velocity, expect) in [
+        (-0.62, Twist2::ZERO, "forward"),
+        (-0.62, walking, "forward"),
+        (0.62, Twist2::ZERO, "not forward"),
+        (0.62, walking, "frozen"),
+        (-0.52, Twist2::ZERO, "frozen"),
+    ] {
+        let mut costmap = grid(100, 0.05, 0.0);
+        let g = *costmap.geometry();
+        let cell = g.cell_of(nalgebra::Point2::new(x, -0.11)).unwrap();
+        *costmap.get_mut(cell).unwrap() = f32::INFINITY;
+        let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
+        let plan = planner
+            .plan(&PlanRequest {
+                costmap: &costmap,
+                goal: Point2::new(2.0, 0.0),
+                velocity,
+                regions: &[],
+                path: &[],
+            })
+            .unwrap();
+        let case = format!("cell at x = {x}, velocity {velocity:?}");
+        match (plan, expect) {
+            (Plan::Move(cmd), "forward") => assert!(cmd.twist.vx > 0.0, "{case}: {cmd:?}"),
+            (Plan::Move(cmd), "not forward") => {
+                // Its nose circle comes no nearer to the cell than it starts, less 2 cm.
+                let (off, _) = *cfg.footprint.circles().last().unwrap();
+                let c = g.cell_center(cell).unwrap();
+                let d = |p: &Pose2<Costmap>| {
+                    let (s, co) = p.yaw.sin_cos();
+                    (p.x + off * co - c.x).hypot(p.y + off * s - c.y)
+                };
+                let start = d(&Pose2::default());
+                for p in planner.rollout() {
+                    assert!(d(p) >= start - 0.02 - 1e-6, "{case}: {cmd:?} reaches {p:?}");
+                }
+            }
+            (Plan::Frozen(_), "frozen") => {}
+            (plan, _) => panic!("{case}: expected {expect}, got {plan:?}"),
+        }
+    }
+}
