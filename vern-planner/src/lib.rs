@@ -12,7 +12,12 @@
 //!   returns [`Plan::Move`](vern_core::Plan) with the command, or
 //!   [`Plan::Frozen`](vern_core::Plan) when no sample is admissible (`V_r` empty). After a
 //!   cycle whose rollout crosses a tile region costlier than the cautious threshold, the next
-//!   cycle's velocity space shrinks by that tile's confidence (never below the floor).
+//!   cycle's velocity space shrinks by that tile's confidence (never below the floor). A start
+//!   that already lies within reach of a lethal cell may still leave it: with its margin
+//!   shrunk to what the start keeps, its circles shrunk to the body's sides, or, deeper, each
+//!   circle held to its start distance while the body's rectangle stays clear and one circle
+//!   ends further off; a body that covers a lethal cell, or one walking into a cell its front
+//!   circles touch, is frozen.
 //!
 //! - [`GuidePath`]: a Dijkstra path over the cost map whose carrot the DWA can head for
 //!   instead of the goal itself, out of the local minima of a short horizon.
