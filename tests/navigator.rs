@@ -5,7 +5,7 @@ use std::cell::Cell;
 use std::rc::Rc;
 
 use vern::navigator::{
-    CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status,
+    CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status, StepOutput,
 };
 use vern_core::*;
 use vern_planner::{DwaConfig, DwaPlanner};
@@ -234,6 +234,19 @@ fn walked_two_metres() -> (Navigator, f64) {
     (nav, t)
 }
 
+/// One cycle of the navigator of [`walked_two_metres`], still at (2, 0), seeing `cloud`; the
+/// time moves on by a cycle.
+fn step_at_two_metres(nav: &mut Navigator, cloud: &[[f32; 3]], t: &mut f64) -> StepOutput {
+    let out = nav
+        .step(
+            &frame(cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), *t),
+            Point2::new(6.0, 0.0),
+        )
+        .unwrap();
+    *t += 0.1;
+    out
+}
+
 #[test]
 fn a_wall_just_ahead_is_backed_away_from() {
     // A wall appears 5 cm off the nose: the planner stops, then moves off it (backing or
@@ -242,13 +255,7 @@ fn a_wall_just_ahead_is_backed_away_from() {
     let cloud = wall(0.6);
     let mut moved_off = false;
     for k in 0..10 {
-        let out = nav
-            .step(
-                &frame(&cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), t),
-                Point2::new(6.0, 0.0),
-            )
-            .unwrap();
-        t += 0.1;
+        let out = step_at_two_metres(&mut nav, &cloud, &mut t);
         assert!(out.command.vx <= 0.05, "cycle {k}: {out:?}");
         moved_off |= out.status == Status::Moving && out.command != Twist2::ZERO;
     }
@@ -274,13 +281,7 @@ fn freezing_starts_the_recovery() {
     }
     let mut recovering = None;
     for _ in 0..10 {
-        let out = nav
-            .step(
-                &frame(&cloud, CameraInput::None, Pose2::new(2.0, 0.0, 0.0), t),
-                Point2::new(6.0, 0.0),
-            )
-            .unwrap();
-        t += 0.1;
+        let out = step_at_two_metres(&mut nav, &cloud, &mut t);
         if let Status::Recovering(p) = out.status {
             recovering = Some((p, out.command));
             break;

@@ -413,6 +413,39 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     assert_eq!(back.target(), Some(Point2::new(0.0, 1.2)));
 }
 
+/// Steps `back` from `pose` towards `goal` over `world`, entrapped, moving the robot by each
+/// command for 0.1 s, until it is done (at most 4 s); every command must step to the robot's
+/// right without turning. Returns where it is done.
+fn step_right_until_done(
+    back: &mut ReturnToSafe,
+    memory: &SafeMemory,
+    world: &World,
+    mut pose: Pose2<Odom>,
+    goal: Point2<Odom>,
+) -> Pose2<Odom> {
+    for k in 0..40 {
+        let m = world.costmap(pose);
+        let req = RecoveryRequest {
+            time: k as f64 * 0.1,
+            pose,
+            goal,
+            costmap: &m,
+            traversable_below: LETHAL,
+            phenomenon: Phenomenon::Entrapment,
+        };
+        match back.step(&req, memory).unwrap() {
+            RecoveryStep::Command(c) => {
+                assert_eq!(c.wz, 0.0);
+                assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
+                pose = pose.moved_by(c, 0.1);
+            }
+            RecoveryStep::Done => return pose,
+            other => panic!("cycle {k}: {other:?}"),
+        }
+    }
+    panic!("never done; at {pose:?}");
+}
+
 #[test]
 fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
     // Grass all over and no safe point yet (caught in its first metres of grass), with a
@@ -424,32 +457,8 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
     };
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let mut pose = Pose2::<Odom>::new(2.0, 1.0, 0.0);
-    let mut done = false;
-    for k in 0..40 {
-        let m = world.costmap(pose);
-        let req = RecoveryRequest {
-            time: k as f64 * 0.1,
-            pose,
-            goal: Point2::new(8.0, 1.0),
-            costmap: &m,
-            traversable_below: LETHAL,
-            phenomenon: Phenomenon::Entrapment,
-        };
-        match back.step(&req, &memory).unwrap() {
-            RecoveryStep::Command(c) => {
-                assert_eq!(c.wz, 0.0);
-                assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
-                pose = pose.moved_by(c, 0.1);
-            }
-            RecoveryStep::Done => {
-                done = true;
-                break;
-            }
-            other => panic!("cycle {k}: {other:?}"),
-        }
-    }
-    assert!(done, "never done; at {pose:?}");
+    let start = Pose2::<Odom>::new(2.0, 1.0, 0.0);
+    let pose = step_right_until_done(&mut back, &memory, &world, start, Point2::new(8.0, 1.0));
     assert!(
         (pose.y - 0.5).abs() < 0.1 && (pose.x - 2.0).abs() < 1e-6,
         "{pose:?}"
@@ -482,38 +491,9 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     for x in [-2.0, -1.5, -1.0] {
         memory.observe_safe(Pose2::new(x, 0.0, 0.0));
     }
-    fn request(pose: Pose2<Odom>, time: f64, map: &Grid<f32>) -> RecoveryRequest<'_> {
-        RecoveryRequest {
-            time,
-            pose,
-            goal: Point2::new(6.0, -2.0),
-            costmap: map,
-            traversable_below: LETHAL,
-            phenomenon: Phenomenon::Entrapment,
-        }
-    }
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let mut pose = Pose2::<Odom>::new(0.0, 0.0, 0.0);
-    let mut done = false;
-    for k in 0..40 {
-        let m = world.costmap(pose);
-        match back
-            .step(&request(pose, k as f64 * 0.1, &m), &memory)
-            .unwrap()
-        {
-            RecoveryStep::Command(c) => {
-                assert_eq!(c.wz, 0.0);
-                assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
-                pose = pose.moved_by(c, 0.1);
-            }
-            RecoveryStep::Done => {
-                done = true;
-                break;
-            }
-            other => panic!("cycle {k}: {other:?}"),
-        }
-    }
-    assert!(done, "never done; at {pose:?}");
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let pose = step_right_until_done(&mut back, &memory, &world, start, Point2::new(6.0, -2.0));
     assert!(
         (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
         "{pose:?}"
@@ -523,7 +503,15 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     let mut paper = ReturnToSafe::new(paper_return()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
-    let RecoveryStep::Command(c) = paper.step(&request(start, 0.0, &m), &memory).unwrap() else {
+    let req = RecoveryRequest {
+        time: 0.0,
+        pose: start,
+        goal: Point2::new(6.0, -2.0),
+        costmap: &m,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Entrapment,
+    };
+    let RecoveryStep::Command(c) = paper.step(&req, &memory).unwrap() else {
         panic!("no command");
     };
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
