@@ -645,11 +645,13 @@ impl Probe {
             }
         };
         let n = circles.len() * steps;
+        let n_circles = circles.len();
         Self {
             circles,
             centre,
-            hold_end: Vec::new(),
-            hold_cells: Vec::new(),
+            hold_end: Vec::with_capacity(n_circles),
+            // Lethal cells within reach of a held start: a few hundred at 5 cm.
+            hold_cells: Vec::with_capacity(1024),
             half: (0.0, 0.0),
             qx: vec![0.0; n],
             qy: vec![0.0; n],

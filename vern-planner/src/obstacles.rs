@@ -155,29 +155,36 @@ impl ObstacleField {
         if cells2.sqrt() * res + len(x - cx, y - cy) <= r {
             return true;
         }
-        let reach = (r / res).ceil() as i64 + 1;
+        self.lethal_d2_near(g, x, y, r).any(|d2| d2 <= r2)
+    }
+
+    /// The squared distances from `(x, y)` to the lethal cell centres of the square of cells
+    /// within `reach` m (and a cell) of it, from the transform's zero cells.
+    fn lethal_d2_near<'a>(
+        &'a self,
+        g: &'a GridGeometry,
+        x: f64,
+        y: f64,
+        reach: f64,
+    ) -> impl Iterator<Item = f32> + 'a {
+        let res = g.resolution();
+        let reach = (reach.max(0.0) / res).ceil().min(1e6) as i64 + 1;
         let (c0, r0) = (
             floor_i64((x - g.origin().x) / res),
             floor_i64((y - g.origin().y) / res),
         );
         let rows =
             r0.saturating_sub(reach).max(0)..=r0.saturating_add(reach).min(g.height() as i64 - 1);
-        for row in rows {
-            let cols = c0.saturating_sub(reach).max(0)
-                ..=c0.saturating_add(reach).min(g.width() as i64 - 1);
-            for col in cols {
-                let i = row as usize * g.width() + col as usize;
-                if self.edt[i] == 0.0 {
-                    let cx = g.origin().x + (col as f64 + 0.5) * res;
-                    let cy = g.origin().y + (row as f64 + 0.5) * res;
-                    let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
-                    if dx * dx + dy * dy <= r2 {
-                        return true;
-                    }
-                }
-            }
-        }
-        false
+        let cols =
+            c0.saturating_sub(reach).max(0)..=c0.saturating_add(reach).min(g.width() as i64 - 1);
+        rows.flat_map(move |row| cols.clone().map(move |col| (row as usize, col as usize)))
+            .filter(|&(row, col)| self.edt[row * g.width() + col] == 0.0)
+            .map(move |(row, col)| {
+                let cx = g.origin().x + (col as f64 + 0.5) * res;
+                let cy = g.origin().y + (row as f64 + 0.5) * res;
+                let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
+                dx * dx + dy * dy
+            })
     }
 
     /// The exact squared distance from `(x, y)` to the nearest lethal cell centre when it is
@@ -190,28 +197,9 @@ impl ObstacleField {
         let Some(g) = &self.geometry else {
             return f32::INFINITY;
         };
-        let res = g.resolution();
-        let reach = (limit.max(0.0) / res).ceil().min(1e6) as i64 + 1;
-        let (c0, r0) = (
-            floor_i64((x - g.origin().x) / res),
-            floor_i64((y - g.origin().y) / res),
-        );
-        let mut best = f32::INFINITY;
-        let rows =
-            r0.saturating_sub(reach).max(0)..=r0.saturating_add(reach).min(g.height() as i64 - 1);
-        for row in rows {
-            let cols = c0.saturating_sub(reach).max(0)
-                ..=c0.saturating_add(reach).min(g.width() as i64 - 1);
-            for col in cols {
-                let i = row as usize * g.width() + col as usize;
-                if self.edt[i] == 0.0 {
-                    let cx = g.origin().x + (col as f64 + 0.5) * res;
-                    let cy = g.origin().y + (row as f64 + 0.5) * res;
-                    let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
-                    best = best.min(dx * dx + dy * dy);
-                }
-            }
-        }
+        let best = self
+            .lethal_d2_near(g, x, y, limit)
+            .fold(f32::INFINITY, f32::min);
         if (best as f64) <= limit * limit {
             best
         } else {
