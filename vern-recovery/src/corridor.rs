@@ -39,6 +39,17 @@ impl Corridor {
     /// The distance from the robot (the origin) to the centre of the nearest cell at or above
     /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
     pub(crate) fn start_clearance(costmap: &Grid<f32>, traversable_below: f32, up_to: f64) -> f64 {
+        Self::clearance_at(costmap, traversable_below, Point2::new(0.0, 0.0), up_to)
+    }
+
+    /// The distance from `at` to the centre of the nearest cell at or above
+    /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
+    pub(crate) fn clearance_at(
+        costmap: &Grid<f32>,
+        traversable_below: f32,
+        at: Point2<Costmap>,
+        up_to: f64,
+    ) -> f64 {
         let g = costmap.geometry();
         let mut nearest = up_to.max(0.0);
         for (i, &v) in costmap.data().iter().enumerate() {
@@ -46,7 +57,7 @@ impl Corridor {
                 continue;
             }
             if let Some(c) = g.cell(i).and_then(|c| g.cell_center(c)) {
-                nearest = nearest.min(c.x.hypot(c.y));
+                nearest = nearest.min((c.x - at.x).hypot(c.y - at.y));
             }
         }
         nearest
@@ -55,18 +66,25 @@ impl Corridor {
     /// `true` when every point of the segment from the robot (the origin) to `to` lies on the
     /// map on a cell that is not blocked. Sampled every half cell.
     pub(crate) fn clear_to(&self, to: Point2<Costmap>) -> bool {
+        self.clear_between(Point2::new(0.0, 0.0), to)
+    }
+
+    /// `true` when every point of the segment from `from` to `to` lies on the map on a cell
+    /// that is not blocked. Sampled every half cell.
+    pub(crate) fn clear_between(&self, from: Point2<Costmap>, to: Point2<Costmap>) -> bool {
         let Some(b) = &self.blocked else {
             return false;
         };
         let g: &GridGeometry = b.geometry();
-        let len = to.x.hypot(to.y);
+        let (dx, dy) = (to.x - from.x, to.y - from.y);
+        let len = dx.hypot(dy);
         if !len.is_finite() {
             return false;
         }
         let n = (len / (0.5 * g.resolution())).ceil().max(1.0) as usize;
         (0..=n).all(|k| {
             let t = k as f64 / n as f64;
-            g.index_of(nalgebra::Point2::new(to.x * t, to.y * t))
+            g.index_of(nalgebra::Point2::new(from.x + dx * t, from.y + dy * t))
                 .is_some_and(|i| !b.data()[i])
         })
     }

@@ -50,6 +50,12 @@ pub struct ReturnConfig {
     /// the unsafe spot's margin (1 m and more) and turning there took 4-6 s, over ground
     /// the robot had just walked, which is the to and fro the paper counts as freezing.
     pub release_first: bool,
+    /// Half the body's length, m (default: `0.55`, a Spot-sized body). A step aside sweeps
+    /// the whole body across its heading: its corridor is tested from points along the body
+    /// every `clearance` or nearer, nose to tail, not from the centre alone. Stepping aside
+    /// out of an entrapment, a robot tested by its centre's corridor put its tail on a trunk
+    /// 0.5 m behind and 0.6 m beside its centre.
+    pub half_length: f64,
 }
 
 impl Default for ReturnConfig {
@@ -64,6 +70,7 @@ impl Default for ReturnConfig {
             min_distance: 0.3,
             unsafe_margin: 0.6,
             release_first: true,
+            half_length: 0.55,
         }
     }
 }
@@ -83,6 +90,7 @@ impl ReturnConfig {
         non_negative("clearance", self.clearance)?;
         non_negative("min_distance", self.min_distance)?;
         non_negative("unsafe_margin", self.unsafe_margin)?;
+        non_negative("half_length", self.half_length)?;
         Ok(())
     }
 }
@@ -107,6 +115,9 @@ pub struct ReturnToSafe {
     /// Whether the sidestep under way is a release (no safe point to return to).
     releasing: bool,
     tried: Vec<Point2<Odom>>,
+    /// Points along the body (robot frame, along its heading) whose corridors a step aside
+    /// tests.
+    offsets: Vec<f64>,
 }
 
 /// How much nearer the target counts as progress for [`ReturnConfig::stall`], m.
@@ -138,6 +149,7 @@ impl ReturnToSafe {
             sidestepped: false,
             releasing: false,
             tried: Vec::new(),
+            offsets: Vec::new(),
         }
     }
 
@@ -244,11 +256,50 @@ impl ReturnToSafe {
         } else {
             [left, right]
         };
-        self.build_corridor(req);
+        self.build_swept_corridor(req);
         let to_c = req.pose.frame_to_costmap();
-        sides
-            .into_iter()
-            .find(|&p| self.corridor.clear_to(to_c.apply(p)))
+        sides.into_iter().find(|&p| {
+            let e = to_c.apply(p);
+            self.offsets.iter().all(|&o| {
+                let from = Point2::new(o, 0.0);
+                self.corridor.clear_between(from, Point2::new(e.x + o, e.y))
+            })
+        })
+    }
+
+    /// Builds the corridor test for a step that sweeps the body: the points along the body at
+    /// most `clearance` apart, nose to tail, into `offsets` (robot frame, along its heading),
+    /// and a clearance no larger than what the nearest of them keeps at the start, less a
+    /// cell (as [`Self::build_corridor`] does for the centre).
+    fn build_swept_corridor(&mut self, req: &RecoveryRequest<'_>) {
+        let c = self.cfg.clearance;
+        let reach = (self.cfg.half_length - c).max(0.0);
+        let n = if c > 0.0 {
+            (reach / c).ceil().min(64.0) as usize
+        } else {
+            0
+        };
+        self.offsets.clear();
+        self.offsets.push(0.0);
+        for k in 1..=n {
+            let o = reach * k as f64 / n as f64;
+            self.offsets.extend([o, -o]);
+        }
+        let start = self
+            .offsets
+            .iter()
+            .map(|&o| {
+                let at = Point2::new(o, 0.0);
+                Corridor::clearance_at(req.costmap, req.traversable_below, at, c)
+            })
+            .fold(c, f64::min);
+        let clearance = if start < c {
+            (start - req.costmap.resolution()).max(0.0)
+        } else {
+            c
+        };
+        self.corridor
+            .build(req.costmap, req.traversable_below, clearance);
     }
 
     /// One step of the behaviour, with the safe points of `memory`.

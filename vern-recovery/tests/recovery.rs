@@ -517,3 +517,40 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
     assert_eq!(paper.target(), Some(Point2::new(-1.0, 0.0)));
 }
+
+#[test]
+fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
+    // Entrapped, goal ahead on the right, a trunk 0.45 m behind the centre and 0.6 m to the
+    // right: a step right would put the tail on it, though the centre's own corridor clears
+    // it. The robot steps left. Tested by its centre alone (`half_length` 0), it steps right.
+    let world = World {
+        ground: 10.0,
+        discs: vec![(-0.45, -0.6, 0.12, f32::INFINITY)],
+    };
+    let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let m = world.costmap(start);
+    let req = RecoveryRequest {
+        time: 0.0,
+        pose: start,
+        goal: Point2::new(6.0, -2.0),
+        costmap: &m,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Entrapment,
+    };
+    for (half_length, left) in [(0.55, true), (0.0, false)] {
+        let cfg = ReturnConfig {
+            half_length,
+            ..ReturnConfig::default()
+        };
+        let mut back = ReturnToSafe::new(cfg).unwrap();
+        let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
+            panic!("no command");
+        };
+        assert_eq!(c.wz, 0.0);
+        assert!(
+            c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
+            "half length {half_length}: {c:?}"
+        );
+    }
+}
