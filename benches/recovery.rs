@@ -74,6 +74,20 @@ fn recovery_bench(c: &mut Criterion) {
     g.bench_function("choose_among_10k_safe_points", |b| {
         b.iter(|| back.choose(black_box(&req), &memory))
     });
+    // The first step of an entrapped robot: the swept-body corridor of a step aside, built
+    // and tested on both sides.
+    assert!(matches!(
+        back.step(&req, &memory).unwrap(),
+        RecoveryStep::Command(_)
+    ));
+    back.reset();
+    g.bench_function("entrapped_step_aside", |b| {
+        b.iter(|| {
+            let step = back.step(black_box(&req), &memory).unwrap();
+            back.reset();
+            step
+        })
+    });
     g.finish();
 }
 
