@@ -258,9 +258,9 @@ impl DwaPlanner {
             && start_on_map(req.costmap)
             && !body_touches(&self.cfg.footprint, req.costmap, self.cfg.lethal_threshold)
         {
-            // Deeper in than any shrink, yet only with the rear circles' bulge beyond the body
-            // (a lethal cell just off its rear, where grass the camera never saw stays
-            // lethal): each circle may not come nearer to a lethal cell than it starts (less
+            // Deeper in than any shrink, yet only with the circles' bulge beyond the body (a
+            // lethal cell just off its tail, where grass the camera never saw stays lethal):
+            // each circle may not come nearer to a lethal cell than it starts (less
             // `PASS_SLACK`), so the robot can still step away, and not turn a corner further
             // in. A body that itself covers a lethal cell stays frozen, and so does one still
             // walking (above `REST_SPEED`) with a lethal cell in a front circle: that is what
