@@ -413,6 +413,18 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     assert_eq!(back.target(), Some(Point2::new(0.0, 1.2)));
 }
 
+/// The request of a robot entrapped at the origin, facing east, with the goal at (6, -2).
+fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
+    RecoveryRequest {
+        time: 0.0,
+        pose: Pose2::new(0.0, 0.0, 0.0),
+        goal: Point2::new(6.0, -2.0),
+        costmap,
+        traversable_below: LETHAL,
+        phenomenon: Phenomenon::Entrapment,
+    }
+}
+
 /// Steps `back` from `pose` towards `goal` over `world`, entrapped, moving the robot by each
 /// command for 0.1 s, until it is done (at most 4 s); every command must step to the robot's
 /// right without turning. Returns where it is done.
@@ -503,14 +515,7 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     let mut paper = ReturnToSafe::new(paper_return()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
-    let req = RecoveryRequest {
-        time: 0.0,
-        pose: start,
-        goal: Point2::new(6.0, -2.0),
-        costmap: &m,
-        traversable_below: LETHAL,
-        phenomenon: Phenomenon::Entrapment,
-    };
+    let req = entrapped_at_origin(&m);
     let RecoveryStep::Command(c) = paper.step(&req, &memory).unwrap() else {
         panic!("no command");
     };
@@ -530,14 +535,7 @@ fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
-    let req = RecoveryRequest {
-        time: 0.0,
-        pose: start,
-        goal: Point2::new(6.0, -2.0),
-        costmap: &m,
-        traversable_below: LETHAL,
-        phenomenon: Phenomenon::Entrapment,
-    };
+    let req = entrapped_at_origin(&m);
     for (half_length, left) in [(0.55, true), (0.0, false)] {
         let cfg = ReturnConfig {
             half_length,
