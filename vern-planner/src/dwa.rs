@@ -254,10 +254,7 @@ impl DwaPlanner {
             },
         };
         self.probe.set_margin(&self.circles, margin);
-        if start_d2.is_none()
-            && start_on_map(req.costmap)
-            && !body_touches(&self.cfg.footprint, req.costmap, self.cfg.lethal_threshold)
-        {
+        if start_d2.is_none() && start_on_map(req.costmap) {
             // Deeper in than any shrink, yet only with the circles' bulge beyond the body (a
             // lethal cell just off its tail, where grass the camera never saw stays lethal):
             // each circle may not come nearer to a lethal cell than it starts (less
@@ -265,16 +262,16 @@ impl DwaPlanner {
             // in. A body that itself covers a lethal cell stays frozen, and so does one still
             // walking (above `REST_SPEED`) with a lethal cell in a front circle: that is what
             // it is walking into, and braking is the answer.
-            let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
-            start_d2 = self.probe.hold_start(&self.field, at_rest);
-            if start_d2.is_some() {
-                let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
-                self.probe.keep_cells_near(
-                    &self.cfg.footprint,
-                    req.costmap,
-                    self.cfg.lethal_threshold,
-                    reach,
-                );
+            let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
+            self.probe.keep_cells_near(
+                &self.cfg.footprint,
+                req.costmap,
+                self.cfg.lethal_threshold,
+                reach,
+            );
+            if !self.probe.body_covers(&Pose2::default()) {
+                let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
+                start_d2 = self.probe.hold_start(&self.field, at_rest);
             }
         }
         if self.enabled[4] {
@@ -465,33 +462,6 @@ fn largest_clear_margin(
     lo
 }
 
-/// Whether the body at the start pose (the footprint's rectangle or circle, not its covering
-/// circles) covers a lethal cell's centre.
-fn body_touches(footprint: &crate::config::Footprint, costmap: &Grid<f32>, lethal: f32) -> bool {
-    let (hx, hy, radius) = match *footprint {
-        crate::config::Footprint::Circle { radius } => (radius, radius, Some(radius)),
-        crate::config::Footprint::Rect { length, width } => (0.5 * length, 0.5 * width, None),
-    };
-    let g = costmap.geometry();
-    let res = g.resolution();
-    let (x0, y0) = (g.origin().x, g.origin().y);
-    let cols = (((-hx - x0) / res).floor().max(0.0) as usize)
-        ..=((((hx - x0) / res).ceil().max(0.0)) as usize).min(g.width().saturating_sub(1));
-    let rows = (((-hy - y0) / res).floor().max(0.0) as usize)
-        ..=((((hy - y0) / res).ceil().max(0.0)) as usize).min(g.height().saturating_sub(1));
-    let data = costmap.data();
-    rows.into_iter().any(|row| {
-        cols.clone().any(|col| {
-            let (cx, cy) = (x0 + (col as f64 + 0.5) * res, y0 + (row as f64 + 0.5) * res);
-            let inside = match radius {
-                Some(r) => cx.hypot(cy) <= r,
-                None => cx.abs() <= hx && cy.abs() <= hy,
-            };
-            inside && data[row * g.width() + col] >= lethal
-        })
-    })
-}
-
 /// Whether the start pose (the cost map's origin) lies on the map.
 fn start_on_map(costmap: &Grid<f32>) -> bool {
     costmap
@@ -543,6 +513,8 @@ struct Probe {
     /// state of a rollout; and the rectangle's half length and half width.
     hold_cells: Vec<(f64, f64)>,
     half: (f64, f64),
+    /// The body's radius, for a circle footprint.
+    body_radius: Option<f64>,
     qx: Vec<f32>,
     qy: Vec<f32>,
     qd: Vec<f32>,
@@ -567,9 +539,9 @@ impl Probe {
         lethal: f32,
         reach: f64,
     ) {
-        self.half = match *footprint {
-            crate::config::Footprint::Circle { radius } => (radius, radius),
-            crate::config::Footprint::Rect { length, width } => (0.5 * length, 0.5 * width),
+        (self.half, self.body_radius) = match *footprint {
+            crate::config::Footprint::Circle { radius } => ((radius, radius), Some(radius)),
+            crate::config::Footprint::Rect { length, width } => ((0.5 * length, 0.5 * width), None),
         };
         let r = self.half.0.hypot(self.half.1) + reach;
         let g = costmap.geometry();
@@ -592,13 +564,17 @@ impl Probe {
         }
     }
 
-    /// Whether the body's rectangle at `p` covers a kept lethal cell centre.
+    /// Whether the body (the footprint's rectangle or circle, not its covering circles) at
+    /// `p` covers a kept lethal cell centre.
     fn body_covers(&self, p: &Pose2<Costmap>) -> bool {
         let (s, c) = p.yaw.sin_cos();
         let (hx, hy) = self.half;
         self.hold_cells.iter().any(|&(x, y)| {
             let (dx, dy) = (x - p.x, y - p.y);
-            (c * dx + s * dy).abs() <= hx && (-s * dx + c * dy).abs() <= hy
+            match self.body_radius {
+                Some(r) => dx.hypot(dy) <= r,
+                None => (c * dx + s * dy).abs() <= hx && (-s * dx + c * dy).abs() <= hy,
+            }
         })
     }
 
@@ -653,6 +629,7 @@ impl Probe {
             // Lethal cells within reach of a held start: a few hundred at 5 cm.
             hold_cells: Vec::with_capacity(1024),
             half: (0.0, 0.0),
+            body_radius: None,
             qx: vec![0.0; n],
             qy: vec![0.0; n],
             qd: vec![0.0; n],

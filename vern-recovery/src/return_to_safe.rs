@@ -222,6 +222,12 @@ impl ReturnToSafe {
     fn build_corridor(&mut self, req: &RecoveryRequest<'_>) {
         let start =
             Corridor::start_clearance(req.costmap, req.traversable_below, self.cfg.clearance);
+        self.build_with_start(req, start);
+    }
+
+    /// Builds the corridor with the configured clearance, or, where the start keeps less
+    /// (`start`, m), with that less a cell.
+    fn build_with_start(&mut self, req: &RecoveryRequest<'_>, start: f64) {
         let clearance = if start < self.cfg.clearance {
             (start - req.costmap.resolution()).max(0.0)
         } else {
@@ -293,13 +299,7 @@ impl ReturnToSafe {
                 Corridor::clearance_at(req.costmap, req.traversable_below, at, c)
             })
             .fold(c, f64::min);
-        let clearance = if start < c {
-            (start - req.costmap.resolution()).max(0.0)
-        } else {
-            c
-        };
-        self.corridor
-            .build(req.costmap, req.traversable_below, clearance);
+        self.build_with_start(req, start);
     }
 
     /// One step of the behaviour, with the safe points of `memory`.
