@@ -1,6 +1,6 @@
 //! The cost-map pipeline on a VLP-16-sized cloud (16 rings x 1800 points) and a 10 m x 10 m
-//! grid at 0.05 m (200 x 200 cells): slicing, `C_crit`, `C_VA` with four tile footprints and
-//! class memory, and all of it in one frame.
+//! grid at 0.05 m (200 x 200 cells): slicing, the continuous and vertical surface detectors,
+//! `C_crit`, `C_VA` with four tile footprints and class memory, and all of it in one frame.
 //!
 //! ```text
 //! cargo bench --bench costmap
@@ -16,8 +16,9 @@ use vern_core::{
     Grid, GridGeometry, Odom, Point2, Pose2, TileClassification, TileGrid, VegetationClass,
 };
 use vern_costmap::{
-    Camera, FrameInput, LidarSlicer, SliceConfig, Slices, TileFootprints, UnsafeSpot,
-    VegetationConfig, VegetationCostmap,
+    Camera, ContinuousConfig, ContinuousSurfaces, FrameInput, LidarSlicer, SliceConfig, Slices,
+    TileFootprints, UnsafeSpot, VegetationConfig, VegetationCostmap, VerticalConfig,
+    VerticalSurfaces,
 };
 
 /// A denser scene than the example's: grass all around, trees and bushes, so that many rays
@@ -74,6 +75,21 @@ fn costmap_bench(c: &mut Criterion) {
     });
     g.bench_function("slice_vlp16", |b| {
         b.iter(|| slicer.slice(black_box(&cloud), &mut slices).unwrap())
+    });
+    // The two solid detectors on the organised cloud (ring-major).
+    let mut found = Vec::new();
+    let mut continuous = ContinuousSurfaces::new(ContinuousConfig::default()).unwrap();
+    assert!(continuous.detect(&cloud, 16, &mut found).unwrap() > 0);
+    g.bench_function("continuous_surfaces_vlp16", |b| {
+        b.iter(|| {
+            continuous
+                .detect(black_box(&cloud), 16, &mut found)
+                .unwrap()
+        })
+    });
+    let mut vertical = VerticalSurfaces::new(VerticalConfig::default()).unwrap();
+    g.bench_function("vertical_surfaces_vlp16", |b| {
+        b.iter(|| vertical.detect(black_box(&cloud), 16, &mut found).unwrap())
     });
     slicer.slice(&cloud, &mut slices).unwrap();
     let mut crit = Grid::new(geometry, 0.0f32);

@@ -53,9 +53,10 @@ use vern_core::{
     TileClassification, TileClassifier, TileGrid, Twist2,
 };
 use vern_costmap::{
-    Camera, CostmapError, FrameInput, LidarSlicer, ObstacleMemory, ObstacleMemoryConfig,
-    SliceConfig, SliceStats, Slices, SolidMemory, TileFootprints, UnsafeSpot, VegetationConfig,
-    VegetationCostmap, VerticalConfig, VerticalSurfaces, draw_unsafe_spots,
+    Camera, ContinuousConfig, ContinuousSurfaces, CostmapError, FrameInput, LidarSlicer,
+    ObstacleMemory, ObstacleMemoryConfig, SliceConfig, SliceStats, Slices, SolidMemory,
+    TileFootprints, UnsafeSpot, VegetationConfig, VegetationCostmap, VerticalConfig,
+    VerticalSurfaces, draw_unsafe_spots,
 };
 use vern_planner::{DwaConfig, DwaPlanner, GuideConfig, GuidePath};
 use vern_recovery::RecoveryChain;
@@ -122,10 +123,21 @@ pub struct NavigatorConfig {
     /// [`NavigatorConfig::lidar_rings`] rings and drawn lethal whatever the tiles say; `None`
     /// turns this off, as does an unorganised cloud (default: [`VerticalConfig::default`]).
     pub vertical: Option<VerticalConfig>,
-    /// Rings of the organised cloud (ring-major), for `vertical` (default: `16`).
+    /// Continuous surfaces low down (a bush in a tile of grass, a trunk or person the
+    /// classifier took for grass), found along the rings of an organised cloud of
+    /// [`NavigatorConfig::lidar_rings`] rings, remembered in odom and drawn lethal whatever the
+    /// tiles say; `None` turns this off, as does an unorganised cloud. The cloud must be
+    /// levelled (default: [`ContinuousConfig::default`]).
+    pub continuous: Option<ContinuousConfig>,
+    /// Rings of the organised cloud (ring-major), for `vertical` and `continuous` (default:
+    /// `16`).
     pub lidar_rings: usize,
     /// Radius of the lethal disc drawn at each remembered vertical surface, m (default: `0.1`).
     pub solid_radius: f64,
+    /// Radius of the lethal disc drawn at each remembered continuous surface, m (default: `0`,
+    /// the surface's own cell: it lies on the obstacle, whose `C_low` cells it only keeps from
+    /// being cleared).
+    pub surface_radius: f64,
     /// Radius of a circle around the robot's body, m: the recovery's unsafe spots it overlaps
     /// are not drawn (default: `0.6`, a Spot-sized half length).
     pub body_radius: f64,
@@ -171,8 +183,10 @@ impl Default for NavigatorConfig {
             slices: SliceConfig::default(),
             obstacle_memory: Some(ObstacleMemoryConfig::default()),
             vertical: Some(VerticalConfig::default()),
+            continuous: Some(ContinuousConfig::default()),
             lidar_rings: 16,
             solid_radius: 0.1,
+            surface_radius: 0.0,
             body_radius: 0.6,
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
@@ -200,6 +214,7 @@ impl NavigatorConfig {
         vern_core::require_non_negative("guide_period", self.guide_period)?;
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
         vern_core::require_non_negative("solid_radius", self.solid_radius)?;
+        vern_core::require_non_negative("surface_radius", self.surface_radius)?;
         vern_core::require_non_negative("body_radius", self.body_radius)?;
         Ok(())
     }
@@ -290,7 +305,12 @@ pub struct Navigator {
     slicer: LidarSlicer,
     slices: Slices,
     obstacles: Option<ObstacleMemory>,
-    vertical: Option<(VerticalSurfaces, SolidMemory)>,
+    vertical: Option<VerticalSurfaces>,
+    continuous: Option<ContinuousSurfaces>,
+    /// What `vertical` found, in odom.
+    solid_memory: SolidMemory,
+    /// What `continuous` found, in odom.
+    surface_memory: SolidMemory,
     found: Vec<[f32; 2]>,
     solids: Vec<Point2<Odom>>,
     costmap: VegetationCostmap,
@@ -361,16 +381,14 @@ impl Navigator {
                 })
             })
             .transpose()?;
-        let vertical = match config.vertical {
-            Some(v) => Some((
-                VerticalSurfaces::new(v)?,
-                SolidMemory::new(config.grid.resolution(), 60.0)?,
-            )),
-            None => None,
-        };
+        let vertical = config.vertical.map(VerticalSurfaces::new).transpose()?;
+        let continuous = config.continuous.map(ContinuousSurfaces::new).transpose()?;
         Ok(Self {
             obstacles,
             vertical,
+            continuous,
+            solid_memory: SolidMemory::new(config.grid.resolution(), 60.0)?,
+            surface_memory: SolidMemory::new(config.grid.resolution(), 60.0)?,
             found: Vec::new(),
             solids: Vec::new(),
             classifier,
@@ -488,9 +506,8 @@ impl Navigator {
         if let Some(m) = &mut self.obstacles {
             m.clear();
         }
-        if let Some((_, m)) = &mut self.vertical {
-            m.clear();
-        }
+        self.solid_memory.clear();
+        self.surface_memory.clear();
         self.have_tiles = false;
         self.last_classified = None;
         self.last_time = None;
@@ -583,16 +600,27 @@ impl Navigator {
                 .map(|&(at, radius)| UnsafeSpot { at, radius }),
         );
         let rings = self.config.lidar_rings;
-        if let Some((detector, memory)) = &mut self.vertical {
-            // An unorganised cloud (a length the rings do not divide) has no columns.
-            if rings > 0 && frame.cloud.len() % rings == 0 {
+        // An unorganised cloud (a length the rings do not divide) has no rings or columns.
+        if rings > 0 && frame.cloud.len() % rings == 0 {
+            self.found.clear();
+            if let Some(detector) = &mut self.vertical {
                 detector.detect(frame.cloud, rings, &mut self.found)?;
-                memory.record(&self.found, frame.pose, frame.time);
+                self.solid_memory
+                    .record(&self.found, frame.pose, frame.time);
             }
-            let g = self.config.grid;
-            let half = 0.5 * (g.width().max(g.height()) as f64) * g.resolution() * 1.5;
+            if let Some(detector) = &mut self.continuous {
+                detector.detect(frame.cloud, rings, &mut self.found)?;
+                self.surface_memory
+                    .record(&self.found, frame.pose, frame.time);
+            }
+        }
+        let g = self.config.grid;
+        let half = 0.5 * (g.width().max(g.height()) as f64) * g.resolution() * 1.5;
+        for (memory, radius) in [
+            (&self.solid_memory, self.config.solid_radius),
+            (&self.surface_memory, self.config.surface_radius),
+        ] {
             memory.near_into(frame.pose, half, &mut self.solids);
-            let radius = self.config.solid_radius;
             self.spots
                 .extend(self.solids.iter().map(|&at| UnsafeSpot { at, radius }));
         }

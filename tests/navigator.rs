@@ -30,13 +30,15 @@ impl TileClassifier for CountingGrass {
     }
 }
 
-/// A wall of returns across the path `x` m ahead, 0.1-1.0 m high (grass or not, by the tiles).
+/// A wall of returns across the path `x` m ahead, 0.1-1.0 m high (grass or not, by the
+/// tiles), its depth scattered over 21 cm as grass scatters a lidar's rays: no two neighbours
+/// of the cloud lie within 5 cm of range, so none is a continuous surface.
 fn wall(x: f32) -> Vec<[f32; 3]> {
     let mut v = Vec::new();
     for i in 0..80 {
         let y = -2.0 + i as f32 * 0.05;
-        for z in [0.2f32, 0.35, 0.6, 0.7] {
-            v.push([x, y, z]);
+        for (k, z) in [0.2f32, 0.35, 0.6, 0.7].into_iter().enumerate() {
+            v.push([x + 0.07 * k as f32, y, z]);
         }
     }
     v
@@ -151,6 +153,60 @@ fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
         .costmap()
         .value_at(nalgebra::Point2::new(1.62, 0.0))
         .unwrap();
+    assert!(c > 0.0 && c < lethal, "{c}");
+}
+
+/// An organised cloud (16 rings 2 degrees apart from -15, 360 azimuths) of a bush 0.4 m tall
+/// whose front is `range(azimuth)` m away within 15 degrees of straight ahead; every other ray
+/// returns nothing.
+fn bush_cloud(range: impl Fn(usize) -> f32) -> Vec<[f32; 3]> {
+    let mut v = vec![[f32::NAN; 3]; 16 * 360];
+    for ring in 0..16 {
+        let el = (-15.0 + 2.0 * ring as f32).to_radians();
+        for a in (0..=15).chain(345..360) {
+            let r = range(a);
+            let z = 0.6 + r * el.tan();
+            if (0.0..0.4).contains(&z) {
+                let az = (a as f32).to_radians();
+                v[ring * 360 + a] = [r * az.cos(), r * az.sin(), z];
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn a_bush_in_a_tile_of_grass_stays_lethal() {
+    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let goal = Point2::new(5.0, 0.0);
+    let lethal = NavigatorConfig::default()
+        .vegetation
+        .weights
+        .lethal_threshold();
+    let cost_ahead = |config: NavigatorConfig, cloud: &[[f32; 3]]| {
+        let mut nav = Navigator::standard(config).unwrap();
+        nav.step(
+            &frame(cloud, CameraInput::Tiles(&tiles), Pose2::default(), 0.0),
+            goal,
+        )
+        .unwrap();
+        *nav.costmap()
+            .value_at(nalgebra::Point2::new(1.6, 0.0))
+            .unwrap()
+    };
+    // A solid front: its returns lie at one range along each ring.
+    let solid = bush_cloud(|_| 1.6);
+    assert!(cost_ahead(NavigatorConfig::default(), &solid) >= lethal);
+    // The tiles alone would clear it.
+    let tiles_only = NavigatorConfig {
+        continuous: None,
+        ..NavigatorConfig::default()
+    };
+    let c = cost_ahead(tiles_only, &solid);
+    assert!(c > 0.0 && c < lethal, "{c}");
+    // Grass: the ranges of neighbouring rays scattered by 6 cm or more are cleared.
+    let grass = bush_cloud(|a| 1.6 + 0.06 * (a % 3) as f32);
+    let c = cost_ahead(NavigatorConfig::default(), &grass);
     assert!(c > 0.0 && c < lethal, "{c}");
 }
 

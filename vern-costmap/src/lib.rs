@@ -9,7 +9,9 @@
 //! 1. [`LidarSlicer`]: a point cloud (or three 2D scans) in the robot frame -> [`Slices`]
 //!    `C_low`, `C_mid`, `C_high` ({0, 100}); `C_crit` is their sum ({0, ..., 300}).
 //!    [`ObstacleMemory`] keeps what the lidar saw in its blind zone close to the robot;
-//!    [`VerticalSurfaces`] and [`SolidMemory`] find and keep trunks seen above the grass.
+//!    [`VerticalSurfaces`] and [`SolidMemory`] find and keep trunks seen above the grass;
+//!    [`ContinuousSurfaces`] finds solids by the smooth range profile of their returns along
+//!    a ring, which grass never has.
 //! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
 //!    image tile sees, computed once.
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
@@ -58,6 +60,7 @@
 
 mod camera;
 mod clear;
+mod continuous;
 mod error;
 mod footprint;
 mod height;
@@ -71,6 +74,7 @@ mod vertical;
 
 pub use camera::{Camera, PinholeIntrinsics};
 pub use clear::ClearWeights;
+pub use continuous::{ContinuousConfig, ContinuousSurfaces};
 pub use error::{CostmapError, Result};
 pub use footprint::{FootprintStatus, TileFootprints};
 pub use height::{CRIT_MAX, tile_height};

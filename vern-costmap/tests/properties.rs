@@ -199,3 +199,82 @@ proptest! {
         let _ = costmap.costmap().value_at(P::new(pose.0, pose.1));
     }
 }
+
+/// The continuous surfaces of one ring by their definition: a return counts (in the band, in
+/// range) and belongs to a chain of at least `min_points` counting neighbours, round the ring,
+/// each within `max_step` of range of the next.
+fn continuous_by_definition(row: &[[f32; 3]], c: &ContinuousConfig) -> Vec<usize> {
+    let n = row.len();
+    let range = |i: usize| {
+        let [x, y, z] = row[i];
+        let r = x.hypot(y);
+        (c.band.contains(z) && r <= c.max_range).then_some(r)
+    };
+    let joins = |a: usize, b: usize| match (range(a), range(b)) {
+        (Some(a), Some(b)) => (a - b).abs() <= c.max_step,
+        _ => false,
+    };
+    (0..n)
+        .filter(|&i| {
+            if range(i).is_none() {
+                return false;
+            }
+            let mut len = 1;
+            let (mut l, mut r) = (i, i);
+            while len < n && joins((l + n - 1) % n, l) {
+                l = (l + n - 1) % n;
+                len += 1;
+            }
+            while len < n && joins(r, (r + 1) % n) {
+                r = (r + 1) % n;
+                len += 1;
+            }
+            len >= c.min_points
+        })
+        .collect()
+}
+
+proptest! {
+    /// `ContinuousSurfaces` finds exactly the returns its definition names, on rings of
+    /// ranges drawn around a few levels (so runs form and break) with gaps and heights out of
+    /// the band.
+    #[test]
+    fn continuous_surfaces_match_their_definition(
+        rings in 1usize..4,
+        cells in prop::collection::vec((0u8..4, -0.03f32..0.03, 0u8..8), 8..80),
+        min_points in 2usize..8,
+    ) {
+        let config = ContinuousConfig { min_points, ..ContinuousConfig::default() };
+        let n = cells.len() / rings;
+        let cloud: Vec<[f32; 3]> = cells[..n * rings]
+            .iter()
+            .enumerate()
+            .map(|(k, &(level, jitter, kind))| {
+                let a = (k % n) as f32 * core::f32::consts::TAU / n as f32;
+                let r = 1.0 + 0.5 * level as f32 + jitter;
+                let z = match kind {
+                    0 => f32::NAN,
+                    1 => 0.01,
+                    2 => 2.0,
+                    _ => 0.3,
+                };
+                [r * a.cos(), r * a.sin(), z]
+            })
+            .collect();
+        let mut found = Vec::new();
+        let mut detector = ContinuousSurfaces::new(config).unwrap();
+        detector.detect(&cloud, rings, &mut found).unwrap();
+        let mut expected = Vec::new();
+        for row in cloud.chunks_exact(n) {
+            for i in continuous_by_definition(row, &config) {
+                expected.push([row[i][0], row[i][1]]);
+            }
+        }
+        let key = |p: &[f32; 2]| (p[0].to_bits(), p[1].to_bits());
+        let mut got: Vec<_> = found.iter().map(key).collect();
+        let mut want: Vec<_> = expected.iter().map(key).collect();
+        got.sort_unstable();
+        want.sort_unstable();
+        prop_assert_eq!(got, want);
+    }
+}
