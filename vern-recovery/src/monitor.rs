@@ -7,8 +7,10 @@
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
 //!   than `trap_motion` and turns less than `trap_rotation`; when every command asked to walk
 //!   (fast enough to cover twice `trap_motion` over the window), turning does not count as
-//!   moving, and a robot whose path covered less than `trap_ratio` of the distance its
-//!   commands asked for is caught too (held legs let the body creep as it turns).
+//!   moving; and a robot told to walk at the window's start whose path covered less than
+//!   `trap_ratio` of the distance its commands asked for (at least twice `trap_motion`) is
+//!   caught too, whatever else it was told later in the window (held legs let the body creep
+//!   as it turns, and a frozen cycle asks for nothing).
 //! - Collision: reported by the robot or the simulator.
 //!
 //! Observations with a NaN or infinite value, or going back in time, are skipped and counted;
@@ -40,9 +42,11 @@ pub struct MonitorConfig {
     /// not tested when every command of the window asked to walk, since a robot whose legs
     /// are held can still turn its body.
     pub trap_rotation: f64,
-    /// A robot told to walk over the whole `trap_window` whose path was shorter than this
-    /// share of the distance its commands asked for is entrapped too, even when it moved more than
-    /// `trap_motion` (default: `0.15`). Legs caught in grass while the body turns a little
+    /// A robot told to walk at the start of `trap_window` whose path over the window was
+    /// shorter than this share of the distance its commands asked for (when they asked for at
+    /// least twice `trap_motion`) is entrapped too, even when it moved more than
+    /// `trap_motion`, and whatever it was told later in the window: stopped by a frozen
+    /// planner, or turned on the spot (default: `0.15`). Legs caught in grass while the body turns a little
     /// let it creep sideways at a centimetre a cycle, which hid an entrapment from the motion
     /// test until the robot froze there; dense grass 1.5 m tall, the densest the simulator
     /// makes, still lets a third of the pace through.
@@ -276,10 +280,13 @@ impl ProgressMonitor {
                 && s.pose.position().distance(origin.position()) < self.cfg.trap_motion
                 && (walking || wrap_angle(s.pose.yaw - origin.yaw).abs() < self.cfg.trap_rotation)
         });
-        if still || !walking {
+        // Told to walk from the window's start (so the body had the whole window to follow):
+        // the distance asked for against the path walked. A frozen cycle or a turn on the spot
+        // later in the window asks for nothing and does not excuse the rest: a robot caught
+        // while it pushed on, then stopped by the planner, then told to turn, is still caught.
+        if still || !self.history[start].walking_command {
             return still;
         }
-        // Told to walk all along: the distance asked for against the path walked.
         let (asked, made) =
             window()
                 .zip(window().skip(1))
@@ -289,7 +296,7 @@ impl ProgressMonitor {
                         made + a.pose.position().distance(b.pose.position()),
                     )
                 });
-        made < self.cfg.trap_ratio * asked
+        asked >= 2.0 * self.cfg.trap_motion && made < self.cfg.trap_ratio * asked
     }
 
     fn no_progress(&self, obs: &Observation) -> bool {

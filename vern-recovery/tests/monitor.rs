@@ -200,6 +200,46 @@ fn a_robot_told_to_walk_that_only_turns_is_entrapped() {
 }
 
 #[test]
+fn a_robot_caught_then_stopped_then_turning_is_entrapped() {
+    // Caught at 1 m/s for 0.7 s, then a frozen cycle (a stop), then told to turn on the spot
+    // while its held body turns 0.02 rad a cycle: no command of the window excuses the
+    // 0.7 m it was told to walk and did not.
+    let mut m = monitor();
+    let mut hit = None;
+    for k in 0..30 {
+        let command = match k {
+            0..=6 => Twist2::unicycle(1.0, 0.0),
+            7 => Twist2::ZERO,
+            _ => Twist2::unicycle(0.0, 0.3),
+        };
+        let yaw = if k > 7 { 0.02 * (k - 7) as f64 } else { 0.0 };
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, Pose2::new(1.0, 1.0, yaw), command)) {
+            hit.get_or_insert((k, ph));
+        }
+    }
+    let (k, ph) = hit.expect("detected");
+    assert_eq!(ph, Phenomenon::Entrapment);
+    assert!((10..=11).contains(&k), "{k}");
+    // A robot that walks, brakes to a stop and turns as told is not caught.
+    let mut m = monitor();
+    let mut x = 0.0;
+    for k in 0..30 {
+        let (command, v) = match k {
+            0..=6 => (Twist2::unicycle(1.0, 0.0), 1.0),
+            7..=9 => (Twist2::ZERO, 1.0 - 0.3 * (k - 6) as f64),
+            _ => (Twist2::unicycle(0.0, 0.3), 0.0),
+        };
+        x += 0.1 * v;
+        let yaw = if k > 9 { 0.03 * (k - 9) as f64 } else { 0.0 };
+        assert_eq!(
+            m.update(&obs(k as f64 * 0.1, Pose2::new(x, 1.0, yaw), command)),
+            None,
+            "cycle {k}"
+        );
+    }
+}
+
+#[test]
 fn a_robot_that_creeps_at_a_tenth_of_its_pace_is_entrapped() {
     // Told to walk at 1 m/s, it creeps 1 cm a cycle (0.1 m/s) as it turns: more than
     // `trap_motion` over the window, yet a tenth of the distance asked for.
