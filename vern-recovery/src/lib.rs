@@ -58,7 +58,7 @@ pub use chain::RecoveryChain;
 pub use error::{RecoveryError, Result};
 pub use fallback::{BackUp, BackUpConfig, Fallback, Wait};
 pub use monitor::{MonitorConfig, ProgressMonitor};
-pub use return_to_safe::{ReturnConfig, ReturnToSafe, SIDESTEP, STALL_PROGRESS};
+pub use return_to_safe::{RELEASE_BACK, ReturnConfig, ReturnToSafe, SIDESTEP, STALL_PROGRESS};
 pub use safe_points::{MemoryConfig, SafeMemory};
 /// vern-core's [`Observation`], re-exported: one control cycle, as the
 /// monitor sees it.

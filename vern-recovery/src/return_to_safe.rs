@@ -127,6 +127,10 @@ pub const STALL_PROGRESS: f64 = 0.05;
 /// the simulator's 0.4 m release distance).
 pub const SIDESTEP: f64 = 0.5;
 
+/// How far back along its heading an entrapped robot's second-choice step aside goes, m: when
+/// neither side is clear straight across, it steps aside and this far back.
+pub const RELEASE_BACK: f64 = 0.4;
+
 impl ReturnToSafe {
     /// The behaviour with `cfg`.
     ///
@@ -263,8 +267,18 @@ impl ReturnToSafe {
             [left, right]
         };
         self.build_swept_corridor(req);
+        self.first_clear(req, &sides)
+    }
+
+    /// The first of `points` the swept body reaches through the corridor built by
+    /// [`Self::build_swept_corridor`].
+    fn first_clear(
+        &self,
+        req: &RecoveryRequest<'_>,
+        points: &[Point2<Odom>],
+    ) -> Option<Point2<Odom>> {
         let to_c = req.pose.frame_to_costmap();
-        sides.into_iter().find(|&p| {
+        points.iter().copied().find(|&p| {
             let e = to_c.apply(p);
             self.offsets.iter().all(|&o| {
                 let from = Point2::new(o, 0.0);
@@ -394,13 +408,34 @@ impl ReturnToSafe {
     /// The release of an entrapped robot: legs held by grass come free moving across the way
     /// they were caught, so it steps to the side of its heading, the side nearer the goal
     /// first, where the corridor allows, the whole [`SIDESTEP`] (the point is set the
-    /// tolerance further), and is done there. `None` when neither side is clear.
+    /// tolerance further), and is done there. When neither side is clear, the same step
+    /// aside with [`RELEASE_BACK`] backwards in it (a step that keeps the nose off what stands
+    /// beside the way ahead), the goal's side first. `None` when none of the four is clear.
     fn release(&mut self, req: &RecoveryRequest<'_>) -> Option<RecoveryStep> {
         let h = req.pose.yaw;
         let at = req.pose.position();
         let ahead = Point2::new(at.x + h.cos(), at.y + h.sin());
         let dist = SIDESTEP + self.cfg.tolerance;
-        let p = self.sidestep_point(req, ahead, dist, true)?;
+        let p = match self.sidestep_point(req, ahead, dist, true) {
+            Some(p) => p,
+            None => {
+                // The corridor is built; the points aside, moved back along the heading.
+                let (c, s) = (h.cos(), h.sin());
+                let aside = |side: f64| {
+                    Point2::new(
+                        at.x - RELEASE_BACK * c - side * dist * s,
+                        at.y - RELEASE_BACK * s + side * dist * c,
+                    )
+                };
+                let (left, right) = (aside(1.0), aside(-1.0));
+                let sides = if right.distance(req.goal) < left.distance(req.goal) - 0.01 {
+                    [right, left]
+                } else {
+                    [left, right]
+                };
+                self.first_clear(req, &sides)?
+            }
+        };
         self.sidestep = Some((p, req.time));
         self.best = (f64::INFINITY, req.time);
         self.releasing = true;

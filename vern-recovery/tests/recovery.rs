@@ -552,3 +552,42 @@ fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
         );
     }
 }
+
+#[test]
+fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
+    // Trunks beside the nose on both sides (0.6 m ahead, 0.75 m out): neither straight step
+    // aside keeps the body off them, so the robot steps aside and `RELEASE_BACK` back, on the
+    // goal's side (its right), without turning. Without the trunks it steps straight across.
+    let world = World {
+        ground: 10.0,
+        discs: vec![
+            (0.6, 0.75, 0.12, f32::INFINITY),
+            (0.6, -0.75, 0.12, f32::INFINITY),
+        ],
+    };
+    let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let m = world.costmap(start);
+    let req = entrapped_at_origin(&m);
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
+        panic!("no command");
+    };
+    assert_eq!(c.wz, 0.0);
+    let side = SIDESTEP + ReturnConfig::default().tolerance;
+    assert!(c.vy < 0.0 && c.vx < 0.0, "{c:?}");
+    assert!(
+        (c.vx / c.vy - RELEASE_BACK / side).abs() < 1e-6,
+        "towards (-{RELEASE_BACK}, -{side}): {c:?}"
+    );
+    let open = World {
+        ground: 10.0,
+        discs: vec![],
+    };
+    let m = open.costmap(start);
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let RecoveryStep::Command(c) = back.step(&entrapped_at_origin(&m), &memory).unwrap() else {
+        panic!("no command");
+    };
+    assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "{c:?}");
+}
