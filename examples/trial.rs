@@ -1,8 +1,9 @@
 //! Replays one trial of `evaluate` and shows what the navigator saw: a line per cycle (time,
-//! pose, status, the tiles' classes and confidences against their true classes) and, every
+//! pose, status, the obstacle cells of `C_VA` cleared by a tile now / by the class memory /
+//! never classified, the tiles' classes and confidences against their true classes) and, every
 //! `--every` cycles, the cost map `C_VA` with the guide path (orange), the planner's rollout
 //! (blue), the tiles' outlines and, on top, the closed cells (magenta: unsafe spots and
-//! remembered trunks), and the camera image.
+//! remembered solid surfaces), and the camera image.
 //!
 //! ```sh
 //! cargo run --release --example trial -- --scenario 2 --trial 0 --method vern --every 10
@@ -72,7 +73,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         println!(
-            "t {:5.1} pose ({:6.2}, {:6.2}, {:5.2}) {:?}{} cmd ({:.3}, {:.3}, {:.3}) path {} {}",
+            "t {:5.1} pose ({:6.2}, {:6.2}, {:5.2}) {:?}{} cmd ({:.3}, {:.3}, {:.3}) path {} \
+             cells {} {}",
             c.time,
             c.pose.x,
             c.pose.y,
@@ -86,6 +88,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             c.output.command.vy,
             c.output.command.wz,
             nav.guide_path().len(),
+            {
+                let s = nav.vegetation().stats();
+                format!("{}/{}/{}", s.classified_now, s.from_memory, s.unclassified)
+            },
             if c.output.classified {
                 tiles.join(" ")
             } else {
@@ -103,7 +109,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             for t in 0..nav.vegetation().footprints().tiles().len() {
                 pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
             }
-            // Closed cells (unsafe spots, remembered trunks) on top, where outlines hide them.
+            // Closed cells (unsafe spots, remembered solid surfaces) on top, where outlines hide them.
             let map = nav.costmap();
             let g = map.geometry();
             for (i, v) in map.data().iter().enumerate() {
