@@ -18,7 +18,7 @@
 //! The cloud must be levelled (a gravity-aligned base frame, z up from the ground): on a
 //! pitched frame the ground itself rises into the band and reads as a surface.
 
-use crate::error::{CostmapError, Result, finite, positive};
+use crate::error::{Result, at_least_two, azimuths_of, positive, valid_band};
 use crate::slices::Band;
 
 /// How continuous surfaces are found.
@@ -51,25 +51,12 @@ impl ContinuousConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] for an empty or non-finite band, `min_points` below 2,
-    /// or a step or range that is not finite and positive.
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for an empty or
+    /// non-finite band, `min_points` below 2, or a step or range that is not finite and
+    /// positive.
     pub fn validate(&self) -> Result<()> {
-        finite("band.z_min", self.band.z_min as f64)?;
-        finite("band.z_max", self.band.z_max as f64)?;
-        if self.band.z_max <= self.band.z_min {
-            return Err(CostmapError::InvalidConfig {
-                field: "band",
-                value: self.band.z_max as f64,
-                reason: "z_max must exceed z_min",
-            });
-        }
-        if self.min_points < 2 {
-            return Err(CostmapError::InvalidConfig {
-                field: "min_points",
-                value: self.min_points as f64,
-                reason: "must be at least 2",
-            });
-        }
+        valid_band(self.band)?;
+        at_least_two("min_points", self.min_points)?;
         positive("max_step", self.max_step as f64)?;
         positive("max_range", self.max_range as f64)?;
         Ok(())
@@ -149,7 +136,8 @@ impl ContinuousSurfaces {
     /// (cleared first) and returns how many it wrote.
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] when `rings` is 0 or does not divide the cloud.
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) when `rings` is 0 or
+    /// does not divide the cloud.
     pub fn detect(
         &mut self,
         points: &[[f32; 3]],
@@ -157,14 +145,7 @@ impl ContinuousSurfaces {
         out: &mut Vec<[f32; 2]>,
     ) -> Result<usize> {
         out.clear();
-        if rings == 0 || points.len() % rings != 0 {
-            return Err(CostmapError::InvalidConfig {
-                field: "rings",
-                value: rings as f64,
-                reason: "must divide the organised cloud's length",
-            });
-        }
-        let azimuths = points.len() / rings;
+        let azimuths = azimuths_of(points.len(), rings)?;
         for row in points.chunks_exact(azimuths.max(1)) {
             self.ring(row, out);
         }

@@ -100,3 +100,41 @@ impl From<vern_core::ConfigViolation> for CostmapError {
 
 /// The shared checks of vern-core, under short names; their errors convert with `?`.
 pub(crate) use vern_core::{require_finite as finite, require_positive as positive};
+
+/// A height band with finite ends and `z_max > z_min`.
+pub(crate) fn valid_band(band: crate::slices::Band) -> Result<()> {
+    finite("band.z_min", band.z_min as f64)?;
+    finite("band.z_max", band.z_max as f64)?;
+    if band.z_max <= band.z_min {
+        return Err(CostmapError::InvalidConfig {
+            field: "band",
+            value: band.z_max as f64,
+            reason: "z_max must exceed z_min",
+        });
+    }
+    Ok(())
+}
+
+/// A count of at least 2.
+pub(crate) fn at_least_two(field: &'static str, n: usize) -> Result<()> {
+    if n < 2 {
+        return Err(CostmapError::InvalidConfig {
+            field,
+            value: n as f64,
+            reason: "must be at least 2",
+        });
+    }
+    Ok(())
+}
+
+/// The azimuths of an organised cloud of `len` points in `rings` rows.
+pub(crate) fn azimuths_of(len: usize, rings: usize) -> Result<usize> {
+    if rings == 0 || len % rings != 0 {
+        return Err(CostmapError::InvalidConfig {
+            field: "rings",
+            value: rings as f64,
+            reason: "must divide the organised cloud's length",
+        });
+    }
+    Ok(len / rings)
+}

@@ -15,7 +15,7 @@ use std::collections::HashMap;
 
 use vern_core::{Odom, Point2, Pose2};
 
-use crate::error::{CostmapError, Result, finite, positive};
+use crate::error::{Result, at_least_two, azimuths_of, positive, valid_band};
 use crate::slices::Band;
 
 /// How vertical surfaces are found.
@@ -50,25 +50,12 @@ impl VerticalConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] for an empty or non-finite band, `min_rings` below 2, or
-    /// a spread or range that is not finite and positive.
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for an empty or
+    /// non-finite band, `min_rings` below 2, or a spread or range that is not finite and
+    /// positive.
     pub fn validate(&self) -> Result<()> {
-        finite("band.z_min", self.band.z_min as f64)?;
-        finite("band.z_max", self.band.z_max as f64)?;
-        if self.band.z_max <= self.band.z_min {
-            return Err(CostmapError::InvalidConfig {
-                field: "band",
-                value: self.band.z_max as f64,
-                reason: "z_max must exceed z_min",
-            });
-        }
-        if self.min_rings < 2 {
-            return Err(CostmapError::InvalidConfig {
-                field: "min_rings",
-                value: self.min_rings as f64,
-                reason: "must be at least 2",
-            });
-        }
+        valid_band(self.band)?;
+        at_least_two("min_rings", self.min_rings)?;
         positive("max_spread", self.max_spread as f64)?;
         positive("max_range", self.max_range as f64)?;
         Ok(())
@@ -123,7 +110,8 @@ impl VerticalSurfaces {
     /// column of `points` into `out` (cleared first) and returns how many it found.
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] when `rings` is 0 or does not divide the cloud.
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) when `rings` is 0 or
+    /// does not divide the cloud.
     pub fn detect(
         &mut self,
         points: &[[f32; 3]],
@@ -131,14 +119,7 @@ impl VerticalSurfaces {
         out: &mut Vec<[f32; 2]>,
     ) -> Result<usize> {
         out.clear();
-        if rings == 0 || points.len() % rings != 0 {
-            return Err(CostmapError::InvalidConfig {
-                field: "rings",
-                value: rings as f64,
-                reason: "must divide the organised cloud's length",
-            });
-        }
-        let azimuths = points.len() / rings;
+        let azimuths = azimuths_of(points.len(), rings)?;
         let c = self.config;
         for a in 0..azimuths {
             self.column.clear();
@@ -194,7 +175,8 @@ impl SolidMemory {
     /// An empty memory of `resolution` m cells whose entries fade after `fade_s` seconds.
     ///
     /// # Errors
-    /// [`CostmapError::InvalidConfig`] for a value that is not finite and positive.
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a value that is
+    /// not finite and positive.
     pub fn new(resolution: f64, fade_s: f64) -> Result<Self> {
         positive("resolution", resolution)?;
         positive("fade_s", fade_s)?;
