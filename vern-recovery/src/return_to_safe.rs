@@ -56,6 +56,12 @@ pub struct ReturnConfig {
     /// out of an entrapment, a robot tested by its centre's corridor put its tail on a trunk
     /// 0.5 m behind and 0.6 m beside its centre.
     pub half_length: f64,
+    /// Half the body's width, m (default: `0.25`). The points a step aside is tested from
+    /// reach so far towards nose and tail that the corridors' `clearance` covers the body's
+    /// corners too (with a clearance below the half width it cannot, and they reach the nose
+    /// and tail). Tested from points that stopped `clearance` short of nose and tail, a robot
+    /// stepping aside struck a trunk behind it with its rear corner.
+    pub half_width: f64,
 }
 
 impl Default for ReturnConfig {
@@ -71,6 +77,7 @@ impl Default for ReturnConfig {
             unsafe_margin: 0.6,
             release_first: true,
             half_length: 0.55,
+            half_width: 0.25,
         }
     }
 }
@@ -91,6 +98,7 @@ impl ReturnConfig {
         non_negative("min_distance", self.min_distance)?;
         non_negative("unsafe_margin", self.unsafe_margin)?;
         non_negative("half_length", self.half_length)?;
+        non_negative("half_width", self.half_width)?;
         Ok(())
     }
 }
@@ -288,12 +296,16 @@ impl ReturnToSafe {
     }
 
     /// Builds the corridor test for a step that sweeps the body: the points along the body at
-    /// most `clearance` apart, nose to tail, into `offsets` (robot frame, along its heading),
+    /// most `clearance` apart, out to where the clearance covers the corners (see
+    /// [`ReturnConfig::half_width`]), into `offsets` (robot frame, along its heading),
     /// and a clearance no larger than what the nearest of them keeps at the start, less a
     /// cell (as [`Self::build_corridor`] does for the centre).
     fn build_swept_corridor(&mut self, req: &RecoveryRequest<'_>) {
         let c = self.cfg.clearance;
-        let reach = (self.cfg.half_length - c).max(0.0);
+        // A circle of radius c about (reach, 0) passes through the corner (half_length,
+        // half_width).
+        let w = self.cfg.half_width;
+        let reach = (self.cfg.half_length - (c * c - w * w).max(0.0).sqrt()).max(0.0);
         let n = if c > 0.0 {
             (reach / c).ceil().min(64.0) as usize
         } else {

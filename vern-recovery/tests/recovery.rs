@@ -591,3 +591,33 @@ fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
     };
     assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "{c:?}");
 }
+
+#[test]
+fn a_step_aside_keeps_the_bodys_rear_corner_off_a_trunk() {
+    // Entrapped, goal ahead on the right, a trunk of radius 0.2 m that the rear right corner
+    // of a body stepped right (0.55 m back, 0.9 m out) would cut by 5 cm. Tested from points
+    // along the body out to where the clearance covers its corners, the robot steps left;
+    // tested from points that stop `clearance` short of the tail (a half width of 0), the
+    // corner goes unseen and it steps right, into the trunk.
+    let world = World {
+        ground: 10.0,
+        discs: vec![(-0.656, -1.006, 0.2, f32::INFINITY)],
+    };
+    let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    let m = world.costmap(Pose2::<Odom>::new(0.0, 0.0, 0.0));
+    let req = entrapped_at_origin(&m);
+    for (half_width, left) in [(0.25, true), (0.0, false)] {
+        let cfg = ReturnConfig {
+            half_width,
+            ..ReturnConfig::default()
+        };
+        let mut back = ReturnToSafe::new(cfg).unwrap();
+        let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
+            panic!("no command");
+        };
+        assert!(
+            c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
+            "half width {half_width}: {c:?}"
+        );
+    }
+}
