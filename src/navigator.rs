@@ -327,7 +327,12 @@ pub struct Navigator {
     path_odom: Vec<Point2<Odom>>,
     path_ego: Vec<Point2<vern_core::Costmap>>,
     spots_odom: Vec<(Point2<Odom>, f64)>,
+    /// Solids drawn into `C_VA` (vertical and continuous surfaces).
     spots: Vec<UnsafeSpot>,
+    /// The recovery's unsafe spots drawn into `C_VA`, after the solids.
+    own_spots: Vec<UnsafeSpot>,
+    /// `C_VA` without `own_spots`, for the recovery.
+    spot_free: Grid<f32>,
     last_slice: SliceStats,
     stats: NavigatorStats,
 }
@@ -410,6 +415,8 @@ impl Navigator {
             path_ego: Vec::new(),
             spots_odom: Vec::new(),
             spots: Vec::new(),
+            own_spots: Vec::new(),
+            spot_free: Grid::new(config.grid, 0.0),
             last_slice: SliceStats::default(),
             stats: NavigatorStats::default(),
             config,
@@ -588,12 +595,13 @@ impl Navigator {
             self.spots_odom.clear();
         }
         self.spots.clear();
+        self.own_spots.clear();
         // A spot the robot's body still overlaps (it froze or was caught there a moment ago)
         // is not drawn: drawn, it would make every motion lethal, and the robot could never
         // leave it. Once the robot is out, the spot is lethal again.
         let here = frame.pose.position();
         let body = self.config.body_radius;
-        self.spots.extend(
+        self.own_spots.extend(
             self.spots_odom
                 .iter()
                 .filter(|(at, radius)| at.distance(here) > radius + body)
@@ -633,11 +641,19 @@ impl Navigator {
             time: frame.time,
             unsafe_spots: &self.spots,
         })?;
+        // The recovery's own spots last, keeping the map without them for the recovery.
+        if !self.own_spots.is_empty() {
+            self.spot_free
+                .data_mut()
+                .copy_from_slice(self.costmap.costmap().data());
+            self.costmap.draw_unsafe_spots(frame.pose, &self.own_spots);
+        }
         if self.config.plan_on == PlanOn::LidarLow {
             self.low_plan
                 .data_mut()
                 .copy_from_slice(self.slices.low.data());
             draw_unsafe_spots(&mut self.low_plan, frame.pose, &self.spots);
+            draw_unsafe_spots(&mut self.low_plan, frame.pose, &self.own_spots);
         }
         let traversable_below = self.config.vegetation.weights.lethal_threshold();
 
@@ -803,6 +819,7 @@ impl Navigator {
             pose: frame.pose,
             goal,
             costmap: self.costmap.costmap(),
+            without_own_spots: (!self.own_spots.is_empty()).then_some(&self.spot_free),
             traversable_below,
             phenomenon,
         })?;

@@ -403,3 +403,62 @@ fn bad_input_is_a_typed_error() {
         })
     ));
 }
+
+/// The cost of a spot's centre in a recovery request's `costmap` and `without_own_spots`.
+type SpotCosts = Option<(f32, Option<f32>)>;
+
+/// A recovery that starts on the first cycle, keeps one unsafe spot 1.5 m behind the robot
+/// and records, each step, the cost of that spot's centre in the request's two maps.
+struct SpotWatcher(Rc<Cell<SpotCosts>>);
+
+impl RecoveryBehavior for SpotWatcher {
+    fn step(&mut self, request: &RecoveryRequest<'_>) -> Result<RecoveryStep> {
+        let at = nalgebra::Point2::new(-1.5, 0.0);
+        let cost = *request.costmap.value_at(at).unwrap();
+        let without = request.without_own_spots.map(|m| *m.value_at(at).unwrap());
+        self.0.set(Some((cost, without)));
+        Ok(RecoveryStep::Command(Twist2::ZERO))
+    }
+
+    fn observe(&mut self, _obs: &Observation) -> Option<Phenomenon> {
+        Some(Phenomenon::Entrapment)
+    }
+
+    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
+        out.clear();
+        out.push((Point2::new(-1.5, 0.0), 0.3));
+    }
+}
+
+#[test]
+fn the_recovery_gets_the_cost_map_without_its_own_spots() {
+    let seen = Rc::new(Cell::new(None));
+    let planner = DwaPlanner::new(DwaConfig::spot()).unwrap();
+    let mut nav = Navigator::new(
+        NavigatorConfig::default(),
+        None,
+        Box::new(planner),
+        Some(Box::new(SpotWatcher(seen.clone()))),
+    )
+    .unwrap();
+    let goal = Point2::new(5.0, 0.0);
+    for k in 0..3 {
+        let out = nav
+            .step(
+                &frame(&[], CameraInput::None, Pose2::default(), k as f64 * 0.1),
+                goal,
+            )
+            .unwrap();
+        assert_eq!(out.status, Status::Recovering(Phenomenon::Entrapment));
+    }
+    // Its spot is lethal in C_VA, and absent (free ground) from the map without it.
+    let (cost, without) = seen.get().expect("the recovery ran");
+    assert!(cost.is_infinite(), "{cost}");
+    assert_eq!(without, Some(0.0));
+    assert!(
+        nav.costmap()
+            .value_at(nalgebra::Point2::new(-1.5, 0.0))
+            .unwrap()
+            .is_infinite()
+    );
+}

@@ -156,6 +156,12 @@ pub struct RecoveryRequest<'a> {
     pub goal: Point2<Odom>,
     /// The vegetation-aware cost map `C_VA`, egocentric, for this pose.
     pub costmap: &'a Grid<f32>,
+    /// `costmap` without the unsafe spots this behaviour keeps
+    /// ([`RecoveryBehavior::unsafe_spots_into`]), where the caller has it. Those spots mark
+    /// grass the robot froze or was caught in, not solids: a caught robot with no other way
+    /// out may step over one. `None` when the caller draws no spots of the behaviour's, or
+    /// keeps no such map.
+    pub without_own_spots: Option<&'a Grid<f32>>,
     /// Cells costing less than this are free or pliable (traversable); others are not.
     pub traversable_below: f32,
     /// The phenomenon that started the recovery.

@@ -243,6 +243,15 @@ impl VegetationCostmap {
         &self.crit
     }
 
+    /// Draws more unsafe spots (odom) into this frame's `C_VA` as `INFINITY`, as
+    /// [`FrameInput::unsafe_spots`] are, for a robot at `pose`, and returns how many cells
+    /// turned lethal; a caller that needs the map without them copies it first.
+    pub fn draw_unsafe_spots(&mut self, pose: Pose2<Odom>, spots: &[UnsafeSpot]) -> usize {
+        let n = draw_unsafe_spots(&mut self.va, pose, spots);
+        self.stats.unsafe_cells += n;
+        n
+    }
+
     /// The tiles' heights `h_i` of the last frame (0 when `use_height` is off).
     pub fn heights(&self) -> &[f32] {
         &self.heights

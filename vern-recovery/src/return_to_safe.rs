@@ -190,7 +190,7 @@ impl ReturnToSafe {
     /// let c_va = Grid::new(GridGeometry::centered(200, 200, 0.05)?, 10.0f32); // grass all over
     /// let req = RecoveryRequest {
     ///     time: 0.0, pose: Pose2::default(), goal: Point2::new(5.0, 0.0), costmap: &c_va,
-    ///     traversable_below: 46.0, phenomenon: Phenomenon::Entrapment,
+    ///     without_own_spots: None, traversable_below: 46.0, phenomenon: Phenomenon::Entrapment,
     /// };
     /// let mut back = ReturnToSafe::new(ReturnConfig::default())?;
     /// assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -375,7 +375,7 @@ impl ReturnToSafe {
             && self.tried.is_empty()
             && req.phenomenon == Phenomenon::Entrapment;
         if fresh_entrapment && self.cfg.release_first {
-            if let Some(step) = self.release(req) {
+            if let Some(step) = self.release(req, false) {
                 return Ok(step);
             }
         }
@@ -388,7 +388,20 @@ impl ReturnToSafe {
                 }
                 None => {
                     if fresh_entrapment && !self.cfg.release_first {
-                        if let Some(step) = self.release(req) {
+                        if let Some(step) = self.release(req, false) {
+                            return Ok(step);
+                        }
+                    }
+                    // The last way out of a trap: the same steps, and straight back, over
+                    // the map without this behaviour's own unsafe spots (grass it was caught
+                    // or froze in before, not solids).
+                    if let (true, Some(costmap)) = (fresh_entrapment, req.without_own_spots) {
+                        let spot_free = RecoveryRequest {
+                            costmap,
+                            without_own_spots: None,
+                            ..*req
+                        };
+                        if let Some(step) = self.release(&spot_free, true) {
                             return Ok(step);
                         }
                     }
@@ -422,8 +435,9 @@ impl ReturnToSafe {
     /// first, where the corridor allows, the whole [`SIDESTEP`] (the point is set the
     /// tolerance further), and is done there. When neither side is clear, the same step
     /// aside with [`RELEASE_BACK`] backwards in it (a step that keeps the nose off what stands
-    /// beside the way ahead), the goal's side first. `None` when none of the four is clear.
-    fn release(&mut self, req: &RecoveryRequest<'_>) -> Option<RecoveryStep> {
+    /// beside the way ahead), the goal's side first; with `straight_back`, then the step
+    /// straight back. `None` when none of them is clear.
+    fn release(&mut self, req: &RecoveryRequest<'_>, straight_back: bool) -> Option<RecoveryStep> {
         let h = req.pose.yaw;
         let at = req.pose.position();
         let ahead = Point2::new(at.x + h.cos(), at.y + h.sin());
@@ -445,7 +459,12 @@ impl ReturnToSafe {
                 } else {
                     [left, right]
                 };
-                self.first_clear(req, &sides)?
+                let back = Point2::new(at.x - dist * c, at.y - dist * s);
+                match self.first_clear(req, &sides) {
+                    Some(p) => p,
+                    None if straight_back => self.first_clear(req, &[back])?,
+                    None => return None,
+                }
             }
         };
         self.sidestep = Some((p, req.time));

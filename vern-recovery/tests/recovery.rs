@@ -82,6 +82,7 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
             pose,
             goal,
             costmap: &map,
+            without_own_spots: None,
             traversable_below: LETHAL,
             phenomenon: Phenomenon::Entrapment,
         };
@@ -143,6 +144,7 @@ fn no_reachable_safe_point_is_a_typed_failure() {
         pose,
         goal: Point2::new(-1.0, -1.0),
         costmap: &map,
+        without_own_spots: None,
         traversable_below: LETHAL,
         phenomenon: Phenomenon::Entrapment,
     };
@@ -186,6 +188,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
+        without_own_spots: None,
         traversable_below: LETHAL,
         phenomenon: Phenomenon::Entrapment,
     };
@@ -300,6 +303,7 @@ fn back_up_follows_the_path_rear_first() {
             pose,
             goal: Point2::new(10.0, 0.0),
             costmap: &map,
+            without_own_spots: None,
             traversable_below: LETHAL,
             phenomenon: Phenomenon::Entrapment,
         };
@@ -331,6 +335,7 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &c_va,
+        without_own_spots: None,
         traversable_below: 46.0,
         phenomenon: Phenomenon::Freezing,
     };
@@ -358,6 +363,7 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
+        without_own_spots: None,
         traversable_below: LETHAL,
         phenomenon: Phenomenon::Freezing,
     };
@@ -388,6 +394,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
             pose: Pose2::default(),
             goal,
             costmap: &map,
+            without_own_spots: None,
             traversable_below: LETHAL,
             phenomenon: Phenomenon::Entrapment,
         };
@@ -420,6 +427,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
         pose: Pose2::new(0.0, 0.0, 0.0),
         goal: Point2::new(6.0, -2.0),
         costmap,
+        without_own_spots: None,
         traversable_below: LETHAL,
         phenomenon: Phenomenon::Entrapment,
     }
@@ -442,6 +450,7 @@ fn step_right_until_done(
             pose,
             goal,
             costmap: &m,
+            without_own_spots: None,
             traversable_below: LETHAL,
             phenomenon: Phenomenon::Entrapment,
         };
@@ -481,6 +490,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         pose,
         goal: Point2::new(8.0, 1.0),
         costmap: &m,
+        without_own_spots: None,
         traversable_below: LETHAL,
         phenomenon: Phenomenon::Freezing,
     };
@@ -620,4 +630,45 @@ fn a_step_aside_keeps_the_bodys_rear_corner_off_a_trunk() {
             "half width {half_width}: {c:?}"
         );
     }
+}
+
+#[test]
+fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
+    // Trunks beside the robot on both sides close every step aside, straight or backwards,
+    // and no safe point is known. Behind it lies its own unsafe spot (grass it was caught in
+    // before): lethal in `costmap`, absent from `without_own_spots`. Given that map, it steps
+    // straight back over the spot; without it, it has no way out.
+    let trunks = vec![
+        (0.0, 0.9, 0.2, f32::INFINITY),
+        (0.0, -0.9, 0.2, f32::INFINITY),
+    ];
+    let mut with_spot = trunks.clone();
+    with_spot.push((-0.9, 0.0, 0.3, f32::INFINITY));
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let costmap = World {
+        ground: 10.0,
+        discs: with_spot,
+    }
+    .costmap(start);
+    let spot_free = World {
+        ground: 10.0,
+        discs: trunks,
+    }
+    .costmap(start);
+    let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    let req = entrapped_at_origin(&costmap);
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    assert_eq!(
+        back.step(&req, &memory).unwrap(),
+        RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
+    );
+    let req = RecoveryRequest {
+        without_own_spots: Some(&spot_free),
+        ..req
+    };
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
+        panic!("no command");
+    };
+    assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
 }
