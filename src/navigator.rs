@@ -610,7 +610,6 @@ impl Navigator {
         let rings = self.config.lidar_rings;
         // An unorganised cloud (a length the rings do not divide) has no rings or columns.
         if rings > 0 && frame.cloud.len() % rings == 0 {
-            self.found.clear();
             if let Some(detector) = &mut self.vertical {
                 detector.detect(frame.cloud, rings, &mut self.found)?;
                 self.solid_memory

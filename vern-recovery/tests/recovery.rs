@@ -420,6 +420,16 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     assert_eq!(back.target(), Some(Point2::new(0.0, 1.2)));
 }
 
+/// The first command a fresh `ReturnToSafe` with `cfg` gives for `req` (panics on any other
+/// step).
+fn first_command(cfg: ReturnConfig, req: &RecoveryRequest<'_>, memory: &SafeMemory) -> Twist2 {
+    let mut back = ReturnToSafe::new(cfg).unwrap();
+    match back.step(req, memory).unwrap() {
+        RecoveryStep::Command(c) => c,
+        other => panic!("no command: {other:?}"),
+    }
+}
+
 /// The request of a robot entrapped at the origin, facing east, with the goal at (6, -2).
 fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
     RecoveryRequest {
@@ -551,10 +561,7 @@ fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
             half_length,
             ..ReturnConfig::default()
         };
-        let mut back = ReturnToSafe::new(cfg).unwrap();
-        let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
-            panic!("no command");
-        };
+        let c = first_command(cfg, &req, &memory);
         assert_eq!(c.wz, 0.0);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
@@ -579,10 +586,7 @@ fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
     let req = entrapped_at_origin(&m);
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
-        panic!("no command");
-    };
+    let c = first_command(ReturnConfig::default(), &req, &memory);
     assert_eq!(c.wz, 0.0);
     let side = SIDESTEP + ReturnConfig::default().tolerance;
     assert!(c.vy < 0.0 && c.vx < 0.0, "{c:?}");
@@ -595,10 +599,7 @@ fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
         discs: vec![],
     };
     let m = open.costmap(start);
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let RecoveryStep::Command(c) = back.step(&entrapped_at_origin(&m), &memory).unwrap() else {
-        panic!("no command");
-    };
+    let c = first_command(ReturnConfig::default(), &entrapped_at_origin(&m), &memory);
     assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "{c:?}");
 }
 
@@ -621,10 +622,7 @@ fn a_step_aside_keeps_the_bodys_rear_corner_off_a_trunk() {
             half_width,
             ..ReturnConfig::default()
         };
-        let mut back = ReturnToSafe::new(cfg).unwrap();
-        let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
-            panic!("no command");
-        };
+        let c = first_command(cfg, &req, &memory);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
             "half width {half_width}: {c:?}"
@@ -666,9 +664,6 @@ fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
         without_own_spots: Some(&spot_free),
         ..req
     };
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
-        panic!("no command");
-    };
+    let c = first_command(ReturnConfig::default(), &req, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
 }
