@@ -1,6 +1,7 @@
 //! The cost-map pipeline on a VLP-16-sized cloud (16 rings x 1800 points) and a 10 m x 10 m
 //! grid at 0.05 m (200 x 200 cells): slicing, the continuous and vertical surface detectors,
-//! `C_crit`, `C_VA` with four tile footprints and class memory, and all of it in one frame.
+//! the permeability ray tracing, `C_crit`, `C_VA` with four tile footprints and class memory,
+//! and all of it in one frame.
 //!
 //! ```text
 //! cargo bench --bench costmap
@@ -16,9 +17,9 @@ use vern_core::{
     Grid, GridGeometry, Odom, Point2, Pose2, TileClassification, TileGrid, VegetationClass,
 };
 use vern_costmap::{
-    Camera, ContinuousConfig, ContinuousSurfaces, FrameInput, LidarSlicer, SliceConfig, Slices,
-    TileFootprints, UnsafeSpot, VegetationConfig, VegetationCostmap, VerticalConfig,
-    VerticalSurfaces,
+    Camera, ContinuousConfig, ContinuousSurfaces, FrameInput, LidarSlicer, Permeability,
+    PermeabilityConfig, SliceConfig, Slices, TileFootprints, UnsafeSpot, VegetationConfig,
+    VegetationCostmap, VerticalConfig, VerticalSurfaces,
 };
 
 /// A denser scene than the example's: grass all around, trees and bushes, so that many rays
@@ -84,6 +85,19 @@ fn costmap_bench(c: &mut Criterion) {
         b.iter(|| {
             continuous
                 .detect(black_box(&cloud), 16, &mut found)
+                .unwrap()
+        })
+    });
+    // Ray tracing every return through the odom window (the pose alternates between two
+    // cells, so that each scan also shifts the window).
+    let mut permeability = Permeability::new(PermeabilityConfig::default()).unwrap();
+    let mut step = 0u32;
+    g.bench_function("permeability_vlp16", |b| {
+        b.iter(|| {
+            step += 1;
+            let pose = Pose2::new(0.1 * f64::from(step % 2), 0.0, 0.0);
+            permeability
+                .update(black_box(&cloud), pose, &mut found)
                 .unwrap()
         })
     });

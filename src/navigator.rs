@@ -54,9 +54,9 @@ use vern_core::{
 };
 use vern_costmap::{
     Camera, ContinuousConfig, ContinuousSurfaces, CostmapError, FrameInput, LidarSlicer,
-    ObstacleMemory, ObstacleMemoryConfig, SliceConfig, SliceStats, Slices, SolidMemory,
-    TileFootprints, UnsafeSpot, VegetationConfig, VegetationCostmap, VerticalConfig,
-    VerticalSurfaces, draw_unsafe_spots,
+    ObstacleMemory, ObstacleMemoryConfig, Permeability, PermeabilityConfig, SliceConfig,
+    SliceStats, Slices, SolidMemory, TileFootprints, UnsafeSpot, VegetationConfig,
+    VegetationCostmap, VerticalConfig, VerticalSurfaces, draw_unsafe_spots,
 };
 use vern_planner::{DwaConfig, DwaPlanner, GuideConfig, GuidePath};
 use vern_recovery::RecoveryChain;
@@ -129,6 +129,12 @@ pub struct NavigatorConfig {
     /// tiles say; `None` turns this off, as does an unorganised cloud. The cloud must be
     /// levelled (default: [`ContinuousConfig::default`]).
     pub continuous: Option<ContinuousConfig>,
+    /// Impermeable cells (a person or trunk seen through the last of a grass patch, whose
+    /// returns come in broken runs), found by tracing every return's ray through a window in
+    /// odom, remembered with the continuous surfaces and drawn lethal whatever the tiles say;
+    /// its `self_filter` is replaced by `slices.self_filter`; `None` turns this off. The
+    /// cloud must be levelled (default: [`PermeabilityConfig::default`]).
+    pub permeability: Option<PermeabilityConfig>,
     /// Rings of the organised cloud (ring-major), for `vertical` and `continuous` (default:
     /// `16`).
     pub lidar_rings: usize,
@@ -184,6 +190,7 @@ impl Default for NavigatorConfig {
             obstacle_memory: Some(ObstacleMemoryConfig::default()),
             vertical: Some(VerticalConfig::default()),
             continuous: Some(ContinuousConfig::default()),
+            permeability: Some(PermeabilityConfig::default()),
             lidar_rings: 16,
             solid_radius: 0.1,
             surface_radius: 0.0,
@@ -307,9 +314,10 @@ pub struct Navigator {
     obstacles: Option<ObstacleMemory>,
     vertical: Option<VerticalSurfaces>,
     continuous: Option<ContinuousSurfaces>,
+    permeability: Option<Permeability>,
     /// What `vertical` found, in odom.
     solid_memory: SolidMemory,
-    /// What `continuous` found, in odom.
+    /// What `continuous` and `permeability` found, in odom.
     surface_memory: SolidMemory,
     found: Vec<[f32; 2]>,
     solids: Vec<Point2<Odom>>,
@@ -388,10 +396,20 @@ impl Navigator {
             .transpose()?;
         let vertical = config.vertical.map(VerticalSurfaces::new).transpose()?;
         let continuous = config.continuous.map(ContinuousSurfaces::new).transpose()?;
+        let permeability = config
+            .permeability
+            .map(|p| {
+                Permeability::new(PermeabilityConfig {
+                    self_filter: config.slices.self_filter,
+                    ..p
+                })
+            })
+            .transpose()?;
         Ok(Self {
             obstacles,
             vertical,
             continuous,
+            permeability,
             solid_memory: SolidMemory::new(config.grid.resolution(), 60.0)?,
             surface_memory: SolidMemory::new(config.grid.resolution(), 60.0)?,
             found: Vec::new(),
@@ -515,6 +533,9 @@ impl Navigator {
         }
         self.solid_memory.clear();
         self.surface_memory.clear();
+        if let Some(p) = &mut self.permeability {
+            p.reset();
+        }
         self.have_tiles = false;
         self.last_classified = None;
         self.last_time = None;
@@ -620,6 +641,11 @@ impl Navigator {
                 self.surface_memory
                     .record(&self.found, frame.pose, frame.time);
             }
+        }
+        if let Some(detector) = &mut self.permeability {
+            detector.update(frame.cloud, frame.pose, &mut self.found)?;
+            self.surface_memory
+                .record(&self.found, frame.pose, frame.time);
         }
         let g = self.config.grid;
         let half = 0.5 * (g.width().max(g.height()) as f64) * g.resolution() * 1.5;

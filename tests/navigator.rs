@@ -200,6 +200,7 @@ fn a_bush_in_a_tile_of_grass_stays_lethal() {
     // The tiles alone would clear it.
     let tiles_only = NavigatorConfig {
         continuous: None,
+        permeability: None,
         ..NavigatorConfig::default()
     };
     let c = cost_ahead(tiles_only, &solid);
@@ -208,6 +209,93 @@ fn a_bush_in_a_tile_of_grass_stays_lethal() {
     let grass = bush_cloud(|a| 1.6 + 0.06 * (a % 3) as f32);
     let c = cost_ahead(NavigatorConfig::default(), &grass);
     assert!(c > 0.0 && c < lethal, "{c}");
+}
+
+/// An organised cloud (16 rings 2 degrees apart from -15, 360 azimuths) of a person 1.55 m
+/// ahead within 8 degrees of straight ahead, seen through grass: of the rays towards the
+/// person, one in five (by `seed`) reaches it, the others stop in the grass between 0.6 and
+/// 1.4 m; every other ray returns nothing.
+fn person_through_grass(seed: u64) -> Vec<[f32; 3]> {
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f32 / (1u64 << 53) as f32
+    };
+    let mut v = vec![[f32::NAN; 3]; 16 * 360];
+    for ring in 0..16 {
+        let el = (-15.0 + 2.0 * ring as f32).to_radians();
+        for a in (0..=8).chain(352..360) {
+            let r = if next() < 0.2 {
+                1.55
+            } else {
+                0.6 + 0.8 * next()
+            };
+            let az = (a as f32).to_radians();
+            v[ring * 360 + a] = [r * az.cos(), r * az.sin(), 0.6 + r * el.tan()];
+        }
+    }
+    v
+}
+
+#[test]
+fn a_person_seen_through_grass_stays_lethal() {
+    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let goal = Point2::new(5.0, 0.0);
+    let lethal = NavigatorConfig::default()
+        .vegetation
+        .weights
+        .lethal_threshold();
+    // One second of scans from a robot standing still; the costs at the person and in the
+    // grass in front of it.
+    let costs = |config: NavigatorConfig| {
+        let mut nav = Navigator::standard(config).unwrap();
+        for k in 0..10 {
+            let cloud = person_through_grass(k);
+            nav.step(
+                &frame(
+                    &cloud,
+                    CameraInput::Tiles(&tiles),
+                    Pose2::default(),
+                    k as f64 * 0.1,
+                ),
+                goal,
+            )
+            .unwrap();
+        }
+        // The highest cost over the cells of a box, 5 cm apart.
+        let max_over = |x: [f64; 2], y: [f64; 2]| {
+            let mut m = 0.0f32;
+            let mut px = x[0];
+            while px <= x[1] {
+                let mut py = y[0];
+                while py <= y[1] {
+                    m = m.max(
+                        *nav.costmap()
+                            .value_at(nalgebra::Point2::new(px, py))
+                            .unwrap(),
+                    );
+                    py += 0.05;
+                }
+                px += 0.05;
+            }
+            m
+        };
+        (
+            max_over([1.5, 1.6], [-0.2, 0.2]),
+            max_over([0.6, 1.2], [-0.1, 0.1]),
+        )
+    };
+    let (person, grass) = costs(NavigatorConfig::default());
+    assert!(person >= lethal, "{person}");
+    assert!(grass < lethal, "{grass}");
+    // The broken runs are no continuous surface: without the ray tracing the tiles clear it.
+    let (person, _) = costs(NavigatorConfig {
+        permeability: None,
+        ..NavigatorConfig::default()
+    });
+    assert!(person > 0.0 && person < lethal, "{person}");
 }
 
 #[test]

@@ -115,6 +115,18 @@ pub(crate) fn valid_band(band: crate::slices::Band) -> Result<()> {
     Ok(())
 }
 
+/// A finite value in (0, 1].
+pub(crate) fn in_unit_interval(field: &'static str, value: f64) -> Result<()> {
+    if !(value > 0.0 && value <= 1.0) {
+        return Err(CostmapError::InvalidConfig {
+            field,
+            value,
+            reason: "must lie in (0, 1]",
+        });
+    }
+    Ok(())
+}
+
 /// A count of at least 2.
 pub(crate) fn at_least_two(field: &'static str, n: usize) -> Result<()> {
     if n < 2 {

@@ -11,7 +11,8 @@
 //!    [`ObstacleMemory`] keeps what the lidar saw in its blind zone close to the robot;
 //!    [`VerticalSurfaces`] and [`SolidMemory`] find and keep trunks seen above the grass;
 //!    [`ContinuousSurfaces`] finds solids by the smooth range profile of their returns along
-//!    a ring, which grass never has.
+//!    a ring, which grass never has; [`Permeability`] finds cells that end every lidar ray
+//!    reaching them, which grass lets through.
 //! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
 //!    image tile sees, computed once.
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
@@ -66,6 +67,7 @@ mod footprint;
 mod height;
 mod homography;
 mod memory;
+mod permeability;
 mod persist;
 mod render;
 mod slices;
@@ -80,6 +82,7 @@ pub use footprint::{FootprintStatus, TileFootprints};
 pub use height::{CRIT_MAX, tile_height};
 pub use homography::Homography;
 pub use memory::{ClassMemory, Remembered};
+pub use permeability::{Permeability, PermeabilityConfig};
 pub use persist::{ObstacleMemory, ObstacleMemoryConfig, PersistStats};
 pub use render::{ColorScale, Picture};
 pub use slices::{
