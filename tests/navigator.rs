@@ -72,6 +72,19 @@ fn frame<'a>(
     }
 }
 
+/// Four tiles, each certain it sees dense grass.
+fn dense_grass_tiles() -> [TileClassification; 4] {
+    [TileClassification::certain(VegetationClass::DenseGrass); 4]
+}
+
+/// The default navigator's lethal threshold of `C_VA`.
+fn lethal_threshold() -> f32 {
+    NavigatorConfig::default()
+        .vegetation
+        .weights
+        .lethal_threshold()
+}
+
 #[test]
 fn reached_at_the_goal_and_moving_towards_it() {
     let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
@@ -95,10 +108,7 @@ fn reached_at_the_goal_and_moving_towards_it() {
 fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
     let cloud = wall(1.6);
     let goal = Point2::new(5.0, 0.0);
-    let lethal = NavigatorConfig::default()
-        .vegetation
-        .weights
-        .lethal_threshold();
+    let lethal = lethal_threshold();
     // Without tiles the wall keeps C_low: lethal, and the planner brakes before it.
     let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
     let (mut x, mut seen_from) = (0.0, 0.0);
@@ -134,7 +144,7 @@ fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
         "the lidar-only navigator drove into the wall: x = {x}"
     );
     // The same wall seen as dense grass is pliable: the navigator drives on.
-    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let tiles = dense_grass_tiles();
     let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
     let out = nav
         .step(
@@ -177,12 +187,9 @@ fn bush_cloud(range: impl Fn(usize) -> f32) -> Vec<[f32; 3]> {
 
 #[test]
 fn a_bush_in_a_tile_of_grass_stays_lethal() {
-    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let tiles = dense_grass_tiles();
     let goal = Point2::new(5.0, 0.0);
-    let lethal = NavigatorConfig::default()
-        .vegetation
-        .weights
-        .lethal_threshold();
+    let lethal = lethal_threshold();
     let cost_ahead = |config: NavigatorConfig, cloud: &[[f32; 3]]| {
         let mut nav = Navigator::standard(config).unwrap();
         nav.step(
@@ -241,12 +248,9 @@ fn person_through_grass(seed: u64) -> Vec<[f32; 3]> {
 
 #[test]
 fn a_person_seen_through_grass_stays_lethal() {
-    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let tiles = dense_grass_tiles();
     let goal = Point2::new(5.0, 0.0);
-    let lethal = NavigatorConfig::default()
-        .vegetation
-        .weights
-        .lethal_threshold();
+    let lethal = lethal_threshold();
     // One second of scans from a robot standing still; the costs at the person and in the
     // grass in front of it.
     let costs = |config: NavigatorConfig| {
