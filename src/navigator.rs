@@ -12,7 +12,11 @@
 //!    [`NavigatorConfig::classify_period`] seconds; in between the class memory of
 //!    `vern-costmap` carries its last tiles to the cells they were seen at (with the memory off,
 //!    the last tiles are reused as they are);
-//! 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal;
+//! 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal, and so are
+//!    the solids that the tiles' grass would clear: vertical surfaces above the grass,
+//!    continuous surfaces along a ring and cells that end every lidar ray reaching them
+//!    ([`NavigatorConfig::vertical`], [`NavigatorConfig::continuous`],
+//!    [`NavigatorConfig::permeability`]), remembered in odom;
 //! 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
 //!    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline):
 //!    [`Status::Moving`], [`Status::Cautious`] when the velocity space was scaled down by the
