@@ -343,8 +343,10 @@ impl Permeability {
         };
         let steps = (i1 - i0).abs() + (j1 - j0).abs();
         let mut k = first as isize;
+        // A local slice: its pointer and length stay in registers across the stores.
+        let passes = self.passes.as_mut_slice();
         for _ in 0..steps {
-            self.passes[k as usize] += 1.0;
+            passes[k as usize] += 1.0;
             let along_x = ex < ey;
             k += if along_x { step_i } else { step_j };
             ex += if along_x { grow_x } else { 0 };
