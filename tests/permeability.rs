@@ -1,0 +1,89 @@
+//! The permeability detector on the simulator's lidar: grass, however long the robot stands
+//! or walks in it, gives no impermeable cell, and a person seen through the last of a grass
+//! patch does.
+
+use vern_core::{Odom, Pose2};
+use vern_costmap::{Permeability, PermeabilityConfig};
+use vern_sim::{
+    Grass, GrassDensity, Lidar, LidarConfig, LidarScan, Object, Person, Shape, SimRng, World,
+};
+
+/// Dense grass 1.2 m tall from x = -3 to 1.4 m, with a second patch over its last 0.9 m
+/// (where a ray is lost twice as fast) for `overlap`, and a person standing 0.35 m past the
+/// grass's end for `person`.
+fn world(overlap: bool, person: bool) -> World {
+    let band = |x0: f64, x1: f64| {
+        Object::Grass(Grass {
+            density: GrassDensity::Dense,
+            height: 1.2,
+            shape: Shape::Polygon(vec![[x0, -4.0], [x1, -4.0], [x1, 4.0], [x0, 4.0]]),
+        })
+    };
+    let mut objects = vec![band(-3.0, 1.4)];
+    if overlap {
+        objects.push(band(0.5, 1.4));
+    }
+    if person {
+        objects.push(Object::Person(Person {
+            at: [2.0, 0.0],
+            height: 1.7,
+            radius: 0.25,
+        }));
+    }
+    World {
+        name: "grass-edge".into(),
+        start: Pose2::new(0.0, 0.0, 0.0),
+        goal: vern_core::Point2::new(6.0, 0.0),
+        objects,
+        look_seed: 3,
+    }
+}
+
+/// Scans of `world` from the robot at each pose (world and odom coincide), through one
+/// detector; the impermeable cells found after each, in odom.
+fn run(world: &World, poses: &[(f64, f64)]) -> Vec<Vec<[f64; 2]>> {
+    let mut lidar = Lidar::new(LidarConfig::default()).unwrap();
+    let mut rng = SimRng::stream(17, 1);
+    let mut scan = LidarScan::default();
+    let mut detector = Permeability::new(PermeabilityConfig::default()).unwrap();
+    let mut found = Vec::new();
+    poses
+        .iter()
+        .map(|&(x, y)| {
+            lidar.scan_into(world, Pose2::new(x, y, 0.0), &mut rng, &mut scan);
+            detector
+                .update(&scan.points, Pose2::<Odom>::new(x, y, 0.0), &mut found)
+                .unwrap();
+            found
+                .iter()
+                .map(|c| [x + c[0] as f64, y + c[1] as f64])
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn grass_alone_is_never_impermeable() {
+    let world = world(true, false);
+    // 10 s standing still in the grass, then 1.2 m at 0.3 m/s towards and into the overlap.
+    let mut poses = vec![(0.0, 0.0); 100];
+    poses.extend((1..=40).map(|k| (0.03 * k as f64, 0.0)));
+    for (k, cells) in run(&world, &poses).iter().enumerate() {
+        assert!(cells.is_empty(), "scan {k}: {cells:?}");
+    }
+}
+
+#[test]
+fn a_person_behind_the_last_of_the_grass_is_impermeable() {
+    let world = world(false, true);
+    // The robot walks on inside the grass towards its end, from 0.8 to 0.4 m short of it, as
+    // a robot does that comes out of a patch beside a person.
+    let poses: Vec<(f64, f64)> = (0..20).map(|k| (0.6 + 0.02 * k as f64, 0.0)).collect();
+    let cells = run(&world, &poses);
+    let last = cells.last().unwrap();
+    assert!(!last.is_empty(), "the person was not found");
+    for c in last {
+        let d = (c[0] - 2.0).hypot(c[1]);
+        assert!(d < 0.25 + 0.15, "{c:?} is not on the person");
+    }
+}
