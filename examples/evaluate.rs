@@ -5,8 +5,9 @@
 //! ```
 //!
 //! With no flags: scenarios 1 to 4, the methods `dwa`, `vern_no_height`, `vern_no_recovery`,
-//! `vern`, `vern_oracle`, `vern_holonomic`, 10 trials each; prints the table in markdown and
-//! writes `results.json`, `scenario_<name>.png` (trial 0's world from above, each method's path
+//! `vern`, `vern_oracle`, `vern_holonomic`, 10 trials each; prints the table in markdown, per
+//! method the grass tiles classified as bush or tree and the collisions with a solid hidden in
+//! taller grass, and a line for each trial that failed or froze; writes `results.json`, `scenario_<name>.png` (trial 0's world from above, each method's path
 //! in its colour) and `trials/<name>_<k>.png` (every trial) into `out/evaluate/`.
 //!
 //! Flags:
@@ -150,6 +151,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 "{}: {wall} of {pv} grass tiles classified as bush or tree ({:.3})",
                 m.id(),
                 wall as f64 / pv as f64
+            );
+        }
+    }
+    // Collisions with a solid standing in grass taller than the part the robot touches (the
+    // camera sees grass tops there, and dense grass stops the lidar's rays within decimetres),
+    // per method.
+    for m in &methods {
+        let hits: Vec<bool> = results
+            .iter()
+            .filter(|r| r.method == *m)
+            .filter_map(|r| r.collision_with.map(|(_, hidden)| hidden))
+            .collect();
+        if !hits.is_empty() {
+            let n = hits.len();
+            println!(
+                "{}: {n} collision{}, {} of them with a solid hidden in taller grass",
+                m.id(),
+                if n == 1 { "" } else { "s" },
+                hits.iter().filter(|&&h| h).count()
             );
         }
     }
