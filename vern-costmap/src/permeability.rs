@@ -18,7 +18,7 @@
 //! The cloud must be levelled (a gravity-aligned base frame, z up from the ground) and hold
 //! only returns: a ray with no return carries no pass.
 
-use vern_core::{Odom, Pose2};
+use vern_core::{Odom, Point2, Pose2};
 
 use crate::error::{CostmapError, Result, finite, in_unit_interval, positive, valid_band};
 use crate::slices::{Band, SelfFilter};
@@ -246,10 +246,10 @@ impl Permeability {
         }
         let c = self.config;
         let inv = 1.0 / c.cell;
-        let (s, co) = pose.yaw.sin_cos();
+        let (to_odom, to_robot) = (pose.costmap_to_frame(), pose.frame_to_costmap());
         let to_odom = |x: f32, y: f32| {
-            let (x, y) = (x as f64, y as f64);
-            (pose.x + co * x - s * y, pose.y + s * x + co * y)
+            let q = to_odom.apply(Point2::new(x as f64, y as f64));
+            (q.x, q.y)
         };
         let o = c.self_filter.sensor;
         let (ox, oy) = to_odom(o[0], o[1]);
@@ -265,7 +265,7 @@ impl Permeability {
             let (rx, ry) = ((p[0] - o[0]) as f64, (p[1] - o[1]) as f64);
             let len = (rx * rx + ry * ry).sqrt();
             let in_range = len <= max_range;
-            let hit = in_range && p[2] >= c.band.z_min && p[2] < c.band.z_max;
+            let hit = in_range && c.band.contains(p[2]);
             let hi = if in_range {
                 hi
             } else {
@@ -285,9 +285,9 @@ impl Permeability {
         for (k, (&h, &q)) in self.hits.iter().zip(&self.passes).enumerate() {
             if h >= c.min_hits && h >= c.min_share * (h + q) {
                 let (i, j) = (oi + k as i64 % side, oj + k as i64 / side);
-                let (x, y) = ((i as f64 + 0.5) * c.cell, (j as f64 + 0.5) * c.cell);
-                let (dx, dy) = (x - pose.x, y - pose.y);
-                out.push([(co * dx + s * dy) as f32, (-s * dx + co * dy) as f32]);
+                let centre = Point2::new((i as f64 + 0.5) * c.cell, (j as f64 + 0.5) * c.cell);
+                let r = to_robot.apply(centre);
+                out.push([r.x as f32, r.y as f32]);
             }
         }
         Ok(out.len())
@@ -365,16 +365,16 @@ impl Permeability {
 /// The part `[lo, hi]` of the segment from height `z0` (t = 0) to `z1` (t = 1) that lies in
 /// `band`; `lo >= hi` when none does.
 fn band_interval(z0: f32, z1: f32, band: Band) -> (f64, f64) {
-    let (z0, z1) = (z0 as f64, z1 as f64);
-    let (lo_z, hi_z) = (band.z_min as f64, band.z_max as f64);
-    let dz = z1 - z0;
-    if dz.abs() < 1e-9 {
-        return if z0 >= lo_z && z0 < hi_z {
+    if (z1 as f64 - z0 as f64).abs() < 1e-9 {
+        return if band.contains(z0) {
             (0.0, 1.0)
         } else {
             (1.0, 0.0)
         };
     }
+    let (z0, z1) = (z0 as f64, z1 as f64);
+    let (lo_z, hi_z) = (band.z_min as f64, band.z_max as f64);
+    let dz = z1 - z0;
     let (ta, tb) = ((lo_z - z0) / dz, (hi_z - z0) / dz);
     (ta.min(tb).max(0.0), ta.max(tb).min(1.0))
 }
