@@ -24,18 +24,18 @@
 
 use std::path::PathBuf;
 
-use vern::eval::{
+use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_eval::eval::{
     EvalConfig, Method, Target, draw_trial, markdown_table, run_all, summaries_json, summarise,
 };
-use vern::progress::ProgressBar;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_eval::progress::ProgressBar;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut cfg = EvalConfig::default();
     let mut worlds: Vec<PathBuf> = Vec::new();
     let mut scenarios: Vec<u8> = vec![1, 2, 3, 4];
     let mut methods: Vec<Method> = Method::ALL.to_vec();
-    let mut weights = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/weights/vern-small"));
+    let mut weights = PathBuf::from(vern_eval::DEFAULT_WEIGHTS);
     let mut out = PathBuf::from("out/evaluate");
     let mut json: Option<PathBuf> = None;
     let mut threads: Option<usize> = None;

@@ -15,16 +15,16 @@
 
 use std::path::PathBuf;
 
-use vern::eval::{EvalConfig, Method, Target, TrialCycle, run_trial_observed};
 use vern_classify::{VegetationClassifier, candle_core::Device};
 use vern_costmap::{ColorScale, Picture};
+use vern_eval::eval::{EvalConfig, Method, Target, TrialCycle, run_trial_observed};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut cfg = EvalConfig::default();
     let mut target = Target::scenario(2).ok_or("no scenario 2")?;
     let mut trial = 0usize;
     let mut method = Method::Vern;
-    let mut weights = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/weights/vern-small"));
+    let mut weights = PathBuf::from(vern_eval::DEFAULT_WEIGHTS);
     let mut every = 10usize;
     let mut out = PathBuf::from("out/trial");
     let mut args = std::env::args().skip(1);
@@ -81,7 +81,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             c.pose.yaw,
             c.output.status,
             match (c.output.status, nav.recovery()) {
-                (vern::Status::Recovering(_), Some(r)) => format!(" [{}]", r.name()),
+                (vern_nav::Status::Recovering(_), Some(r)) => format!(" [{}]", r.name()),
                 _ => String::new(),
             },
             c.output.command.vx,

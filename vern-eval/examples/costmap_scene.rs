@@ -14,12 +14,13 @@
 use std::path::PathBuf;
 
 use image::RgbImage;
-use vern::demo::{DemoLidar, DemoScene, SplitMix64};
 use vern_core::{GridGeometry, Pose2, TileClassification, TileGrid, VegetationClass};
 use vern_costmap::{
     Camera, ColorScale, FrameInput, LidarSlicer, Picture, SliceConfig, Slices, TileFootprints,
     VegetationConfig, VegetationCostmap,
 };
+use vern_eval::scenes;
+use vern_sim::{Lidar, LidarConfig, SimRng, World};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut out = PathBuf::from("out/costmap_scene");
@@ -44,9 +45,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
     let mut slices = Slices::new(geometry);
 
-    let scene = DemoScene::example();
-    let cloud = scene.scan(&DemoLidar::default(), &mut SplitMix64::new(7));
-    let stats = slicer.slice(&cloud, &mut slices)?;
+    // The robot stands at the world's origin facing +x, so robot frame and world frame agree.
+    let world = scenes::costmap_example();
+    let mut lidar = Lidar::new(LidarConfig::default())?;
+    let scan = lidar.scan(&world, world.start, &mut SimRng::new(7));
+    let stats = slicer.slice(&scan.points, &mut slices)?;
 
     // What a classifier would say of Q1..Q4 (class, distance d_i, kappa = exp(-2 d_i)).
     let tiles = [
@@ -122,7 +125,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             costmap.heights()[t],
             r.cost,
             r.cells.len(),
-            footprint_truth(&scene, &geometry, &r.cells),
+            footprint_truth(&world, &geometry, &r.cells),
         );
     }
     println!(
@@ -133,15 +136,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 }
 
 /// The true class of the scene at the centroid of a footprint, for the printout.
-fn footprint_truth(
-    scene: &DemoScene,
-    geometry: &GridGeometry,
-    cells: &[vern_core::Cell],
-) -> String {
+fn footprint_truth(world: &World, geometry: &GridGeometry, cells: &[vern_core::Cell]) -> String {
     let mut counts = [0usize; 4];
     for c in cells {
         if let Some(p) = geometry.cell_center(*c) {
-            if let Some(class) = scene.class_at(p.x, p.y) {
+            if let Some(class) = scenes::class_at(world, p.x, p.y) {
                 counts[class.index()] += 1;
             }
         }

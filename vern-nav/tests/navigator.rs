@@ -4,10 +4,10 @@
 use std::cell::Cell;
 use std::rc::Rc;
 
-use vern::navigator::{
+use vern_core::*;
+use vern_nav::{
     CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status, StepOutput,
 };
-use vern_core::*;
 use vern_planner::{DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
 

@@ -1,45 +1,42 @@
-//! End to end through the facade: lidar -> slices -> C_VA (with true tile classes) -> DWA, in
+//! End to end: the simulator's lidar -> slices -> C_VA (with true tile classes) -> DWA, in
 //! closed loop, through dense grass between a tree and a bush, the paper's scenario 2 in small.
+//! The robot moves as its commands say (no grass drag): the test is about the cost map and the
+//! planner, not the legged body.
 
-use vern::demo::{DemoLidar, DemoScene, SceneObject, SplitMix64};
 use vern_core::*;
 use vern_costmap::*;
+use vern_eval::scenes::{self, bush, grass, tree};
 use vern_planner::{DwaConfig, DwaPlanner};
+use vern_sim::{Lidar, LidarConfig, SimRng, World, WorldFrame};
 
-/// The world in odom.
-fn world() -> Vec<SceneObject> {
-    vec![
-        SceneObject::grass([3.0, 0.0], 1.3, 1.0, true),
-        SceneObject::tree([3.0, 1.85], 0.3, 6.0),
-        SceneObject::bush([3.0, -1.85], 0.4, 0.4),
-    ]
-}
-
-/// The world as the robot at `pose` sees it (the demo lidar scans from the origin).
-fn scene_at(pose: Pose2<Odom>) -> DemoScene {
-    let to_c = pose.frame_to_costmap();
-    DemoScene {
-        objects: world()
-            .into_iter()
-            .map(|mut o| {
-                let p = to_c.apply(Point2::new(o.at[0], o.at[1]));
-                o.at = [p.x, p.y];
-                o
-            })
-            .collect(),
-    }
+/// The world; odom is the world frame (the robot starts at the origin facing +x).
+fn world() -> World {
+    let mut world = World::empty("grass-between-tree-and-bush", [6.0, 0.0]);
+    world.objects = vec![
+        grass([3.0, 0.0], 1.3, 1.0, true),
+        tree([3.0, 1.85], 0.3, 6.0),
+        bush([3.0, -1.85], 0.4, 0.4),
+    ];
+    world
 }
 
 /// The true class of each tile: the most common class under its footprint's obstacle cells.
-fn oracle(scene: &DemoScene, fp: &TileFootprints, low: &Grid<f32>) -> Vec<TileClassification> {
+fn oracle(
+    world: &World,
+    pose: Pose2<Odom>,
+    fp: &TileFootprints,
+    low: &Grid<f32>,
+) -> Vec<TileClassification> {
     let g = fp.geometry();
+    let to_odom = pose.costmap_to_frame();
     (0..fp.tiles().len())
         .map(|t| {
             let mut counts = [0usize; 4];
             for &i in fp.cell_indices(t) {
                 if low.data()[i as usize] > 0.0 {
                     let p = g.cell_center(g.cell(i as usize).unwrap()).unwrap();
-                    if let Some(c) = scene.class_at(p.x, p.y) {
+                    let p = to_odom.apply(Point2::new(p.x, p.y));
+                    if let Some(c) = scenes::class_at(world, p.x, p.y) {
                         counts[c.index()] += 1;
                     }
                 }
@@ -77,20 +74,21 @@ fn run(vern: bool) -> Run {
         ..DwaConfig::default()
     };
     let mut planner = DwaPlanner::new(cfg).unwrap();
-    let lidar = DemoLidar {
+    let world = world();
+    let mut lidar = Lidar::new(LidarConfig {
         azimuths: 720,
-        ..DemoLidar::default()
-    };
-    let mut rng = SplitMix64::new(1);
+        ..LidarConfig::default()
+    })
+    .unwrap();
+    let mut rng = SimRng::new(1);
     let goal: Point2<Odom> = Point2::new(6.0, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
     let (mut frozen, mut reached, mut through_grass) = (0, None, false);
     for k in 0..300 {
-        let scene = scene_at(pose);
-        slicer
-            .slice(&scene.scan(&lidar, &mut rng), &mut slices)
-            .unwrap();
-        let tiles = oracle(&scene, &fp, &slices.low);
+        let pose_w = Pose2::<WorldFrame>::new(pose.x, pose.y, pose.yaw);
+        let scan = lidar.scan(&world, pose_w, &mut rng);
+        slicer.slice(&scan.points, &mut slices).unwrap();
+        let tiles = oracle(&world, pose, &fp, &slices.low);
         costmap
             .update(&FrameInput {
                 slices: &slices,

@@ -27,9 +27,9 @@
 
 use std::path::PathBuf;
 
-use vern::progress::ProgressBar;
 use vern_classify::candle_core::Device;
 use vern_classify::{Arch, FolderDataset, ImageSet, TrainConfig, Trainer};
+use vern_eval::progress::ProgressBar;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut data: Option<PathBuf> = None;

@@ -13,7 +13,7 @@ use std::time::Instant;
 /// # Examples
 /// ```
 /// let mut out = Vec::new();
-/// let mut bar = vern::progress::ProgressBar::new("tiles", 4);
+/// let mut bar = vern_eval::progress::ProgressBar::new("tiles", 4);
 /// for k in 1..=4 {
 ///     bar.set(k, &mut out);
 /// }

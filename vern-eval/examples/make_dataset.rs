@@ -28,7 +28,7 @@
 
 use std::path::PathBuf;
 
-use vern::progress::ProgressBar;
+use vern_eval::progress::ProgressBar;
 use vern_sim::dataset::{DatasetConfig, DatasetGenerator};
 
 const USAGE: &str = "usage: make_dataset --out DIR [--per-class N] [--tile-width W] [--seed S] [--min-purity P] [--min-purity-npv P] [--robot-views F]";

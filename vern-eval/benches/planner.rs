@@ -3,16 +3,17 @@
 //! form at 11 x 11 x 21 samples on the same map.
 //!
 //! ```text
-//! cargo bench --bench planner
+//! cargo bench -p vern-eval --bench planner
 //! ```
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use vern::demo::{PYTHONROBOTICS_OBSTACLES, SplitMix64};
 use vern_core::*;
+use vern_eval::pythonrobotics::PYTHONROBOTICS_OBSTACLES;
 use vern_planner::{DwaConfig, DwaPlanner};
+use vern_sim::SimRng;
 
 /// The peer's first cycle: at the start pose, from rest, obstacles rasterised at 5 cm.
 fn peer_map() -> (Grid<f32>, Point2<Costmap>) {
@@ -35,7 +36,7 @@ fn peer_map() -> (Grid<f32>, Point2<Costmap>) {
 fn vegetation_map() -> (Grid<f32>, Vec<TileRegion>) {
     let g = GridGeometry::centered(200, 200, 0.05).unwrap();
     let mut map = Grid::new(g, 0.0f32);
-    let mut rng = SplitMix64::new(5);
+    let mut rng = SimRng::new(5);
     let blobs: Vec<(f64, f64, f64)> = (0..25)
         .map(|_| {
             let (x, y) = (rng.next_f64() * 10.0 - 5.0, rng.next_f64() * 10.0 - 5.0);

@@ -4,7 +4,7 @@
 //! and all of it in one frame.
 //!
 //! ```text
-//! cargo bench --bench costmap
+//! cargo bench -p vern-eval --bench costmap
 //! ```
 
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
@@ -12,7 +12,6 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use vern::demo::{DemoLidar, DemoScene, SplitMix64};
 use vern_core::{
     Grid, GridGeometry, Odom, Point2, Pose2, TileClassification, TileGrid, VegetationClass,
 };
@@ -21,25 +20,28 @@ use vern_costmap::{
     PermeabilityConfig, SliceConfig, Slices, TileFootprints, UnsafeSpot, VegetationConfig,
     VegetationCostmap, VerticalConfig, VerticalSurfaces,
 };
+use vern_eval::scenes::{self, bush, grass, tree};
+use vern_sim::{Lidar, LidarConfig, SimRng, World};
 
 /// A denser scene than the example's: grass all around, trees and bushes, so that many rays
 /// return within the grid.
-fn scene() -> DemoScene {
-    let mut scene = DemoScene::example();
-    use vern::demo::SceneObject as O;
-    scene.objects.extend([
-        O::grass([-2.0, -2.5], 1.5, 1.2, true),
-        O::grass([0.5, 3.0], 1.2, 0.8, false),
-        O::tree([-3.5, 3.5], 0.35, 8.0),
-        O::tree([2.0, -4.0], 0.25, 5.0),
-        O::bush([-1.0, -1.2], 0.4, 0.3),
+fn scene() -> World {
+    let mut world = scenes::costmap_example();
+    world.objects.extend([
+        grass([-2.0, -2.5], 1.5, 1.2, true),
+        grass([0.5, 3.0], 1.2, 0.8, false),
+        tree([-3.5, 3.5], 0.35, 8.0),
+        tree([2.0, -4.0], 0.25, 5.0),
+        bush([-1.0, -1.2], 0.4, 0.3),
     ]);
-    scene
+    world
 }
 
 fn costmap_bench(c: &mut Criterion) {
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
-    let cloud = scene().scan(&DemoLidar::default(), &mut SplitMix64::new(11));
+    let world = scene();
+    let mut lidar = Lidar::new(LidarConfig::default()).unwrap();
+    let cloud = lidar.scan(&world, world.start, &mut SimRng::new(11)).points;
     assert_eq!(cloud.len(), 16 * 1800);
     let camera = Camera::default();
     let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry).unwrap();

@@ -16,8 +16,8 @@
 use std::f64::consts::PI;
 use std::time::Instant;
 
-use vern::demo::PYTHONROBOTICS_OBSTACLES;
 use vern_core::{Grid, GridGeometry, LocalPlanner, Odom, Plan, PlanRequest, Point2, Pose2, Twist2};
+use vern_eval::pythonrobotics::PYTHONROBOTICS_OBSTACLES;
 use vern_planner::{DwaConfig, DwaPlanner};
 
 const OBSTACLES: [(f64, f64); 15] = PYTHONROBOTICS_OBSTACLES;

@@ -2,12 +2,12 @@
 //! checking the JSON's shape; then five trials of VERN and DWA in scenario 2, where grass is
 //! the only way, checking that VERN beats the baseline.
 
-use vern::eval::{EvalConfig, Method, Target, run_all, summaries_json, summarise};
 use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_eval::eval::{EvalConfig, Method, Target, run_all, summaries_json, summarise};
 
 #[test]
 fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
-    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/weights/vern-small");
+    let weights = vern_eval::DEFAULT_WEIGHTS;
     let classifier = VegetationClassifier::load(weights, &Device::Cpu).unwrap();
     let cfg = EvalConfig {
         trials: 1,

@@ -32,7 +32,7 @@
 //! A navigator with the standard parts and no camera (no classifier: every lidar return keeps
 //! its cost), driving towards a goal 5 m ahead over empty ground:
 //! ```
-//! use vern::navigator::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
+//! use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
 //! use vern_core::*;
 //!
 //! let mut nav = Navigator::standard(NavigatorConfig::default())?;
@@ -48,7 +48,7 @@
 //! let out = nav.step(&frame, Point2::new(5.0, 0.0))?;
 //! assert_eq!(out.status, Status::Moving);
 //! assert!(out.command.vx > 0.0);
-//! # Ok::<(), vern::navigator::NavigatorError>(())
+//! # Ok::<(), vern_nav::NavigatorError>(())
 //! ```
 
 use vern_core::{

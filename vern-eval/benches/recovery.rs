@@ -2,16 +2,16 @@
 //! choice among 10^4 safe points on a 200 x 200 cost map with trees and grass.
 //!
 //! ```text
-//! cargo bench --bench recovery
+//! cargo bench -p vern-eval --bench recovery
 //! ```
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use vern::demo::SplitMix64;
 use vern_core::*;
 use vern_recovery::*;
+use vern_sim::SimRng;
 
 fn recovery_bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("recovery");
@@ -38,7 +38,7 @@ fn recovery_bench(c: &mut Criterion) {
 
     // 10^4 safe points within 5 m, trees and grass on the map.
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
-    let mut rng = SplitMix64::new(3);
+    let mut rng = SimRng::new(3);
     let trees: Vec<(f64, f64)> = (0..20)
         .map(|_| (rng.next_f64() * 8.0 - 4.0, rng.next_f64() * 8.0 - 4.0))
         .collect();

@@ -9,12 +9,10 @@
 //! Both with 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
 //!
 //! ```text
-//! cargo bench --bench classify
+//! cargo bench -p vern-classify --bench classify
 //! python3 tools/pytorch_timing.py
 //! ```
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
-
-mod common;
 
 use std::hint::black_box;
 
@@ -93,7 +91,17 @@ fn classify_bench(c: &mut Criterion) {
 criterion_group!(benches, classify_bench);
 
 fn main() {
-    common::set_threads(2);
+    set_threads(2);
     benches();
     Criterion::default().configure_from_args().final_summary();
+}
+
+/// candle reads `RAYON_NUM_THREADS` before every CPU matrix product and, unset, works the
+/// count out from the system each time: set it once, first thing in `main`.
+#[allow(unsafe_code)]
+fn set_threads(n: usize) {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // SAFETY: first thing in main, before any other thread exists.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.to_string()) };
+    }
 }

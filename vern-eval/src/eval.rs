@@ -25,7 +25,7 @@
 //! # Examples
 //! One trial of VERN with the true tile classes in scenario 2:
 //! ```no_run
-//! use vern::eval::{EvalConfig, Method, Target, run_trial};
+//! use vern_eval::eval::{EvalConfig, Method, Target, run_trial};
 //! let target = Target::scenario(2).ok_or("no scenario 2")?;
 //! let trial = run_trial(&target, Method::VernOracle, 0, &EvalConfig::default(), None)?;
 //! println!("{:?} after {:.1} s", trial.outcome, trial.time);
@@ -46,7 +46,7 @@ use vern_sim::{
     Scenario, SimRng, TopView, Track, World, WorldFrame,
 };
 
-use crate::navigator::{
+use vern_nav::{
     CameraInput, Navigator, NavigatorConfig, NavigatorError, PlanOn, SensorFrame, Status,
 };
 
@@ -123,7 +123,7 @@ impl Method {
     ///
     /// # Examples
     /// ```
-    /// use vern::eval::Method;
+    /// use vern_eval::eval::Method;
     /// assert_eq!(Method::parse("vern_oracle"), Some(Method::VernOracle));
     /// assert_eq!(Method::parse("nav2"), None);
     /// ```
@@ -579,7 +579,7 @@ pub struct TrialCycle<'a> {
     /// The navigator after its step (cost maps, tiles, planner, recovery).
     pub navigator: &'a Navigator,
     /// What the step returned.
-    pub output: crate::navigator::StepOutput,
+    pub output: vern_nav::StepOutput,
     /// The camera's true tile contents, on cycles the camera rendered (else empty).
     pub truth: &'a [vern_sim::TileTruth],
     /// The camera image, on cycles it rendered.

@@ -10,7 +10,7 @@
 //! With 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
 //!
 //! ```text
-//! cargo bench --bench navigator
+//! cargo bench -p vern-eval --bench navigator
 //! ```
 #![allow(missing_docs)] // criterion_group! generates undocumented items.
 
@@ -19,10 +19,10 @@ mod common;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group};
-use vern::eval::{EvalConfig, Method, navigator_for};
-use vern::navigator::{CameraInput, SensorFrame};
 use vern_classify::{VegetationClassifier, candle_core::Device};
 use vern_core::{Point2, Pose2, Twist2};
+use vern_eval::eval::{EvalConfig, Method, navigator_for};
+use vern_nav::{CameraInput, SensorFrame};
 use vern_sim::{Camera, CameraConfig, Lidar, LidarConfig, Light, Scenario, SimRng};
 
 fn navigator_bench(c: &mut Criterion) {
@@ -36,7 +36,7 @@ fn navigator_bench(c: &mut Criterion) {
     let scan = lidar.scan(&world, pose_w, &mut SimRng::new(1));
     let mut camera = Camera::new(CameraConfig::default().resized(192, 144)).unwrap();
     let image = camera.render(&world, pose_w, &Light::default(), &mut SimRng::new(2));
-    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/weights/vern-small");
+    let weights = vern_eval::DEFAULT_WEIGHTS;
     let classifier = VegetationClassifier::load(weights, &Device::Cpu).unwrap();
     let goal = Point2::new(world.goal.x, world.goal.y);
     let cfg = EvalConfig::default();

@@ -1,0 +1,33 @@
+//! # vern-eval
+//!
+//! The closed-loop evaluation of VERN-rs in its simulator, and the examples and benches that
+//! need a simulated world. Not published: it is the workspace's harness, not a library a robot
+//! stack depends on.
+//!
+//! - [`eval`]: the paper's Table I in simulation, every method on seeded trials of the
+//!   paper's scenarios or of world files;
+//! - [`progress`]: the examples' progress bar;
+//! - [`pythonrobotics`]: the facts of PythonRobotics' DWA scenario, the planner's peer;
+//! - [`scenes`]: small hand-made worlds for the examples, benches and tests of one part.
+//!
+//! # Examples
+//! ```
+//! use vern_eval::eval::Method;
+//! assert_eq!(Method::parse("vern"), Some(Method::Vern));
+//! ```
+#![deny(missing_docs)]
+#![deny(clippy::print_stdout, clippy::print_stderr)]
+
+/// The committed classifier folder (`weights/vern-small` at the workspace's root): the
+/// weights `evaluate`, `trial` and the navigator bench load unless told otherwise.
+pub const DEFAULT_WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/vern-small");
+
+pub mod eval;
+pub mod progress;
+pub mod pythonrobotics;
+pub mod scenes;
+
+/// The workspace README's code, compiled and run as a doc test so that it stays true.
+#[doc = include_str!("../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
