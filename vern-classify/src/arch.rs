@@ -104,11 +104,11 @@ impl Layout {
     pub fn new(arch: Arch, width: f64) -> Result<Self> {
         crate::error::positive("width", width)?;
         if width > 16.0 {
-            return Err(ClassifyError::InvalidConfig {
-                field: "width",
-                value: width,
-                reason: "must be at most 16",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "width",
+                width,
+                "must be at most 16",
+            )));
         }
         let adj = |c: usize| make_divisible(c as f64 * width, 8);
         // (input, kernel, expanded, output, se, hard-swish, stride), torchvision's tables.

@@ -53,18 +53,18 @@ impl EmbeddingNet {
     /// backbone.
     pub fn new(config: EmbeddingConfig, ps: &mut ParamStore) -> Result<Self> {
         if config.dim == 0 {
-            return Err(ClassifyError::InvalidConfig {
-                field: "dim",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "dim",
+                0.0,
+                "must be at least 1",
+            )));
         }
         if config.input_size < 8 {
-            return Err(ClassifyError::InvalidConfig {
-                field: "input_size",
-                value: config.input_size as f64,
-                reason: "must be at least 8",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "input_size",
+                config.input_size as f64,
+                "must be at least 8",
+            )));
         }
         let backbone = MobileNetV3::new(
             MobileNetConfig {

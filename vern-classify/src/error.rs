@@ -6,15 +6,8 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum ClassifyError {
     /// A configuration value breaks its constraint.
-    #[error("invalid configuration: {field} = {value}: {reason}")]
-    InvalidConfig {
-        /// The field, by name.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// A weights file lacks a tensor the network needs.
     #[error("weights: missing tensor {name} (expected shape {expected:?})")]
     MissingTensor {
@@ -90,15 +83,5 @@ pub enum ClassifyError {
 
 /// `Result` with [`ClassifyError`].
 pub type Result<T, E = ClassifyError> = core::result::Result<T, E>;
-
-impl From<vern_core::ConfigViolation> for ClassifyError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        ClassifyError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
-    }
-}
 
 pub(crate) use vern_core::require_positive as positive;

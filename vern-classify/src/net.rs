@@ -491,19 +491,19 @@ impl MobileNetV3 {
     pub fn new(config: MobileNetConfig, ps: &mut ParamStore, prefix: &str) -> Result<Self> {
         let layout = Layout::new(config.arch, config.width)?;
         if config.num_classes == Some(0) {
-            return Err(ClassifyError::InvalidConfig {
-                field: "num_classes",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "num_classes",
+                0.0,
+                "must be at least 1",
+            )));
         }
         let m = config.bn_momentum;
         if !(0.0..=1.0).contains(&m) {
-            return Err(ClassifyError::InvalidConfig {
-                field: "bn_momentum",
-                value: m,
-                reason: "must lie in [0, 1]",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "bn_momentum",
+                m,
+                "must lie in [0, 1]",
+            )));
         }
         let f = |i: usize| format!("{prefix}features.{i}");
         let stem = ConvBnAct::new(ps, &f(0), 3, layout.stem, 3, 2, 1, Act::HardSwish, m)?;

@@ -74,22 +74,22 @@ impl TrainConfig {
             ("refs_per_class", self.refs_per_class),
         ] {
             if v == 0 {
-                return Err(ClassifyError::InvalidConfig {
+                return Err(ClassifyError::from(vern_core::ConfigViolation::new(
                     field,
-                    value: 0.0,
-                    reason: "must be at least 1",
-                });
+                    0.0,
+                    "must be at least 1",
+                )));
             }
         }
         crate::error::positive("lr", self.lr)?;
         crate::error::positive("margin", self.margin)?;
         vern_core::require_non_negative("weight_decay", self.weight_decay)?;
         if !(0.0..1.0).contains(&self.val_fraction) {
-            return Err(ClassifyError::InvalidConfig {
-                field: "val_fraction",
-                value: self.val_fraction,
-                reason: "must lie in [0, 1)",
-            });
+            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                "val_fraction",
+                self.val_fraction,
+                "must lie in [0, 1)",
+            )));
         }
         Ok(())
     }

@@ -13,6 +13,23 @@ pub struct ConfigViolation {
     pub reason: &'static str,
 }
 
+impl ConfigViolation {
+    /// The violation of `reason` by `field`'s `value`.
+    ///
+    /// # Examples
+    /// ```
+    /// let v = vern_core::ConfigViolation::new("dt", -1.0, "must be > 0");
+    /// assert_eq!(v.to_string(), "dt = -1 is invalid: must be > 0");
+    /// ```
+    pub const fn new(field: &'static str, value: f64, reason: &'static str) -> Self {
+        Self {
+            field,
+            value,
+            reason,
+        }
+    }
+}
+
 /// `Ok` when `value` is finite and `> 0` (NaN is rejected on purpose).
 ///
 /// # Errors
@@ -27,11 +44,7 @@ pub fn require_positive(field: &'static str, value: f64) -> Result<(), ConfigVio
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ConfigViolation {
-            field,
-            value,
-            reason: "must be finite and > 0",
-        })
+        Err(ConfigViolation::new(field, value, "must be finite and > 0"))
     }
 }
 
@@ -43,11 +56,11 @@ pub fn require_non_negative(field: &'static str, value: f64) -> Result<(), Confi
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ConfigViolation {
+        Err(ConfigViolation::new(
             field,
             value,
-            reason: "must be finite and >= 0",
-        })
+            "must be finite and >= 0",
+        ))
     }
 }
 
@@ -59,10 +72,6 @@ pub fn require_finite(field: &'static str, value: f64) -> Result<(), ConfigViola
     if value.is_finite() {
         Ok(())
     } else {
-        Err(ConfigViolation {
-            field,
-            value,
-            reason: "must be finite",
-        })
+        Err(ConfigViolation::new(field, value, "must be finite"))
     }
 }

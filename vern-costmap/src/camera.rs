@@ -56,11 +56,11 @@ impl PinholeIntrinsics {
         crate::error::finite("cx", self.cx)?;
         crate::error::finite("cy", self.cy)?;
         if self.width == 0 || self.height == 0 {
-            return Err(CostmapError::InvalidConfig {
-                field: "width/height",
-                value: 0.0,
-                reason: "image must have at least one pixel",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "width/height",
+                0.0,
+                "image must have at least one pixel",
+            )));
         }
         Ok(())
     }
@@ -108,11 +108,11 @@ impl Camera {
         let t = pose.translation.vector;
         if !(t.iter().all(|v| v.is_finite()) && pose.rotation.coords.iter().all(|v| v.is_finite()))
         {
-            return Err(CostmapError::InvalidConfig {
-                field: "pose",
-                value: f64::NAN,
-                reason: "camera pose must be finite",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "pose",
+                f64::NAN,
+                "camera pose must be finite",
+            )));
         }
         positive("camera height (pose z)", t.z)?;
         Ok(Self {

@@ -24,15 +24,8 @@ pub enum CostmapError {
         b_npv: f32,
     },
     /// A configuration value is out of its valid range (NaN included).
-    #[error("{field} = {value} is invalid: {reason}")]
-    InvalidConfig {
-        /// The field, by name.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// A PointCloud2-style buffer whose layout cannot hold its fields.
     #[error(
         "point cloud layout invalid: point_step {point_step}, x/y/z offsets {x_offset}/{y_offset}/{z_offset} (each field needs 4 bytes inside the step)"
@@ -88,16 +81,6 @@ impl From<CostmapError> for vern_core::Error {
     }
 }
 
-impl From<vern_core::ConfigViolation> for CostmapError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        CostmapError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
-    }
-}
-
 /// The shared checks of vern-core, under short names; their errors convert with `?`.
 pub(crate) use vern_core::{require_finite as finite, require_positive as positive};
 
@@ -106,11 +89,11 @@ pub(crate) fn valid_band(band: crate::slices::Band) -> Result<()> {
     finite("band.z_min", band.z_min as f64)?;
     finite("band.z_max", band.z_max as f64)?;
     if band.z_max <= band.z_min {
-        return Err(CostmapError::InvalidConfig {
-            field: "band",
-            value: band.z_max as f64,
-            reason: "z_max must exceed z_min",
-        });
+        return Err(CostmapError::from(vern_core::ConfigViolation::new(
+            "band",
+            band.z_max as f64,
+            "z_max must exceed z_min",
+        )));
     }
     Ok(())
 }
@@ -118,11 +101,11 @@ pub(crate) fn valid_band(band: crate::slices::Band) -> Result<()> {
 /// A finite value in (0, 1].
 pub(crate) fn in_unit_interval(field: &'static str, value: f64) -> Result<()> {
     if !(value > 0.0 && value <= 1.0) {
-        return Err(CostmapError::InvalidConfig {
+        return Err(CostmapError::from(vern_core::ConfigViolation::new(
             field,
             value,
-            reason: "must lie in (0, 1]",
-        });
+            "must lie in (0, 1]",
+        )));
     }
     Ok(())
 }
@@ -130,11 +113,11 @@ pub(crate) fn in_unit_interval(field: &'static str, value: f64) -> Result<()> {
 /// A count of at least 2.
 pub(crate) fn at_least_two(field: &'static str, n: usize) -> Result<()> {
     if n < 2 {
-        return Err(CostmapError::InvalidConfig {
+        return Err(CostmapError::from(vern_core::ConfigViolation::new(
             field,
-            value: n as f64,
-            reason: "must be at least 2",
-        });
+            n as f64,
+            "must be at least 2",
+        )));
     }
     Ok(())
 }
@@ -142,11 +125,11 @@ pub(crate) fn at_least_two(field: &'static str, n: usize) -> Result<()> {
 /// The azimuths of an organised cloud of `len` points in `rings` rows.
 pub(crate) fn azimuths_of(len: usize, rings: usize) -> Result<usize> {
     if rings == 0 || len % rings != 0 {
-        return Err(CostmapError::InvalidConfig {
-            field: "rings",
-            value: rings as f64,
-            reason: "must divide the organised cloud's length",
-        });
+        return Err(CostmapError::from(vern_core::ConfigViolation::new(
+            "rings",
+            rings as f64,
+            "must divide the organised cloud's length",
+        )));
     }
     Ok(len / rings)
 }

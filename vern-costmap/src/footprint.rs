@@ -106,19 +106,19 @@ impl TileFootprints {
         body_height: f64,
     ) -> Result<Self> {
         if tiles.len() >= NO_TILE as usize {
-            return Err(CostmapError::InvalidConfig {
-                field: "tiles",
-                value: tiles.len() as f64,
-                reason: "at most 65534 tiles",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "tiles",
+                tiles.len() as f64,
+                "at most 65534 tiles",
+            )));
         }
         let eye = camera.pose().translation.vector;
         if !(body_height.is_finite() && body_height >= 0.0 && body_height < eye.z) {
-            return Err(CostmapError::InvalidConfig {
-                field: "body_height",
-                value: body_height,
-                reason: "must be finite, non-negative and below the camera",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "body_height",
+                body_height,
+                "must be finite, non-negative and below the camera",
+            )));
         }
         let intr = camera.intrinsics();
         let mut rects = Vec::with_capacity(tiles.len());
@@ -320,10 +320,10 @@ mod tests {
             assert!(
                 matches!(
                     r,
-                    Err(CostmapError::InvalidConfig {
+                    Err(CostmapError::InvalidConfig(vern_core::ConfigViolation {
                         field: "body_height",
                         ..
-                    })
+                    }))
                 ),
                 "{bad}: {r:?}"
             );

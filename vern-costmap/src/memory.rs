@@ -94,11 +94,11 @@ impl ClassMemory {
         positive("memory resolution", resolution)?;
         positive("fade_s", fade_s)?;
         if side_cells == 0 || side_cells > 4096 {
-            return Err(crate::CostmapError::InvalidConfig {
-                field: "memory side_cells",
-                value: side_cells as f64,
-                reason: "must be in 1..=4096",
-            });
+            return Err(crate::CostmapError::from(vern_core::ConfigViolation::new(
+                "memory side_cells",
+                side_cells as f64,
+                "must be in 1..=4096",
+            )));
         }
         let side = side_cells.next_power_of_two();
         Ok(Self {

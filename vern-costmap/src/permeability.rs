@@ -85,11 +85,11 @@ impl PermeabilityConfig {
         positive("min_hits", self.min_hits as f64)?;
         in_unit_interval("min_share", self.min_share as f64)?;
         if self.max_range as f64 / self.cell > 2000.0 {
-            return Err(CostmapError::InvalidConfig {
-                field: "max_range",
-                value: self.max_range as f64,
-                reason: "must be at most 2000 cells",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "max_range",
+                self.max_range as f64,
+                "must be at most 2000 cells",
+            )));
         }
         Ok(())
     }
@@ -233,11 +233,11 @@ impl Permeability {
     ) -> Result<usize> {
         out.clear();
         if !pose.is_finite() {
-            return Err(CostmapError::InvalidConfig {
-                field: "pose",
-                value: f64::NAN,
-                reason: "must be finite",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "pose",
+                f64::NAN,
+                "must be finite",
+            )));
         }
         self.recentre(pose);
         let decay = self.config.decay;

@@ -58,11 +58,11 @@ impl ObstacleMemoryConfig {
             vern_core::require_non_negative("body_half", v)?;
         }
         if self.record_radius < self.blind_radius {
-            return Err(crate::CostmapError::InvalidConfig {
-                field: "record_radius",
-                value: self.record_radius,
-                reason: "must be at least blind_radius",
-            });
+            return Err(crate::CostmapError::from(vern_core::ConfigViolation::new(
+                "record_radius",
+                self.record_radius,
+                "must be at least blind_radius",
+            )));
         }
         Ok(())
     }

@@ -124,19 +124,19 @@ impl SliceConfig {
             finite(name, band.z_min as f64)?;
             finite(name, band.z_max as f64)?;
             if band.z_min >= band.z_max {
-                return Err(CostmapError::InvalidConfig {
-                    field: name,
-                    value: band.z_min as f64,
-                    reason: "band needs z_min < z_max",
-                });
+                return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                    name,
+                    band.z_min as f64,
+                    "band needs z_min < z_max",
+                )));
             }
         }
         if self.min_hits == 0 {
-            return Err(CostmapError::InvalidConfig {
-                field: "min_hits",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "min_hits",
+                0.0,
+                "must be at least 1",
+            )));
         }
         let f = &self.self_filter;
         for (name, v) in [
@@ -145,11 +145,11 @@ impl SliceConfig {
             ("self_filter.min_range", f.min_range),
         ] {
             if !v.is_finite() || v < 0.0 {
-                return Err(CostmapError::InvalidConfig {
-                    field: name,
-                    value: v as f64,
-                    reason: "must be finite and >= 0",
-                });
+                return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                    name,
+                    v as f64,
+                    "must be finite and >= 0",
+                )));
             }
         }
         finite("self_filter.height", f.height as f64)?;
@@ -513,11 +513,11 @@ impl LidarSlicer {
             finite("angle_min", scan.angle_min as f64)?;
             finite("angle_increment", scan.angle_increment as f64)?;
             if scan.range_min.is_nan() || scan.range_max.is_nan() {
-                return Err(CostmapError::InvalidConfig {
-                    field: "range_min/range_max",
-                    value: f64::NAN,
-                    reason: "scan limits must not be NaN",
-                });
+                return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                    "range_min/range_max",
+                    f64::NAN,
+                    "scan limits must not be NaN",
+                )));
             }
             for v in scan.origin {
                 finite("scan origin", v as f64)?;

@@ -300,11 +300,11 @@ impl VegetationCostmap {
             }
         }
         if !input.pose.is_finite() {
-            return Err(CostmapError::InvalidConfig {
-                field: "pose",
-                value: f64::NAN,
-                reason: "robot pose must be finite",
-            });
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "pose",
+                f64::NAN,
+                "robot pose must be finite",
+            )));
         }
         crate::error::finite("time", input.time)?;
         input.slices.crit_into(&mut self.crit)?;

@@ -69,15 +69,8 @@ use vern_recovery::RecoveryChain;
 #[derive(Debug, thiserror::Error)]
 pub enum NavigatorError {
     /// A configuration value breaks a constraint.
-    #[error("invalid navigator config: {field} = {value}: {reason}")]
-    InvalidConfig {
-        /// The field.
-        field: &'static str,
-        /// Its value.
-        value: f64,
-        /// The constraint it breaks.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// A sensor frame or goal holds a NaN or infinite value, or time went backwards.
     #[error("bad input: {0}")]
     BadInput(&'static str),
@@ -90,16 +83,6 @@ pub enum NavigatorError {
     /// The classifier, planner or recovery behaviour refused its input.
     #[error(transparent)]
     Component(#[from] vern_core::Error),
-}
-
-impl From<vern_core::ConfigViolation> for NavigatorError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        NavigatorError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
-    }
 }
 
 /// Which cost map the planner plans over.

@@ -489,10 +489,10 @@ fn bad_input_is_a_typed_error() {
     };
     assert!(matches!(
         Navigator::standard(bad),
-        Err(NavigatorError::InvalidConfig {
+        Err(NavigatorError::InvalidConfig(vern_core::ConfigViolation {
             field: "classify_period",
             ..
-        })
+        }))
     ));
 }
 

@@ -365,11 +365,9 @@ impl DwaConfig {
     /// ```
     pub fn validate(&self) -> Result<()> {
         let bad = |field, value, reason| {
-            Err(PlannerError::InvalidConfig {
-                field,
-                value,
-                reason,
-            })
+            Err(PlannerError::from(vern_core::ConfigViolation::new(
+                field, value, reason,
+            )))
         };
         positive("v_max", self.v_max)?;
         if !self.v_min.is_finite() || self.v_min > self.v_max {

@@ -5,15 +5,8 @@
 #[non_exhaustive]
 pub enum PlannerError {
     /// A configuration value is out of its valid range (NaN included).
-    #[error("{field} = {value} is invalid: {reason}")]
-    InvalidConfig {
-        /// The field, by name.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// The goal is not finite.
     #[error("goal ({x}, {y}) is not finite")]
     InvalidGoal {
@@ -48,16 +41,6 @@ pub type Result<T, E = PlannerError> = std::result::Result<T, E>;
 impl From<PlannerError> for vern_core::Error {
     fn from(e: PlannerError) -> Self {
         vern_core::Error::component(e)
-    }
-}
-
-impl From<vern_core::ConfigViolation> for PlannerError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        PlannerError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
     }
 }
 

@@ -72,11 +72,11 @@ impl GuideConfig {
     /// positive, or a hysteresis outside `[0, 1)`.
     pub fn validate(&self) -> Result<()> {
         if self.lethal_threshold.is_nan() {
-            return Err(PlannerError::InvalidConfig {
-                field: "lethal_threshold",
-                value: f64::NAN,
-                reason: "must not be NaN",
-            });
+            return Err(PlannerError::from(vern_core::ConfigViolation::new(
+                "lethal_threshold",
+                f64::NAN,
+                "must not be NaN",
+            )));
         }
         require_non_negative("lethal_penalty", self.lethal_penalty)?;
         require_non_negative("inflation", self.inflation)?;
@@ -84,11 +84,11 @@ impl GuideConfig {
         require_non_negative("cost_weight", self.cost_weight)?;
         require_positive("lookahead", self.lookahead)?;
         if !(0.0..1.0).contains(&self.hysteresis) {
-            return Err(PlannerError::InvalidConfig {
-                field: "hysteresis",
-                value: self.hysteresis,
-                reason: "must lie in [0, 1)",
-            });
+            return Err(PlannerError::from(vern_core::ConfigViolation::new(
+                "hysteresis",
+                self.hysteresis,
+                "must lie in [0, 1)",
+            )));
         }
         Ok(())
     }

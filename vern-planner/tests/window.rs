@@ -182,7 +182,7 @@ fn invalid_configs_name_their_field() {
     for (cfg, field) in cases {
         let e = vern_planner::DwaPlanner::new(cfg).unwrap_err();
         assert!(
-            matches!(e, vern_planner::PlannerError::InvalidConfig { field: f, .. } if f == field),
+            matches!(e, vern_planner::PlannerError::InvalidConfig(vern_core::ConfigViolation { field: f, .. }) if f == field),
             "{e}"
         );
     }

@@ -5,15 +5,8 @@
 #[non_exhaustive]
 pub enum RecoveryError {
     /// A configuration value is out of its valid range (NaN included).
-    #[error("{field} = {value} is invalid: {reason}")]
-    InvalidConfig {
-        /// The field, by name.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// A pose, goal or time handed to a behaviour is not finite.
     #[error("{what} is not finite")]
     NotFinite {
@@ -31,16 +24,6 @@ pub type Result<T, E = RecoveryError> = std::result::Result<T, E>;
 impl From<RecoveryError> for vern_core::Error {
     fn from(e: RecoveryError) -> Self {
         vern_core::Error::component(e)
-    }
-}
-
-impl From<vern_core::ConfigViolation> for RecoveryError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        RecoveryError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
     }
 }
 

@@ -100,11 +100,11 @@ impl MonitorConfig {
         positive("jump", self.jump)?;
         non_negative("frozen_for", self.frozen_for)?;
         if self.capacity < 2 {
-            return Err(RecoveryError::InvalidConfig {
-                field: "capacity",
-                value: self.capacity as f64,
-                reason: "must be at least 2",
-            });
+            return Err(RecoveryError::from(vern_core::ConfigViolation::new(
+                "capacity",
+                self.capacity as f64,
+                "must be at least 2",
+            )));
         }
         Ok(())
     }

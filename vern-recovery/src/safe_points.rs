@@ -53,11 +53,11 @@ impl MemoryConfig {
             ("unsafe_capacity", self.unsafe_capacity),
         ] {
             if n == 0 {
-                return Err(RecoveryError::InvalidConfig {
+                return Err(RecoveryError::from(vern_core::ConfigViolation::new(
                     field,
-                    value: 0.0,
-                    reason: "must be at least 1",
-                });
+                    0.0,
+                    "must be at least 1",
+                )));
             }
         }
         Ok(())

@@ -90,11 +90,11 @@ impl CameraConfig {
     /// a position at or below the ground, or non-finite angles.
     pub fn validate(&self) -> Result<()> {
         if self.width == 0 || self.height == 0 {
-            return Err(SimError::InvalidConfig {
-                field: "width/height",
-                value: 0.0,
-                reason: "image must have at least one pixel",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "width/height",
+                0.0,
+                "image must have at least one pixel",
+            )));
         }
         positive("fx", self.fx)?;
         positive("fy", self.fy)?;

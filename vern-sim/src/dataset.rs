@@ -101,11 +101,11 @@ impl DatasetGenerator {
     /// shares outside `[0, 1]`.
     pub fn new(config: DatasetConfig) -> Result<Self> {
         if !(8..=1024).contains(&config.tile_width) {
-            return Err(SimError::InvalidConfig {
-                field: "tile_width",
-                value: config.tile_width as f64,
-                reason: "must lie in [8, 1024]",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "tile_width",
+                config.tile_width as f64,
+                "must lie in [8, 1024]",
+            )));
         }
         for (f, v) in [
             ("min_purity", config.min_purity),
@@ -114,11 +114,11 @@ impl DatasetGenerator {
             ("robot_views", config.robot_views),
         ] {
             if !(0.0..=1.0).contains(&v) {
-                return Err(SimError::InvalidConfig {
-                    field: f,
-                    value: v,
-                    reason: "must lie in [0, 1]",
-                });
+                return Err(SimError::from(vern_core::ConfigViolation::new(
+                    f,
+                    v,
+                    "must lie in [0, 1]",
+                )));
             }
         }
         let w = 2 * config.tile_width;
@@ -256,14 +256,13 @@ impl DatasetGenerator {
             let mut noise = SimRng::new(self.rng.next_u64());
             let frame = camera.render(world, Pose2::new(at[0], at[1], yaw), &light, &mut noise);
             self.stats.0 += 1;
-            let truths =
-                frame
-                    .tile_truth(&TileGrid::QUADRANTS)
-                    .map_err(|_| SimError::InvalidConfig {
-                        field: "tile_width",
-                        value: self.config.tile_width as f64,
-                        reason: "image smaller than its tiles",
-                    })?;
+            let truths = frame.tile_truth(&TileGrid::QUADRANTS).map_err(|_| {
+                SimError::from(vern_core::ConfigViolation::new(
+                    "tile_width",
+                    self.config.tile_width as f64,
+                    "image smaller than its tiles",
+                ))
+            })?;
             let img = frame.to_image();
             for (i, t) in truths.iter().enumerate() {
                 let Some(c) = t.class() else { continue };
@@ -295,11 +294,11 @@ impl DatasetGenerator {
                 return Ok(tile);
             }
         }
-        Err(SimError::InvalidConfig {
-            field: "min_purity",
-            value: self.config.min_purity,
-            reason: "no view showed the class well enough",
-        })
+        Err(SimError::from(vern_core::ConfigViolation::new(
+            "min_purity",
+            self.config.min_purity,
+            "no view showed the class well enough",
+        )))
     }
 
     /// Renders `per_class` tiles of each class and writes them as PNGs under `root`, in a

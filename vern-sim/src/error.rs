@@ -6,15 +6,8 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     /// A configuration value breaks its constraint.
-    #[error("invalid configuration: {field} = {value}: {reason}")]
-    InvalidConfig {
-        /// The field, by name.
-        field: &'static str,
-        /// The value given.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// A command or time step handed to the robot is not finite (or the step not positive).
     #[error("bad robot input: {what} = {value}: {reason}")]
     BadInput {
@@ -72,16 +65,6 @@ pub enum SimError {
 
 /// `Result` with [`SimError`].
 pub type Result<T, E = SimError> = core::result::Result<T, E>;
-
-impl From<vern_core::ConfigViolation> for SimError {
-    fn from(v: vern_core::ConfigViolation) -> Self {
-        SimError::InvalidConfig {
-            field: v.field,
-            value: v.value,
-            reason: v.reason,
-        }
-    }
-}
 
 pub(crate) use vern_core::require_non_negative as non_negative;
 pub(crate) use vern_core::require_positive as positive;

@@ -54,40 +54,40 @@ impl LidarConfig {
     /// ground, or ranges that are not `0 <= min_range < max_range`.
     pub fn validate(&self) -> Result<()> {
         if self.rings == 0 || self.azimuths == 0 {
-            return Err(SimError::InvalidConfig {
-                field: "rings/azimuths",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "rings/azimuths",
+                0.0,
+                "must be at least 1",
+            )));
         }
         let limit = core::f64::consts::FRAC_PI_2;
         if !(self.min_elevation >= -limit
             && self.max_elevation <= limit
             && self.min_elevation <= self.max_elevation)
         {
-            return Err(SimError::InvalidConfig {
-                field: "min_elevation/max_elevation",
-                value: self.min_elevation,
-                reason: "need -pi/2 <= min_elevation <= max_elevation <= pi/2",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "min_elevation/max_elevation",
+                self.min_elevation,
+                "need -pi/2 <= min_elevation <= max_elevation <= pi/2",
+            )));
         }
         positive("mount z", self.mount[2])?;
         if !(self.mount[0].is_finite() && self.mount[1].is_finite()) {
-            return Err(SimError::InvalidConfig {
-                field: "mount",
-                value: f64::NAN,
-                reason: "must be finite",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "mount",
+                f64::NAN,
+                "must be finite",
+            )));
         }
         non_negative("min_range", self.min_range)?;
         positive("max_range", self.max_range)?;
         non_negative("range_noise", self.range_noise)?;
         if self.min_range >= self.max_range {
-            return Err(SimError::InvalidConfig {
-                field: "min_range",
-                value: self.min_range,
-                reason: "must be below max_range",
-            });
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "min_range",
+                self.min_range,
+                "must be below max_range",
+            )));
         }
         Ok(())
     }

@@ -79,11 +79,11 @@ impl RobotConfig {
             ("dense_drag", self.dense_drag),
         ] {
             if v * 1.5 >= 1.0 {
-                return Err(SimError::InvalidConfig {
-                    field: f,
-                    value: v,
-                    reason: "must be below 1 / 1.5 (1.5 m grass would stop the robot)",
-                });
+                return Err(SimError::from(vern_core::ConfigViolation::new(
+                    f,
+                    v,
+                    "must be below 1 / 1.5 (1.5 m grass would stop the robot)",
+                )));
             }
         }
         Ok(())
