@@ -1,7 +1,8 @@
 //! The trait seams through which a robot stack composes VERN's crates.
 //!
 //! Each trait has one required method, the rest provided, and is object-safe, so a stack can
-//! hold `Box<dyn LocalPlanner>` and swap any part for its own. Signatures use vern-core types
+//! hold `Box<dyn LocalPlanner>` and swap any part for its own. Each is `Send`, so a navigator
+//! holding boxed parts moves into the thread or async task that runs the control loop. Signatures use vern-core types
 //! only (never a tensor type), so a classifier or planner from another stack plugs in without
 //! pulling in VERN's dependencies. Outcomes are values, not errors: a planner that finds no
 //! admissible velocity returns `Ok(Plan::Frozen(..))`; `Err` is kept for malformed input.
@@ -38,7 +39,7 @@ use crate::velocity::Twist2;
 /// assert_eq!(tiles.len(), 4);
 /// # Ok::<(), vern_core::Error>(())
 /// ```
-pub trait TileClassifier {
+pub trait TileClassifier: Send {
     /// Classifies every tile of `tiles` in `image`, writing one entry a tile, in tile order,
     /// into `out` (cleared first).
     ///
@@ -73,9 +74,18 @@ pub struct PlanRequest<'a> {
     /// The vegetation-aware cost map `C_VA` in the egocentric frame (costs in `[0, 100]`,
     /// `INFINITY` for unsafe cells).
     pub costmap: &'a Grid<f32>,
+    /// Cells at or above this cost are lethal, as is `INFINITY`; below it they are free or
+    /// pliable and cost what they hold. A cost map from vern-costmap takes it from its clear()
+    /// weights (`ClearWeights::lethal_threshold`), so that it falls between the costliest grass
+    /// and the cheapest bush or tree; `INFINITY` makes only `INFINITY` cells lethal.
+    pub lethal_threshold: f32,
     /// The goal in the egocentric frame, m.
     pub goal: Point2<Costmap>,
-    /// The robot's current velocity, robot frame.
+    /// The velocity the planner's dynamic window is centred on, robot frame: the measured
+    /// velocity as the paper has it, or the last command where the body lags its command
+    /// (what vern-nav's `Navigator` passes by default: in tall grass a legged body walks
+    /// slower than it is told, and a window around the measured speed would lower the command
+    /// cycle by cycle).
     pub velocity: Twist2,
     /// The tiles' regions of the cost map, for cautious navigation (may be empty).
     pub regions: &'a [TileRegion],
@@ -116,7 +126,7 @@ pub enum Plan {
 }
 
 /// A local planner: turns a cost map, a goal and the current velocity into a command.
-pub trait LocalPlanner {
+pub trait LocalPlanner: Send {
     /// Plans one control cycle.
     ///
     /// # Errors
@@ -214,7 +224,7 @@ pub struct Observation {
 /// recovering, and [`unsafe_spots_into`](RecoveryBehavior::unsafe_spots_into), whose spots the
 /// navigator draws as lethal into the cost map. The provided methods detect nothing and
 /// remember nothing, so a behaviour that is only told when to run needs `step` alone.
-pub trait RecoveryBehavior {
+pub trait RecoveryBehavior: Send {
     /// Runs one cycle of the behaviour.
     ///
     /// # Errors

@@ -11,6 +11,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use vern_core::*;
+use vern_costmap::ClearWeights;
 use vern_eval::pythonrobotics::PYTHONROBOTICS_OBSTACLES;
 use vern_planner::{DwaConfig, DwaPlanner};
 use vern_sim::SimRng;
@@ -157,6 +158,8 @@ fn planner_bench(c: &mut Criterion) {
     let mut peer = DwaPlanner::new(DwaConfig::pythonrobotics()).unwrap();
     let req = PlanRequest {
         costmap: &map,
+        // The peer's obstacle points are cells of 100 on free ground.
+        lethal_threshold: 50.0,
         goal,
         velocity: Twist2::ZERO,
         regions: &[],
@@ -171,6 +174,7 @@ fn planner_bench(c: &mut Criterion) {
     let (map, regions) = vegetation_map();
     let req = PlanRequest {
         costmap: &map,
+        lethal_threshold: ClearWeights::default().lethal_threshold(),
         goal: Point2::new(4.0, 0.5),
         velocity: Twist2::unicycle(0.5, 0.1),
         regions: &regions,

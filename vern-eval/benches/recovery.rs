@@ -67,7 +67,7 @@ fn recovery_bench(c: &mut Criterion) {
         goal: Point2::new(20.0, 3.0),
         costmap: &map,
         without_own_spots: None,
-        traversable_below: 46.0,
+        traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(),
         phenomenon: Phenomenon::Entrapment,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();

@@ -22,6 +22,9 @@ use vern_planner::{DwaConfig, DwaPlanner};
 
 const OBSTACLES: [(f64, f64); 15] = PYTHONROBOTICS_OBSTACLES;
 const ROBOT_RADIUS: f64 = 1.0;
+/// The obstacle points are rasterised as cells of 100 on free ground: any threshold up to 100
+/// makes them lethal and nothing else.
+const PEER_LETHAL: f32 = 50.0;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = DwaPlanner::new(DwaConfig::pythonrobotics())?;
@@ -48,6 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let req = PlanRequest {
             costmap: &costmap,
+            lethal_threshold: PEER_LETHAL,
             goal: to_c.apply(goal),
             velocity,
             regions: &[],

@@ -542,7 +542,6 @@ pub fn navigator_for(
         DwaConfig::spot()
     };
     let planner = DwaPlanner::new(DwaConfig {
-        lethal_threshold: vegetation.weights.lethal_threshold(),
         control_period: cfg.dt,
         ..base
     })?;

@@ -69,11 +69,7 @@ fn run(vern: bool) -> Run {
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), fp.clone()).unwrap();
     let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
     let mut slices = Slices::new(geometry);
-    let cfg = DwaConfig {
-        lethal_threshold: costmap.lethal_threshold(),
-        ..DwaConfig::default()
-    };
-    let mut planner = DwaPlanner::new(cfg).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
     let world = world();
     let mut lidar = Lidar::new(LidarConfig {
         azimuths: 720,
@@ -100,6 +96,7 @@ fn run(vern: bool) -> Run {
             .unwrap();
         let req = PlanRequest {
             costmap: if vern { costmap.costmap() } else { &slices.low },
+            lethal_threshold: costmap.lethal_threshold(),
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: if vern { costmap.regions() } else { &[] },

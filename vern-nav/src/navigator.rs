@@ -161,7 +161,7 @@ pub struct NavigatorConfig {
     /// until the robot crawls, which the recovery monitor then takes for freezing.
     pub window_from_command: bool,
     /// A guide path over the planner's cost map whose carrot the planner heads for instead of
-    /// the goal itself; its lethal threshold is taken from `vegetation`'s weights; `None`
+    /// the goal itself, with the lethal threshold of `vegetation`'s weights; `None`
     /// plans towards the goal, as the paper does (default: [`GuideConfig::default`]).
     pub guide: Option<GuideConfig>,
     /// The guide path is replanned at most once in this many seconds; in between its carrot
@@ -372,15 +372,7 @@ impl Navigator {
             .obstacle_memory
             .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
             .transpose()?;
-        let guide = config
-            .guide
-            .map(|g| {
-                GuidePath::new(GuideConfig {
-                    lethal_threshold: config.vegetation.weights.lethal_threshold(),
-                    ..g
-                })
-            })
-            .transpose()?;
+        let guide = config.guide.map(GuidePath::new).transpose()?;
         let vertical = config.vertical.map(VerticalSurfaces::new).transpose()?;
         let continuous = config.continuous.map(ContinuousSurfaces::new).transpose()?;
         let permeability = config
@@ -428,16 +420,13 @@ impl Navigator {
         })
     }
 
-    /// VERN's standard parts without a classifier: the Spot DWA preset with the lethal
-    /// threshold of `config`'s clear() weights, and the standard recovery chain.
+    /// VERN's standard parts without a classifier: the Spot DWA preset and the standard
+    /// recovery chain.
     ///
     /// # Errors
     /// As [`Navigator::new`].
     pub fn standard(config: NavigatorConfig) -> Result<Self, NavigatorError> {
-        let planner = DwaPlanner::new(DwaConfig {
-            lethal_threshold: config.vegetation.weights.lethal_threshold(),
-            ..DwaConfig::spot()
-        })?;
+        let planner = DwaPlanner::new(DwaConfig::spot())?;
         Self::new(
             config,
             None,
@@ -449,6 +438,30 @@ impl Navigator {
     /// Replaces the classifier (builder style).
     pub fn with_classifier(mut self, classifier: Box<dyn TileClassifier>) -> Self {
         self.classifier = Some(classifier);
+        self
+    }
+
+    /// Replaces the planner (builder style): any [`LocalPlanner`] plans over `C_VA`.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_nav::{Navigator, NavigatorConfig};
+    /// use vern_nav::vern_planner::{DwaConfig, DwaPlanner};
+    /// let holonomic = DwaPlanner::new(DwaConfig::spot_holonomic())?;
+    /// let nav = Navigator::standard(NavigatorConfig::default())?.with_planner(Box::new(holonomic));
+    /// # let _ = nav;
+    /// # Ok::<(), vern_nav::NavigatorError>(())
+    /// ```
+    pub fn with_planner(mut self, planner: Box<dyn LocalPlanner>) -> Self {
+        self.planner = planner;
+        self
+    }
+
+    /// Replaces the recovery behaviour (builder style); a recovery in progress is dropped
+    /// with the old one.
+    pub fn with_recovery(mut self, recovery: Box<dyn RecoveryBehavior>) -> Self {
+        self.recovery = Some(recovery);
+        self.recovering = None;
         self
     }
 
@@ -667,7 +680,10 @@ impl Navigator {
             draw_unsafe_spots(&mut self.low_plan, frame.pose, &self.spots);
             draw_unsafe_spots(&mut self.low_plan, frame.pose, &self.own_spots);
         }
-        let traversable_below = self.config.vegetation.weights.lethal_threshold();
+        // Grass costs less than this and bushes and trees at least this, whatever the
+        // confidence: the planner, the guide path and the recovery all judge by it.
+        let lethal_threshold = self.config.vegetation.weights.lethal_threshold();
+        let traversable_below = lethal_threshold;
 
         // A recovery in progress drives.
         if let Some(phenomenon) = self.recovering {
@@ -699,7 +715,7 @@ impl Navigator {
                 self.path_ego
                     .extend(self.path_odom.iter().map(|&p| to_c.apply(p)));
                 self.carrot = guide
-                    .plan_from(costmap, to_c.apply(goal), &self.path_ego)
+                    .plan_from(costmap, lethal_threshold, to_c.apply(goal), &self.path_ego)
                     .map(|c| (to_odom.apply(c), frame.time));
                 // The path as far as the carrot, kept in odom until the next plan.
                 self.path_odom.clear();
@@ -722,6 +738,7 @@ impl Navigator {
             .extend(self.path_odom.iter().map(|&p| to_c.apply(p)));
         let plan = self.planner.plan(&PlanRequest {
             costmap,
+            lethal_threshold,
             goal: to_c.apply(target),
             velocity: if self.config.window_from_command {
                 self.last_command

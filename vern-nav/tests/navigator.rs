@@ -1,8 +1,8 @@
 //! The Navigator through its public API: statuses, the classifier's rate, swapped parts, bad
 //! input.
 
-use std::cell::Cell;
-use std::rc::Rc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use vern_core::*;
 use vern_nav::{
@@ -12,7 +12,7 @@ use vern_planner::{DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
 
 /// A classifier that calls every tile dense grass and counts its calls.
-struct CountingGrass(Rc<Cell<usize>>);
+struct CountingGrass(Arc<AtomicUsize>);
 
 impl TileClassifier for CountingGrass {
     fn classify_into(
@@ -21,7 +21,7 @@ impl TileClassifier for CountingGrass {
         tiles: TileGrid,
         out: &mut Vec<TileClassification>,
     ) -> Result<()> {
-        self.0.set(self.0.get() + 1);
+        self.0.fetch_add(1, Ordering::Relaxed);
         out.clear();
         out.extend(
             (0..tiles.len()).map(|_| TileClassification::certain(VegetationClass::DenseGrass)),
@@ -304,7 +304,7 @@ fn a_person_seen_through_grass_stays_lethal() {
 
 #[test]
 fn the_classifier_runs_at_its_own_rate() {
-    let calls = Rc::new(Cell::new(0));
+    let calls = Arc::new(AtomicUsize::new(0));
     let mut nav = Navigator::standard(NavigatorConfig {
         classify_period: 0.5,
         ..NavigatorConfig::default()
@@ -329,7 +329,7 @@ fn the_classifier_runs_at_its_own_rate() {
         classified += usize::from(out.classified);
     }
     // 2 s at 10 Hz with a 0.5 s period: at 0, 0.5, 1.0 and 1.5 s.
-    assert_eq!(calls.get(), 4);
+    assert_eq!(calls.load(Ordering::Relaxed), 4);
     assert_eq!(classified, 4);
     assert_eq!(nav.stats().classifications, 4);
     assert_eq!(nav.tiles().len(), 4);
@@ -501,14 +501,14 @@ type SpotCosts = Option<(f32, Option<f32>)>;
 
 /// A recovery that starts on the first cycle, keeps one unsafe spot 1.5 m behind the robot
 /// and records, each step, the cost of that spot's centre in the request's two maps.
-struct SpotWatcher(Rc<Cell<SpotCosts>>);
+struct SpotWatcher(Arc<Mutex<SpotCosts>>);
 
 impl RecoveryBehavior for SpotWatcher {
     fn step(&mut self, request: &RecoveryRequest<'_>) -> Result<RecoveryStep> {
         let at = nalgebra::Point2::new(-1.5, 0.0);
         let cost = *request.costmap.value_at(at).unwrap();
         let without = request.without_own_spots.map(|m| *m.value_at(at).unwrap());
-        self.0.set(Some((cost, without)));
+        *self.0.lock().unwrap() = Some((cost, without));
         Ok(RecoveryStep::Command(Twist2::ZERO))
     }
 
@@ -524,7 +524,7 @@ impl RecoveryBehavior for SpotWatcher {
 
 #[test]
 fn the_recovery_gets_the_cost_map_without_its_own_spots() {
-    let seen = Rc::new(Cell::new(None));
+    let seen = Arc::new(Mutex::new(None));
     let planner = DwaPlanner::new(DwaConfig::spot()).unwrap();
     let mut nav = Navigator::new(
         NavigatorConfig::default(),
@@ -544,7 +544,7 @@ fn the_recovery_gets_the_cost_map_without_its_own_spots() {
         assert_eq!(out.status, Status::Recovering(Phenomenon::Entrapment));
     }
     // Its spot is lethal in C_VA, and absent (free ground) from the map without it.
-    let (cost, without) = seen.get().expect("the recovery ran");
+    let (cost, without) = seen.lock().unwrap().expect("the recovery ran");
     assert!(cost.is_infinite(), "{cost}");
     assert_eq!(without, Some(0.0));
     assert!(

@@ -202,10 +202,6 @@ pub struct DwaConfig {
     /// Normalise each term to `[0, 1]` over the candidates before weighting, the paper's `sigma`
     /// (default: `true`).
     pub normalize: bool,
-    /// Cells at or above this cost are lethal, as is `INFINITY` (default: `46.0`, the midpoint
-    /// between the largest pliable and the smallest non-pliable cost of vern-costmap's default
-    /// clear() weights; derive it from the weights in use: `ClearWeights::lethal_threshold()`).
-    pub lethal_threshold: f32,
     /// A tile region costlier than this makes the next cycle cautious (default: `20.0`).
     pub cautious_threshold: f32,
     /// The smallest factor caution may scale the velocity space by (default: `0.3`).
@@ -247,7 +243,6 @@ impl Default for DwaConfig {
                 WeightedCritic::new(Critic::Clearance, 0.5),
             ],
             normalize: true,
-            lethal_threshold: 46.0,
             cautious_threshold: 20.0,
             cautious_floor: 0.3,
             stall: None,
@@ -332,7 +327,6 @@ impl DwaConfig {
                 WeightedCritic::new(Critic::Clearance, 1.0),
             ],
             normalize: false,
-            lethal_threshold: 50.0,
             cautious_threshold: f32::INFINITY,
             stall: Some(StallRule {
                 speed_below: 0.001,
@@ -429,13 +423,6 @@ impl DwaConfig {
         }
         for c in &self.critics {
             non_negative("critics.weight", c.weight)?;
-        }
-        if self.lethal_threshold.is_nan() || self.lethal_threshold <= 0.0 {
-            return bad(
-                "lethal_threshold",
-                self.lethal_threshold as f64,
-                "must be > 0 (inf: only INFINITY is lethal)",
-            );
         }
         if self.cautious_threshold.is_nan() || self.cautious_threshold < 0.0 {
             return bad(

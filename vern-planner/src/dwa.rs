@@ -118,6 +118,7 @@ impl DwaPlanner {
     /// let costmap = Grid::new(GridGeometry::centered(100, 100, 0.05)?, 0.0f32);
     /// let plan = planner.plan(&PlanRequest {
     ///     costmap: &costmap,
+    ///     lethal_threshold: 50.0,
     ///     goal: Point2::new(3.0, 0.0),
     ///     velocity: Twist2::ZERO,
     ///     regions: &[],
@@ -186,6 +187,9 @@ impl DwaPlanner {
                 y: req.goal.y,
             });
         }
+        if req.lethal_threshold.is_nan() || req.lethal_threshold <= 0.0 {
+            return Err(PlannerError::InvalidLethalThreshold(req.lethal_threshold));
+        }
         let v = req.velocity;
         if !v.is_finite() {
             return Err(PlannerError::InvalidVelocity {
@@ -200,7 +204,7 @@ impl DwaPlanner {
         let queries = self.samples.len() * (self.steps + 1) * self.circles.len();
         let lethal_cells = self
             .field
-            .build(req.costmap, self.cfg.lethal_threshold, queries)?;
+            .build(req.costmap, req.lethal_threshold, queries)?;
 
         self.raw.clear();
         self.candidates.clear();
@@ -266,7 +270,7 @@ impl DwaPlanner {
             self.probe.keep_cells_near(
                 &self.cfg.footprint,
                 req.costmap,
-                self.cfg.lethal_threshold,
+                req.lethal_threshold,
                 reach,
             );
             if !self.probe.body_covers(&Pose2::default()) {
@@ -705,7 +709,7 @@ fn evaluate(
                 if i != last_cell {
                     // A cell counts at most the lethal cost: a robot leaving a lethal cell it
                     // already stands on would sum an infinite one.
-                    obs += data[i].min(cfg.lethal_threshold) as f64;
+                    obs += data[i].min(req.lethal_threshold) as f64;
                     last_cell = i;
                 }
             }

@@ -25,6 +25,9 @@ pub enum PlannerError {
         /// Yaw rate, rad/s.
         wz: f64,
     },
+    /// The request's lethal threshold is NaN or not positive.
+    #[error("lethal threshold {0} must be > 0 (inf: only INFINITY is lethal)")]
+    InvalidLethalThreshold(f32),
     /// The cost map holds NaN or negative costs.
     #[error("cost map cell {index} holds {value}, not a cost (costs are >= 0 or +inf)")]
     InvalidCost {

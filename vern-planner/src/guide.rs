@@ -23,11 +23,8 @@ use crate::error::{PlannerError, Result};
 /// How the guide path is planned.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GuideConfig {
-    /// Cells at or above this cost cost `lethal_penalty` more a metre; `INFINITY` is closed
-    /// (default: `46.0`, as [`DwaConfig::lethal_threshold`](crate::DwaConfig::lethal_threshold)).
-    pub lethal_threshold: f32,
-    /// Extra cost a metre through a lethal (finite) cell, in metres of free ground (default:
-    /// `30.0`).
+    /// Extra cost a metre through a lethal (finite) cell, that is one at or above the plan's
+    /// lethal threshold, in metres of free ground (default: `30.0`).
     pub lethal_penalty: f64,
     /// Cells within this distance of a closed cell cost `inflation_penalty` more a metre, m
     /// (default: `0.4`, half a Spot's width and a margin).
@@ -53,7 +50,6 @@ pub const HYSTERESIS_RADIUS: f64 = 0.25;
 impl Default for GuideConfig {
     fn default() -> Self {
         Self {
-            lethal_threshold: 46.0,
             lethal_penalty: 30.0,
             inflation: 0.4,
             inflation_penalty: 8.0,
@@ -71,13 +67,6 @@ impl GuideConfig {
     /// [`PlannerError::InvalidConfig`] for a NaN or negative value, a lookahead that is not
     /// positive, or a hysteresis outside `[0, 1)`.
     pub fn validate(&self) -> Result<()> {
-        if self.lethal_threshold.is_nan() {
-            return Err(PlannerError::from(vern_core::ConfigViolation::new(
-                "lethal_threshold",
-                f64::NAN,
-                "must not be NaN",
-            )));
-        }
         require_non_negative("lethal_penalty", self.lethal_penalty)?;
         require_non_negative("inflation", self.inflation)?;
         require_non_negative("inflation_penalty", self.inflation_penalty)?;
@@ -135,7 +124,7 @@ impl PartialOrd for Open {
 ///     }
 /// }
 /// let mut guide = GuidePath::new(GuideConfig::default())?;
-/// let carrot = guide.plan(&c, Point2::new(3.5, 0.0)).ok_or("no carrot")?;
+/// let carrot = guide.plan(&c, 50.0, Point2::new(3.5, 0.0)).ok_or("no carrot")?;
 /// assert!(carrot.y > 0.5, "{carrot:?}");
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
@@ -186,9 +175,16 @@ impl GuidePath {
     }
 
     /// Plans from the grid's centre (the robot) towards `goal` and returns the carrot, or
-    /// `None` when the goal is not finite or the robot's cell is off the grid.
-    pub fn plan(&mut self, costmap: &Grid<f32>, goal: Point2<Costmap>) -> Option<Point2<Costmap>> {
-        self.plan_from(costmap, goal, &[])
+    /// `None` when the goal is not finite or the robot's cell is off the grid. Cells at or
+    /// above `lethal_threshold` are lethal (open at [`GuideConfig::lethal_penalty`]); NaN and
+    /// `INFINITY` cells are closed.
+    pub fn plan(
+        &mut self,
+        costmap: &Grid<f32>,
+        lethal_threshold: f32,
+        goal: Point2<Costmap>,
+    ) -> Option<Point2<Costmap>> {
+        self.plan_from(costmap, lethal_threshold, goal, &[])
     }
 
     /// As [`GuidePath::plan`], with the previous path (egocentric in the current frame) to keep
@@ -204,7 +200,7 @@ impl GuidePath {
     /// let previous: Vec<Point2<Costmap>> =
     ///     (0..=30).map(|k| Point2::new(k as f64 * 0.1, -0.8 * (k as f64 * 0.1047).sin())).collect();
     /// let mut guide = GuidePath::new(GuideConfig::default())?;
-    /// let carrot = guide.plan_from(&c, Point2::new(3.5, 0.0), &previous).ok_or("no carrot")?;
+    /// let carrot = guide.plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous).ok_or("no carrot")?;
     /// assert!(guide.path().iter().any(|p| (p.x - 1.5).abs() < 0.05 && p.y < -0.3));
     /// # let _ = carrot;
     /// # Ok::<(), Box<dyn std::error::Error>>(())
@@ -212,6 +208,7 @@ impl GuidePath {
     pub fn plan_from(
         &mut self,
         costmap: &Grid<f32>,
+        lethal_threshold: f32,
         goal: Point2<Costmap>,
         previous: &[Point2<Costmap>],
     ) -> Option<Point2<Costmap>> {
@@ -224,7 +221,7 @@ impl GuidePath {
         let n = w * h;
         let start = g.index_of(nalgebra::Point2::new(0.0, 0.0))?;
         let data = costmap.data();
-        let lethal = self.config.lethal_threshold;
+        let lethal = lethal_threshold;
         // `closed` marks every lethal cell (for the inflation); only infinite ones are shut.
         self.closed.clear();
         self.closed
@@ -429,7 +426,7 @@ mod tests {
     fn free_ground_heads_straight_and_grass_is_open() {
         let mut c = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 0.0f32);
         let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
-        let carrot = guide.plan(&c, Point2::new(10.0, 0.0)).unwrap();
+        let carrot = guide.plan(&c, 50.0, Point2::new(10.0, 0.0)).unwrap();
         assert!(carrot.x > 2.0 && carrot.y.abs() < 0.1, "{carrot:?}");
         // A full band of grass across: crossed, not avoided.
         for row in 0..100 {
@@ -437,7 +434,7 @@ mod tests {
                 *c.get_mut(Cell::new(col, row)).unwrap() = 20.0;
             }
         }
-        let carrot = guide.plan(&c, Point2::new(10.0, 0.0)).unwrap();
+        let carrot = guide.plan(&c, 50.0, Point2::new(10.0, 0.0)).unwrap();
         assert!(carrot.x > 2.0 && carrot.y.abs() < 0.2, "{carrot:?}");
         assert!(guide.path().len() > 40);
     }
@@ -447,10 +444,10 @@ mod tests {
         let c = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 0.0f32);
         let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
         assert_eq!(
-            guide.plan(&c, Point2::new(1.0, 0.5)),
+            guide.plan(&c, 50.0, Point2::new(1.0, 0.5)),
             Some(Point2::new(1.0, 0.5))
         );
-        assert_eq!(guide.plan(&c, Point2::new(f64::NAN, 0.5)), None);
+        assert_eq!(guide.plan(&c, 50.0, Point2::new(f64::NAN, 0.5)), None);
         let bad = GuideConfig {
             lookahead: 0.0,
             ..GuideConfig::default()
@@ -496,7 +493,7 @@ mod tests {
                     })
                     .collect();
                 guide
-                    .plan_from(&c, Point2::new(3.5, 0.0), &previous)
+                    .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous)
                     .unwrap();
                 assert_eq!(side_at_post(&guide), side, "side {side}, shift {shift}");
             }
@@ -507,7 +504,7 @@ mod tests {
             ..GuideConfig::default()
         })
         .unwrap();
-        plain.plan(&c, Point2::new(3.5, 0.0)).unwrap();
+        plain.plan(&c, 50.0, Point2::new(3.5, 0.0)).unwrap();
         let free_side = side_at_post(&plain);
         let other: Vec<Point2<Costmap>> = (0..=30)
             .map(|k| {
@@ -518,7 +515,9 @@ mod tests {
                 )
             })
             .collect();
-        plain.plan_from(&c, Point2::new(3.5, 0.0), &other).unwrap();
+        plain
+            .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &other)
+            .unwrap();
         assert_eq!(side_at_post(&plain), free_side);
     }
 }

@@ -29,7 +29,8 @@
 //! use vern_core::*;
 //! use vern_planner::{DwaConfig, DwaPlanner};
 //!
-//! // A wall 2 m ahead with a gap on the left: the planner turns towards the gap.
+//! // A wall 2 m ahead with a gap on the left: the planner turns towards the gap. The wall's
+//! // cells hold 100; every cell from 50 up is lethal.
 //! let mut costmap = Grid::new(GridGeometry::centered(160, 160, 0.05)?, 0.0f32);
 //! for row in 0..160 {
 //!     let y = -4.0 + (row as f64 + 0.5) * 0.05;
@@ -40,7 +41,14 @@
 //! let mut planner = DwaPlanner::new(DwaConfig::default())?;
 //! let mut velocity = Twist2::ZERO;
 //! for _ in 0..10 {
-//!     let req = PlanRequest { costmap: &costmap, goal: Point2::new(3.5, 1.0), velocity, regions: &[], path: &[] };
+//!     let req = PlanRequest {
+//!         costmap: &costmap,
+//!         lethal_threshold: 50.0,
+//!         goal: Point2::new(3.5, 1.0),
+//!         velocity,
+//!         regions: &[],
+//!         path: &[],
+//!     };
 //!     match planner.plan(&req)? {
 //!         Plan::Move(cmd) => velocity = cmd.twist,
 //!         Plan::Frozen(f) => panic!("frozen: {f:?}"),

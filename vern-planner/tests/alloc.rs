@@ -4,6 +4,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+mod common;
+
 use vern_core::*;
 use vern_planner::{DwaConfig, DwaPlanner};
 
@@ -39,6 +41,7 @@ fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
         for _ in 0..n {
             let req = PlanRequest {
                 costmap: map,
+                lethal_threshold: common::lethal(),
                 goal: Point2::new(3.0, 1.0),
                 velocity,
                 regions,

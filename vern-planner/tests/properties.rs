@@ -1,5 +1,7 @@
 //! Invariants of the planner as proptest properties.
 
+mod common;
+
 use proptest::prelude::*;
 use vern_core::*;
 use vern_planner::{DwaConfig, DwaPlanner, Form, roll_out};
@@ -60,7 +62,7 @@ fn clear_radii(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, radii: &[
     }
     let (s, c) = pose.yaw.sin_cos();
     for (i, &v) in map.data().iter().enumerate() {
-        if v < cfg.lethal_threshold {
+        if v < common::lethal() {
             continue;
         }
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
@@ -92,7 +94,7 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
     };
     let touches = map.data().iter().enumerate().any(|(i, v)| {
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
-        *v >= cfg.lethal_threshold && in_body(p.x, p.y)
+        *v >= common::lethal() && in_body(p.x, p.y)
     });
     if touches {
         return None;
@@ -105,7 +107,7 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
             map.data()
                 .iter()
                 .enumerate()
-                .filter(|(_, v)| **v >= cfg.lethal_threshold)
+                .filter(|(_, v)| **v >= common::lethal())
                 .map(|(i, _)| {
                     let p = g.cell_center(g.cell(i).unwrap()).unwrap();
                     (p.x - off).hypot(p.y)
@@ -200,13 +202,13 @@ enum End {
 }
 
 /// Whether the circle at `off` on the axis of `pose` keeps `r` from every lethal cell centre.
-fn circle_clear(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, off: f64, r: f64) -> bool {
+fn circle_clear(map: &Grid<f32>, pose: Pose2<Costmap>, off: f64, r: f64) -> bool {
     let g = map.geometry();
     let (s, c) = pose.yaw.sin_cos();
     let (x, y) = (pose.x + off * c, pose.y + off * s);
     map.data().iter().enumerate().all(|(i, v)| {
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
-        *v < cfg.lethal_threshold || (p.x - x).hypot(p.y - y) > r
+        *v < common::lethal() || (p.x - x).hypot(p.y - y) > r
     })
 }
 
@@ -216,7 +218,7 @@ fn body_clear(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>) -> bool {
     let g = map.geometry();
     let (s, c) = pose.yaw.sin_cos();
     map.data().iter().enumerate().all(|(i, v)| {
-        if *v < cfg.lethal_threshold {
+        if *v < common::lethal() {
             return true;
         }
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
@@ -262,7 +264,7 @@ fn end_clear(cfg: &DwaConfig, map: &Grid<f32>, end: Pose2<Costmap>, rule: &End, 
                     .circles()
                     .iter()
                     .zip(&further)
-                    .any(|(&(off, _), &f)| f > 0.0 && circle_clear(cfg, map, end, off, f + t))
+                    .any(|(&(off, _), &f)| f > 0.0 && circle_clear(map, end, off, f + t))
         }
     }
 }
@@ -294,7 +296,7 @@ proptest! {
                 || !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol)
         );
         let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
-        let req = PlanRequest { costmap: &map, goal: Point2::new(gx, gy), velocity, regions: &[], path: &[] };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(gx, gy), velocity, regions: &[], path: &[] };
         let mut a = DwaPlanner::new(cfg.clone()).unwrap();
         let mut b = DwaPlanner::new(cfg.clone()).unwrap();
         let pa = a.plan(&req).unwrap();
@@ -337,7 +339,7 @@ proptest! {
     ) {
         let cfg = DwaConfig { brake_accel: 1e9, ..config(holonomic) };
         let map = costmap(&map);
-        let req = PlanRequest { costmap: &map, goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[] };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[] };
         let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
         let plan = planner.plan(&req).unwrap();
         let w = planner.stats().window.unwrap();
@@ -392,7 +394,7 @@ proptest! {
         let cells: Vec<_> = (0..SIDE * SIDE / 3).map(|i| (i * 7 % SIDE, i * 3 % SIDE, 100.0f32)).collect();
         let map = costmap(&cells);
         let mut planner = DwaPlanner::new(config(holonomic)).unwrap();
-        let req = PlanRequest { costmap: &map, goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[] };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[] };
         prop_assert!(planner.plan(&req).is_ok());
     }
 
@@ -404,7 +406,7 @@ proptest! {
         let mut map = costmap(&[]);
         if bad { map.data_mut()[17] = f32::NAN; }
         let mut planner = DwaPlanner::new(config(true)).unwrap();
-        let req = PlanRequest { costmap: &map, goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[] };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[] };
         let out = planner.plan(&req);
         let valid = goal.0.is_finite() && goal.1.is_finite() && vel.0.is_finite() && vel.1.is_finite() && vel.2.is_finite() && !bad;
         prop_assert_eq!(out.is_ok(), valid);

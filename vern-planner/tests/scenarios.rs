@@ -27,6 +27,7 @@ fn plan_among(
     rasterise(costmap, pose, points, 0.0, 100.0);
     let req = PlanRequest {
         costmap,
+        lethal_threshold: common::lethal(),
         goal: pose.frame_to_costmap().apply(goal),
         velocity: vel,
         regions: &[],
@@ -114,6 +115,7 @@ fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
     let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
     let req = PlanRequest {
         costmap: &costmap,
+        lethal_threshold: common::lethal(),
         goal: Point2::new(4.0, 0.0),
         velocity: Twist2::unicycle(1.0, 0.0),
         regions: &[],
@@ -143,6 +145,7 @@ fn robot_inside_an_unsafe_spot_is_frozen() {
     let plan = planner
         .plan(&PlanRequest {
             costmap: &costmap,
+            lethal_threshold: common::lethal(),
             goal: Point2::new(2.0, 0.0),
             velocity: Twist2::ZERO,
             regions: &[],
@@ -175,6 +178,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
         costmap.fill(25.0);
         let req = PlanRequest {
             costmap: &costmap,
+            lethal_threshold: common::lethal(),
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &regions,
@@ -281,6 +285,7 @@ fn path_progress_follows_the_guide_path_round_to_either_side() {
             .collect();
         let req = PlanRequest {
             costmap: &costmap,
+            lethal_threshold: common::lethal(),
             goal: Point2::new(4.0, 0.0),
             velocity: Twist2::unicycle(0.5, 0.0),
             regions: &[],
@@ -324,6 +329,7 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
         let plan = planner
             .plan(&PlanRequest {
                 costmap: &costmap,
+                lethal_threshold: common::lethal(),
                 goal: Point2::new(2.0, 0.0),
                 velocity,
                 regions: &[],

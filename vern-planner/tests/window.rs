@@ -1,7 +1,7 @@
 //! Sample counts and limits of the dynamic window at several control rates, as Nav2's twist
 //! generator tests check them.
 
-use vern_core::Twist2;
+use vern_core::{Grid, GridGeometry, PlanRequest, Point2, Twist2};
 use vern_planner::{DwaConfig, DynamicWindow, Form, Sampling};
 
 #[test]
@@ -148,13 +148,6 @@ fn invalid_configs_name_their_field() {
         ),
         (
             DwaConfig {
-                lethal_threshold: f32::NAN,
-                ..DwaConfig::default()
-            },
-            "lethal_threshold",
-        ),
-        (
-            DwaConfig {
                 sampling: Sampling::Count { v: 0, w: 3, vy: 1 },
                 ..DwaConfig::default()
             },
@@ -186,4 +179,35 @@ fn invalid_configs_name_their_field() {
             "{e}"
         );
     }
+}
+
+#[test]
+fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
+    let map = Grid::new(GridGeometry::centered(40, 40, 0.05).unwrap(), 0.0f32);
+    let mut planner = vern_planner::DwaPlanner::new(DwaConfig::default()).unwrap();
+    for bad in [f32::NAN, 0.0, -1.0] {
+        let req = PlanRequest {
+            costmap: &map,
+            lethal_threshold: bad,
+            goal: Point2::new(1.0, 0.0),
+            velocity: Twist2::ZERO,
+            regions: &[],
+            path: &[],
+        };
+        let e = planner.plan_cycle(&req).unwrap_err();
+        assert!(
+            matches!(e, vern_planner::PlannerError::InvalidLethalThreshold(v) if v.is_nan() || v == bad),
+            "{e}"
+        );
+    }
+    // Only INFINITY lethal is a valid request.
+    let req = PlanRequest {
+        costmap: &map,
+        lethal_threshold: f32::INFINITY,
+        goal: Point2::new(1.0, 0.0),
+        velocity: Twist2::ZERO,
+        regions: &[],
+        path: &[],
+    };
+    assert!(planner.plan_cycle(&req).is_ok());
 }

@@ -95,6 +95,10 @@ mod tests {
     use super::*;
     use vern_core::Cell;
 
+    fn lethal() -> f32 {
+        vern_costmap::ClearWeights::default().lethal_threshold()
+    }
+
     #[test]
     fn a_blocked_cell_blocks_the_segments_through_its_clearance() {
         let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
@@ -104,30 +108,30 @@ mod tests {
             .unwrap();
         *map.get_mut(c).unwrap() = 100.0;
         let mut corridor = Corridor::default();
-        corridor.build(&map, 46.0, 0.2);
+        corridor.build(&map, lethal(), 0.2);
         assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
         assert!(!corridor.clear_to(Point2::new(2.0, 0.3))); // passes 0.15 m from it
         assert!(corridor.clear_to(Point2::new(2.0, 0.9)));
         assert!(corridor.clear_to(Point2::new(-2.0, 0.0)));
         assert!(!corridor.clear_to(Point2::new(9.0, 0.0))); // off the map
         *map.get_mut(Cell::new(0, 0)).unwrap() = f32::NAN;
-        corridor.build(&map, 46.0, 0.0);
+        corridor.build(&map, lethal(), 0.0);
         assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
     }
 
     #[test]
     fn start_clearance_is_the_distance_to_the_nearest_blocked_cell() {
         let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
-        assert_eq!(Corridor::start_clearance(&map, 46.0, 0.3), 0.3);
+        assert_eq!(Corridor::start_clearance(&map, lethal(), 0.3), 0.3);
         let c = map
             .geometry()
             .cell_of(nalgebra::Point2::new(0.0, 0.26))
             .unwrap();
         *map.get_mut(c).unwrap() = f32::INFINITY;
-        let d = Corridor::start_clearance(&map, 46.0, 0.3);
+        let d = Corridor::start_clearance(&map, lethal(), 0.3);
         // The cell's centre, 0.275 m to the left of the origin (cells of 5 cm on a grid
         // centred on a corner).
         assert!((d - 0.025f64.hypot(0.275)).abs() < 1e-9, "{d}");
-        assert_eq!(Corridor::start_clearance(&map, 46.0, 0.1), 0.1);
+        assert_eq!(Corridor::start_clearance(&map, lethal(), 0.1), 0.1);
     }
 }

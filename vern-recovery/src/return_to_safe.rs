@@ -190,7 +190,7 @@ impl ReturnToSafe {
     /// let c_va = Grid::new(GridGeometry::centered(200, 200, 0.05)?, 10.0f32); // grass all over
     /// let req = RecoveryRequest {
     ///     time: 0.0, pose: Pose2::default(), goal: Point2::new(5.0, 0.0), costmap: &c_va,
-    ///     without_own_spots: None, traversable_below: 46.0, phenomenon: Phenomenon::Entrapment,
+    ///     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment,
     /// };
     /// let mut back = ReturnToSafe::new(ReturnConfig::default())?;
     /// assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));

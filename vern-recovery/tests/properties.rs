@@ -4,7 +4,10 @@ use proptest::prelude::*;
 use vern_core::*;
 use vern_recovery::*;
 
-const LETHAL: f32 = 46.0;
+/// The lethal threshold of vern-costmap's default clear() weights: the one VERN plans with.
+fn lethal() -> f32 {
+    vern_costmap::ClearWeights::default().lethal_threshold()
+}
 
 fn map(cells: &[(usize, usize, f32)]) -> Grid<f32> {
     let mut g = Grid::new(GridGeometry::centered(80, 80, 0.1).unwrap(), 10.0f32);
@@ -23,7 +26,7 @@ fn segment_clearance(map: &Grid<f32>, to: Point2<Costmap>) -> f64 {
     let len2 = to.x * to.x + to.y * to.y;
     let mut best = f64::INFINITY;
     for (i, &v) in map.data().iter().enumerate() {
-        if v < LETHAL {
+        if v < lethal() {
             continue;
         }
         let c = g.cell_center(g.cell(i).unwrap()).unwrap();
@@ -60,7 +63,7 @@ proptest! {
         let req = RecoveryRequest {
             time: 0.0, pose, goal: Point2::new(goal.0 + 20.0, goal.1 - 7.0), costmap: &map,
             without_own_spots: None,
-            traversable_below: LETHAL, phenomenon: Phenomenon::Entrapment,
+            traversable_below: lethal(), phenomenon: Phenomenon::Entrapment,
         };
         let cfg = ReturnConfig::default();
         let mut back = ReturnToSafe::new(cfg).unwrap();
@@ -101,7 +104,7 @@ proptest! {
         for (t, p, c, frozen) in seq {
             let obs = Observation { time: t, pose: Pose2::new(p.0, p.1, p.2), command: Twist2::new(c.0, c.1, c.2), frozen, collided: false };
             if chain.observe(&obs).is_some() {
-                let req = RecoveryRequest { time: t, pose: obs.pose, goal: Point2::new(c.0, c.1), costmap: &map, without_own_spots: None, traversable_below: LETHAL, phenomenon: Phenomenon::Freezing };
+                let req = RecoveryRequest { time: t, pose: obs.pose, goal: Point2::new(c.0, c.1), costmap: &map, without_own_spots: None, traversable_below: lethal(), phenomenon: Phenomenon::Freezing };
                 let _ = chain.step(&req);
             }
             let mut m = map.clone();

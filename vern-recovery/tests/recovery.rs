@@ -10,7 +10,10 @@ use vern_planner::{DwaConfig, DwaPlanner};
 use vern_recovery::*;
 
 const GRASS: f32 = 20.0;
-const LETHAL: f32 = 46.0;
+/// The lethal threshold of vern-costmap's default clear() weights: the one VERN plans with.
+fn lethal() -> f32 {
+    vern_costmap::ClearWeights::default().lethal_threshold()
+}
 
 /// Walks the robot east along y = 0 to (2, 0), then north to (2, 2.5), where it is caught.
 fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
@@ -83,7 +86,7 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
             goal,
             costmap: &map,
             without_own_spots: None,
-            traversable_below: LETHAL,
+            traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
         };
         match chain.step(&req).unwrap() {
@@ -99,7 +102,7 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
             other => panic!("unexpected {other:?}"),
         }
         assert!(
-            world.cost(pose.x, pose.y) < LETHAL,
+            world.cost(pose.x, pose.y) < lethal(),
             "crossed the tree at {pose:?}"
         );
         assert!(
@@ -145,7 +148,7 @@ fn no_reachable_safe_point_is_a_typed_failure() {
         goal: Point2::new(-1.0, -1.0),
         costmap: &map,
         without_own_spots: None,
-        traversable_below: LETHAL,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
     };
     assert_eq!(
@@ -189,7 +192,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
         without_own_spots: None,
-        traversable_below: LETHAL,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
     };
     // The robot does not move (still caught): each candidate times out in turn.
@@ -256,6 +259,7 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
         chain.draw_unsafe(&mut map, pose);
         let req = PlanRequest {
             costmap: &map,
+            lethal_threshold: lethal(),
             goal: pose.frame_to_costmap().apply(goal),
             velocity: vel,
             regions: &[],
@@ -304,7 +308,7 @@ fn back_up_follows_the_path_rear_first() {
             goal: Point2::new(10.0, 0.0),
             costmap: &map,
             without_own_spots: None,
-            traversable_below: LETHAL,
+            traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
         };
         match back.step(&req, &memory).unwrap() {
@@ -336,7 +340,7 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
         goal: Point2::new(5.0, 0.0),
         costmap: &c_va,
         without_own_spots: None,
-        traversable_below: 46.0,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
@@ -364,7 +368,7 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
         without_own_spots: None,
-        traversable_below: LETHAL,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
@@ -395,7 +399,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
             goal,
             costmap: &map,
             without_own_spots: None,
-            traversable_below: LETHAL,
+            traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
         };
         let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
@@ -438,7 +442,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
         goal: Point2::new(6.0, -2.0),
         costmap,
         without_own_spots: None,
-        traversable_below: LETHAL,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
     }
 }
@@ -461,7 +465,7 @@ fn step_right_until_done(
             goal,
             costmap: &m,
             without_own_spots: None,
-            traversable_below: LETHAL,
+            traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
         };
         match back.step(&req, memory).unwrap() {
@@ -501,7 +505,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         goal: Point2::new(8.0, 1.0),
         costmap: &m,
         without_own_spots: None,
-        traversable_below: LETHAL,
+        traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
     };
     assert!(matches!(

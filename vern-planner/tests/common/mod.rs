@@ -32,3 +32,8 @@ pub fn wall(x: f64, y0: f64, y1: f64, res: f64) -> Vec<(f64, f64)> {
     let n = ((y1 - y0) / res).round() as usize;
     (0..=n).map(|k| (x, y0 + k as f64 * res)).collect()
 }
+
+/// The lethal threshold of vern-costmap's default clear() weights: the one VERN plans with.
+pub fn lethal() -> f32 {
+    vern_costmap::ClearWeights::default().lethal_threshold()
+}
