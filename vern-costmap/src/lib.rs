@@ -12,7 +12,8 @@
 //!    [`VerticalSurfaces`] and [`SolidMemory`] find and keep trunks seen above the grass;
 //!    [`ContinuousSurfaces`] finds solids by the smooth range profile of their returns along
 //!    a ring, which grass never has; [`Permeability`] finds cells that end every lidar ray
-//!    reaching them, which grass lets through.
+//!    reaching them, which grass lets through. [`SolidLayer`] runs the three and keeps what
+//!    they find, as lethal spots for step 3.
 //! 2. [`Camera`] and its ground [`Homography`] -> [`TileFootprints`] `Q^C_i`, the cells each
 //!    image tile sees, computed once.
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
@@ -71,6 +72,7 @@ mod permeability;
 mod persist;
 mod render;
 mod slices;
+mod solids;
 mod vegetation;
 mod vertical;
 
@@ -88,6 +90,7 @@ pub use render::{ColorScale, Picture};
 pub use slices::{
     Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,
 };
+pub use solids::{SolidLayer, SolidLayerConfig};
 pub use vegetation::{
     CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap, draw_unsafe_spots,
 };

@@ -42,6 +42,10 @@ pub struct GuideConfig {
     /// round an unsafe spot straight ahead flipped sides with every replanning and the robot
     /// turned to and fro in front of it.
     pub hysteresis: f64,
+    /// A [`Carrot`](crate::Carrot) replans at most once in this many seconds; in between its
+    /// carrot stays where it was on the ground, s (default: `0.3`: three cycles at 10 Hz, a
+    /// Dijkstra over the map costing a few milliseconds).
+    pub replan_period: f64,
 }
 
 /// How near the previous path a cell gets [`GuideConfig::hysteresis`]'s discount, m.
@@ -56,6 +60,7 @@ impl Default for GuideConfig {
             cost_weight: 0.05,
             lookahead: 3.0,
             hysteresis: 0.2,
+            replan_period: 0.3,
         }
     }
 }
@@ -64,14 +69,15 @@ impl GuideConfig {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`PlannerError::InvalidConfig`] for a NaN or negative value, a lookahead that is not
-    /// positive, or a hysteresis outside `[0, 1)`.
+    /// [`PlannerError::InvalidConfig`] for a NaN or negative value (`replan_period`
+    /// included), a lookahead that is not positive, or a hysteresis outside `[0, 1)`.
     pub fn validate(&self) -> Result<()> {
         require_non_negative("lethal_penalty", self.lethal_penalty)?;
         require_non_negative("inflation", self.inflation)?;
         require_non_negative("inflation_penalty", self.inflation_penalty)?;
         require_non_negative("cost_weight", self.cost_weight)?;
         require_positive("lookahead", self.lookahead)?;
+        require_non_negative("replan_period", self.replan_period)?;
         if !(0.0..1.0).contains(&self.hysteresis) {
             return Err(PlannerError::from(vern_core::ConfigViolation::new(
                 "hysteresis",

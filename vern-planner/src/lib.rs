@@ -20,7 +20,8 @@
 //!   circles touch, is frozen.
 //!
 //! - [`GuidePath`]: a Dijkstra path over the cost map whose carrot the DWA can head for
-//!   instead of the goal itself, out of the local minima of a short horizon.
+//!   instead of the goal itself, out of the local minima of a short horizon; [`Carrot`]
+//!   replans it at its own rate and keeps the carrot and the path to it in odom between.
 //!
 //! It depends on vern-core only (and nalgebra, through it): feed it any cost map.
 //!
@@ -63,6 +64,7 @@
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
+mod carrot;
 mod config;
 mod dwa;
 mod error;
@@ -71,6 +73,7 @@ mod obstacles;
 mod rollout;
 mod window;
 
+pub use carrot::Carrot;
 pub use config::{Critic, DwaConfig, Footprint, Form, Sampling, StallRule, WeightedCritic};
 pub use dwa::{CycleStats, DwaPlanner};
 pub use error::{PlannerError, Result};
