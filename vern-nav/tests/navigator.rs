@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use vern_core::*;
+use vern_costmap::SolidLayerConfig;
 use vern_nav::{
     CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status, StepOutput,
 };
@@ -206,8 +207,11 @@ fn a_bush_in_a_tile_of_grass_stays_lethal() {
     assert!(cost_ahead(NavigatorConfig::default(), &solid) >= lethal);
     // The tiles alone would clear it.
     let tiles_only = NavigatorConfig {
-        continuous: None,
-        permeability: None,
+        solids: SolidLayerConfig {
+            continuous: None,
+            permeability: None,
+            ..SolidLayerConfig::default()
+        },
         ..NavigatorConfig::default()
     };
     let c = cost_ahead(tiles_only, &solid);
@@ -296,7 +300,10 @@ fn a_person_seen_through_grass_stays_lethal() {
     assert!(grass < lethal, "{grass}");
     // The broken runs are no continuous surface: without the ray tracing the tiles clear it.
     let (person, _) = costs(NavigatorConfig {
-        permeability: None,
+        solids: SolidLayerConfig {
+            permeability: None,
+            ..SolidLayerConfig::default()
+        },
         ..NavigatorConfig::default()
     });
     assert!(person > 0.0 && person < lethal, "{person}");

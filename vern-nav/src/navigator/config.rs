@@ -1,0 +1,115 @@
+//! How a navigator is set up.
+
+use vern_core::{GridGeometry, TileGrid};
+use vern_costmap::{Camera, ObstacleMemoryConfig, SliceConfig, SolidLayerConfig, VegetationConfig};
+use vern_planner::GuideConfig;
+
+use super::NavigatorError;
+
+/// Which cost map the planner plans over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PlanOn {
+    /// The vegetation-aware `C_VA` (VERN).
+    #[default]
+    Vegetation,
+    /// The lowest lidar slice `C_low`, every return an obstacle: the paper's DWA baseline
+    /// (solids and unsafe spots are still drawn into it).
+    LidarLow,
+}
+
+/// How a [`Navigator`](crate::Navigator) is set up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NavigatorConfig {
+    /// The egocentric cost-map grid (default: 200 x 200 cells of 5 cm, centred on the robot).
+    pub grid: GridGeometry,
+    /// How the cloud is sliced (default: [`SliceConfig::default`]).
+    pub slices: SliceConfig,
+    /// The lidar's blind-zone memory; `None` plans on each scan alone (default:
+    /// [`ObstacleMemoryConfig::default`]).
+    pub obstacle_memory: Option<ObstacleMemoryConfig>,
+    /// The solids the tiles' grass would clear (vertical surfaces above the grass, continuous
+    /// surfaces along a ring, impermeable cells), remembered in odom and drawn lethal whatever
+    /// the tiles say; the permeability detector's `self_filter` is replaced by
+    /// `slices.self_filter`. Turn each detector off with `None` in it (default:
+    /// [`SolidLayerConfig::default`]).
+    pub solids: SolidLayerConfig,
+    /// Radius of a circle around the robot's body, m: the recovery's unsafe spots it overlaps
+    /// are not drawn (default: `0.6`, a Spot-sized half length).
+    pub body_radius: f64,
+    /// The camera whose image the classifier sees (default: [`Camera::default`]); its tile
+    /// footprints are computed once.
+    pub camera: Camera,
+    /// The tile grid the image is cut into (default: 2 x 2 quadrants).
+    pub tiles: TileGrid,
+    /// An obstacle's cells are judged by the tile that shows its foot and by the tile that
+    /// shows the point this far above it, the costlier verdict winning (see
+    /// [`TileFootprints::compute_with_body`](vern_costmap::TileFootprints::compute_with_body)); `0` judges them by their foot alone, as the
+    /// paper's ground homography does. Must lie below the camera (default: `0.3` m: a trunk
+    /// whose foot is in a bottom tile and whose body fills the top one, which the bottom tile
+    /// took for grass, is an obstacle).
+    pub body_height: f64,
+    /// How `C_VA` is built (default: [`VegetationConfig::default`]); its clear() weights also
+    /// give the lethal threshold the planner, the guide path and the recovery judge by.
+    pub vegetation: VegetationConfig,
+    /// Which cost map the planner plans over (default: [`PlanOn::Vegetation`]).
+    pub plan_on: PlanOn,
+    /// The classifier runs at most once in this many seconds (default: `0.5`, 2 Hz, for a
+    /// 10 Hz control cycle).
+    pub classify_period: f64,
+    /// The goal is reached within this distance, m (default: `0.5`).
+    pub goal_tolerance: f64,
+    /// Centre the planner's dynamic window on the last command instead of the measured
+    /// velocity (default: `true`). In tall grass a legged body lags its command (the grass
+    /// drags it); a window around the measured speed would lower the command cycle by cycle
+    /// until the robot crawls, which the recovery monitor then takes for freezing.
+    pub window_from_command: bool,
+    /// A guide path over the planner's cost map whose carrot the planner heads for instead of
+    /// the goal itself, replanned every [`GuideConfig::replan_period`]; `None` plans towards
+    /// the goal, as the paper does (default: [`GuideConfig::default`]).
+    pub guide: Option<GuideConfig>,
+}
+
+impl Default for NavigatorConfig {
+    fn default() -> Self {
+        Self {
+            grid: GridGeometry::default(),
+            slices: SliceConfig::default(),
+            obstacle_memory: Some(ObstacleMemoryConfig::default()),
+            solids: SolidLayerConfig::default(),
+            body_radius: 0.6,
+            camera: Camera::default(),
+            tiles: TileGrid::QUADRANTS,
+            body_height: 0.3,
+            vegetation: VegetationConfig::default(),
+            plan_on: PlanOn::Vegetation,
+            classify_period: 0.5,
+            goal_tolerance: 0.5,
+            window_from_command: true,
+            guide: Some(GuideConfig::default()),
+        }
+    }
+}
+
+impl NavigatorConfig {
+    /// Checks the navigator's own fields (the parts check theirs when they are built).
+    ///
+    /// # Errors
+    /// [`NavigatorError::InvalidConfig`] for a `classify_period` or `body_radius` that is
+    /// negative or not finite, or a `goal_tolerance` that is not finite and positive.
+    pub fn validate(&self) -> Result<(), NavigatorError> {
+        vern_core::require_non_negative("classify_period", self.classify_period)?;
+        vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
+        vern_core::require_non_negative("body_radius", self.body_radius)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_config_is_valid() {
+        assert!(NavigatorConfig::default().validate().is_ok());
+    }
+}

@@ -1,0 +1,291 @@
+//! One control cycle, in the order of the [module docs](super): check the input, sense,
+//! perceive, map, then recover or plan, and watch.
+
+use vern_core::{
+    Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep, Twist2,
+};
+use vern_costmap::{CostmapError, FrameInput, UnsafeSpot, draw_unsafe_spots};
+
+use super::{CameraInput, Navigator, NavigatorError, PlanOn, SensorFrame, Status, StepOutput};
+
+impl Navigator {
+    /// Runs one control cycle towards `goal` (odom).
+    ///
+    /// # Errors
+    /// [`NavigatorError::BadInput`] for a non-finite pose, velocity, time or goal, or a time
+    /// earlier than the last cycle's; the parts' errors for input they refuse (a tile count
+    /// that does not match the tile grid, an image the classifier cannot read).
+    pub fn step(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+    ) -> Result<StepOutput, NavigatorError> {
+        let out = self.cycle(frame, goal)?;
+        self.last_command = out.command;
+        Ok(out)
+    }
+
+    fn cycle(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+    ) -> Result<StepOutput, NavigatorError> {
+        self.check_input(frame, goal)?;
+        self.stats.cycles += 1;
+        if frame.pose.position().distance(goal) <= self.config.goal_tolerance {
+            if self.recovering.take().is_some() {
+                if let Some(r) = &mut self.recovery {
+                    r.reset();
+                }
+            }
+            return Ok(StepOutput::stop(Status::Reached, false));
+        }
+        self.sense(frame)?;
+        let classified = self.perceive(frame)?;
+        self.map(frame, classified)?;
+        // Grass costs less than this and bushes and trees at least this, whatever the
+        // confidence: the planner, the guide path and the recovery all judge by it.
+        let lethal_threshold = self.config.vegetation.weights.lethal_threshold();
+
+        // A recovery in progress drives.
+        if let Some(phenomenon) = self.recovering {
+            match self.recover(frame, goal, phenomenon, lethal_threshold)? {
+                Some(out) => return Ok(StepOutput { classified, ..out }),
+                None => self.planner.reset(),
+            }
+        }
+        let (command, status) = self.plan(frame, goal, lethal_threshold)?;
+
+        // Watch for adverse phenomena; one that holds starts a recovery now.
+        if let Some(r) = &mut self.recovery {
+            let obs = Observation {
+                time: frame.time,
+                pose: frame.pose,
+                command,
+                frozen: status == Status::Frozen,
+                collided: frame.collided,
+            };
+            if let Some(phenomenon) = r.observe(&obs) {
+                self.recovering = Some(phenomenon);
+                self.stats.recoveries += 1;
+                if let Some(out) = self.recover(frame, goal, phenomenon, lethal_threshold)? {
+                    return Ok(StepOutput { classified, ..out });
+                }
+            }
+        }
+        Ok(StepOutput {
+            command,
+            status,
+            classified,
+        })
+    }
+
+    /// Refuses input that makes any command unsafe, and keeps the time.
+    fn check_input(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+    ) -> Result<(), NavigatorError> {
+        if !frame.pose.is_finite() {
+            return Err(NavigatorError::BadInput("pose is not finite"));
+        }
+        if !frame.velocity.is_finite() {
+            return Err(NavigatorError::BadInput("velocity is not finite"));
+        }
+        if !frame.time.is_finite() {
+            return Err(NavigatorError::BadInput("time is not finite"));
+        }
+        if !goal.is_finite() {
+            return Err(NavigatorError::BadInput("goal is not finite"));
+        }
+        if self.last_time.is_some_and(|t| frame.time < t) {
+            return Err(NavigatorError::BadInput("time went backwards"));
+        }
+        self.last_time = Some(frame.time);
+        Ok(())
+    }
+
+    /// The cloud into the lidar slices, with the blind zone's memory.
+    fn sense(&mut self, frame: &SensorFrame<'_>) -> Result<(), NavigatorError> {
+        self.last_slice = self.slicer.slice(frame.cloud, &mut self.slices)?;
+        self.stats.skipped_points += self.last_slice.non_finite;
+        if let Some(m) = &mut self.blind_zone {
+            m.apply(&mut self.slices, frame.pose, frame.time);
+        }
+        Ok(())
+    }
+
+    /// Classifies the frame's image when its period has passed, or takes handed-in tiles.
+    /// Returns whether this cycle has fresh tiles.
+    fn perceive(&mut self, frame: &SensorFrame<'_>) -> Result<bool, NavigatorError> {
+        match frame.camera {
+            CameraInput::None => Ok(false),
+            CameraInput::Tiles(tiles) => {
+                if tiles.len() != self.config.tiles.len() {
+                    return Err(CostmapError::TileCount {
+                        expected: self.config.tiles.len(),
+                        got: tiles.len(),
+                    }
+                    .into());
+                }
+                self.tiles.clear();
+                self.tiles.extend_from_slice(tiles);
+                self.mark_classified(frame.time);
+                Ok(true)
+            }
+            CameraInput::Image(image) => {
+                let due = self
+                    .last_classified
+                    .is_none_or(|t| frame.time - t >= self.config.classify_period);
+                let Some(classifier) = &mut self.classifier else {
+                    return Ok(false);
+                };
+                if !due {
+                    return Ok(false);
+                }
+                classifier.classify_into(image, self.config.tiles, &mut self.tiles)?;
+                if self.tiles.len() != self.config.tiles.len() {
+                    self.have_tiles = false;
+                    return Err(CostmapError::TileCount {
+                        expected: self.config.tiles.len(),
+                        got: self.tiles.len(),
+                    }
+                    .into());
+                }
+                self.mark_classified(frame.time);
+                Ok(true)
+            }
+        }
+    }
+
+    fn mark_classified(&mut self, time: f64) {
+        self.have_tiles = true;
+        self.last_classified = Some(time);
+        self.stats.classifications += 1;
+    }
+
+    /// `C_VA` with the solids and the recovery's unsafe spots (and `C_low` with them, for the
+    /// DWA baseline).
+    fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<(), NavigatorError> {
+        match &self.recovery {
+            Some(r) => r.unsafe_spots_into(&mut self.recovery_spots_odom),
+            None => self.recovery_spots_odom.clear(),
+        }
+        // A spot the robot's body still overlaps (it froze or was caught there a moment ago)
+        // is not drawn: drawn, it would make every motion lethal, and the robot could never
+        // leave it. Once the robot is out, the spot is lethal again.
+        let here = frame.pose.position();
+        let body = self.config.body_radius;
+        self.recovery_spots.clear();
+        self.recovery_spots.extend(
+            self.recovery_spots_odom
+                .iter()
+                .filter(|(at, radius)| at.distance(here) > radius + body)
+                .map(|&(at, radius)| UnsafeSpot { at, radius }),
+        );
+        self.solids.update(frame.cloud, frame.pose, frame.time)?;
+        let fresh = classified || self.costmap.memory().is_none();
+        let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
+        self.costmap.update(&FrameInput {
+            slices: &self.slices,
+            tiles,
+            pose: frame.pose,
+            time: frame.time,
+            unsafe_spots: self.solids.spots(),
+        })?;
+        // The recovery's own spots last, keeping the map without them for the recovery.
+        if !self.recovery_spots.is_empty() {
+            self.without_recovery_spots
+                .data_mut()
+                .copy_from_slice(self.costmap.costmap().data());
+            self.costmap
+                .draw_unsafe_spots(frame.pose, &self.recovery_spots);
+        }
+        if self.config.plan_on == PlanOn::LidarLow {
+            self.low_with_spots
+                .data_mut()
+                .copy_from_slice(self.slices.low.data());
+            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, self.solids.spots());
+            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, &self.recovery_spots);
+        }
+        Ok(())
+    }
+
+    /// Plans over the planner's map towards the guide path's carrot (or the goal).
+    fn plan(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+        lethal_threshold: f32,
+    ) -> Result<(Twist2, Status), NavigatorError> {
+        let (costmap, regions) = match self.config.plan_on {
+            PlanOn::Vegetation => (self.costmap.costmap(), self.costmap.regions()),
+            PlanOn::LidarLow => (&self.low_with_spots, &[][..]),
+        };
+        let target = match &mut self.carrot {
+            Some(c) => c.target(costmap, lethal_threshold, frame.pose, goal, frame.time),
+            None => goal,
+        };
+        let plan = self.planner.plan(&PlanRequest {
+            costmap,
+            lethal_threshold,
+            goal: frame.pose.frame_to_costmap().apply(target),
+            velocity: if self.config.window_from_command {
+                self.last_command
+            } else {
+                frame.velocity
+            },
+            regions,
+            path: self.carrot.as_ref().map_or(&[], |c| c.path()),
+        })?;
+        Ok(match plan {
+            Plan::Move(cmd) if cmd.scale < 1.0 => (cmd.twist, Status::Cautious(cmd.scale)),
+            Plan::Move(cmd) => (cmd.twist, Status::Moving),
+            Plan::Frozen(_) => {
+                self.stats.frozen_cycles += 1;
+                (Twist2::ZERO, Status::Frozen)
+            }
+        })
+    }
+
+    /// Runs one recovery step. `Some` is this cycle's output; `None` means the recovery is
+    /// done and planning resumes this cycle.
+    fn recover(
+        &mut self,
+        frame: &SensorFrame<'_>,
+        goal: Point2<Odom>,
+        phenomenon: Phenomenon,
+        lethal_threshold: f32,
+    ) -> Result<Option<StepOutput>, NavigatorError> {
+        let Some(r) = &mut self.recovery else {
+            self.recovering = None;
+            return Ok(None);
+        };
+        let step = r.step(&RecoveryRequest {
+            time: frame.time,
+            pose: frame.pose,
+            goal,
+            costmap: self.costmap.costmap(),
+            without_own_spots: (!self.recovery_spots.is_empty())
+                .then_some(&self.without_recovery_spots),
+            traversable_below: lethal_threshold,
+            phenomenon,
+        })?;
+        Ok(match step {
+            RecoveryStep::Command(twist) => Some(StepOutput {
+                command: twist,
+                status: Status::Recovering(phenomenon),
+                classified: false,
+            }),
+            RecoveryStep::Done | RecoveryStep::NotApplicable => {
+                self.recovering = None;
+                None
+            }
+            RecoveryStep::Failed(f) => {
+                self.recovering = None;
+                self.stats.failed_recoveries += 1;
+                Some(StepOutput::stop(Status::Failed(f), false))
+            }
+        })
+    }
+}

@@ -1,0 +1,342 @@
+//! The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
+//! pipeline, a local planner and a recovery behaviour.
+//!
+//! One [`Navigator::step`] takes a [`SensorFrame`] (a robot-frame point cloud, optionally a
+//! camera image or tiles someone else classified, the odom pose, the measured velocity, the time)
+//! and a goal in odom, and returns a [`StepOutput`]: the command and a [`Status`]. In order:
+//!
+//! 1. at the goal (within [`NavigatorConfig::goal_tolerance`]): stop, [`Status::Reached`];
+//! 2. the cloud becomes the lidar slices `C_low`, `C_mid`, `C_high`, with what the lidar saw
+//!    in its blind zone close to the robot kept by an [`ObstacleMemory`];
+//! 3. the classifier labels the image's tiles, at most once every
+//!    [`NavigatorConfig::classify_period`] seconds; in between the class memory of
+//!    `vern-costmap` carries its last tiles to the cells they were seen at (with the memory off,
+//!    the last tiles are reused as they are);
+//! 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal, and so are
+//!    the solids that the tiles' grass would clear, which a [`SolidLayer`] finds and remembers
+//!    ([`NavigatorConfig::solids`]);
+//! 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
+//!    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
+//!    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
+//!    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence,
+//!    or [`Status::Frozen`] when no velocity is admissible;
+//! 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
+//!    sees freezing, entrapment or a collision, takes over from the next command on.
+//!
+//! Every part is a trait object of vern-core's seams, so a stack swaps any of them: its own
+//! classifier ([`TileClassifier`]), planner ([`LocalPlanner`]) or recovery
+//! ([`RecoveryBehavior`]).
+//!
+//! # Examples
+//! A navigator with the standard parts and no camera (no classifier: every lidar return keeps
+//! its cost), driving towards a goal 5 m ahead over empty ground:
+//! ```
+//! use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
+//! use vern_core::*;
+//!
+//! let mut nav = Navigator::standard(NavigatorConfig::default())?;
+//! let cloud = [[f32::NAN; 3]; 16]; // no return at all
+//! let frame = SensorFrame {
+//!     cloud: &cloud,
+//!     camera: CameraInput::None,
+//!     pose: Pose2::default(),
+//!     velocity: Twist2::ZERO,
+//!     time: 0.0,
+//!     collided: false,
+//! };
+//! let out = nav.step(&frame, Point2::new(5.0, 0.0))?;
+//! assert_eq!(out.status, Status::Moving);
+//! assert!(out.command.vx > 0.0);
+//! # Ok::<(), vern_nav::NavigatorError>(())
+//! ```
+//!
+//! [`ObstacleMemory`]: vern_costmap::ObstacleMemory
+//! [`SolidLayer`]: vern_costmap::SolidLayer
+
+mod config;
+mod cycle;
+mod error;
+mod frame;
+
+pub use config::{NavigatorConfig, PlanOn};
+pub use error::NavigatorError;
+pub use frame::{CameraInput, NavigatorStats, SensorFrame, Status, StepOutput};
+
+use vern_core::{
+    Grid, LocalPlanner, Odom, Phenomenon, Point2, RecoveryBehavior, TileClassification,
+    TileClassifier, Twist2,
+};
+use vern_costmap::{
+    LidarSlicer, ObstacleMemory, PermeabilityConfig, SliceStats, Slices, SolidLayer,
+    SolidLayerConfig, TileFootprints, UnsafeSpot, VegetationCostmap,
+};
+use vern_planner::{Carrot, DwaConfig, DwaPlanner};
+use vern_recovery::RecoveryChain;
+
+/// VERN's control cycle over boxed parts (see the [module docs](self)).
+pub struct Navigator {
+    config: NavigatorConfig,
+    classifier: Option<Box<dyn TileClassifier>>,
+    planner: Box<dyn LocalPlanner>,
+    recovery: Option<Box<dyn RecoveryBehavior>>,
+    slicer: LidarSlicer,
+    slices: Slices,
+    /// What the lidar saw in its blind zone close to the robot.
+    blind_zone: Option<ObstacleMemory>,
+    /// Solids the tiles' grass would clear, remembered in odom.
+    solids: SolidLayer,
+    costmap: VegetationCostmap,
+    /// `C_low` with the solids and unsafe spots drawn, the map of [`PlanOn::LidarLow`].
+    low_with_spots: Grid<f32>,
+    /// The last tiles classified or handed in; valid while `have_tiles`.
+    tiles: Vec<TileClassification>,
+    have_tiles: bool,
+    last_classified: Option<f64>,
+    last_time: Option<f64>,
+    /// The phenomenon whose recovery is running.
+    recovering: Option<Phenomenon>,
+    last_command: Twist2,
+    /// The guide path's carrot, when the config has a guide.
+    carrot: Option<Carrot>,
+    /// The recovery's unsafe spots (odom centre, radius), as it reports them.
+    recovery_spots_odom: Vec<(Point2<Odom>, f64)>,
+    /// Those of them the robot's body is out of, drawn into `C_VA` after the solids.
+    recovery_spots: Vec<UnsafeSpot>,
+    /// `C_VA` without `recovery_spots`, for the recovery.
+    without_recovery_spots: Grid<f32>,
+    last_slice: SliceStats,
+    stats: NavigatorStats,
+}
+
+impl core::fmt::Debug for Navigator {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Navigator")
+            .field("config", &self.config)
+            .field("classifier", &self.classifier.is_some())
+            .field("recovery", &self.recovery.as_ref().map(|r| r.name()))
+            .field("recovering", &self.recovering)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Navigator {
+    /// A navigator of the given parts. `classifier` may be `None` (no camera, or tiles handed
+    /// in with [`CameraInput::Tiles`]); `recovery` may be `None` (the paper's "without
+    /// recovery" ablation: a frozen robot stays frozen).
+    ///
+    /// # Errors
+    /// [`NavigatorError::InvalidConfig`] as [`NavigatorConfig::validate`];
+    /// [`NavigatorError::Costmap`] for slice bands, a camera, vegetation weights or a solid
+    /// layer the cost-map pipeline rejects; [`NavigatorError::Planner`] for a guide config
+    /// the planner rejects.
+    pub fn new(
+        config: NavigatorConfig,
+        classifier: Option<Box<dyn TileClassifier>>,
+        planner: Box<dyn LocalPlanner>,
+        recovery: Option<Box<dyn RecoveryBehavior>>,
+    ) -> Result<Self, NavigatorError> {
+        config.validate()?;
+        let footprints = TileFootprints::compute_with_body(
+            &config.camera,
+            config.tiles,
+            &config.grid,
+            config.body_height,
+        )?;
+        let costmap = VegetationCostmap::new(config.vegetation, footprints)?;
+        let slicer = LidarSlicer::new(config.slices, config.grid)?;
+        let blind_zone = config
+            .obstacle_memory
+            .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
+            .transpose()?;
+        let carrot = config.guide.map(Carrot::new).transpose()?;
+        // The permeability detector drops the robot's own body as the slicer does.
+        let solids = SolidLayer::new(
+            SolidLayerConfig {
+                permeability: config.solids.permeability.map(|p| PermeabilityConfig {
+                    self_filter: config.slices.self_filter,
+                    ..p
+                }),
+                ..config.solids
+            },
+            config.grid,
+        )?;
+        Ok(Self {
+            classifier,
+            planner,
+            recovery,
+            slicer,
+            slices: Slices::new(config.grid),
+            blind_zone,
+            solids,
+            costmap,
+            low_with_spots: Grid::new(config.grid, 0.0),
+            tiles: Vec::with_capacity(config.tiles.len()),
+            have_tiles: false,
+            last_classified: None,
+            last_time: None,
+            recovering: None,
+            last_command: Twist2::ZERO,
+            carrot,
+            recovery_spots_odom: Vec::new(),
+            recovery_spots: Vec::new(),
+            without_recovery_spots: Grid::new(config.grid, 0.0),
+            last_slice: SliceStats::default(),
+            stats: NavigatorStats::default(),
+            config,
+        })
+    }
+
+    /// VERN's standard parts without a classifier: the Spot DWA preset and the standard
+    /// recovery chain.
+    ///
+    /// # Errors
+    /// As [`Navigator::new`].
+    pub fn standard(config: NavigatorConfig) -> Result<Self, NavigatorError> {
+        let planner = DwaPlanner::new(DwaConfig::spot())?;
+        Self::new(
+            config,
+            None,
+            Box::new(planner),
+            Some(Box::new(RecoveryChain::standard())),
+        )
+    }
+
+    /// Replaces the classifier (builder style).
+    pub fn with_classifier(mut self, classifier: Box<dyn TileClassifier>) -> Self {
+        self.classifier = Some(classifier);
+        self
+    }
+
+    /// Loads the classifier folder `dir` (`classifier.safetensors` and `classifier.json`, as
+    /// vern-classify's trainer writes them) onto the CPU and uses it (builder style).
+    ///
+    /// # Errors
+    /// [`NavigatorError::Classifier`] when the folder cannot be read or holds no valid
+    /// classifier.
+    ///
+    /// # Examples
+    /// ```no_run
+    /// use vern_nav::{Navigator, NavigatorConfig};
+    /// let nav = Navigator::standard(NavigatorConfig::default())?.with_weights("weights/vern-small")?;
+    /// # let _ = nav;
+    /// # Ok::<(), vern_nav::NavigatorError>(())
+    /// ```
+    #[cfg(feature = "classifier")]
+    pub fn with_weights(self, dir: impl AsRef<std::path::Path>) -> Result<Self, NavigatorError> {
+        let device = vern_classify::candle_core::Device::Cpu;
+        let classifier = vern_classify::VegetationClassifier::load(dir.as_ref(), &device)?;
+        Ok(self.with_classifier(Box::new(classifier)))
+    }
+
+    /// Replaces the planner (builder style): any [`LocalPlanner`] plans over `C_VA`.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_nav::{Navigator, NavigatorConfig};
+    /// use vern_nav::vern_planner::{DwaConfig, DwaPlanner};
+    /// let holonomic = DwaPlanner::new(DwaConfig::spot_holonomic())?;
+    /// let nav = Navigator::standard(NavigatorConfig::default())?.with_planner(Box::new(holonomic));
+    /// # let _ = nav;
+    /// # Ok::<(), vern_nav::NavigatorError>(())
+    /// ```
+    pub fn with_planner(mut self, planner: Box<dyn LocalPlanner>) -> Self {
+        self.planner = planner;
+        self
+    }
+
+    /// Replaces the recovery behaviour (builder style); a recovery in progress is dropped
+    /// with the old one.
+    pub fn with_recovery(mut self, recovery: Box<dyn RecoveryBehavior>) -> Self {
+        self.recovery = Some(recovery);
+        self.recovering = None;
+        self
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NavigatorConfig {
+        &self.config
+    }
+
+    /// The cost map the planner used on the last cycle: `C_VA`, or `C_low` with the solids
+    /// and unsafe spots under [`PlanOn::LidarLow`].
+    pub fn costmap(&self) -> &Grid<f32> {
+        match self.config.plan_on {
+            PlanOn::Vegetation => self.costmap.costmap(),
+            PlanOn::LidarLow => &self.low_with_spots,
+        }
+    }
+
+    /// The cost-map pipeline (`C_crit`, `C_VA`, heights, regions, class memory, counts).
+    pub fn vegetation(&self) -> &VegetationCostmap {
+        &self.costmap
+    }
+
+    /// The solid layer: what it remembers and the lethal spots it drew last cycle.
+    pub fn solids(&self) -> &SolidLayer {
+        &self.solids
+    }
+
+    /// The last cycle's lidar slices.
+    pub fn slices(&self) -> &Slices {
+        &self.slices
+    }
+
+    /// The last cycle's slicing counts.
+    pub fn slice_stats(&self) -> SliceStats {
+        self.last_slice
+    }
+
+    /// The last tiles classified (or handed in), empty before the first.
+    pub fn tiles(&self) -> &[TileClassification] {
+        if self.have_tiles { &self.tiles } else { &[] }
+    }
+
+    /// The last guide path, egocentric at the cycle it was planned (empty without a guide).
+    pub fn guide_path(&self) -> &[Point2<vern_core::Costmap>] {
+        self.carrot.as_ref().map_or(&[], |c| c.guide().path())
+    }
+
+    /// The planner.
+    pub fn planner(&self) -> &dyn LocalPlanner {
+        self.planner.as_ref()
+    }
+
+    /// The recovery behaviour, if any.
+    pub fn recovery(&self) -> Option<&dyn RecoveryBehavior> {
+        self.recovery.as_deref()
+    }
+
+    /// Counts over the navigator's life.
+    pub fn stats(&self) -> NavigatorStats {
+        self.stats
+    }
+
+    /// The phenomenon whose recovery is running, if one is.
+    pub fn recovering(&self) -> Option<Phenomenon> {
+        self.recovering
+    }
+
+    /// Forgets everything carried between cycles (class memory, remembered solids, last
+    /// tiles, guide path, planner and recovery state), for a new run.
+    pub fn reset(&mut self) {
+        self.costmap.clear_memory();
+        if let Some(m) = &mut self.blind_zone {
+            m.clear();
+        }
+        self.solids.reset();
+        self.have_tiles = false;
+        self.last_classified = None;
+        self.last_time = None;
+        self.recovering = None;
+        self.last_command = Twist2::ZERO;
+        if let Some(c) = &mut self.carrot {
+            c.reset();
+        }
+        self.planner.reset();
+        if let Some(r) = &mut self.recovery {
+            r.reset();
+        }
+        self.stats = NavigatorStats::default();
+    }
+}
