@@ -6,7 +6,10 @@
 //! - `classify/train_step_8pairs_112`: one training step, 8 pairs (16 images) at 112 x 112,
 //!   the same network: forward in training mode, contrastive loss, backward, AdamW.
 //!
-//! Both with 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
+//! - `classify/adamw_step_ours` and `classify/adamw_step_candle_nn`: one optimiser update of
+//!   MobileNetV3-Small's parameters from one batch's gradients, ours against candle-nn's.
+//!
+//! All with 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
 //!
 //! ```text
 //! cargo bench -p vern-classify --bench classify
@@ -40,8 +43,8 @@ fn classify_bench(c: &mut Criterion) {
     let dev = Device::Cpu;
 
     // Inference: random weights, 8 random unit references a class.
-    let mut ps = ParamStore::new(&dev, 1);
-    let net = EmbeddingNet::new(config(224), &mut ps).unwrap();
+    let ps = ParamStore::new(&dev, 1);
+    let net = EmbeddingNet::new(config(224), ps.var_builder()).unwrap();
     let refs = Tensor::randn(0f32, 1.0, (32, 64), &dev).unwrap();
     let norm = refs.sqr().unwrap().sum_keepdim(1).unwrap().sqrt().unwrap();
     let refs = refs.broadcast_div(&norm).unwrap();
@@ -83,6 +86,29 @@ fn classify_bench(c: &mut Criterion) {
     let mut trainer = Trainer::new(tc, &ds, &dev).unwrap();
     g.bench_function("train_step_8pairs_112", |b| {
         b.iter(|| trainer.step().unwrap())
+    });
+
+    // The optimiser alone, one update of MobileNetV3-Small's (width 1, 64-dimension
+    // embedding) parameters from one batch's gradients: ours (one pass over the values a
+    // parameter, in parallel) against candle-nn's AdamW (tensor ops), same settings.
+    let ps = ParamStore::new(&dev, 2);
+    let net = EmbeddingNet::new(config(112), ps.var_builder()).unwrap();
+    let x = Tensor::randn(0f32, 1.0, (16, 3, 112, 112), &dev).unwrap();
+    let e = net.embed(&x, true).unwrap();
+    let d = pair_distance(&e.narrow(0, 0, 8).unwrap(), &e.narrow(0, 8, 8).unwrap()).unwrap();
+    let y = Tensor::from_vec((0..8).map(|k| (k % 2) as f32).collect(), 8, &dev).unwrap();
+    let grads = contrastive_loss(&d, &y, 1.0).unwrap().backward().unwrap();
+    let mut ours = AdamW::new(ps.trainable(), 3e-3, 1e-4).unwrap();
+    g.bench_function("adamw_step_ours", |b| b.iter(|| ours.step(&grads).unwrap()));
+    let vars = ps.trainable().into_iter().map(|(_, v)| v).collect();
+    let params = candle_nn::ParamsAdamW {
+        lr: 3e-3,
+        weight_decay: 1e-4,
+        ..Default::default()
+    };
+    let mut theirs = <candle_nn::AdamW as candle_nn::Optimizer>::new(vars, params).unwrap();
+    g.bench_function("adamw_step_candle_nn", |b| {
+        b.iter(|| candle_nn::Optimizer::step(&mut theirs, &grads).unwrap())
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&root);

@@ -3,7 +3,7 @@
 //! tree), labelled with its class and confidence kappa. Prints one JSON line a tile.
 //!
 //! ```text
-//! cargo run --release --example classify -- --weights out/classifier --image view.png --out tiles.png [--grid 2x2]
+//! cargo run --release -p vern-classify --example classify -- --weights out/classifier --image view.png --out tiles.png [--grid 2x2]
 //! ```
 //!
 //! `--weights DIR` is a folder written by the `train` example (`classifier.safetensors` and
@@ -11,38 +11,65 @@
 //! (default 2x2, the paper's quadrants).
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use clap::Parser;
 use image::{Rgb, RgbImage};
 use vern_classify::VegetationClassifier;
 use vern_classify::candle_core::Device;
 use vern_core::{RgbImageView, TileGrid};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let (mut weights, mut input, mut out) = (None, None, PathBuf::from("out/classified.png"));
-    let mut grid = TileGrid::QUADRANTS;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
-        match a.as_str() {
-            "--weights" => weights = Some(PathBuf::from(v("--weights")?)),
-            "--image" => input = Some(PathBuf::from(v("--image")?)),
-            "--out" => out = v("--out")?.into(),
-            "--grid" => {
-                let g = v("--grid")?;
-                let (r, c) = g.split_once('x').ok_or("--grid is RxC, like 2x2")?;
-                grid = TileGrid::new(r.parse()?, c.parse()?)?;
-            }
-            "-h" | "--help" => {
-                println!("usage: classify --weights DIR --image P --out Q.png [--grid RxC]");
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?}").into()),
+/// Classifies the tiles of an image with a trained classifier and draws each tile's class and
+/// confidence on it; prints one JSON line a tile.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// The classifier folder (classifier.safetensors and classifier.json, as the train example
+    /// writes them; the committed one is weights/vern-small).
+    #[arg(long, value_name = "DIR")]
+    weights: PathBuf,
+    /// The image: PNG, JPEG, WebP or BMP, any size.
+    #[arg(long, value_name = "FILE")]
+    image: PathBuf,
+    /// Where the drawn image goes (PNG).
+    #[arg(long, value_name = "FILE", default_value = "out/classified.png")]
+    out: PathBuf,
+    /// The tile grid, rows x columns (2x2: the paper's quadrants).
+    #[arg(long, value_name = "RxC", default_value = "2x2", value_parser = parse_grid)]
+    grid: TileGrid,
+}
+
+fn parse_grid(s: &str) -> Result<TileGrid, String> {
+    let bad = || format!("{s:?} is not a tile grid like 2x2");
+    let (r, c) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (r, c) = (
+        r.trim().parse().map_err(|_| bad())?,
+        c.trim().parse().map_err(|_| bad())?,
+    );
+    TileGrid::new(r, c).map_err(|e| e.to_string())
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
-    let weights = weights.ok_or("--weights DIR is required (train one with the train example)")?;
-    let input = input.ok_or("--image P is required")?;
-    let mut classifier = VegetationClassifier::load(&weights, &Device::Cpu)?;
-    let mut img = image::open(&input)?.to_rgb8();
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let (weights, input, out, grid) = (args.weights, args.image, args.out, args.grid);
+    let mut classifier = VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
+        format!(
+            "the classifier in {} could not be loaded: {e}",
+            weights.display()
+        )
+    })?;
+    let mut img = image::open(&input)
+        .map_err(|e| format!("{} could not be read as an image: {e}", input.display()))?
+        .to_rgb8();
     let (w, h) = img.dimensions();
     let tiles = {
         let view = RgbImageView::new(w, h, img.as_raw())?;

@@ -4,8 +4,8 @@
 //! against PyTorch.
 //!
 //! ```text
-//! cargo run --release --example mobilenet_logits -- --weights W.safetensors --arch small --width 1.0 --image cat.png --size 224
-//! cargo run --release --example mobilenet_logits -- --weights W.safetensors --arch large --width 1.0 --tensor input.safetensors
+//! cargo run --release -p vern-classify --example mobilenet_logits -- --weights W.safetensors --arch small --width 1.0 --image cat.png --size 224
+//! cargo run --release -p vern-classify --example mobilenet_logits -- --weights W.safetensors --arch large --width 1.0 --tensor input.safetensors
 //! ```
 //!
 //! `--tensor T` is a safetensors file holding a tensor named `input` (NCHW, float32, already
@@ -17,40 +17,72 @@
 //! save_file(torchvision.models.mobilenet_v3_small(weights="DEFAULT").state_dict(), "W.safetensors")`.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use clap::Parser;
 use vern_classify::candle_core::{DType, Device, Tensor};
-use vern_classify::{
-    Arch, MobileNetConfig, MobileNetV3, ParamStore, preprocess_into, read_safetensors,
-};
+use vern_classify::candle_nn::VarBuilder;
+use vern_classify::{Arch, MobileNetConfig, MobileNetV3, preprocess_into, read_safetensors};
 use vern_core::{PixelRect, RgbImageView};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let (mut weights, mut image, mut tensor) = (None::<PathBuf>, None::<PathBuf>, None::<PathBuf>);
-    let (mut arch, mut width, mut size) = (Arch::Small, 1.0f64, 224usize);
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
-        match a.as_str() {
-            "--weights" => weights = Some(v("--weights")?.into()),
-            "--arch" => arch = Arch::parse(&v("--arch")?).ok_or("--arch is small or large")?,
-            "--width" => width = v("--width")?.parse()?,
-            "--image" => image = Some(v("--image")?.into()),
-            "--size" => size = v("--size")?.parse()?,
-            "--tensor" => tensor = Some(v("--tensor")?.into()),
-            "-h" | "--help" => {
-                println!(
-                    "usage: mobilenet_logits --weights W --arch small|large --width M (--image P --size S | --tensor T)"
-                );
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?}").into()),
+/// Runs MobileNetV3 from a converted torchvision checkpoint and prints its logits and pooled
+/// features as JSON, to check the conversion against PyTorch.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// The checkpoint, torchvision's state_dict in safetensors.
+    #[arg(long, value_name = "FILE")]
+    weights: PathBuf,
+    /// small or large.
+    #[arg(long, value_name = "ARCH", default_value = "small", value_parser = parse_arch)]
+    arch: Arch,
+    /// The width multiplier the checkpoint was built with.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    width: f64,
+    /// An image, resized to SIZE x SIZE and normalised with ImageNet's mean and deviation.
+    #[arg(
+        long,
+        value_name = "FILE",
+        conflicts_with = "tensor",
+        required_unless_present = "tensor"
+    )]
+    image: Option<PathBuf>,
+    /// The input size for --image, px.
+    #[arg(long, value_name = "PX", default_value_t = 224)]
+    size: usize,
+    /// A safetensors file holding a tensor named input (NCHW, float32, already normalised).
+    #[arg(long, value_name = "FILE")]
+    tensor: Option<PathBuf>,
+}
+
+fn parse_arch(s: &str) -> Result<Arch, String> {
+    Arch::parse(s).ok_or_else(|| format!("{s:?} is no architecture: small or large"))
+}
+
+fn main() -> ExitCode {
+    match run(Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
-    let weights = weights.ok_or("--weights W is required")?;
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let (weights, arch, width, image, size, tensor) = (
+        args.weights,
+        args.arch,
+        args.width,
+        args.image,
+        args.size,
+        args.tensor,
+    );
     let device = Device::Cpu;
     let tensors = read_safetensors(&weights, &device)?;
     let num_classes = tensors.get("classifier.3.weight").map(|t| t.dims()[0]);
-    let mut ps = ParamStore::new(&device, 0);
+    // The checkpoint's tensors through candle-nn's own builder, as a candle model loads them.
+    let vb = VarBuilder::from_tensors(tensors, DType::F32, &device);
     let net = MobileNetV3::new(
         MobileNetConfig {
             arch,
@@ -58,10 +90,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             num_classes,
             ..MobileNetConfig::default()
         },
-        &mut ps,
-        "",
+        vb,
     )?;
-    ps.load_from(&tensors, "")?;
     let x = match (image, tensor) {
         (Some(p), None) => {
             let img = image::open(&p)?.to_rgb8();

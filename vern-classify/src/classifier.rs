@@ -238,7 +238,7 @@ impl VegetationClassifier {
         let config = embedding_config_from_json(&meta).map_err(bad)?;
         let alpha = meta["alpha"].as_f64().unwrap_or(DEFAULT_ALPHA as f64) as f32;
         let mut ps = ParamStore::new(device, 0);
-        let net = EmbeddingNet::new(config, &mut ps)?;
+        let net = EmbeddingNet::new(config, ps.var_builder())?;
         let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
         ps.load_from(&tensors, "")?;
         let emb = tensors

@@ -112,8 +112,12 @@ pub fn preprocess_into(
 /// An image file and its class.
 pub type LabelledFile = (VegetationClass, PathBuf);
 
+/// The file extensions a dataset's images may have (any case): PNG, JPEG (what cameras and
+/// phones write), WebP and BMP.
+pub const IMAGE_EXTENSIONS: [&str; 5] = ["png", "jpg", "jpeg", "webp", "bmp"];
+
 /// A dataset on disk: `root/sparse_grass/*.png`, `root/dense_grass`, `root/bush`,
-/// `root/tree` (PNG or JPEG), files sorted by name.
+/// `root/tree` (any of [`IMAGE_EXTENSIONS`]), files sorted by name.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FolderDataset {
     root: PathBuf,
@@ -138,14 +142,17 @@ impl FolderDataset {
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| {
                     p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                        matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")
+                        IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())
                     })
                 })
                 .collect();
             if found.is_empty() {
                 return Err(ClassifyError::Dataset {
                     root: root.clone(),
-                    reason: format!("class folder {} holds no PNG or JPEG image", dir.display()),
+                    reason: format!(
+                        "class folder {} holds no PNG, JPEG, WebP or BMP image",
+                        dir.display()
+                    ),
                 });
             }
             found.sort();

@@ -5,7 +5,7 @@ use candle_core::{D, Tensor};
 
 use crate::error::{ClassifyError, Result};
 use crate::net::{Linear, MobileNetConfig, MobileNetV3, l2_normalize};
-use crate::params::ParamStore;
+use candle_nn::VarBuilder;
 
 /// The embedding network's configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,12 +46,13 @@ pub struct EmbeddingNet {
 }
 
 impl EmbeddingNet {
-    /// Builds the network in `ps`.
+    /// Builds the network from `vb` (a [`ParamStore`](crate::ParamStore)'s builder, or any
+    /// candle-nn builder holding its tensors).
     ///
     /// # Errors
     /// [`ClassifyError::InvalidConfig`] for a zero dimension, an input under 8 px, or a bad
     /// backbone.
-    pub fn new(config: EmbeddingConfig, ps: &mut ParamStore) -> Result<Self> {
+    pub fn new(config: EmbeddingConfig, vb: VarBuilder<'_>) -> Result<Self> {
         if config.dim == 0 {
             return Err(ClassifyError::from(vern_core::ConfigViolation::new(
                 "dim",
@@ -71,12 +72,11 @@ impl EmbeddingNet {
                 num_classes: None,
                 ..config.backbone
             },
-            ps,
-            "",
+            vb.clone(),
         )?;
         let fd = backbone.feature_dim();
         let std = (1.0 / fd as f64).sqrt() as f32;
-        let proj = Linear::new(ps, "embedding", fd, config.dim, std)?;
+        let proj = Linear::new(vb.pp("embedding"), fd, config.dim, std)?;
         Ok(Self {
             config,
             backbone,

@@ -7,9 +7,11 @@
 //!
 //! - [`MobileNetV3`] ([`MobileNetConfig`], [`Arch`], [`Layout`]): torchvision's
 //!   `mobilenet_v3_small` / `mobilenet_v3_large`, any width multiplier and input size, batch
-//!   norm with torchvision's eps 1e-3; its tensors carry torchvision's state_dict names
-//!   (`features.N.block.M...`), so [`ParamStore::load_from`] takes a converted torchvision
-//!   checkpoint; a missing tensor or a wrong shape is an error that names it.
+//!   norm with torchvision's eps 1e-3; built from a candle-nn `VarBuilder` under
+//!   torchvision's state_dict names (`features.N.block.M...`), so a converted torchvision
+//!   checkpoint loads through any candle-nn builder or [`ParamStore::load_from`]; a missing
+//!   tensor or a wrong shape is an error that names it. [`ParamStore`] is the builder's
+//!   backend for training: seeded initial weights in creation order, buffers apart.
 //! - [`EmbeddingNet`]: backbone, global pooling, a linear projection to `D` dimensions, L2
 //!   normalisation; [`contrastive_loss`] `y d^2 + (1 - y) max(margin - d, 0)^2`.
 //! - [`Trainer`] ([`TrainConfig`], [`FolderDataset`], [`AdamW`], [`Metrics`]): balanced
@@ -30,13 +32,13 @@
 //! use vern_classify::candle_core::{Device, Tensor};
 //! use vern_classify::{Arch, EmbeddingConfig, EmbeddingNet, MobileNetConfig, ParamStore};
 //!
-//! let mut ps = ParamStore::new(&Device::Cpu, 0);
+//! let ps = ParamStore::new(&Device::Cpu, 0);
 //! let config = EmbeddingConfig {
 //!     backbone: MobileNetConfig { arch: Arch::Small, width: 0.25, ..MobileNetConfig::default() },
 //!     dim: 16,
 //!     input_size: 32,
 //! };
-//! let net = EmbeddingNet::new(config, &mut ps)?;
+//! let net = EmbeddingNet::new(config, ps.var_builder())?;
 //! let x = Tensor::zeros((2, 3, 32, 32), vern_classify::candle_core::DType::F32, &Device::Cpu)?;
 //! let e = net.embed(&x, false)?;
 //! assert_eq!(e.dims(), &[2, 16]);
@@ -63,9 +65,11 @@ mod train;
 
 pub use arch::{Arch, BlockSpec, Layout, make_divisible};
 pub use candle_core;
+pub use candle_nn;
 pub use classifier::{DEFAULT_ALPHA, ReferenceSet, VegetationClassifier};
 pub use data::{
-    FolderDataset, IMAGENET_MEAN, IMAGENET_STD, ImageSet, LabelledFile, preprocess_into,
+    FolderDataset, IMAGE_EXTENSIONS, IMAGENET_MEAN, IMAGENET_STD, ImageSet, LabelledFile,
+    preprocess_into,
 };
 pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 pub use error::{ClassifyError, Result};

@@ -2,11 +2,12 @@
 //! `mobilenet_v3_large` (`features.N.block.M...`, `classifier.K...`).
 
 use candle_core::{D, Tensor, Var};
+use candle_nn::{Init, VarBuilder};
 
 use crate::arch::{Arch, BlockSpec, Layout};
 use crate::error::{ClassifyError, Result};
 use crate::ops;
-use crate::params::{Init, ParamKind, ParamStore};
+use crate::params::var;
 
 /// torchvision's batch-norm epsilon for MobileNetV3.
 pub const BN_EPS: f64 = 1e-3;
@@ -44,10 +45,8 @@ pub(crate) struct Conv {
 }
 
 impl Conv {
-    #[allow(clippy::too_many_arguments)]
     fn new(
-        ps: &mut ParamStore,
-        name: &str,
+        vb: VarBuilder<'_>,
         cin: usize,
         cout: usize,
         k: usize,
@@ -56,20 +55,15 @@ impl Conv {
         bias: bool,
     ) -> Result<Self> {
         // torchvision: kaiming_normal_(mode="fan_out"), fan_out = cout * k * k.
-        let std = (2.0 / (cout * k * k) as f64).sqrt() as f32;
-        let w = ps.get(
-            &format!("{name}.weight"),
+        let stdev = (2.0 / (cout * k * k) as f64).sqrt() as f32 as f64;
+        let w = var(
+            &vb,
             &[cout, cin / groups, k, k],
-            Init::Normal(std),
-            ParamKind::Trainable,
+            "weight",
+            Init::Randn { mean: 0.0, stdev },
         )?;
         let b = if bias {
-            Some(ps.get(
-                &format!("{name}.bias"),
-                &[cout],
-                Init::Const(0.0),
-                ParamKind::Trainable,
-            )?)
+            Some(var(&vb, &[cout], "bias", Init::Const(0.0))?)
         } else {
             None
         };
@@ -121,14 +115,12 @@ pub(crate) struct BatchNorm {
 }
 
 impl BatchNorm {
-    fn new(ps: &mut ParamStore, name: &str, c: usize, momentum: f64) -> Result<Self> {
-        let t = ParamKind::Trainable;
-        let b = ParamKind::Buffer;
+    fn new(vb: VarBuilder<'_>, c: usize, momentum: f64) -> Result<Self> {
         Ok(Self {
-            weight: ps.get(&format!("{name}.weight"), &[c], Init::Const(1.0), t)?,
-            bias: ps.get(&format!("{name}.bias"), &[c], Init::Const(0.0), t)?,
-            mean: ps.get(&format!("{name}.running_mean"), &[c], Init::Const(0.0), b)?,
-            var: ps.get(&format!("{name}.running_var"), &[c], Init::Const(1.0), b)?,
+            weight: var(&vb, &[c], "weight", Init::Const(1.0))?,
+            bias: var(&vb, &[c], "bias", Init::Const(0.0))?,
+            mean: var(&vb, &[c], "running_mean", Init::Const(0.0))?,
+            var: var(&vb, &[c], "running_var", Init::Const(1.0))?,
             c,
             momentum,
         })
@@ -242,8 +234,7 @@ pub(crate) struct ConvBnAct {
 impl ConvBnAct {
     #[allow(clippy::too_many_arguments)]
     fn new(
-        ps: &mut ParamStore,
-        name: &str,
+        vb: VarBuilder<'_>,
         cin: usize,
         cout: usize,
         k: usize,
@@ -253,17 +244,8 @@ impl ConvBnAct {
         momentum: f64,
     ) -> Result<Self> {
         Ok(Self {
-            conv: Conv::new(
-                ps,
-                &format!("{name}.0"),
-                cin,
-                cout,
-                k,
-                stride,
-                groups,
-                false,
-            )?,
-            bn: BatchNorm::new(ps, &format!("{name}.1"), cout, momentum)?,
+            conv: Conv::new(vb.pp(0), cin, cout, k, stride, groups, false)?,
+            bn: BatchNorm::new(vb.pp(1), cout, momentum)?,
             act,
         })
     }
@@ -324,22 +306,23 @@ struct InvertedResidual {
 }
 
 impl InvertedResidual {
-    fn new(ps: &mut ParamStore, name: &str, s: &BlockSpec, m: f64) -> Result<Self> {
+    fn new(vb: VarBuilder<'_>, s: &BlockSpec, m: f64) -> Result<Self> {
         let act = if s.hard_swish {
             Act::HardSwish
         } else {
             Act::Relu
         };
+        // torchvision numbers the block's layers in order: expand (when there is one),
+        // depthwise, squeeze-and-excite (when there is one), project.
+        let block = vb.pp("block");
         let mut k = 0;
-        let next = |k: &mut usize| {
-            let n = format!("{name}.block.{k}");
-            *k += 1;
-            n
+        let mut next = || {
+            k += 1;
+            block.pp(k - 1)
         };
         let expand = if s.expanded != s.input {
             Some(ConvBnAct::new(
-                ps,
-                &next(&mut k),
+                next(),
                 s.input,
                 s.expanded,
                 1,
@@ -351,31 +334,27 @@ impl InvertedResidual {
         } else {
             None
         };
-        let dw_name = next(&mut k);
         let depthwise = ConvBnAct::new(
-            ps, &dw_name, s.expanded, s.expanded, s.kernel, s.stride, s.expanded, act, m,
+            next(),
+            s.expanded,
+            s.expanded,
+            s.kernel,
+            s.stride,
+            s.expanded,
+            act,
+            m,
         )?;
         let se = if s.se {
-            let n = next(&mut k);
+            let n = next();
             let sq = s.squeeze();
             Some(SqueezeExcite {
-                fc1: Conv::new(ps, &format!("{n}.fc1"), s.expanded, sq, 1, 1, 1, true)?,
-                fc2: Conv::new(ps, &format!("{n}.fc2"), sq, s.expanded, 1, 1, 1, true)?,
+                fc1: Conv::new(n.pp("fc1"), s.expanded, sq, 1, 1, 1, true)?,
+                fc2: Conv::new(n.pp("fc2"), sq, s.expanded, 1, 1, 1, true)?,
             })
         } else {
             None
         };
-        let project = ConvBnAct::new(
-            ps,
-            &next(&mut k),
-            s.expanded,
-            s.output,
-            1,
-            1,
-            1,
-            Act::None,
-            m,
-        )?;
+        let project = ConvBnAct::new(next(), s.expanded, s.output, 1, 1, 1, Act::None, m)?;
         Ok(Self {
             expand,
             depthwise,
@@ -407,26 +386,16 @@ pub(crate) struct Linear {
 }
 
 impl Linear {
-    pub(crate) fn new(
-        ps: &mut ParamStore,
-        name: &str,
-        cin: usize,
-        cout: usize,
-        std: f32,
-    ) -> Result<Self> {
+    pub(crate) fn new(vb: VarBuilder<'_>, cin: usize, cout: usize, std: f32) -> Result<Self> {
+        let stdev = std as f64;
         Ok(Self {
-            w: ps.get(
-                &format!("{name}.weight"),
+            w: var(
+                &vb,
                 &[cout, cin],
-                Init::Normal(std),
-                ParamKind::Trainable,
+                "weight",
+                Init::Randn { mean: 0.0, stdev },
             )?,
-            b: ps.get(
-                &format!("{name}.bias"),
-                &[cout],
-                Init::Const(0.0),
-                ParamKind::Trainable,
-            )?,
+            b: var(&vb, &[cout], "bias", Init::Const(0.0))?,
         })
     }
 
@@ -483,12 +452,33 @@ pub struct MobileNetV3 {
 }
 
 impl MobileNetV3 {
-    /// Builds the network, creating (or reusing) its tensors in `ps` under torchvision's
-    /// names, prefixed by `prefix` (`""` for a torchvision checkpoint).
+    /// Builds the network, taking its tensors from `vb` under torchvision's names
+    /// (`features.N...`, `classifier.K...` below `vb`'s path): from a
+    /// [`ParamStore`](crate::ParamStore)'s builder (created on first use, seeded), or from
+    /// any candle-nn builder, such as a converted torchvision checkpoint read with
+    /// `VarBuilder::from_mmaped_safetensors`.
     ///
     /// # Errors
-    /// [`ClassifyError::InvalidConfig`] for a bad width or zero classes.
-    pub fn new(config: MobileNetConfig, ps: &mut ParamStore, prefix: &str) -> Result<Self> {
+    /// [`ClassifyError::InvalidConfig`] for a bad width or zero classes;
+    /// [`ClassifyError::Candle`] for a tensor the builder lacks or holds in another shape.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_classify::{Arch, MobileNetConfig, MobileNetV3, ParamStore};
+    /// use vern_classify::candle_core::{DType, Device, Tensor};
+    /// let config = MobileNetConfig { arch: Arch::Small, width: 0.25, num_classes: Some(10), ..MobileNetConfig::default() };
+    /// // Seeded weights in a store ...
+    /// let ps = ParamStore::new(&Device::Cpu, 1);
+    /// let net = MobileNetV3::new(config, ps.var_builder())?;
+    /// // ... or the same tensors from any candle-nn builder.
+    /// let vb = candle_nn::VarBuilder::from_tensors(ps.to_map()?, DType::F32, &Device::Cpu);
+    /// let copy = MobileNetV3::new(config, vb)?;
+    /// let x = Tensor::ones((1, 3, 32, 32), DType::F32, &Device::Cpu)?;
+    /// let (a, b) = (net.forward(&x, false)?, copy.forward(&x, false)?);
+    /// assert_eq!(a.logits.unwrap().to_vec2::<f32>()?, b.logits.unwrap().to_vec2::<f32>()?);
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn new(config: MobileNetConfig, vb: VarBuilder<'_>) -> Result<Self> {
         let layout = Layout::new(config.arch, config.width)?;
         if config.num_classes == Some(0) {
             return Err(ClassifyError::from(vern_core::ConfigViolation::new(
@@ -505,16 +495,16 @@ impl MobileNetV3 {
                 "must lie in [0, 1]",
             )));
         }
-        let f = |i: usize| format!("{prefix}features.{i}");
-        let stem = ConvBnAct::new(ps, &f(0), 3, layout.stem, 3, 2, 1, Act::HardSwish, m)?;
+        let features = vb.pp("features");
+        let f = |i: usize| features.pp(i);
+        let stem = ConvBnAct::new(f(0), 3, layout.stem, 3, 2, 1, Act::HardSwish, m)?;
         let mut blocks = Vec::with_capacity(layout.blocks.len());
         for (i, s) in layout.blocks.iter().enumerate() {
-            blocks.push(InvertedResidual::new(ps, &f(i + 1), s, m)?);
+            blocks.push(InvertedResidual::new(f(i + 1), s, m)?);
         }
         let last_in = layout.blocks.last().map_or(layout.stem, |b| b.output);
         let last = ConvBnAct::new(
-            ps,
-            &f(layout.blocks.len() + 1),
+            f(layout.blocks.len() + 1),
             last_in,
             layout.last_conv,
             1,
@@ -524,22 +514,13 @@ impl MobileNetV3 {
             m,
         )?;
         let head = match config.num_classes {
-            Some(n) => Some((
-                Linear::new(
-                    ps,
-                    &format!("{prefix}classifier.0"),
-                    layout.last_conv,
-                    layout.last_channel,
-                    0.01,
-                )?,
-                Linear::new(
-                    ps,
-                    &format!("{prefix}classifier.3"),
-                    layout.last_channel,
-                    n,
-                    0.01,
-                )?,
-            )),
+            Some(n) => {
+                let c = vb.pp("classifier");
+                Some((
+                    Linear::new(c.pp(0), layout.last_conv, layout.last_channel, 0.01)?,
+                    Linear::new(c.pp(3), layout.last_channel, n, 0.01)?,
+                ))
+            }
             None => None,
         };
         Ok(Self {

@@ -1,10 +1,19 @@
 //! The network's named tensors: trainable parameters and batch-norm buffers, under
 //! torchvision's state_dict names, loaded from and saved to safetensors.
+//!
+//! The layers are built from a candle-nn [`VarBuilder`], the way candle models find their
+//! tensors (`vb.pp("features").pp(3)` is `features.3.`), so the network takes its tensors
+//! from any of candle-nn's builders (a safetensors file, a `VarMap`) or from a
+//! [`ParamStore`], which is one more backend of a `VarBuilder`: it keeps the tensors in
+//! creation order, tells trainable weights from batch norm's running statistics, and draws
+//! the initial weights from a seed, so that a training run repeats exactly.
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::{Arc, Mutex, MutexGuard};
 
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{DType, Device, Shape, Tensor, Var};
+use candle_nn::{Init, VarBuilder, var_builder::SimpleBackend};
 
 use crate::error::{ClassifyError, Result};
 
@@ -17,6 +26,18 @@ pub enum ParamKind {
     Buffer,
 }
 
+impl ParamKind {
+    /// The kind of the tensor `name`: batch norm's `running_mean` and `running_var` are
+    /// buffers, as torchvision registers them.
+    pub fn of(name: &str) -> Self {
+        if name.ends_with("running_mean") || name.ends_with("running_var") {
+            ParamKind::Buffer
+        } else {
+            ParamKind::Trainable
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Entry {
     name: String,
@@ -24,24 +45,37 @@ struct Entry {
     kind: ParamKind,
 }
 
-/// How a new tensor is filled.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum Init {
-    /// Every element `v`.
-    Const(f32),
-    /// Normal with mean 0 and this standard deviation.
-    Normal(f32),
-}
-
-/// The named tensors of a network, in creation order.
-#[derive(Clone, Debug)]
-pub struct ParamStore {
-    device: Device,
+/// What a [`ParamStore`] holds behind its lock.
+#[derive(Debug)]
+struct Store {
     entries: Vec<Entry>,
     index: HashMap<String, usize>,
     rng: crate::rng::Rng,
-    /// Training steps taken (written as batch norm's `num_batches_tracked`).
-    pub batches_tracked: i64,
+    batches_tracked: i64,
+}
+
+/// The named tensors of a network, in creation order.
+///
+/// Clones share the tensors (a classifier taken from a trainer reads the trainer's weights),
+/// as candle-nn's `VarMap` clones do.
+///
+/// # Examples
+/// A store as the backend of a candle-nn `VarBuilder`: a tensor is created on first request,
+/// from the store's seed, and found again by its path.
+/// ```
+/// use vern_classify::ParamStore;
+/// use vern_classify::candle_core::Device;
+/// let ps = ParamStore::new(&Device::Cpu, 7);
+/// let vb = ps.var_builder();
+/// let w = vb.pp("embedding").get_with_hints((4, 8), "weight", candle_nn::Init::Randn { mean: 0.0, stdev: 0.1 })?;
+/// assert_eq!(ps.names()[0].0, "embedding.weight");
+/// assert_eq!(ps.tensor("embedding.weight").unwrap().to_vec2::<f32>()?, w.to_vec2::<f32>()?);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct ParamStore {
+    device: Device,
+    store: Arc<Mutex<Store>>,
 }
 
 impl ParamStore {
@@ -49,10 +83,12 @@ impl ParamStore {
     pub fn new(device: &Device, seed: u64) -> Self {
         Self {
             device: device.clone(),
-            entries: Vec::new(),
-            index: HashMap::new(),
-            rng: crate::rng::Rng::new(seed),
-            batches_tracked: 0,
+            store: Arc::new(Mutex::new(Store {
+                entries: Vec::new(),
+                index: HashMap::new(),
+                rng: crate::rng::Rng::new(seed),
+                batches_tracked: 0,
+            })),
         }
     }
 
@@ -61,35 +97,22 @@ impl ParamStore {
         &self.device
     }
 
-    /// The tensor `name` of `shape`, created with `init` when new.
-    pub(crate) fn get(
-        &mut self,
-        name: &str,
-        shape: &[usize],
-        init: Init,
-        kind: ParamKind,
-    ) -> Result<Var> {
-        if let Some(&i) = self.index.get(name) {
-            return Ok(self.entries[i].var.clone());
-        }
-        let n: usize = shape.iter().product();
-        let data: Vec<f32> = match init {
-            Init::Const(v) => vec![v; n],
-            Init::Normal(std) => (0..n).map(|_| self.rng.normal() as f32 * std).collect(),
-        };
-        let var = Var::from_tensor(&Tensor::from_vec(data, shape, &self.device)?)?;
-        self.index.insert(name.to_owned(), self.entries.len());
-        self.entries.push(Entry {
-            name: name.to_owned(),
-            var: var.clone(),
-            kind,
-        });
-        Ok(var)
+    /// A candle-nn `VarBuilder` over this store, at the root path: the layers of
+    /// [`MobileNetV3::new`](crate::MobileNetV3::new) and
+    /// [`EmbeddingNet::new`](crate::EmbeddingNet::new) create or reuse their tensors here.
+    pub fn var_builder(&self) -> VarBuilder<'static> {
+        VarBuilder::from_backend(Box::new(self.clone()), DType::F32, self.device.clone())
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Store> {
+        // A panic elsewhere while holding the lock leaves the tensors as they were.
+        self.store.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// The trainable tensors, with their names, in creation order.
     pub fn trainable(&self) -> Vec<(String, Var)> {
-        self.entries
+        self.lock()
+            .entries
             .iter()
             .filter(|e| e.kind == ParamKind::Trainable)
             .map(|e| (e.name.clone(), e.var.clone()))
@@ -98,7 +121,8 @@ impl ParamStore {
 
     /// Every tensor's name, shape and kind, in creation order.
     pub fn names(&self) -> Vec<(String, Vec<usize>, ParamKind)> {
-        self.entries
+        self.lock()
+            .entries
             .iter()
             .map(|e| (e.name.clone(), e.var.dims().to_vec(), e.kind))
             .collect()
@@ -106,18 +130,31 @@ impl ParamStore {
 
     /// The tensor `name`, if the store has it.
     pub fn tensor(&self, name: &str) -> Option<Tensor> {
-        self.index
+        let store = self.lock();
+        store
+            .index
             .get(name)
-            .map(|&i| self.entries[i].var.as_tensor().clone())
+            .map(|&i| store.entries[i].var.as_tensor().clone())
     }
 
     /// Number of trainable scalars.
     pub fn parameter_count(&self) -> usize {
-        self.entries
+        self.lock()
+            .entries
             .iter()
             .filter(|e| e.kind == ParamKind::Trainable)
             .map(|e| e.var.elem_count())
             .sum()
+    }
+
+    /// Training steps taken (written as batch norm's `num_batches_tracked`).
+    pub fn batches_tracked(&self) -> i64 {
+        self.lock().batches_tracked
+    }
+
+    /// Counts one training step.
+    pub(crate) fn count_batch(&self) {
+        self.lock().batches_tracked += 1;
     }
 
     /// Sets every tensor whose name starts with `prefix` from `tensors` (keys without the
@@ -132,8 +169,9 @@ impl ParamStore {
         tensors: &HashMap<String, Tensor>,
         prefix: &str,
     ) -> Result<Vec<String>> {
+        let mut store = self.lock();
         let mut plan = Vec::new();
-        for (i, e) in self.entries.iter().enumerate() {
+        for (i, e) in store.entries.iter().enumerate() {
             if !e.name.starts_with(prefix) {
                 continue;
             }
@@ -154,19 +192,19 @@ impl ParamStore {
         }
         for (i, t) in plan {
             let t = t.to_dtype(DType::F32)?.to_device(&self.device)?;
-            self.entries[i].var.set(&t)?;
+            store.entries[i].var.set(&t)?;
         }
         if let Some(t) = tensors.keys().find(|k| k.ends_with("num_batches_tracked")) {
             if let Ok(v) = tensors[t]
                 .to_dtype(DType::I64)
                 .and_then(|t| t.to_scalar::<i64>())
             {
-                self.batches_tracked = v;
+                store.batches_tracked = v;
             }
         }
         let mut unused: Vec<String> = tensors
             .keys()
-            .filter(|k| !self.index.contains_key(*k) && !k.ends_with("num_batches_tracked"))
+            .filter(|k| !store.index.contains_key(*k) && !k.ends_with("num_batches_tracked"))
             .cloned()
             .collect();
         unused.sort();
@@ -175,18 +213,92 @@ impl ParamStore {
 
     /// Every tensor by name, with torchvision's `num_batches_tracked` for each batch norm.
     pub fn to_map(&self) -> Result<HashMap<String, Tensor>> {
+        let store = self.lock();
         let mut m = HashMap::new();
-        for e in &self.entries {
+        for e in &store.entries {
             m.insert(e.name.clone(), e.var.as_tensor().clone());
             if let Some(bn) = e.name.strip_suffix(".running_mean") {
                 m.insert(
                     format!("{bn}.num_batches_tracked"),
-                    Tensor::new(self.batches_tracked, &Device::Cpu)?,
+                    Tensor::new(store.batches_tracked, &Device::Cpu)?,
                 );
             }
         }
         Ok(m)
     }
+}
+
+impl SimpleBackend for ParamStore {
+    /// The tensor `name`, created as `init` says when new: constants as they are, normal
+    /// draws from the store's seed (in creation order, so a run repeats), any other init
+    /// by candle-nn. `dtype` and `dev` are the builder's; the store keeps f32 on its device.
+    fn get(
+        &self,
+        shape: Shape,
+        name: &str,
+        init: Init,
+        _dtype: DType,
+        _dev: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let mut store = self.lock();
+        if let Some(&i) = store.index.get(name) {
+            let t = store.entries[i].var.as_tensor();
+            if t.shape() != &shape {
+                candle_core::bail!(
+                    "tensor {name} is {:?} in the store, asked for as {:?}",
+                    t.dims(),
+                    shape.dims()
+                );
+            }
+            return Ok(t.clone());
+        }
+        let n = shape.elem_count();
+        let var = match init {
+            Init::Const(v) => Var::from_tensor(&Tensor::full(v as f32, shape, &self.device)?)?,
+            Init::Randn { mean, stdev } => {
+                let (mean, stdev) = (mean as f32, stdev as f32);
+                let data: Vec<f32> = (0..n)
+                    .map(|_| store.rng.normal() as f32 * stdev + mean)
+                    .collect();
+                Var::from_tensor(&Tensor::from_vec(data, shape, &self.device)?)?
+            }
+            other => other.var(shape, DType::F32, &self.device)?,
+        };
+        let index = store.entries.len();
+        store.index.insert(name.to_owned(), index);
+        store.entries.push(Entry {
+            name: name.to_owned(),
+            var: var.clone(),
+            kind: ParamKind::of(name),
+        });
+        Ok(var.as_tensor().clone())
+    }
+
+    fn get_unchecked(
+        &self,
+        name: &str,
+        _dtype: DType,
+        _dev: &Device,
+    ) -> candle_core::Result<Tensor> {
+        let store = self.lock();
+        match store.index.get(name) {
+            Some(&i) => Ok(store.entries[i].var.as_tensor().clone()),
+            None => Err(candle_core::Error::CannotFindTensor {
+                path: name.to_owned(),
+            }),
+        }
+    }
+
+    fn contains_tensor(&self, name: &str) -> bool {
+        self.lock().index.contains_key(name)
+    }
+}
+
+/// The tensor `name` of `shape` under `vb`'s path, as a variable: a layer's weight, bias or
+/// running statistic. From a [`ParamStore`] it is the store's own variable; from another
+/// builder (a safetensors file) a copy that inference reads and training may change.
+pub(crate) fn var(vb: &VarBuilder<'_>, shape: &[usize], name: &str, init: Init) -> Result<Var> {
+    Ok(Var::from_tensor(&vb.get_with_hints(shape, name, init)?)?)
 }
 
 /// Reads every tensor of a safetensors file onto `device`.

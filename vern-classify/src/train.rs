@@ -5,6 +5,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
+use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Tensor, Var};
 use rayon::prelude::*;
 use serde_json::{Value, json};
@@ -175,12 +176,23 @@ impl AdamW {
     /// # Errors
     /// candle's.
     pub fn backward_step(&mut self, loss: &Tensor) -> Result<()> {
-        let grads = loss.backward()?;
+        self.step(&loss.backward()?)
+    }
+
+    /// One update from `grads` (as `loss.backward()` gives them; parameters without a
+    /// gradient keep their values and moments).
+    ///
+    /// # Errors
+    /// candle's.
+    pub fn step(&mut self, grads: &GradStore) -> Result<()> {
         self.step += 1;
         let t = self.step as i32;
         let (c1, c2) = (1.0 - BETA1.powi(t), 1.0 - BETA2.powi(t));
         let (lr, decay) = (self.lr, 1.0 - self.lr * self.weight_decay);
-        let on_cpu = loss.device().is_cpu();
+        let Some((_, first, _, _)) = self.params.first() else {
+            return Ok(());
+        };
+        let on_cpu = first.device().is_cpu();
         // On the CPU one pass over plain values a parameter, the parameters in parallel:
         // the same arithmetic as tensor ops costs about 12 small ops a parameter (some 1800 a
         // step for MobileNetV3-Small), each allocating and dispatching.
@@ -320,8 +332,8 @@ impl Trainer {
                 reason: format!("class {c} has fewer than two readable training images"),
             });
         }
-        let mut ps = ParamStore::new(device, config.seed);
-        let net = EmbeddingNet::new(config.embedding, &mut ps)?;
+        let ps = ParamStore::new(device, config.seed);
+        let net = EmbeddingNet::new(config.embedding, ps.var_builder())?;
         let opt = AdamW::new(ps.trainable(), config.lr, config.weight_decay)?;
         Ok(Self {
             config,
@@ -418,7 +430,7 @@ impl Trainer {
         let y = Tensor::from_vec(y, n, self.ps.device())?;
         let loss = contrastive_loss(&d, &y, self.config.margin)?;
         self.opt.backward_step(&loss)?;
-        self.ps.batches_tracked += 1;
+        self.ps.count_batch();
         Ok(loss.to_scalar::<f32>()?)
     }
 

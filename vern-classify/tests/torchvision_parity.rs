@@ -45,7 +45,7 @@ fn net(arch: Arch, width: f64, weights: &str) -> (ParamStore, MobileNetV3) {
         num_classes: Some(10),
         bn_momentum: BN_MOMENTUM,
     };
-    let net = MobileNetV3::new(config, &mut ps, "").unwrap();
+    let net = MobileNetV3::new(config, ps.var_builder()).unwrap();
     let unused = ps.load_from(&fixture(weights), "").unwrap();
     assert!(
         unused.iter().all(|k| k.starts_with("embedding.")),
@@ -94,6 +94,33 @@ fn large_width_035_matches_torchvision() {
 }
 
 #[test]
+fn a_checkpoint_through_candle_nns_own_var_builder_gives_torchvisions_logits() {
+    // The candle way: the checkpoint's tensors straight into a VarBuilder, no store.
+    let vb = candle_nn::VarBuilder::from_tensors(
+        fixture("small_w050.safetensors"),
+        candle_core::DType::F32,
+        &best_device(),
+    );
+    let config = MobileNetConfig {
+        arch: Arch::Small,
+        width: 0.5,
+        num_classes: Some(10),
+        bn_momentum: BN_MOMENTUM,
+    };
+    let net = MobileNetV3::new(config, vb).unwrap();
+    let io = fixture("small_w050_io.safetensors");
+    let out = net.forward(&io["input"], false).unwrap();
+    let e = rel_err(out.logits.as_ref().unwrap(), &io["eval_logits"]);
+    assert!(e < 1e-4, "eval logits: {e}");
+    // A builder that lacks a tensor is an error naming it.
+    let mut partial = fixture("small_w050.safetensors");
+    partial.remove("features.3.block.1.0.weight");
+    let vb = candle_nn::VarBuilder::from_tensors(partial, candle_core::DType::F32, &best_device());
+    let err = MobileNetV3::new(config, vb).unwrap_err().to_string();
+    assert!(err.contains("features.3.block.1.0.weight"), "{err}");
+}
+
+#[test]
 fn siamese_loss_and_gradients_match() {
     let mut ps = ParamStore::new(&best_device(), 0);
     let config = EmbeddingConfig {
@@ -106,7 +133,7 @@ fn siamese_loss_and_gradients_match() {
         dim: 16,
         input_size: 64,
     };
-    let net = EmbeddingNet::new(config, &mut ps).unwrap();
+    let net = EmbeddingNet::new(config, ps.var_builder()).unwrap();
     let unused = ps
         .load_from(&fixture("small_w050.safetensors"), "")
         .unwrap();
@@ -143,7 +170,7 @@ fn weight_errors_name_the_tensor() {
         num_classes: Some(10),
         bn_momentum: BN_MOMENTUM,
     };
-    MobileNetV3::new(config, &mut ps, "").unwrap();
+    MobileNetV3::new(config, ps.var_builder()).unwrap();
     let mut w = fixture("small_w050.safetensors");
     w.remove("features.3.block.1.1.running_var");
     match ps.load_from(&w, "") {

@@ -181,3 +181,37 @@ fn datasets_without_a_class_are_rejected() {
     }
     cleanup(&root);
 }
+
+#[test]
+fn a_folder_of_jpeg_photos_of_any_size_trains() {
+    // JPEG (and WebP or BMP) files of several sizes, as a camera or phone writes them.
+    let root = std::env::temp_dir().join(format!("vern-classify-jpeg-{}", std::process::id()));
+    for (i, class) in VegetationClass::ALL.iter().enumerate() {
+        let dir = root.join(class.name());
+        std::fs::create_dir_all(&dir).unwrap();
+        for k in 0..6u32 {
+            let img = texture(i, k + 100 * i as u32);
+            let img = image::imageops::resize(
+                &img,
+                40 + 13 * k,
+                30 + 7 * k,
+                image::imageops::FilterType::Triangle,
+            );
+            let ext = ["jpg", "JPEG", "jpg", "bmp", "jpg", "webp"][k as usize];
+            img.save(dir.join(format!("{k:03}.{ext}"))).unwrap();
+        }
+    }
+    let ds = FolderDataset::open(&root).unwrap();
+    assert_eq!(ds.files().len(), 24);
+    let mut t = Trainer::new(small_config(), &ds, &best_device()).unwrap();
+    let (train, val) = t.images();
+    assert_eq!(
+        train.skipped.len() + val.skipped.len(),
+        0,
+        "every format decodes"
+    );
+    assert_eq!(train.len() + val.len(), 24);
+    let loss = t.run_epoch(|_, _, _| {}).unwrap().loss;
+    assert!(loss.is_finite(), "{loss}");
+    cleanup(&root);
+}
