@@ -8,11 +8,14 @@
 //! outlined in blue, the robot in black), and `layers.png`, all five side by side.
 //!
 //! ```text
-//! cargo run --release --example costmap_scene [-- --out DIR]
+//! cargo run --release -p vern-eval --example costmap_scene [-- --out DIR]
 //! ```
 
 use std::path::PathBuf;
 
+use std::process::ExitCode;
+
+use clap::Parser;
 use image::RgbImage;
 use vern_core::{GridGeometry, Pose2, TileClassification, TileGrid, VegetationClass};
 use vern_costmap::{
@@ -22,19 +25,21 @@ use vern_costmap::{
 use vern_eval::scenes;
 use vern_sim::{Lidar, LidarConfig, SimRng, World};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut out = PathBuf::from("out/costmap_scene");
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--out" => out = args.next().ok_or("--out needs a folder")?.into(),
-            "-h" | "--help" => {
-                println!("usage: costmap_scene [--out DIR]   (default: out/costmap_scene)");
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)").into()),
-        }
-    }
+/// Every cost-map layer of a small scene, as PNGs.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Where the pictures go.
+    #[arg(long, value_name = "DIR", default_value = "out/costmap_scene")]
+    out: PathBuf,
+}
+
+fn main() -> ExitCode {
+    vern_eval::cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let out = args.out;
     std::fs::create_dir_all(&out)?;
 
     // 10 m x 10 m around the robot at 5 cm; the default camera; the paper's 2 x 2 quadrants.

@@ -4,18 +4,21 @@
 //! stall rule, its tie rule (later samples win). Its obstacle points are rasterised into an
 //! egocentric cost map every cycle (10 m x 10 m at 5 cm), which is what our planner reads.
 //!
-//! Writes the run from above to `out/dwa_pythonrobotics/trajectory.png` and prints one JSON
+//! Writes the run from above to `out/dwa_pythonrobotics/trajectory.png` (`--out DIR`) and prints one JSON
 //! object:
 //! `{"first_command": [v, w], "cycles_to_goal": N, "reached": bool, "collided": bool,
 //! "cycle_ms_median": t}` (`cycle_ms_median`: the planner's cycle, rasterisation excluded).
 //!
 //! ```text
-//! cargo run --release --example dwa_pythonrobotics
+//! cargo run --release -p vern-eval --example dwa_pythonrobotics
 //! ```
 
 use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::Parser;
 use vern_core::{Grid, GridGeometry, LocalPlanner, Odom, Plan, PlanRequest, Point2, Pose2, Twist2};
 use vern_eval::pythonrobotics::PYTHONROBOTICS_OBSTACLES;
 use vern_planner::{DwaConfig, DwaPlanner};
@@ -26,7 +29,21 @@ const ROBOT_RADIUS: f64 = 1.0;
 /// makes them lethal and nothing else.
 const PEER_LETHAL: f32 = 50.0;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// PythonRobotics' DWA scenario driven closed loop by our planner in the peer's configuration;
+/// prints one JSON line and draws the run.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Where the picture goes (OUT/trajectory.png).
+    #[arg(long, value_name = "DIR", default_value = "out/dwa_pythonrobotics")]
+    out: PathBuf,
+}
+
+fn main() -> ExitCode {
+    vern_eval::cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut planner = DwaPlanner::new(DwaConfig::pythonrobotics())?;
     let geometry = GridGeometry::centered(200, 200, 0.05)?;
     let mut costmap = Grid::new(geometry, 0.0f32);
@@ -78,7 +95,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             break;
         }
     }
-    draw(&path, goal)?;
+    draw(&path, goal, &args.out)?;
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let [v, w] = first_command.unwrap_or([0.0, 0.0]);
@@ -93,9 +110,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The scenario from above, to `out/dwa_pythonrobotics/trajectory.png`: obstacles in red with
-/// the robot's radius as a ring, the path in blue, the goal in green.
-fn draw(path: &[Pose2<Odom>], goal: Point2<Odom>) -> Result<(), Box<dyn std::error::Error>> {
+/// The scenario from above, to `out/trajectory.png`: obstacles in red with the robot's radius
+/// as a ring, the path in blue, the goal in green.
+fn draw(
+    path: &[Pose2<Odom>],
+    goal: Point2<Odom>,
+    out: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
     use vern_costmap::{ColorScale, Picture};
     let world = GridGeometry::new(180, 180, 0.1, nalgebra::Point2::new(-2.0, -2.0))?;
     let mut pic = Picture::from_layer(&Grid::new(world, 0.0f32), 100.0, &ColorScale::default(), 3);
@@ -109,7 +130,7 @@ fn draw(path: &[Pose2<Odom>], goal: Point2<Odom>) -> Result<(), Box<dyn std::err
         pic.mark(nalgebra::Point2::new(p.x, p.y), 0.05, [40, 90, 220]);
     }
     pic.mark(goal.coords(), 0.2, [30, 160, 60]);
-    std::fs::create_dir_all("out/dwa_pythonrobotics")?;
-    pic.save("out/dwa_pythonrobotics/trajectory.png")?;
+    std::fs::create_dir_all(out)?;
+    pic.save(out.join("trajectory.png"))?;
     Ok(())
 }

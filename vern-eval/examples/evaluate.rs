@@ -1,7 +1,8 @@
 //! The paper's Table I in simulation: every method on the four scenarios, seeded trials.
 //!
 //! ```sh
-//! cargo run --release --example evaluate
+//! cargo run --release -p vern-eval --example evaluate
+//! cargo run --release -p vern-eval --example evaluate -- --help
 //! ```
 //!
 //! With no flags: scenarios 1 to 4, the methods `dwa`, `vern_no_height`, `vern_no_recovery`,
@@ -23,79 +24,98 @@
 //! - `--threads N` [the machine's cores]: trials run in parallel.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use clap::Parser;
 use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_core::TileGrid;
+use vern_eval::cli;
 use vern_eval::eval::{
     EvalConfig, Method, Target, draw_trial, markdown_table, run_all, summaries_json, summarise,
 };
 use vern_eval::progress::ProgressBar;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut cfg = EvalConfig::default();
-    let mut worlds: Vec<PathBuf> = Vec::new();
-    let mut scenarios: Vec<u8> = vec![1, 2, 3, 4];
-    let mut methods: Vec<Method> = Method::ALL.to_vec();
-    let mut weights = PathBuf::from(vern_eval::DEFAULT_WEIGHTS);
-    let mut out = PathBuf::from("out/evaluate");
-    let mut json: Option<PathBuf> = None;
-    let mut threads: Option<usize> = None;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
-        match a.as_str() {
-            "--world" => worlds.push(v("--world")?.into()),
-            "--scenarios" => {
-                scenarios = v("--scenarios")?
-                    .split(',')
-                    .map(|s| s.trim().parse::<u8>())
-                    .collect::<Result<_, _>>()?
-            }
-            "--trials" => cfg.trials = v("--trials")?.parse()?,
-            "--seed" => cfg.seed = v("--seed")?.parse()?,
-            "--time-limit" => cfg.time_limit = v("--time-limit")?.parse()?,
-            "--tiles" => {
-                let (r, c) = pair(&v("--tiles")?, 'x')?;
-                cfg.tiles = vern_core::TileGrid::new(r as usize, c as usize)?;
-            }
-            "--camera" => cfg.camera_size = pair(&v("--camera")?, 'x')?,
-            "--methods" => {
-                methods = v("--methods")?
-                    .split(',')
-                    .map(|m| {
-                        Method::parse(m.trim()).ok_or(format!(
-                            "unknown method {m:?}; methods: {}",
-                            Method::ALL.map(Method::id).join(", ")
-                        ))
-                    })
-                    .collect::<Result<_, _>>()?
-            }
-            "--weights" => weights = v("--weights")?.into(),
-            "--out" => out = v("--out")?.into(),
-            "--json" => json = Some(v("--json")?.into()),
-            "--threads" => threads = Some(v("--threads")?.parse()?),
-            "-h" | "--help" => {
-                println!(
-                    "usage: evaluate [--world FILE].. [--scenarios 1,2,3,4] [--trials N] [--seed S] \
-                     [--methods {}] [--weights DIR] [--out DIR] [--json PATH] [--time-limit S] [--threads N]",
-                    Method::ALL.map(Method::id).join(",")
-                );
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?} (try --help)").into()),
-        }
-    }
-    if cfg.trials == 0 {
-        return Err("--trials must be at least 1".into());
-    }
-    if let Some(n) = threads {
+/// The paper's Table I in simulation: every method on the paper's four scenarios (or on world
+/// files), seeded trials in parallel; prints the table and writes results.json and pictures.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// A world file to run instead of the generated scenarios (repeatable).
+    #[arg(long, value_name = "FILE")]
+    world: Vec<PathBuf>,
+    /// Which generated scenarios, 1 to 4.
+    #[arg(long, value_name = "N,..", value_delimiter = ',', default_value = "1,2,3,4",
+          value_parser = clap::value_parser!(u8).range(1..=4))]
+    scenarios: Vec<u8>,
+    /// Trials per method and scenario.
+    #[arg(long, value_name = "N", default_value_t = 10,
+          value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    trials: u64,
+    /// The base seed: trial k of seed S runs world, robot and sensor noise of seed 1000 S + k.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// Which methods, by id.
+    #[arg(
+        long,
+        value_name = "ID,..",
+        value_delimiter = ',',
+        default_value = "dwa,vern_no_height,vern_no_recovery,vern,vern_oracle,vern_holonomic"
+    )]
+    methods: Vec<Method>,
+    /// The classifier folder (classifier.safetensors and classifier.json, as train writes
+    /// them) [default: the committed weights/vern-small].
+    #[arg(long, value_name = "DIR")]
+    weights: Option<PathBuf>,
+    /// Where the pictures (and results.json) go.
+    #[arg(long, value_name = "DIR", default_value = "out/evaluate")]
+    out: PathBuf,
+    /// Where the results go [default: OUT/results.json].
+    #[arg(long, value_name = "PATH")]
+    json: Option<PathBuf>,
+    /// A trial that has not reached the goal after this long ends, s.
+    #[arg(long, value_name = "S", default_value = "90", value_parser = cli::parse_seconds)]
+    time_limit: f64,
+    /// The tile grid the image is cut into, rows x columns.
+    #[arg(long, value_name = "RxC", default_value = "2x2", value_parser = cli::parse_tiles)]
+    tiles: TileGrid,
+    /// The rendered camera image, width x height in pixels.
+    #[arg(long, value_name = "WxH", default_value = "192x144", value_parser = cli::parse_pair)]
+    camera: (u32, u32),
+    /// Trials run in parallel on this many threads [default: the machine's cores].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+}
+
+fn main() -> ExitCode {
+    cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let cfg = EvalConfig {
+        trials: args.trials as usize,
+        seed: args.seed,
+        time_limit: args.time_limit,
+        tiles: args.tiles,
+        camera_size: args.camera,
+        ..EvalConfig::default()
+    };
+    let methods = args.methods;
+    let out = args.out;
+    let weights = args
+        .weights
+        .unwrap_or_else(|| PathBuf::from(vern_eval::DEFAULT_WEIGHTS));
+    if let Some(n) = args.threads {
         rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
+            .num_threads(n as usize)
             .build_global()?;
     }
+    let (worlds, scenarios, json) = (args.world, args.scenarios, args.json);
     let targets: Vec<Target> = if worlds.is_empty() {
         scenarios
             .iter()
-            .map(|&n| Target::scenario(n).ok_or(format!("no scenario {n}: scenarios are 1 to 4")))
+            .map(|&n| {
+                Target::scenario(n).ok_or(format!("there is no scenario {n}: they are 1 to 4"))
+            })
             .collect::<Result<_, _>>()?
     } else {
         worlds
@@ -105,8 +125,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let classifier = if methods.iter().any(|m| m.uses_classifier()) {
         Some(
-            VegetationClassifier::load(&weights, &Device::Cpu)
-                .map_err(|e| format!("{}: {e}", weights.display()))?,
+            VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
+                format!(
+                    "the classifier in {} could not be loaded: {e}",
+                    weights.display()
+                )
+            })?,
         )
     } else {
         None
@@ -229,12 +253,4 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.join("trials").display()
     );
     Ok(())
-}
-
-/// `"AxB"` as two numbers.
-fn pair(s: &str, sep: char) -> Result<(u32, u32), Box<dyn std::error::Error>> {
-    let (a, b) = s
-        .split_once(sep)
-        .ok_or(format!("{s:?}: expected two numbers like 2{sep}2"))?;
-    Ok((a.trim().parse()?, b.trim().parse()?))
 }

@@ -9,7 +9,7 @@
 //! classes.
 //!
 //! ```text
-//! cargo run --release --example make_dataset -- --out DIR [--per-class N] [--tile-width W]
+//! cargo run --release -p vern-eval --example make_dataset -- --out DIR [--per-class N] [--tile-width W]
 //!     [--seed S] [--min-purity P] [--min-purity-npv P] [--robot-views F]
 //! ```
 //!
@@ -27,36 +27,59 @@
 //!   classifier was trained with 0.5).
 
 use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
 
 use vern_eval::progress::ProgressBar;
 use vern_sim::dataset::{DatasetConfig, DatasetGenerator};
 
-const USAGE: &str = "usage: make_dataset --out DIR [--per-class N] [--tile-width W] [--seed S] [--min-purity P] [--min-purity-npv P] [--robot-views F]";
+/// Writes a labelled training set of the four vegetation classes, a folder per class, rendered
+/// by the simulator.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// Where to write: OUT/sparse_grass, OUT/dense_grass, OUT/bush, OUT/tree.
+    #[arg(long, value_name = "DIR", default_value = "out/dataset")]
+    out: PathBuf,
+    /// Tiles of each class.
+    #[arg(long, value_name = "N", default_value_t = 300,
+          value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
+    per_class: u64,
+    /// Tile width in pixels; tiles are 4:3, like the camera's quadrants.
+    #[arg(long, value_name = "W", default_value_t = 96)]
+    tile_width: u32,
+    /// The seed of worlds, viewpoints and light: the same seed writes the same files.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    seed: u64,
+    /// The smallest share of a grass tile its class must cover.
+    #[arg(long, value_name = "P", default_value = "0.45", value_parser = vern_eval::cli::parse_unit)]
+    min_purity: f64,
+    /// The same for bush and tree tiles (0.2 is the share at which the evaluation counts a
+    /// tile as non-pliable).
+    #[arg(long, value_name = "P", default_value = "0.45", value_parser = vern_eval::cli::parse_unit)]
+    min_purity_npv: f64,
+    /// The share of views from the robot's own camera mount on its way from a scenario's
+    /// start to its goal (the committed classifier was trained with 0.5).
+    #[arg(long, value_name = "F", default_value = "0", value_parser = vern_eval::cli::parse_unit)]
+    robot_views: f64,
+}
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut out = PathBuf::from("out/dataset");
-    let mut per_class = 300usize;
-    let mut config = DatasetConfig::default();
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value\n{USAGE}"));
-        match a.as_str() {
-            "--out" => out = value("--out")?.into(),
-            "--per-class" => per_class = value("--per-class")?.parse()?,
-            "--tile-width" => config.tile_width = value("--tile-width")?.parse()?,
-            "--seed" => config.seed = value("--seed")?.parse()?,
-            "--min-purity" => config.min_purity = value("--min-purity")?.parse()?,
-            "--min-purity-npv" => {
-                config.min_purity_non_pliable = value("--min-purity-npv")?.parse()?
-            }
-            "--robot-views" => config.robot_views = value("--robot-views")?.parse()?,
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?}\n{USAGE}").into()),
-        }
-    }
+fn main() -> ExitCode {
+    vern_eval::cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let out = args.out;
+    let per_class = args.per_class as usize;
+    let config = DatasetConfig {
+        tile_width: args.tile_width,
+        seed: args.seed,
+        min_purity: args.min_purity,
+        min_purity_non_pliable: args.min_purity_npv,
+        robot_views: args.robot_views,
+        ..DatasetConfig::default()
+    };
     let mut generator = DatasetGenerator::new(config)?;
     let mut bar = ProgressBar::new("tiles", per_class * 4);
     let mut stderr = std::io::stderr();

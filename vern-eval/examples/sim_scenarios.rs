@@ -12,11 +12,14 @@
 //! how often dense grass caught the robot, and how many lidar returns came from grass.
 //!
 //! ```text
-//! cargo run --release --example sim_scenarios [-- --seed S --out DIR]
+//! cargo run --release -p vern-eval --example sim_scenarios [-- --seed S --out DIR]
 //! ```
 
 use std::path::PathBuf;
 
+use std::process::ExitCode;
+
+use clap::Parser;
 use image::{Rgb, RgbImage};
 use vern_core::{TileGrid, Twist2, VegetationClass};
 use vern_sim::{
@@ -26,21 +29,25 @@ use vern_sim::{
 
 const DT: f64 = 0.05;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut out = PathBuf::from("out/sim_scenarios");
-    let mut seed = 1u64;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--out" => out = args.next().ok_or("--out needs a folder")?.into(),
-            "--seed" => seed = args.next().ok_or("--seed needs a number")?.parse()?,
-            "-h" | "--help" => {
-                println!("usage: sim_scenarios [--seed S] [--out DIR]");
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?}").into()),
-        }
-    }
+/// The simulator's four scenarios from above, from the camera and by the lidar, each walked
+/// straight at the goal with no perception.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// The seed the scenarios are generated from.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// Where the pictures go.
+    #[arg(long, value_name = "DIR", default_value = "out/sim_scenarios")]
+    out: PathBuf,
+}
+
+fn main() -> ExitCode {
+    vern_eval::cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let (seed, out) = (args.seed, args.out);
     std::fs::create_dir_all(&out)?;
     let mut lidar = Lidar::new(LidarConfig::default())?;
     let mut camera = Camera::new(CameraConfig::default().resized(320, 240))?;

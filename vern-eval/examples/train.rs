@@ -2,8 +2,8 @@
 //! classifier (weights and cached references) that `classify` and the navigator load.
 //!
 //! ```text
-//! cargo run --release --example make_dataset -- --out out/dataset --per-class 300
-//! cargo run --release --example train -- --data out/dataset --out out/classifier
+//! cargo run --release -p vern-eval --example make_dataset -- --out out/dataset --per-class 300
+//! cargo run --release -p vern-eval --example train -- --data out/dataset --out out/classifier
 //! ```
 //!
 //! Options (defaults in brackets, sized for a few hundred images a class on a 2-core CPU):
@@ -26,57 +26,116 @@
 //! - `--threads N` [2]: the CPU threads of candle's matrix products.
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use clap::Parser;
 use vern_classify::candle_core::Device;
 use vern_classify::{Arch, FolderDataset, ImageSet, TrainConfig, Trainer};
+use vern_eval::cli;
 use vern_eval::progress::ProgressBar;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut data: Option<PathBuf> = None;
-    let mut eval: Option<PathBuf> = None;
-    let mut out = PathBuf::from("out/classifier");
+/// Trains the siamese vegetation classifier on a folder per class and writes the classifier
+/// (weights and cached references) that classify, evaluate and the Navigator load.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// The training set: DATA/sparse_grass, DATA/dense_grass, DATA/bush, DATA/tree, each of
+    /// PNG, JPEG, WebP or BMP images (make one with the make_dataset example).
+    #[arg(long, value_name = "DIR")]
+    data: PathBuf,
+    /// A held-out folder set to report accuracy, macro F1 and the confusion matrix on at the
+    /// end.
+    #[arg(long, value_name = "DIR")]
+    eval: Option<PathBuf>,
+    /// Where checkpoint.* (every epoch) and classifier.safetensors / classifier.json (at the
+    /// end) go.
+    #[arg(long, value_name = "DIR", default_value = "out/classifier")]
+    out: PathBuf,
+    /// Continue the run whose checkpoint is in OUT (its configuration wins over the flags).
+    #[arg(long)]
+    resume: bool,
+    /// MobileNetV3 architecture: small or large.
+    #[arg(long, value_name = "ARCH", default_value = "small", value_parser = parse_arch)]
+    arch: Arch,
+    /// Width multiplier of the backbone.
+    #[arg(long, value_name = "W", default_value = "0.5", value_parser = cli::parse_positive)]
+    width: f64,
+    /// Input size, px (tiles are resized to SIZE x SIZE).
+    #[arg(long, value_name = "PX", default_value_t = 64)]
+    size: usize,
+    /// Embedding dimension.
+    #[arg(long, value_name = "D", default_value_t = 64)]
+    dim: usize,
+    /// Epochs.
+    #[arg(long, value_name = "E", default_value_t = 30)]
+    epochs: usize,
+    /// Steps an epoch.
+    #[arg(long, value_name = "N", default_value_t = 50)]
+    steps: usize,
+    /// Pairs a step (a batch holds twice as many images).
+    #[arg(long, value_name = "P", default_value_t = 8)]
+    pairs: usize,
+    /// AdamW's learning rate.
+    #[arg(long, value_name = "LR", default_value = "0.003", value_parser = cli::parse_positive)]
+    lr: f64,
+    /// AdamW's decoupled weight decay.
+    #[arg(long, value_name = "WD", default_value = "0.0001", value_parser = cli::parse_unit)]
+    weight_decay: f64,
+    /// The contrastive loss's margin, for distances in [0, 2].
+    #[arg(long, value_name = "M", default_value = "1.0", value_parser = cli::parse_positive)]
+    margin: f64,
+    /// Share of each class held out for validation, in [0, 1).
+    #[arg(long, value_name = "F", default_value = "0.15", value_parser = cli::parse_unit)]
+    val: f64,
+    /// References a class for validation and for the exported classifier.
+    #[arg(long, value_name = "K", default_value_t = 16)]
+    refs: usize,
+    /// Confidence sharpness: kappa = exp(-alpha d).
+    #[arg(long, value_name = "A", default_value = "2.0", value_parser = cli::parse_positive)]
+    alpha: f64,
+    /// Seed of the initial weights, the split and the pairs.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    seed: u64,
+    /// Do not flip images left to right at random.
+    #[arg(long)]
+    no_flip: bool,
+    /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    threads: usize,
+}
+
+fn parse_arch(s: &str) -> Result<Arch, String> {
+    Arch::parse(s).ok_or_else(|| format!("{s:?} is no architecture: small or large"))
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    // SAFETY: first thing after parsing the flags, before any other thread exists.
+    #[allow(unsafe_code)]
+    unsafe {
+        cli::set_candle_threads(args.threads)
+    };
+    cli::exit_code(run(args))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut c = TrainConfig::default();
-    let mut resume = false;
-    let mut alpha = vern_classify::DEFAULT_ALPHA;
-    let mut threads = 2usize;
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
-        match a.as_str() {
-            "--data" => data = Some(v("--data")?.into()),
-            "--eval" => eval = Some(v("--eval")?.into()),
-            "--out" => out = v("--out")?.into(),
-            "--arch" => {
-                c.embedding.backbone.arch =
-                    Arch::parse(&v("--arch")?).ok_or("--arch is small or large")?
-            }
-            "--width" => c.embedding.backbone.width = v("--width")?.parse()?,
-            "--size" => c.embedding.input_size = v("--size")?.parse()?,
-            "--dim" => c.embedding.dim = v("--dim")?.parse()?,
-            "--epochs" => c.epochs = v("--epochs")?.parse()?,
-            "--steps" => c.steps_per_epoch = v("--steps")?.parse()?,
-            "--pairs" => c.pairs_per_step = v("--pairs")?.parse()?,
-            "--lr" => c.lr = v("--lr")?.parse()?,
-            "--weight-decay" => c.weight_decay = v("--weight-decay")?.parse()?,
-            "--margin" => c.margin = v("--margin")?.parse()?,
-            "--val" => c.val_fraction = v("--val")?.parse()?,
-            "--refs" => c.refs_per_class = v("--refs")?.parse()?,
-            "--alpha" => alpha = v("--alpha")?.parse()?,
-            "--seed" => c.seed = v("--seed")?.parse()?,
-            "--threads" => threads = v("--threads")?.parse()?,
-            "--no-flip" => c.flip = false,
-            "--resume" => resume = true,
-            "-h" | "--help" => {
-                println!(
-                    "usage: train --data DIR [--out DIR] [--eval DIR] [--resume] [options; see the source's docs]"
-                );
-                return Ok(());
-            }
-            other => return Err(format!("unknown argument {other:?}").into()),
-        }
-    }
-    set_threads(threads);
-    let data = data.ok_or("--data DIR is required (make one with the make_dataset example)")?;
+    c.embedding.backbone.arch = args.arch;
+    c.embedding.backbone.width = args.width;
+    c.embedding.input_size = args.size;
+    c.embedding.dim = args.dim;
+    c.epochs = args.epochs;
+    c.steps_per_epoch = args.steps;
+    c.pairs_per_step = args.pairs;
+    c.lr = args.lr;
+    c.weight_decay = args.weight_decay;
+    c.margin = args.margin;
+    c.val_fraction = args.val;
+    c.refs_per_class = args.refs;
+    c.seed = args.seed;
+    c.flip = !args.no_flip;
+    let (data, eval, out, resume) = (args.data, args.eval, args.out, args.resume);
+    let alpha = args.alpha as f32;
     let dataset = FolderDataset::open(&data)?;
     let device = Device::Cpu;
     let mut trainer = if resume {
@@ -124,15 +183,4 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!("held-out {} ({} images): {m}", eval.display(), set.len());
     }
     Ok(())
-}
-
-/// candle reads `RAYON_NUM_THREADS` before every CPU matrix product and, when it is unset,
-/// works the count out from the system each time (two to three times slower on small
-/// products): set it once, first thing.
-#[allow(unsafe_code)]
-fn set_threads(n: usize) {
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        // SAFETY: called at the start of main, before any other thread exists.
-        unsafe { std::env::set_var("RAYON_NUM_THREADS", n.max(1).to_string()) };
-    }
 }

@@ -6,7 +6,7 @@
 //! remembered solid surfaces), and the camera image.
 //!
 //! ```sh
-//! cargo run --release --example trial -- --scenario 2 --trial 0 --method vern --every 10
+//! cargo run --release -p vern-eval --example trial -- --scenario 2 --trial 0 --method vern --every 10
 //! ```
 //!
 //! Flags: `--scenario N` [2] or `--world FILE`, `--trial K` [0], `--seed S` [1], `--method ID`
@@ -14,40 +14,62 @@
 //! `--out DIR` [`out/trial`].
 
 use std::path::PathBuf;
+use std::process::ExitCode;
 
+use clap::Parser;
 use vern_classify::{VegetationClassifier, candle_core::Device};
 use vern_costmap::{ColorScale, Picture};
+use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, Method, Target, TrialCycle, run_trial_observed};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let mut cfg = EvalConfig::default();
-    let mut target = Target::scenario(2).ok_or("no scenario 2")?;
-    let mut trial = 0usize;
-    let mut method = Method::Vern;
-    let mut weights = PathBuf::from(vern_eval::DEFAULT_WEIGHTS);
-    let mut every = 10usize;
-    let mut out = PathBuf::from("out/trial");
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut v = |name: &str| args.next().ok_or(format!("{name} needs a value"));
-        match a.as_str() {
-            "--scenario" => {
-                let n: u8 = v("--scenario")?.parse()?;
-                target = Target::scenario(n).ok_or("scenarios are 1 to 4")?;
-            }
-            "--world" => target = Target::world_file(v("--world")?)?,
-            "--trial" => trial = v("--trial")?.parse()?,
-            "--seed" => cfg.seed = v("--seed")?.parse()?,
-            "--method" => {
-                let id = v("--method")?;
-                method = Method::parse(&id).ok_or(format!("unknown method {id:?}"))?;
-            }
-            "--weights" => weights = v("--weights")?.into(),
-            "--every" => every = v("--every")?.parse()?,
-            "--out" => out = v("--out")?.into(),
-            other => return Err(format!("unknown argument {other:?}").into()),
-        }
-    }
+/// Replays one trial of evaluate, a line per cycle and the cost map every few cycles.
+#[derive(Debug, Parser)]
+#[command(version)]
+struct Args {
+    /// The generated scenario, 1 to 4.
+    #[arg(long, value_name = "N", default_value_t = 2,
+          value_parser = clap::value_parser!(u8).range(1..=4), conflicts_with = "world")]
+    scenario: u8,
+    /// A world file instead of a generated scenario.
+    #[arg(long, value_name = "FILE")]
+    world: Option<PathBuf>,
+    /// The trial's index, as evaluate numbers them.
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    trial: usize,
+    /// The base seed, as evaluate's --seed.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    seed: u64,
+    /// The method, by id.
+    #[arg(long, value_name = "ID", default_value = "vern")]
+    method: Method,
+    /// The classifier folder [default: the committed weights/vern-small].
+    #[arg(long, value_name = "DIR")]
+    weights: Option<PathBuf>,
+    /// Draw the cost map every this many cycles (0: no pictures).
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    every: usize,
+    /// Where the pictures go.
+    #[arg(long, value_name = "DIR", default_value = "out/trial")]
+    out: PathBuf,
+}
+
+fn main() -> ExitCode {
+    cli::exit_code(run(Args::parse()))
+}
+
+fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let cfg = EvalConfig {
+        seed: args.seed,
+        ..EvalConfig::default()
+    };
+    let target = match &args.world {
+        Some(path) => Target::world_file(path)?,
+        None => Target::scenario(args.scenario).ok_or("scenarios are 1 to 4")?,
+    };
+    let (trial, method, every, out) = (args.trial, args.method, args.every, args.out);
+    let weights = args
+        .weights
+        .unwrap_or_else(|| PathBuf::from(vern_eval::DEFAULT_WEIGHTS));
     std::fs::create_dir_all(&out)?;
     let classifier = if method.uses_classifier() {
         Some(VegetationClassifier::load(&weights, &Device::Cpu)?)

@@ -169,6 +169,20 @@ impl Method {
     }
 }
 
+impl core::str::FromStr for Method {
+    type Err = UnknownMethod;
+
+    /// As [`Method::parse`], with an error that lists the methods.
+    fn from_str(id: &str) -> Result<Self, Self::Err> {
+        Method::parse(id.trim()).ok_or_else(|| UnknownMethod(id.to_owned()))
+    }
+}
+
+/// An id that names no [`Method`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown method {0:?}; the methods are {methods}", methods = Method::ALL.map(Method::id).join(", "))]
+pub struct UnknownMethod(pub String);
+
 /// Where trials run: a paper scenario (a new world from each trial's seed) or a fixed world.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Target {

@@ -6,7 +6,7 @@
 //!
 //! - [`eval`]: the paper's Table I in simulation, every method on seeded trials of the
 //!   paper's scenarios or of world files;
-//! - [`progress`]: the examples' progress bar;
+//! - [`cli`] and [`progress`]: the examples' flag parsing, error printing and progress bar;
 //! - [`pythonrobotics`]: the facts of PythonRobotics' DWA scenario, the planner's peer;
 //! - [`scenes`]: small hand-made worlds for the examples, benches and tests of one part.
 //!
@@ -22,6 +22,7 @@
 /// weights `evaluate`, `trial` and the navigator bench load unless told otherwise.
 pub const DEFAULT_WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/vern-small");
 
+pub mod cli;
 pub mod eval;
 pub mod progress;
 pub mod pythonrobotics;
