@@ -327,6 +327,37 @@ impl<T> Grid<T> {
         &mut self.data
     }
 
+    /// The cells as an `ndarray` view of `height` rows and `width` columns, without a copy:
+    /// `view[[row, col]]` is the cell at `(col, row)`, row 0 at the lower edge, as
+    /// `nav_msgs/OccupancyGrid` lays it out (feature `ndarray`).
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Cell, Grid, GridGeometry};
+    /// let mut g = Grid::new(GridGeometry::centered(4, 3, 0.5)?, 0.0f32);
+    /// *g.get_mut(Cell::new(3, 1)).unwrap() = 7.0;
+    /// let v = g.view();
+    /// assert_eq!(v.dim(), (3, 4));
+    /// assert_eq!(v[[1, 3]], 7.0);
+    /// assert_eq!(v.sum(), 7.0);
+    /// # Ok::<(), vern_core::Error>(())
+    /// ```
+    #[cfg(feature = "ndarray")]
+    pub fn view(&self) -> ndarray::ArrayView2<'_, T> {
+        let g = self.geometry();
+        // The length is width * height by construction: the view never fails.
+        ndarray::ArrayView2::from_shape((g.height(), g.width()), self.data())
+            .unwrap_or_else(|_| unreachable!("a grid holds width x height cells"))
+    }
+
+    /// As [`Grid::view`], mutable (feature `ndarray`).
+    #[cfg(feature = "ndarray")]
+    pub fn view_mut(&mut self) -> ndarray::ArrayViewMut2<'_, T> {
+        let (h, w) = (self.geometry().height(), self.geometry().width());
+        ndarray::ArrayViewMut2::from_shape((h, w), self.data_mut())
+            .unwrap_or_else(|_| unreachable!("a grid holds width x height cells"))
+    }
+
     /// The grid's values, consuming it.
     pub fn into_vec(self) -> Vec<T> {
         self.data

@@ -14,7 +14,7 @@
 //!   [`GridGeometry::cell_of`] returning `None` off the map and an OccupancyGrid export.
 //! - Seams: [`TileClassifier`], [`LocalPlanner`], [`RecoveryBehavior`].
 //!
-//! It depends on `nalgebra` and `thiserror` only.
+//! It depends on `nalgebra` and `thiserror` only (and `ndarray` with its feature).
 //!
 //! # Examples
 //! ```
@@ -33,7 +33,8 @@
 //! ```
 //!
 //! # Features
-//! None: the crate has no optional parts.
+//! - `ndarray`: [`Grid::view`] and [`Grid::view_mut`], any grid (a cost-map layer, `C_VA`)
+//!   as a zero-copy `ndarray` view of rows and columns.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 

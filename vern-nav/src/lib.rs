@@ -52,6 +52,8 @@
 //!   built; a stack hands in its own [`TileClassifier`](vern_core::TileClassifier) with
 //!   [`Navigator::with_classifier`], or tiles it classified itself with
 //!   [`CameraInput::Tiles`].
+//! - `ndarray`: every cost-map layer (`Navigator::costmap`, the slices, `C_crit`) as a
+//!   zero-copy `ndarray` view, through `vern_core::Grid::view`.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
