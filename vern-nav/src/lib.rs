@@ -69,3 +69,8 @@ pub use vern_core;
 pub use vern_costmap;
 pub use vern_planner;
 pub use vern_recovery;
+
+/// The crate README's code, compiled and run as a doc test so that it stays true.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
