@@ -10,6 +10,8 @@
 //! `classifier.json`); `--grid RxC` cuts the image into R rows and C columns of tiles
 //! (default 2x2, the paper's quadrants).
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -50,13 +52,7 @@ fn parse_grid(s: &str) -> Result<TileGrid, String> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    common::exit_code(run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {

@@ -16,6 +16,8 @@
 //! Converting a torchvision checkpoint: `from safetensors.torch import save_file;
 //! save_file(torchvision.models.mobilenet_v3_small(weights="DEFAULT").state_dict(), "W.safetensors")`.
 
+mod common;
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -60,13 +62,7 @@ fn parse_arch(s: &str) -> Result<Arch, String> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    common::exit_code(run(Args::parse()))
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
