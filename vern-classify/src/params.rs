@@ -194,13 +194,12 @@ impl ParamStore {
             let t = t.to_dtype(DType::F32)?.to_device(&self.device)?;
             store.entries[i].var.set(&t)?;
         }
-        if let Some(t) = tensors.keys().find(|k| k.ends_with("num_batches_tracked")) {
-            if let Ok(v) = tensors[t]
+        if let Some(t) = tensors.keys().find(|k| k.ends_with("num_batches_tracked"))
+            && let Ok(v) = tensors[t]
                 .to_dtype(DType::I64)
                 .and_then(|t| t.to_scalar::<i64>())
-            {
-                store.batches_tracked = v;
-            }
+        {
+            store.batches_tracked = v;
         }
         let mut unused: Vec<String> = tensors
             .keys()

@@ -124,7 +124,7 @@ pub(crate) fn at_least_two(field: &'static str, n: usize) -> Result<()> {
 
 /// The azimuths of an organised cloud of `len` points in `rings` rows.
 pub(crate) fn azimuths_of(len: usize, rings: usize) -> Result<usize> {
-    if rings == 0 || len % rings != 0 {
+    if rings == 0 || !len.is_multiple_of(rings) {
         return Err(CostmapError::from(vern_core::ConfigViolation::new(
             "rings",
             rings as f64,

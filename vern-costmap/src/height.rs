@@ -26,11 +26,11 @@ pub fn tile_height(low: &[f32], crit: &[f32], cells: &[u32]) -> f32 {
     let (mut sum, mut n) = (0.0f64, 0u32);
     for &i in cells {
         let i = i as usize;
-        if let (Some(&l), Some(&c)) = (low.get(i), crit.get(i)) {
-            if l > 0.0 {
-                sum += c as f64;
-                n += 1;
-            }
+        if let (Some(&l), Some(&c)) = (low.get(i), crit.get(i))
+            && l > 0.0
+        {
+            sum += c as f64;
+            n += 1;
         }
     }
     height_of_mean(sum, n)

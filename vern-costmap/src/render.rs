@@ -181,11 +181,10 @@ impl Picture {
         let ri = r.ceil() as i64;
         for dr in -ri..=ri {
             for dc in -ri..=ri {
-                if ((dr * dr + dc * dc) as f64) <= r * r {
-                    if let Some(cell) = self.geometry.cell_at(c.col as i64 + dc, c.row as i64 + dr)
-                    {
-                        self.fill_cell(cell.col, cell.row, color);
-                    }
+                if ((dr * dr + dc * dc) as f64) <= r * r
+                    && let Some(cell) = self.geometry.cell_at(c.col as i64 + dc, c.row as i64 + dr)
+                {
+                    self.fill_cell(cell.col, cell.row, color);
                 }
             }
         }

@@ -298,7 +298,7 @@ impl<'a> PointCloud2View<'a> {
                 z_offset: offsets[2],
             });
         }
-        if data.len() % point_step != 0 {
+        if !data.len().is_multiple_of(point_step) {
             return Err(CostmapError::TruncatedCloud {
                 len: data.len(),
                 point_step,

@@ -171,7 +171,7 @@ impl SolidLayer {
     pub fn update(&mut self, cloud: &[[f32; 3]], pose: Pose2<Odom>, time: f64) -> Result<()> {
         let rings = self.config.rings;
         // An unorganised cloud (a length the rings do not divide) has no rings or columns.
-        if cloud.len() % rings == 0 {
+        if cloud.len().is_multiple_of(rings) {
             if let Some(detector) = &mut self.vertical {
                 detector.detect(cloud, rings, &mut self.detected)?;
                 self.trunks.record(&self.detected, pose, time);

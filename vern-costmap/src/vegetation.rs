@@ -291,13 +291,13 @@ impl VegetationCostmap {
                 got: input.slices.geometry().to_string(),
             });
         }
-        if let Some(t) = input.tiles {
-            if t.len() != self.footprints.tiles().len() {
-                return Err(CostmapError::TileCount {
-                    expected: self.footprints.tiles().len(),
-                    got: t.len(),
-                });
-            }
+        if let Some(t) = input.tiles
+            && t.len() != self.footprints.tiles().len()
+        {
+            return Err(CostmapError::TileCount {
+                expected: self.footprints.tiles().len(),
+                got: t.len(),
+            });
         }
         if !input.pose.is_finite() {
             return Err(CostmapError::from(vern_core::ConfigViolation::new(

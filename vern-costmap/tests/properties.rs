@@ -143,15 +143,14 @@ proptest! {
     ) {
         let cam = Camera::looking(PinholeIntrinsics::default(), [cam_x, cam_y, z], yaw, pitch, 50.0).unwrap();
         let h = cam.homography();
-        if let Some(g) = h.map(u, v) {
-            if (g.x - cam_x).hypot(g.y - cam_y) < 50.0 {
+        if let Some(g) = h.map(u, v)
+            && (g.x - cam_x).hypot(g.y - cam_y) < 50.0 {
                 let (u2, v2) = h.ground_to_pixel(g).unwrap();
                 let back = h.map(u2, v2).unwrap();
                 prop_assert!((back - g).norm() < 1e-6, "{g:?} -> ({u2}, {v2}) -> {back:?}");
                 // And the pixel comes back too.
                 prop_assert!((u2 - u).abs() < 1e-6 && (v2 - v).abs() < 1e-6);
             }
-        }
     }
 
     /// Slicing never panics and never marks a cell for a non-finite point.

@@ -68,10 +68,10 @@ fn costmap_bench(c: &mut Criterion) {
         b.iter(|| {
             naive.fill(0.0);
             for p in black_box(&cloud) {
-                if let Some(c) = geometry.cell_of(nalgebra::Point2::new(p[0] as f64, p[1] as f64)) {
-                    if let Some(v) = naive.get_mut(c) {
-                        *v = 100.0;
-                    }
+                if let Some(c) = geometry.cell_of(nalgebra::Point2::new(p[0] as f64, p[1] as f64))
+                    && let Some(v) = naive.get_mut(c)
+                {
+                    *v = 100.0;
                 }
             }
         })

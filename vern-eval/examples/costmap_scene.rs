@@ -144,10 +144,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
 fn footprint_truth(world: &World, geometry: &GridGeometry, cells: &[vern_core::Cell]) -> String {
     let mut counts = [0usize; 4];
     for c in cells {
-        if let Some(p) = geometry.cell_center(*c) {
-            if let Some(class) = scenes::class_at(world, p.x, p.y) {
-                counts[class.index()] += 1;
-            }
+        if let Some(p) = geometry.cell_center(*c)
+            && let Some(class) = scenes::class_at(world, p.x, p.y)
+        {
+            counts[class.index()] += 1;
         }
     }
     match (0..4).max_by_key(|&i| counts[i]).filter(|&i| counts[i] > 0) {

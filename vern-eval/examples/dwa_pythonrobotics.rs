@@ -60,10 +60,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         let to_c = pose.frame_to_costmap();
         for &(x, y) in &OBSTACLES {
             let p = to_c.apply(Point2::new(x, y));
-            if let Some(cell) = geometry.cell_of(p.coords()) {
-                if let Some(v) = costmap.get_mut(cell) {
-                    *v = 100.0;
-                }
+            if let Some(cell) = geometry.cell_of(p.coords())
+                && let Some(v) = costmap.get_mut(cell)
+            {
+                *v = 100.0;
             }
         }
         let req = PlanRequest {

@@ -120,7 +120,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
                 String::new()
             }
         );
-        if every > 0 && cycle % every == 0 {
+        if every > 0 && cycle.is_multiple_of(every) {
             let mut pic = Picture::from_layer(nav.costmap(), 100.0, &scale, 3);
             for p in nav.guide_path() {
                 pic.mark(nalgebra::Point2::new(p.x, p.y), 0.03, [240, 150, 0]);
@@ -135,10 +135,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             let map = nav.costmap();
             let g = map.geometry();
             for (i, v) in map.data().iter().enumerate() {
-                if v.is_infinite() {
-                    if let Some(c) = g.cell(i).and_then(|c| g.cell_center(c)) {
-                        pic.mark(c, 0.02, [200, 0, 200]);
-                    }
+                if v.is_infinite()
+                    && let Some(c) = g.cell(i).and_then(|c| g.cell_center(c))
+                {
+                    pic.mark(c, 0.02, [200, 0, 200]);
                 }
             }
             let name = out.join(format!("costmap_{cycle:04}.png"));

@@ -63,10 +63,10 @@ fn rust_version_is_no_lower_than_any_locked_dependency_declares() {
     let ours = *ours.iter().min().unwrap();
     let mut needed = Vec::new();
     for id in resolved.iter().filter(|id| !members.contains(id)) {
-        if let Some(v) = declared(id) {
-            if version(v) > ours {
-                needed.push(format!("{id} needs {v}"));
-            }
+        if let Some(v) = declared(id)
+            && version(v) > ours
+        {
+            needed.push(format!("{id} needs {v}"));
         }
     }
     assert!(

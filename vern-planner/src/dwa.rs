@@ -376,10 +376,11 @@ impl DwaPlanner {
         self.stats.next_scale = next;
 
         let mut twist = chosen;
-        if let Some(stall) = self.cfg.stall {
-            if chosen.vx.abs() < stall.speed_below && v.vx.abs() < stall.speed_below {
-                twist.wz = stall.yaw_rate;
-            }
+        if let Some(stall) = self.cfg.stall
+            && chosen.vx.abs() < stall.speed_below
+            && v.vx.abs() < stall.speed_below
+        {
+            twist.wz = stall.yaw_rate;
         }
         Ok(Plan::Move(Command {
             twist,
@@ -705,13 +706,13 @@ fn evaluate(
     if enabled[1] {
         let mut last_cell = usize::MAX;
         for p in states {
-            if let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) {
-                if i != last_cell {
-                    // A cell counts at most the lethal cost: a robot leaving a lethal cell it
-                    // already stands on would sum an infinite one.
-                    obs += data[i].min(req.lethal_threshold) as f64;
-                    last_cell = i;
-                }
+            if let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y))
+                && i != last_cell
+            {
+                // A cell counts at most the lethal cost: a robot leaving a lethal cell it
+                // already stands on would sum an infinite one.
+                obs += data[i].min(req.lethal_threshold) as f64;
+                last_cell = i;
             }
         }
     }
@@ -741,10 +742,10 @@ fn evaluate(
         }
     }
     let end = states[states.len() - 1];
-    if let Some(gap) = gap {
-        if footprint_clear(circles, gap, field, req.costmap, end).is_none() {
-            return Verdict::Lethal;
-        }
+    if let Some(gap) = gap
+        && footprint_clear(circles, gap, field, req.costmap, end).is_none()
+    {
+        return Verdict::Lethal;
     }
     // A held start: the body itself covers no lethal cell on the way (its held circles no
     // longer cover its corners), each held circle ends no nearer to one than it began, and

@@ -85,7 +85,7 @@ impl ObstacleField {
         self.geometry = Some(g);
         let lethal = self.xs.len();
         // Pad to whole lanes with cells far away, so the scan vectorises.
-        while self.xs.len() % LANES != 0 {
+        while !self.xs.len().is_multiple_of(LANES) {
             self.xs.push(PAD);
             self.ys.push(PAD);
         }

@@ -209,11 +209,11 @@ impl ProgressMonitor {
             self.skipped += 1;
             return None;
         }
-        if let Some(last) = self.history.back() {
-            if last.pose.position().distance(obs.pose.position()) > self.cfg.jump {
-                self.history.clear();
-                self.restarts += 1;
-            }
+        if let Some(last) = self.history.back()
+            && last.pose.position().distance(obs.pose.position()) > self.cfg.jump
+        {
+            self.history.clear();
+            self.restarts += 1;
         }
         let c = obs.command;
         let eps = self.cfg.command_eps;

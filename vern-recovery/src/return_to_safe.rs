@@ -374,10 +374,11 @@ impl ReturnToSafe {
         let fresh_entrapment = self.target.is_none()
             && self.tried.is_empty()
             && req.phenomenon == Phenomenon::Entrapment;
-        if fresh_entrapment && self.cfg.release_first {
-            if let Some(step) = self.release(req, false) {
-                return Ok(step);
-            }
+        if fresh_entrapment
+            && self.cfg.release_first
+            && let Some(step) = self.release(req, false)
+        {
+            return Ok(step);
         }
         if self.target.is_none() {
             match self.choose(req, memory) {
@@ -387,10 +388,11 @@ impl ReturnToSafe {
                     self.sidestepped = false;
                 }
                 None => {
-                    if fresh_entrapment && !self.cfg.release_first {
-                        if let Some(step) = self.release(req, false) {
-                            return Ok(step);
-                        }
+                    if fresh_entrapment
+                        && !self.cfg.release_first
+                        && let Some(step) = self.release(req, false)
+                    {
+                        return Ok(step);
                     }
                     // The last way out of a trap: the same steps, and straight back, over
                     // the map without this behaviour's own unsafe spots (grass it was caught

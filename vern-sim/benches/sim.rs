@@ -64,7 +64,11 @@ fn sim_bench(c: &mut Criterion) {
         b.iter(|| {
             k = k.wrapping_add(1);
             // Back and forth, so the robot stays near the band.
-            let v = if (k / 50) % 2 == 0 { 0.6 } else { -0.6 };
+            let v = if (k / 50).is_multiple_of(2) {
+                0.6
+            } else {
+                -0.6
+            };
             robot.step(black_box(&world), Twist2::new(v, 0.0, 0.0), 0.05)
         })
     });

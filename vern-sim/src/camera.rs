@@ -464,21 +464,21 @@ impl Camera {
         };
         let cands = self.index.candidates(bearing);
         for &k in cands {
-            if let Some(h) = hit_solid(k as usize, &world.objects[k as usize], o, d, Layer::Low) {
-                if h.t < best {
-                    best = h.t;
-                    seen = Seen::Solid(h);
-                }
+            if let Some(h) = hit_solid(k as usize, &world.objects[k as usize], o, d, Layer::Low)
+                && h.t < best
+            {
+                best = h.t;
+                seen = Seen::Solid(h);
             }
         }
         if d[2] > 0.0 || o[2] >= self.canopies.lowest {
             for &k in self.canopies.candidates(bearing) {
                 let obj = &world.objects[k as usize];
-                if let Some(h) = hit_solid(k as usize, obj, o, d, Layer::Canopy) {
-                    if h.t < best {
-                        best = h.t;
-                        seen = Seen::Solid(h);
-                    }
+                if let Some(h) = hit_solid(k as usize, obj, o, d, Layer::Canopy)
+                    && h.t < best
+                {
+                    best = h.t;
+                    seen = Seen::Solid(h);
                 }
             }
         }
@@ -591,10 +591,9 @@ fn blades(
                     // Missed even the blade's base, its widest part.
                 } else if let Some(hit) =
                     blade_hit(o, d, len2, inv_len, wx, wy, perp, r0, hb(), t0, t1)
+                    && g.shape.contains(bx, by)
                 {
-                    if g.shape.contains(bx, by) {
-                        return Some((hit.0, hit.1, h));
-                    }
+                    return Some((hit.0, hit.1, h));
                 }
             } else {
                 // Looking straight down onto a tuft.
@@ -677,13 +676,13 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 fn ground_surface(world: &World, x: f64, y: f64, index: &AngularIndex, o: [f64; 3]) -> Surface {
     let mut s = Surface::Ground;
     for &k in index.candidates((y - o[1]).atan2(x - o[0])) {
-        if let Object::Grass(g) = &world.objects[k as usize] {
-            if g.shape.contains(x, y) {
-                s = match g.density {
-                    GrassDensity::Dense => return Surface::DenseGrass,
-                    GrassDensity::Sparse => Surface::SparseGrass,
-                };
-            }
+        if let Object::Grass(g) = &world.objects[k as usize]
+            && g.shape.contains(x, y)
+        {
+            s = match g.density {
+                GrassDensity::Dense => return Surface::DenseGrass,
+                GrassDensity::Sparse => Surface::SparseGrass,
+            };
         }
     }
     s

@@ -246,10 +246,10 @@ impl Lidar {
                 let Some((bc, br)) = obj.solid_footprint() else {
                     continue;
                 };
-                if let Some((s0, s1)) = circle_interval([origin[0], origin[1]], [cb, sb], bc, br) {
-                    if s1 > 0.0 {
-                        self.solids.push((k, s0.max(0.0)));
-                    }
+                if let Some((s0, s1)) = circle_interval([origin[0], origin[1]], [cb, sb], bc, br)
+                    && s1 > 0.0
+                {
+                    self.solids.push((k, s0.max(0.0)));
                 }
             }
             self.crowns.clear();
@@ -257,10 +257,10 @@ impl Lidar {
                 if let Object::Tree(t) = &world.objects[k as usize] {
                     let line =
                         circle_interval([origin[0], origin[1]], [cb, sb], t.at, t.canopy_radius);
-                    if let Some((s0, s1)) = line {
-                        if s1 > 0.0 {
-                            self.crowns.push((k, s0.max(0.0)));
-                        }
+                    if let Some((s0, s1)) = line
+                        && s1 > 0.0
+                    {
+                        self.crowns.push((k, s0.max(0.0)));
                     }
                 }
             }
@@ -293,11 +293,11 @@ impl Lidar {
                             continue;
                         }
                         let obj = &world.objects[k as usize];
-                        if let Some(h) = hit_solid(k as usize, obj, origin, d, layer) {
-                            if h.t < hit {
-                                hit = h.t;
-                                surface = obj.surface();
-                            }
+                        if let Some(h) = hit_solid(k as usize, obj, origin, d, layer)
+                            && h.t < hit
+                        {
+                            hit = h.t;
+                            surface = obj.surface();
                         }
                     }
                 };

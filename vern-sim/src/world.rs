@@ -304,10 +304,10 @@ impl World {
     /// the solid object standing there, else the grass, else bare ground.
     pub fn surface_at(&self, x: f64, y: f64) -> Surface {
         for o in &self.objects {
-            if let Some((c, r)) = o.solid_footprint() {
-                if (x - c[0]).hypot(y - c[1]) <= r {
-                    return o.surface();
-                }
+            if let Some((c, r)) = o.solid_footprint()
+                && (x - c[0]).hypot(y - c[1]) <= r
+            {
+                return o.surface();
             }
         }
         match self.grass_at(x, y) {

@@ -178,11 +178,10 @@ proptest! {
         let mut b = EXAMPLE.as_bytes().to_vec();
         let i = cut % b.len();
         b[i] = byte;
-        if let Ok(s) = String::from_utf8(b) {
-            if let Ok(w) = World::from_json(&s) {
+        if let Ok(s) = String::from_utf8(b)
+            && let Ok(w) = World::from_json(&s) {
                 // What loads also round trips.
                 prop_assert_eq!(World::from_json(&w.to_json()).unwrap(), w);
             }
-        }
     }
 }

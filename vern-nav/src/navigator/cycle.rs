@@ -33,10 +33,10 @@ impl Navigator {
         self.check_input(frame, goal)?;
         self.stats.cycles += 1;
         if frame.pose.position().distance(goal) <= self.config.goal_tolerance {
-            if self.recovering.take().is_some() {
-                if let Some(r) = &mut self.recovery {
-                    r.reset();
-                }
+            if self.recovering.take().is_some()
+                && let Some(r) = &mut self.recovery
+            {
+                r.reset();
             }
             return Ok(StepOutput::stop(Status::Reached, false));
         }
