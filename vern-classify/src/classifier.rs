@@ -2,9 +2,10 @@
 //! (`V[i][j]`, the class, `d_i`, `kappa_i = exp(-alpha d_i)`), behind vern-core's
 //! [`TileClassifier`] seam.
 
+use std::collections::HashMap;
 use std::path::Path;
 
-use candle_core::{Device, Tensor};
+use candle_core::{DType, Device, Tensor};
 use rayon::prelude::*;
 use serde_json::{Value, json};
 use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
@@ -14,7 +15,7 @@ use crate::data::preprocess_into;
 use crate::embed::{EmbeddingConfig, EmbeddingNet};
 use crate::error::{ClassifyError, Result};
 use crate::net::MobileNetConfig;
-use crate::params::{ParamStore, read_safetensors, write_safetensors};
+use crate::params::{ParamStore, check_values, read_safetensors, write_safetensors};
 
 /// Reference embeddings with their classes: several images a class, embedded once.
 #[derive(Clone, Debug)]
@@ -144,8 +145,17 @@ impl VegetationClassifier {
     /// [`ClassifyError::Core`] for an image the grid cannot cut; candle's otherwise.
     pub fn embed_tiles(&mut self, image: RgbImageView<'_>, tiles: TileGrid) -> Result<Tensor> {
         let s = self.net.config().input_size;
-        let per = 3 * s * s;
-        self.buf.resize(tiles.len() * per, 0.0);
+        // Bounded by the config's checks (input_size <= 1024, <= 2^20 tiles); checked all
+        // the same, as a size that multiplies.
+        let per = s.checked_mul(s).and_then(|n| n.checked_mul(3));
+        let Some((per, total)) = per.and_then(|per| Some((per, per.checked_mul(tiles.len())?)))
+        else {
+            return Err(ClassifyError::Input(format!(
+                "{} tiles of {s} x {s} px do not fit in memory",
+                tiles.len()
+            )));
+        };
+        self.buf.resize(total, 0.0);
         let rects = (0..tiles.len())
             .map(|i| tiles.tile_rect(i, image.width(), image.height()))
             .collect::<Result<Vec<_>, _>>()?;
@@ -220,13 +230,30 @@ impl VegetationClassifier {
         write_json(&dir.join("classifier.json"), &meta)
     }
 
-    /// Loads a classifier saved by [`VegetationClassifier::save`] onto `device`.
+    /// Loads a classifier saved by [`VegetationClassifier::save`] onto `device`, refusing a
+    /// folder whose weights could not classify truly: every tensor is checked before the
+    /// network is built from it.
     ///
     /// # Errors
-    /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json`; the
-    /// weights' errors ([`ClassifyError::MissingTensor`], [`ClassifyError::ShapeMismatch`],
-    /// [`ClassifyError::WeightsFile`]); [`ClassifyError::References`] for a reference set
-    /// that lacks a class.
+    /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json` (an unknown
+    /// format, arch, `dim` or `input_size` out of bounds, an `alpha` that is not a number);
+    /// [`ClassifyError::InvalidConfig`] for a `dim`, `input_size`, width or `alpha` out of
+    /// bounds; the weights' errors: [`ClassifyError::WeightsFile`] (unreadable, or over
+    /// [`MAX_WEIGHTS_BYTES`](crate::MAX_WEIGHTS_BYTES)), [`ClassifyError::MissingTensor`],
+    /// [`ClassifyError::ShapeMismatch`] (the references' dimension included), and
+    /// [`ClassifyError::BadTensorValue`] for a value that is not finite, a negative running
+    /// variance, a reference that is not a unit vector or a label that is not a class index;
+    /// [`ClassifyError::References`] for a reference set that lacks a class.
+    ///
+    /// # Examples
+    /// A folder whose references were overwritten with NaN is refused, naming the tensor:
+    /// ```no_run
+    /// use vern_classify::{ClassifyError, VegetationClassifier, candle_core::Device};
+    /// match VegetationClassifier::load("poisoned", &Device::Cpu) {
+    ///     Err(ClassifyError::BadTensorValue { name, .. }) => assert_eq!(name, "references.embeddings"),
+    ///     other => panic!("{other:?}"),
+    /// }
+    /// ```
     pub fn load(dir: impl AsRef<Path>, device: &Device) -> Result<Self> {
         let dir = dir.as_ref();
         let jpath = dir.join("classifier.json");
@@ -235,35 +262,101 @@ impl VegetationClassifier {
             reason,
         };
         let meta = read_json(&jpath)?;
+        match meta.get("format") {
+            None => {}
+            Some(v) if v.as_u64() == Some(1) => {}
+            Some(v) => return Err(bad(format!("format: this crate reads format 1, got {v}"))),
+        }
         let config = embedding_config_from_json(&meta).map_err(bad)?;
-        let alpha = meta["alpha"].as_f64().unwrap_or(DEFAULT_ALPHA as f64) as f32;
-        let mut ps = ParamStore::new(device, 0);
-        let net = EmbeddingNet::new(config, ps.var_builder())?;
+        config.validate()?;
+        let alpha = match meta.get("alpha") {
+            None => DEFAULT_ALPHA,
+            Some(v) => v
+                .as_f64()
+                .ok_or_else(|| bad(format!("alpha: must be a number, got {v}")))?
+                as f32,
+        };
+        crate::error::positive("alpha", alpha as f64)?;
         let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
-        ps.load_from(&tensors, "")?;
-        let emb = tensors
-            .get("references.embeddings")
-            .ok_or_else(|| ClassifyError::MissingTensor {
-                name: "references.embeddings".into(),
-                expected: vec![0, config.dim],
-            })?
-            .clone();
-        let labels = tensors
-            .get("references.labels")
-            .ok_or_else(|| ClassifyError::MissingTensor {
-                name: "references.labels".into(),
-                expected: vec![emb.dim(0).unwrap_or(0)],
-            })?
-            .to_vec1::<f32>()?
-            .into_iter()
-            .map(|v| {
-                VegetationClass::from_index(v as usize)
-                    .ok_or_else(|| ClassifyError::References(format!("bad class index {v}")))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let refs = ReferenceSet::new(emb, labels)?;
+        check_values(&tensors)?;
+        let refs = references_from(&tensors, config.dim)?;
+        let ps = ParamStore::from_tensors(device, tensors);
+        let net = EmbeddingNet::new(config, ps.var_builder());
+        let failure = ps.end_load();
+        let net = match (net, failure) {
+            (_, Some(f)) => return Err(f),
+            (net, None) => net?,
+        };
         Self::new(ps, net, refs, alpha)
     }
+}
+
+/// Largest distance of a reference embedding's length from 1: they are saved unit vectors, so
+/// this allows f32 rounding and nothing more.
+const UNIT_TOLERANCE: f32 = 1e-3;
+
+/// The reference set of a weights file: `references.embeddings` `[R, dim]` of unit rows, and
+/// `references.labels` `[R]` of class indices.
+fn references_from(tensors: &HashMap<String, Tensor>, dim: usize) -> Result<ReferenceSet> {
+    const EMB: &str = "references.embeddings";
+    const LAB: &str = "references.labels";
+    let emb = tensors
+        .get(EMB)
+        .ok_or_else(|| ClassifyError::MissingTensor {
+            name: EMB.into(),
+            expected: vec![VegetationClass::COUNT, dim],
+        })?;
+    let n = emb.dims().first().copied().unwrap_or(0);
+    if emb.dims().len() != 2 || emb.dims()[1] != dim {
+        return Err(ClassifyError::ShapeMismatch {
+            name: EMB.into(),
+            expected: vec![n, dim],
+            got: emb.dims().to_vec(),
+        });
+    }
+    let emb = emb.to_dtype(DType::F32)?;
+    for (row, r) in emb.to_vec2::<f32>()?.iter().enumerate() {
+        let len = r.iter().map(|v| v * v).sum::<f32>().sqrt();
+        if !((len - 1.0).abs() <= UNIT_TOLERANCE) {
+            return Err(ClassifyError::BadTensorValue {
+                name: EMB.into(),
+                index: row,
+                value: len,
+                reason: "a reference must be a unit vector (its length is the value)",
+            });
+        }
+    }
+    let labels = tensors
+        .get(LAB)
+        .ok_or_else(|| ClassifyError::MissingTensor {
+            name: LAB.into(),
+            expected: vec![n],
+        })?;
+    if labels.dims() != [n] {
+        return Err(ClassifyError::ShapeMismatch {
+            name: LAB.into(),
+            expected: vec![n],
+            got: labels.dims().to_vec(),
+        });
+    }
+    let labels = labels
+        .to_dtype(DType::F32)?
+        .to_vec1::<f32>()?
+        .into_iter()
+        .enumerate()
+        .map(|(index, v)| {
+            let class = (v.fract() == 0.0 && v >= 0.0)
+                .then(|| VegetationClass::from_index(v as usize))
+                .flatten();
+            class.ok_or(ClassifyError::BadTensorValue {
+                name: LAB.into(),
+                index,
+                value: v,
+                reason: "a label must be a class index, 0 to 3",
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    ReferenceSet::new(emb, labels)
 }
 
 /// Creates `dir` and its parents.
@@ -277,6 +370,9 @@ pub(crate) fn create_dir(dir: &Path) -> Result<()> {
     })
 }
 
+/// The largest metadata file read: its few fields take a few hundred bytes.
+const MAX_JSON_BYTES: u64 = 1 << 20;
+
 /// Reads a JSON metadata file.
 ///
 /// # Errors
@@ -286,7 +382,14 @@ pub(crate) fn read_json(path: &Path) -> Result<Value> {
         path: path.to_owned(),
         reason,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+    use std::io::Read;
+    let mut text = String::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_JSON_BYTES + 1).read_to_string(&mut text))
+        .map_err(|e| bad(e.to_string()))?;
+    if text.len() as u64 > MAX_JSON_BYTES {
+        return Err(bad(format!("more than {MAX_JSON_BYTES} bytes")));
+    }
     serde_json::from_str(&text).map_err(|e| bad(e.to_string()))
 }
 

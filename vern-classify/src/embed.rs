@@ -20,6 +20,44 @@ pub struct EmbeddingConfig {
     pub input_size: usize,
 }
 
+impl EmbeddingConfig {
+    /// The largest embedding dimension `D`.
+    pub const MAX_DIM: usize = 4096;
+    /// The largest input size, px (a 1024 x 1024 tile is 12 MiB of f32 a tile).
+    pub const MAX_INPUT_SIZE: usize = 1024;
+
+    /// Checks the dimension and the input size (the backbone's width is checked when its
+    /// layout is built).
+    ///
+    /// # Errors
+    /// [`ClassifyError::InvalidConfig`] for a `dim` outside `1..=`[`Self::MAX_DIM`] or an
+    /// `input_size` outside `8..=`[`Self::MAX_INPUT_SIZE`].
+    pub fn validate(&self) -> Result<()> {
+        let bounded = |field, v: usize, ok: bool, reason| {
+            if ok {
+                Ok(())
+            } else {
+                Err(ClassifyError::from(vern_core::ConfigViolation::new(
+                    field, v as f64, reason,
+                )))
+            }
+        };
+        let (d, s) = (self.dim, self.input_size);
+        bounded(
+            "dim",
+            d,
+            (1..=Self::MAX_DIM).contains(&d),
+            "must lie in 1..=4096",
+        )?;
+        bounded(
+            "input_size",
+            s,
+            (8..=Self::MAX_INPUT_SIZE).contains(&s),
+            "must lie in 8..=1024",
+        )
+    }
+}
+
 impl Default for EmbeddingConfig {
     fn default() -> Self {
         Self {
@@ -50,23 +88,10 @@ impl EmbeddingNet {
     /// candle-nn builder holding its tensors).
     ///
     /// # Errors
-    /// [`ClassifyError::InvalidConfig`] for a zero dimension, an input under 8 px, or a bad
+    /// [`ClassifyError::InvalidConfig`] as [`EmbeddingConfig::validate`], or for a bad
     /// backbone.
     pub fn new(config: EmbeddingConfig, vb: VarBuilder<'_>) -> Result<Self> {
-        if config.dim == 0 {
-            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
-                "dim",
-                0.0,
-                "must be at least 1",
-            )));
-        }
-        if config.input_size < 8 {
-            return Err(ClassifyError::from(vern_core::ConfigViolation::new(
-                "input_size",
-                config.input_size as f64,
-                "must be at least 8",
-            )));
-        }
+        config.validate()?;
         let backbone = MobileNetV3::new(
             MobileNetConfig {
                 num_classes: None,

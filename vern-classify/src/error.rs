@@ -16,6 +16,19 @@ pub enum ClassifyError {
         /// The shape the network expects.
         expected: Vec<usize>,
     },
+    /// A tensor of a weights file holds a value it may not: NaN or infinite, a negative
+    /// running variance, a reference that is not a unit vector, a label that is no class.
+    #[error("weights: tensor {name} holds {value} at index {index}: {reason}")]
+    BadTensorValue {
+        /// The tensor's name.
+        name: String,
+        /// The flat index of the value (the row, for a reference's length).
+        index: usize,
+        /// The value (the row's length, for a reference).
+        value: f32,
+        /// What it must be instead.
+        reason: &'static str,
+    },
     /// A tensor of a weights file has the wrong shape.
     #[error("weights: tensor {name} has shape {got:?}, the network expects {expected:?}")]
     ShapeMismatch {

@@ -75,7 +75,9 @@ pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 pub use error::{ClassifyError, Result};
 pub use metrics::Metrics;
 pub use net::{BN_EPS, BN_MOMENTUM, MobileNetConfig, MobileNetOutput, MobileNetV3};
-pub use params::{ParamKind, ParamStore, read_safetensors, write_safetensors};
+pub use params::{
+    MAX_WEIGHTS_BYTES, ParamKind, ParamStore, check_values, read_safetensors, write_safetensors,
+};
 pub use train::{AdamW, EpochReport, TrainConfig, Trainer};
 
 /// The device the examples and tests run on: the first CUDA GPU when the crate is built with

@@ -52,6 +52,10 @@ struct Store {
     index: HashMap<String, usize>,
     rng: crate::rng::Rng,
     batches_tracked: i64,
+    /// While loading a file: the file's tensors, the only source of new tensors.
+    source: Option<HashMap<String, Tensor>>,
+    /// The first tensor the source lacked or held in another shape.
+    failure: Option<ClassifyError>,
 }
 
 /// The named tensors of a network, in creation order.
@@ -88,8 +92,43 @@ impl ParamStore {
                 index: HashMap::new(),
                 rng: crate::rng::Rng::new(seed),
                 batches_tracked: 0,
+                source: None,
+                failure: None,
             })),
         }
+    }
+
+    /// A store that takes every tensor a network asks for from `tensors` (a file's, as
+    /// [`read_safetensors`] reads them), creating none: a tensor the file lacks or holds in
+    /// another shape fails the network's construction, before anything of the network's size
+    /// is allocated. Call [`ParamStore::end_load`] once the network is built.
+    pub fn from_tensors(device: &Device, tensors: HashMap<String, Tensor>) -> Self {
+        let ps = Self::new(device, 0);
+        {
+            let mut store = ps.lock();
+            if let Some(v) = tensors
+                .iter()
+                .find(|(k, _)| k.ends_with("num_batches_tracked"))
+                .and_then(|(_, t)| {
+                    t.to_dtype(DType::I64)
+                        .and_then(|t| t.to_scalar::<i64>())
+                        .ok()
+                })
+            {
+                store.batches_tracked = v;
+            }
+            store.source = Some(tensors);
+        }
+        ps
+    }
+
+    /// Ends a load begun by [`ParamStore::from_tensors`]: new tensors are created from the
+    /// seed again. Returns the first tensor the file lacked or held in another shape, as
+    /// [`ClassifyError::MissingTensor`] or [`ClassifyError::ShapeMismatch`].
+    pub fn end_load(&self) -> Option<ClassifyError> {
+        let mut store = self.lock();
+        store.source = None;
+        store.failure.take()
     }
 
     /// The device.
@@ -227,6 +266,21 @@ impl ParamStore {
     }
 }
 
+impl Store {
+    /// Keeps `var` as the tensor `name`; returns it.
+    fn push(&mut self, name: &str, var: Var) -> Tensor {
+        let index = self.entries.len();
+        self.index.insert(name.to_owned(), index);
+        let t = var.as_tensor().clone();
+        self.entries.push(Entry {
+            name: name.to_owned(),
+            var,
+            kind: ParamKind::of(name),
+        });
+        t
+    }
+}
+
 impl SimpleBackend for ParamStore {
     /// The tensor `name`, created as `init` says when new: constants as they are, normal
     /// draws from the store's seed (in creation order, so a run repeats), any other init
@@ -251,6 +305,28 @@ impl SimpleBackend for ParamStore {
             }
             return Ok(t.clone());
         }
+        if let Some(source) = &store.source {
+            let failure = match source.get(name) {
+                Some(t) if t.shape() == &shape => None,
+                Some(t) => Some(ClassifyError::ShapeMismatch {
+                    name: name.to_owned(),
+                    expected: shape.dims().to_vec(),
+                    got: t.dims().to_vec(),
+                }),
+                None => Some(ClassifyError::MissingTensor {
+                    name: name.to_owned(),
+                    expected: shape.dims().to_vec(),
+                }),
+            };
+            if let Some(f) = failure {
+                let message = f.to_string();
+                store.failure.get_or_insert(f);
+                candle_core::bail!("{message}");
+            }
+            let t = source[name].to_dtype(DType::F32)?.to_device(&self.device)?;
+            let var = Var::from_tensor(&t)?;
+            return Ok(store.push(name, var));
+        }
         let n = shape.elem_count();
         let var = match init {
             Init::Const(v) => Var::from_tensor(&Tensor::full(v as f32, shape, &self.device)?)?,
@@ -263,14 +339,7 @@ impl SimpleBackend for ParamStore {
             }
             other => other.var(shape, DType::F32, &self.device)?,
         };
-        let index = store.entries.len();
-        store.index.insert(name.to_owned(), index);
-        store.entries.push(Entry {
-            name: name.to_owned(),
-            var: var.clone(),
-            kind: ParamKind::of(name),
-        });
-        Ok(var.as_tensor().clone())
+        Ok(store.push(name, var))
     }
 
     fn get_unchecked(
@@ -300,20 +369,79 @@ pub(crate) fn var(vb: &VarBuilder<'_>, shape: &[usize], name: &str, init: Init) 
     Ok(Var::from_tensor(&vb.get_with_hints(shape, name, init)?)?)
 }
 
+/// The largest weights file [`read_safetensors`] reads: 512 MiB, twenty times
+/// MobileNetV3-Large's f32 weights.
+pub const MAX_WEIGHTS_BYTES: u64 = 512 << 20;
+
 /// Reads every tensor of a safetensors file onto `device`.
 ///
 /// # Errors
-/// [`ClassifyError::WeightsFile`] for a file that cannot be read or is not safetensors
-/// (truncated, another format).
+/// [`ClassifyError::Io`] for a file that cannot be read; [`ClassifyError::WeightsFile`] for
+/// one over [`MAX_WEIGHTS_BYTES`] (refused before it is read) or not safetensors (truncated,
+/// another format).
 pub fn read_safetensors(path: &Path, device: &Device) -> Result<HashMap<String, Tensor>> {
-    let bytes = std::fs::read(path).map_err(|source| ClassifyError::Io {
+    use std::io::Read;
+    let io = |source| ClassifyError::Io {
         path: path.to_owned(),
         source,
-    })?;
+    };
+    let too_large = |n: u64| ClassifyError::WeightsFile {
+        path: path.to_owned(),
+        reason: format!("{n} bytes, more than the {MAX_WEIGHTS_BYTES} a weights file may hold"),
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    if len > MAX_WEIGHTS_BYTES {
+        return Err(too_large(len));
+    }
+    // The length read, not the one stated: a file may grow, or be a device.
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(MAX_WEIGHTS_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_WEIGHTS_BYTES {
+        return Err(too_large(bytes.len() as u64));
+    }
     candle_core::safetensors::load_buffer(&bytes, device).map_err(|e| ClassifyError::WeightsFile {
         path: path.to_owned(),
         reason: e.to_string(),
     })
+}
+
+/// Checks every floating-point tensor of `tensors` holds finite values only, and every
+/// batch-norm running variance is non-negative; names are checked in order, so the error is
+/// the same on every run.
+///
+/// # Errors
+/// [`ClassifyError::BadTensorValue`] naming the tensor, the index and the value.
+pub fn check_values(tensors: &HashMap<String, Tensor>) -> Result<()> {
+    let mut names: Vec<&String> = tensors.keys().collect();
+    names.sort();
+    for name in names {
+        let t = &tensors[name];
+        if !t.dtype().is_float() {
+            continue;
+        }
+        let values = t.flatten_all()?.to_dtype(DType::F32)?.to_vec1::<f32>()?;
+        let variance = name.ends_with("running_var");
+        let bad = values
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite() || (variance && **v < 0.0));
+        if let Some((index, &value)) = bad {
+            return Err(ClassifyError::BadTensorValue {
+                name: name.clone(),
+                index,
+                value,
+                reason: if value.is_finite() {
+                    "a running variance cannot be negative"
+                } else {
+                    "every value must be finite"
+                },
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Writes `tensors` to a safetensors file.

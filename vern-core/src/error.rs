@@ -15,8 +15,11 @@ pub enum Error {
         /// Requested height in cells.
         height: usize,
     },
-    /// A grid's cell count overflows `usize`.
-    #[error("grid of {width} x {height} cells is too large")]
+    /// A grid has more cells than [`GridGeometry::MAX_CELLS`](crate::GridGeometry::MAX_CELLS).
+    #[error(
+        "grid of {width} x {height} cells is too large (at most {} cells)",
+        crate::GridGeometry::MAX_CELLS
+    )]
     GridTooLarge {
         /// Requested width in cells.
         width: usize,
@@ -53,6 +56,17 @@ pub enum Error {
     /// A tile grid needs at least one row and one column.
     #[error("tile grid must have at least 1 x 1 tiles, got {rows} x {cols}")]
     EmptyTileGrid {
+        /// Requested rows.
+        rows: usize,
+        /// Requested columns.
+        cols: usize,
+    },
+    /// A tile grid has more rows or columns than [`TileGrid::MAX_SIDE`](crate::TileGrid::MAX_SIDE).
+    #[error(
+        "tile grid of {rows} x {cols} tiles is too large (at most {} a side)",
+        crate::TileGrid::MAX_SIDE
+    )]
+    TileGridTooLarge {
         /// Requested rows.
         rows: usize,
         /// Requested columns.

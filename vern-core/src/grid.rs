@@ -69,19 +69,24 @@ impl fmt::Display for GridGeometry {
 }
 
 impl GridGeometry {
+    /// The most cells a grid may have: `2^28` (16384 x 16384), so that every cell index fits
+    /// the `u32` and `i32` indices the layers use and one `f32` layer stays under 1 GiB.
+    pub const MAX_CELLS: usize = 1 << 28;
+
     /// `width x height` cells of `resolution` metres; the lower-left corner of cell (0, 0) at
     /// `origin` (m, in the grid's frame).
     ///
     /// # Errors
-    /// [`Error::EmptyGrid`], [`Error::GridTooLarge`], [`Error::InvalidResolution`] (NaN, zero or
+    /// [`Error::EmptyGrid`], [`Error::GridTooLarge`] (more than [`GridGeometry::MAX_CELLS`]),
+    /// [`Error::InvalidResolution`] (NaN, zero or
     /// negative), [`Error::InvalidOrigin`] (not finite).
     pub fn new(width: usize, height: usize, resolution: f64, origin: Point2<f64>) -> Result<Self> {
         if width == 0 || height == 0 {
             return Err(Error::EmptyGrid { width, height });
         }
-        if width.checked_mul(height).is_none()
-            || width > i32::MAX as usize
-            || height > i32::MAX as usize
+        if width
+            .checked_mul(height)
+            .is_none_or(|n| n > Self::MAX_CELLS)
         {
             return Err(Error::GridTooLarge { width, height });
         }

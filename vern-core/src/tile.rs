@@ -55,20 +55,28 @@ impl TileGrid {
     /// The paper's 2 x 2 quadrants.
     pub const QUADRANTS: TileGrid = TileGrid { rows: 2, cols: 2 };
 
+    /// The most rows or columns a tile grid may have: each tile is one classifier input.
+    pub const MAX_SIDE: usize = 1024;
+
     /// A grid of `rows x cols` tiles.
     ///
     /// # Errors
-    /// [`Error::EmptyTileGrid`] when either count is zero.
+    /// [`Error::EmptyTileGrid`] when either count is zero; [`Error::TileGridTooLarge`] when
+    /// either is above [`TileGrid::MAX_SIDE`].
     ///
     /// # Examples
     /// ```
     /// let g = vern_core::TileGrid::new(2, 3).unwrap();
     /// assert_eq!(g.len(), 6);
     /// assert!(vern_core::TileGrid::new(0, 2).is_err());
+    /// assert!(vern_core::TileGrid::new(2, usize::MAX).is_err());
     /// ```
     pub fn new(rows: usize, cols: usize) -> Result<Self> {
         if rows == 0 || cols == 0 {
             return Err(Error::EmptyTileGrid { rows, cols });
+        }
+        if rows > Self::MAX_SIDE || cols > Self::MAX_SIDE {
+            return Err(Error::TileGridTooLarge { rows, cols });
         }
         Ok(Self { rows, cols })
     }

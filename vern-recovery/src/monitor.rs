@@ -55,7 +55,7 @@ pub struct MonitorConfig {
     pub command_eps: f64,
     /// A pose step longer than this restarts the history (an odometry reset), m (default: `1.0`).
     pub jump: f64,
-    /// Most observations kept (default: `4096`).
+    /// Most observations kept, `2..=`[`MonitorConfig::MAX_CAPACITY`] (default: `4096`).
     pub capacity: usize,
     /// How long the planner must report `V_r` empty, cycle after cycle, before that is freezing,
     /// s (default: `0.25`; `0` reports the first empty cycle). A robot walking at speed that
@@ -84,11 +84,15 @@ impl Default for MonitorConfig {
 }
 
 impl MonitorConfig {
+    /// The largest `capacity`: 2^20 observations, over an hour of a 100 Hz cycle (the history
+    /// is allocated up front).
+    pub const MAX_CAPACITY: usize = 1 << 20;
+
     /// Checks every field.
     ///
     /// # Errors
     /// [`RecoveryError::InvalidConfig`] naming the first field that is NaN, not positive, or a
-    /// capacity below 2.
+    /// capacity below 2 or above [`MonitorConfig::MAX_CAPACITY`].
     pub fn validate(&self) -> Result<()> {
         positive("freeze_window", self.freeze_window)?;
         positive("min_progress", self.min_progress)?;
@@ -104,6 +108,13 @@ impl MonitorConfig {
                 "capacity",
                 self.capacity as f64,
                 "must be at least 2",
+            )));
+        }
+        if self.capacity > Self::MAX_CAPACITY {
+            return Err(RecoveryError::from(vern_core::ConfigViolation::new(
+                "capacity",
+                self.capacity as f64,
+                "must be at most 2^20",
             )));
         }
         Ok(())

@@ -15,9 +15,9 @@ use crate::error::{RecoveryError, Result, positive};
 pub struct MemoryConfig {
     /// Distance between stored safe points, m (default: `0.5`).
     pub safe_spacing: f64,
-    /// Most safe points kept (default: `1000`).
+    /// Most safe points kept, `1..=`[`MemoryConfig::MAX_CAPACITY`] (default: `1000`).
     pub safe_capacity: usize,
-    /// Most unsafe spots kept (default: `64`).
+    /// Most unsafe spots kept, `1..=`[`MemoryConfig::MAX_CAPACITY`] (default: `64`).
     pub unsafe_capacity: usize,
     /// Radius of the lethal disc drawn for an unsafe spot, m (default: `0.3`: a disc of 0.6 m
     /// would close the 1.3 m gaps between trunks in a band of grass).
@@ -39,11 +39,15 @@ impl Default for MemoryConfig {
 }
 
 impl MemoryConfig {
+    /// The largest capacity: 2^20 points (both memories are allocated up front, and every
+    /// cycle searches the unsafe spots).
+    pub const MAX_CAPACITY: usize = 1 << 20;
+
     /// Checks every field.
     ///
     /// # Errors
     /// [`RecoveryError::InvalidConfig`] naming the first field that is NaN, not positive, or a
-    /// capacity of 0.
+    /// capacity of 0 or above [`MemoryConfig::MAX_CAPACITY`].
     pub fn validate(&self) -> Result<()> {
         positive("safe_spacing", self.safe_spacing)?;
         positive("unsafe_radius", self.unsafe_radius)?;
@@ -57,6 +61,13 @@ impl MemoryConfig {
                     field,
                     0.0,
                     "must be at least 1",
+                )));
+            }
+            if n > Self::MAX_CAPACITY {
+                return Err(RecoveryError::from(vern_core::ConfigViolation::new(
+                    field,
+                    n as f64,
+                    "must be at most 2^20",
                 )));
             }
         }
