@@ -492,6 +492,17 @@ mod tests {
     }
 
     #[test]
+    fn grids_beyond_max_cells_are_too_large_not_wrapped() {
+        let o = Point2::new(0.0, 0.0);
+        assert!(matches!(
+            GridGeometry::new(100_000, 100_000, 0.05, o),
+            Err(Error::GridTooLarge { .. })
+        ));
+        assert!(GridGeometry::new(1 << 14, 1 << 14, 0.05, o).is_ok());
+        assert!(GridGeometry::new((1 << 14) + 1, 1 << 14, 0.05, o).is_err());
+    }
+
+    #[test]
     fn cell_round_trip_and_layout() {
         let g = GridGeometry::new(10, 5, 0.2, Point2::new(-1.0, -0.5)).unwrap();
         for i in 0..g.len() {

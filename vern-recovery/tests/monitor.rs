@@ -265,3 +265,32 @@ fn a_robot_that_creeps_at_a_tenth_of_its_pace_is_entrapped() {
         );
     }
 }
+
+#[test]
+fn huge_capacities_are_invalid_config_not_a_panic() {
+    let e = ProgressMonitor::new(MonitorConfig {
+        capacity: usize::MAX,
+        ..MonitorConfig::default()
+    })
+    .unwrap_err();
+    assert!(
+        matches!(&e, RecoveryError::InvalidConfig(v) if v.field == "capacity"),
+        "{e}"
+    );
+    for (safe, unsafe_) in [(usize::MAX, 64), (1000, usize::MAX)] {
+        let e = SafeMemory::new(MemoryConfig {
+            safe_capacity: safe,
+            unsafe_capacity: unsafe_,
+            ..MemoryConfig::default()
+        })
+        .unwrap_err();
+        assert!(matches!(e, RecoveryError::InvalidConfig(_)), "{e}");
+    }
+    assert!(
+        ProgressMonitor::new(MonitorConfig {
+            capacity: MonitorConfig::MAX_CAPACITY,
+            ..MonitorConfig::default()
+        })
+        .is_ok()
+    );
+}

@@ -83,17 +83,29 @@ impl CameraConfig {
         }
     }
 
+    /// The most pixels a rendered image may have: each is one ray cast per frame.
+    pub const MAX_PIXELS: u64 = 1 << 24;
+
     /// Checks the configuration.
     ///
     /// # Errors
-    /// [`SimError::InvalidConfig`] for an empty image, focal lengths that are not positive,
-    /// a position at or below the ground, or non-finite angles.
+    /// [`SimError::InvalidConfig`] for an empty image or one of more than
+    /// [`CameraConfig::MAX_PIXELS`], focal lengths that are not positive, a position at or
+    /// below the ground, or non-finite angles.
     pub fn validate(&self) -> Result<()> {
         if self.width == 0 || self.height == 0 {
             return Err(SimError::from(vern_core::ConfigViolation::new(
                 "width/height",
                 0.0,
                 "image must have at least one pixel",
+            )));
+        }
+        let pixels = (self.width as u64) * (self.height as u64);
+        if pixels > Self::MAX_PIXELS {
+            return Err(SimError::from(vern_core::ConfigViolation::new(
+                "width/height",
+                pixels as f64,
+                "image must have at most 2^24 pixels (4096 x 4096)",
             )));
         }
         positive("fx", self.fx)?;
@@ -355,7 +367,8 @@ impl Camera {
         let f = [cp, 0.0, -sp];
         let r = [0.0, -1.0, 0.0];
         let dn = [-sp, 0.0, -cp];
-        let mut rays = Vec::with_capacity((config.width * config.height) as usize);
+        // At most MAX_PIXELS, as validated.
+        let mut rays = Vec::with_capacity(config.width as usize * config.height as usize);
         for v in 0..config.height {
             for u in 0..config.width {
                 let x = (u as f64 + 0.5 - config.cx) / config.fx;

@@ -12,6 +12,18 @@ use crate::world::{Bush, Grass, GrassDensity, Object, Person, Tree, World};
 /// The world-file version this crate reads and writes.
 pub const WORLD_VERSION: u64 = 1;
 
+/// The largest coordinate of a world file, m: every position (start, goal, object centres,
+/// polygon vertices) lies within 10 km of the origin.
+pub const MAX_COORDINATE: f64 = 1.0e4;
+/// The largest radius or height in a world file, m.
+pub const MAX_SIZE: f64 = 100.0;
+/// The most objects a world file may hold.
+pub const MAX_OBJECTS: usize = 10_000;
+/// The most vertices a grass polygon may have.
+pub const MAX_VERTICES: usize = 10_000;
+/// The largest world file read, bytes.
+pub const MAX_WORLD_BYTES: u64 = 64 << 20;
+
 /// Where in the file a field is: the object (if any) and its kind.
 #[derive(Clone, Copy)]
 struct At<'a> {
@@ -47,12 +59,32 @@ impl At<'_> {
             .ok_or_else(|| self.err(field, "missing (a number)"))
     }
 
+    /// A radius or height: in `(0, MAX_SIZE]`.
     fn positive(&self, obj: &Map<String, Value>, field: &str) -> Result<f64> {
         let v = self.required(obj, field)?;
-        if v > 0.0 {
+        if v > 0.0 && v <= MAX_SIZE {
             Ok(v)
+        } else if v > 0.0 {
+            Err(self.err(field, format!("must be at most {MAX_SIZE} m, got {v}")))
         } else {
             Err(self.err(field, format!("must be > 0, got {v}")))
+        }
+    }
+
+    /// A position `[x, y]`, each within `MAX_COORDINATE` of the origin.
+    fn point(&self, v: Option<&Value>, field: &str) -> Result<[f64; 2]> {
+        let p = self.array::<2>(v, field)?;
+        self.within(field, &p)?;
+        Ok(p)
+    }
+
+    fn within(&self, field: &str, p: &[f64]) -> Result<()> {
+        match p.iter().find(|v| v.abs() > MAX_COORDINATE) {
+            Some(v) => Err(self.err(
+                field,
+                format!("must lie within {MAX_COORDINATE} m of the origin, got {v}"),
+            )),
+            None => Ok(()),
         }
     }
 
@@ -113,7 +145,8 @@ impl World {
     /// [`SimError::Json`] when the text is not JSON (with its line and column);
     /// [`SimError::WorldField`] naming the object and the field when a field is missing, of
     /// the wrong type, unknown, out of range, or inconsistent (a canopy narrower than its
-    /// trunk, a polygon without area, a start inside a tree).
+    /// trunk, a polygon without area, a start inside a tree), or beyond the bounds
+    /// ([`MAX_COORDINATE`], [`MAX_SIZE`], [`MAX_OBJECTS`], [`MAX_VERTICES`]).
     ///
     /// # Examples
     /// ```
@@ -160,7 +193,8 @@ impl World {
             None => return Err(top.err("name", "missing (a string)")),
         };
         let s = top.array::<3>(root.get("start"), "start")?;
-        let g = top.array::<2>(root.get("goal"), "goal")?;
+        top.within("start", &s[..2])?;
+        let g = top.point(root.get("goal"), "goal")?;
         let look_seed = match root.get("look_seed") {
             None => 0,
             Some(v) => v
@@ -174,6 +208,12 @@ impl World {
             }
             None => return Err(top.err("objects", "missing (an array)")),
         };
+        if list.len() > MAX_OBJECTS {
+            return Err(top.err(
+                "objects",
+                format!("at most {MAX_OBJECTS} objects, got {}", list.len()),
+            ));
+        }
         let mut objects = Vec::with_capacity(list.len());
         for (i, v) in list.iter().enumerate() {
             objects.push(parse_object(i, v)?);
@@ -211,10 +251,27 @@ impl World {
     /// [`SimError::Io`] when the file cannot be read; otherwise as [`World::from_json`].
     pub fn load(path: impl AsRef<Path>) -> Result<World> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+        use std::io::Read;
+        let io = |source| SimError::Io {
             path: path.to_owned(),
             source,
-        })?;
+        };
+        let mut text = String::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(MAX_WORLD_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(io)?;
+        if text.len() as u64 > MAX_WORLD_BYTES {
+            let top = At {
+                object: None,
+                kind: None,
+            };
+            return Err(top.err(
+                "(file)",
+                format!("more than {MAX_WORLD_BYTES} bytes; a world file holds at most {MAX_OBJECTS} objects"),
+            ));
+        }
         World::from_json(&text)
     }
 
@@ -260,10 +317,10 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                 ],
                 "",
             )?;
-            let centre = at.array::<2>(obj.get("at"), "at")?;
+            let centre = at.point(obj.get("at"), "at")?;
             let trunk_radius = at.positive(obj, "trunk_radius")?;
             let canopy_radius = at.positive(obj, "canopy_radius")?;
-            let height = at.required(obj, "height")?;
+            let height = at.positive(obj, "height")?;
             if height <= 2.0 {
                 return Err(at.err("height", format!("a tree is taller than 2 m, got {height}")));
             }
@@ -293,7 +350,7 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
         }
         "bush" => {
             at.only(obj, &["kind", "at", "radius", "height"], "")?;
-            let centre = at.array::<2>(obj.get("at"), "at")?;
+            let centre = at.point(obj.get("at"), "at")?;
             let radius = at.positive(obj, "radius")?;
             let height = at.required(obj, "height")?;
             let height = at.in_range("height", height, 0.1, 0.5)?;
@@ -305,7 +362,7 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
         }
         "person" => {
             at.only(obj, &["kind", "at", "height", "radius"], "")?;
-            let centre = at.array::<2>(obj.get("at"), "at")?;
+            let centre = at.point(obj.get("at"), "at")?;
             let height = at.number(obj, "height")?.unwrap_or(1.7);
             let height = at.in_range("height", height, 1.0, 2.2)?;
             let radius = at.number(obj, "radius")?.unwrap_or(0.25);
@@ -349,7 +406,7 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                 "circle" => {
                     let c = at.object(&obj["circle"], "circle")?;
                     at.only(c, &["at", "radius"], "circle.")?;
-                    let centre = at.array::<2>(c.get("at"), "circle.at")?;
+                    let centre = at.point(c.get("at"), "circle.at")?;
                     let radius = at
                         .positive(c, "radius")
                         .map_err(|_| at.err("circle.radius", "missing or not > 0"))?;
@@ -358,10 +415,13 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                 "ellipse" => {
                     let e = at.object(&obj["ellipse"], "ellipse")?;
                     at.only(e, &["at", "radii", "yaw"], "ellipse.")?;
-                    let centre = at.array::<2>(e.get("at"), "ellipse.at")?;
+                    let centre = at.point(e.get("at"), "ellipse.at")?;
                     let radii = at.array::<2>(e.get("radii"), "ellipse.radii")?;
-                    if radii[0] <= 0.0 || radii[1] <= 0.0 {
-                        return Err(at.err("ellipse.radii", "both must be > 0"));
+                    if radii.iter().any(|r| !(*r > 0.0 && *r <= MAX_SIZE)) {
+                        return Err(at.err(
+                            "ellipse.radii",
+                            format!("both must be > 0 and at most {MAX_SIZE} m, got {radii:?}"),
+                        ));
                     }
                     let yaw = at
                         .number(e, "yaw")
@@ -377,9 +437,15 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                     let list = obj["polygon"]
                         .as_array()
                         .ok_or_else(|| at.err("polygon", "must be an array of [x, y] vertices"))?;
+                    if list.len() > MAX_VERTICES {
+                        return Err(at.err(
+                            "polygon",
+                            format!("at most {MAX_VERTICES} vertices, got {}", list.len()),
+                        ));
+                    }
                     let mut pts = Vec::with_capacity(list.len());
                     for (k, p) in list.iter().enumerate() {
-                        pts.push(at.array::<2>(Some(p), &format!("polygon[{k}]"))?);
+                        pts.push(at.point(Some(p), &format!("polygon[{k}]"))?);
                     }
                     if pts.len() < 3 {
                         return Err(at.err(
@@ -388,7 +454,8 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                         ));
                     }
                     let shape = Shape::Polygon(pts);
-                    if shape.area() < 1e-6 {
+                    // NaN (from overflowing products) fails the comparison too.
+                    if !(shape.area() >= 1e-6) {
                         return Err(at.err("polygon", "has no area (collinear vertices)"));
                     }
                     shape

@@ -94,7 +94,9 @@ mod world;
 pub use camera::{Camera, CameraConfig, CameraFrame, Light, TileTruth};
 pub use error::{Result, SimError};
 pub use geometry::Shape;
-pub use json::WORLD_VERSION;
+pub use json::{
+    MAX_COORDINATE, MAX_OBJECTS, MAX_SIZE, MAX_VERTICES, MAX_WORLD_BYTES, WORLD_VERSION,
+};
 pub use lidar::{Lidar, LidarConfig, LidarScan};
 pub use picture::{TopView, Track};
 pub use rng::SimRng;

@@ -172,10 +172,19 @@ fn put(img: &mut RgbImage, x: i64, y: i64, c: [u8; 3]) {
     }
 }
 
+/// Draws over the pixels of the disc that lie in the image only, so a disc far larger than the
+/// picture costs no more than the picture.
 fn disc(img: &mut RgbImage, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
     let r = r.max(1.5);
-    for y in (cy - r).floor() as i64..=(cy + r).ceil() as i64 {
-        for x in (cx - r).floor() as i64..=(cx + r).ceil() as i64 {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let (x0, x1) = ((cx - r).floor().max(0.0), (cx + r).ceil().min(w - 1.0));
+    let (y0, y1) = ((cy - r).floor().max(0.0), (cy + r).ceil().min(h - 1.0));
+    // Also false for NaN.
+    if !(x0 <= x1 && y0 <= y1) {
+        return;
+    }
+    for y in y0 as i64..=y1 as i64 {
+        for x in x0 as i64..=x1 as i64 {
             if (x as f64 + 0.5 - cx).hypot(y as f64 + 0.5 - cy) <= r {
                 put(img, x, y, c);
             }
@@ -184,7 +193,13 @@ fn disc(img: &mut RgbImage, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
 }
 
 fn ring(img: &mut RgbImage, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
-    let n = (r * 8.0).max(16.0) as usize;
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let outside = cx + r < -1.0 || cx - r > w + 1.0 || cy + r < -1.0 || cy - r > h + 1.0;
+    if outside || !(cx.is_finite() && cy.is_finite() && r.is_finite()) {
+        return;
+    }
+    // A segment every 1/8 px of radius, at most 4096 (each segment is clipped to the image).
+    let n = (r * 8.0).clamp(16.0, 4096.0) as usize;
     for i in 0..n {
         let a = i as f64 * core::f64::consts::TAU / n as f64;
         let b = (i + 1) as f64 * core::f64::consts::TAU / n as f64;
@@ -198,10 +213,47 @@ fn ring(img: &mut RgbImage, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
     }
 }
 
+/// The part of segment `a`-`b` inside `[lo, hi]` on both axes (Liang-Barsky), if any.
+fn clip(a: (f64, f64), b: (f64, f64), lo: f64, hi: (f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a.0 - lo),
+        (dx, hi.0 - a.0),
+        (-dy, a.1 - lo),
+        (dy, hi.1 - a.1),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    // Also false for NaN.
+    (t0 <= t1).then(|| {
+        (
+            (a.0 + t0 * dx, a.1 + t0 * dy),
+            (a.0 + t1 * dx, a.1 + t1 * dy),
+        )
+    })
+}
+
 fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: [u8; 3], width: f64) {
+    let half = (width / 2.0).max(0.5);
+    let m = half + 1.0;
+    let hi = (img.width() as f64 + m, img.height() as f64 + m);
+    let Some((a, b)) = clip(a, b, -m, hi) else {
+        return;
+    };
     let len = (b.0 - a.0).hypot(b.1 - a.1);
     let n = (len * 2.0).ceil().max(1.0) as usize;
-    let half = (width / 2.0).max(0.5);
     for i in 0..=n {
         let t = i as f64 / n as f64;
         let (x, y) = (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);

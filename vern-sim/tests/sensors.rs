@@ -231,3 +231,14 @@ fn bad_sensor_configs_are_rejected() {
         .is_err()
     );
 }
+
+#[test]
+fn a_camera_of_more_than_max_pixels_is_invalid_config_not_an_overflow() {
+    let huge = vern_sim::CameraConfig::default().resized(u32::MAX, u32::MAX);
+    assert!(matches!(
+        vern_sim::Camera::new(huge),
+        Err(vern_sim::SimError::InvalidConfig(_))
+    ));
+    let fine = vern_sim::CameraConfig::default().resized(4096, 4096);
+    assert!(fine.validate().is_ok());
+}

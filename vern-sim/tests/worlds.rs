@@ -185,3 +185,80 @@ proptest! {
             }
     }
 }
+
+fn one_object(object: &str) -> String {
+    format!(
+        r#"{{"version": 1, "name": "x", "start": [0, 0, 0], "goal": [10, 0], "objects": [{object}]}}"#
+    )
+}
+
+fn field_error(text: &str) -> (Option<usize>, String, String) {
+    match World::from_json(text) {
+        Err(SimError::WorldField {
+            object,
+            field,
+            reason,
+            ..
+        }) => (object, field, reason),
+        other => panic!("expected a field error, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_polygon_whose_area_overflows_to_nan_is_refused_naming_the_object() {
+    let (object, field, _) = field_error(&one_object(
+        r#"{"kind": "grass", "density": "dense", "height": 1.0,
+            "polygon": [[1e200, 1e200], [2e200, 2e200], [3e200, 3e200]]}"#,
+    ));
+    assert_eq!((object, field.as_str()), (Some(0), "polygon[0]"));
+    // Within the coordinate bound, a degenerate polygon is still refused for its area.
+    let (object, field, reason) = field_error(&one_object(
+        r#"{"kind": "grass", "density": "dense", "height": 1.0,
+            "polygon": [[1, 1], [2, 2], [3, 3]]}"#,
+    ));
+    assert_eq!((object, field.as_str()), (Some(0), "polygon"));
+    assert!(reason.contains("no area"), "{reason}");
+}
+
+#[test]
+fn coordinates_radii_and_counts_beyond_their_bounds_are_refused() {
+    let (_, field, reason) = field_error(&one_object(
+        r#"{"kind": "bush", "at": [3e5, 0], "radius": 0.3, "height": 0.3}"#,
+    ));
+    assert_eq!(field, "at");
+    assert!(reason.contains("within"), "{reason}");
+    let (_, field, _) = field_error(&one_object(
+        r#"{"kind": "bush", "at": [3, 3], "radius": 1e5, "height": 0.3}"#,
+    ));
+    assert_eq!(field, "radius");
+    let (_, field, _) = field_error(&one_object(
+        r#"{"kind": "grass", "density": "sparse", "height": 0.5, "ellipse": {"at": [3, 3], "radii": [1, 1e9]}}"#,
+    ));
+    assert_eq!(field, "ellipse.radii");
+    let (_, field, _) = field_error(
+        r#"{"version": 1, "name": "x", "start": [0, 0, 0], "goal": [2e4, 0], "objects": []}"#,
+    );
+    assert_eq!(field, "goal");
+    let bushes = vec![r#"{"kind": "bush", "at": [3, 3], "radius": 0.3, "height": 0.3}"#; 10_001];
+    let (object, field, _) = field_error(&one_object(&bushes.join(",")));
+    assert_eq!((object, field.as_str()), (None, "objects"));
+}
+
+/// A world built in code is not bounded by the file's checks; its picture still draws only
+/// what falls in the frame (a disc of 1e5 m is no slower than the frame).
+#[test]
+fn the_picture_of_a_huge_far_object_draws_only_the_frame() {
+    let mut w = World::from_json(EXAMPLE).unwrap();
+    w.objects.push(Object::Bush(vern_sim::Bush {
+        at: [3e5, 0.0],
+        radius: 1e5,
+        height: 0.3,
+    }));
+    w.objects.push(Object::Bush(vern_sim::Bush {
+        at: [6.0, 0.0],
+        radius: 1e5,
+        height: 0.3,
+    }));
+    let img = vern_sim::TopView::default().render(&w, &[]);
+    assert!(img.width() <= 8000 && img.height() <= 8000);
+}
