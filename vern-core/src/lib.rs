@@ -33,7 +33,7 @@
 //! ```
 //!
 //! # Features
-//! - `ndarray`: [`Grid::view`] and [`Grid::view_mut`], any grid (a cost-map layer, `C_VA`)
+//! - `ndarray`: `Grid::view` and `Grid::view_mut`, any grid (a cost-map layer, `C_VA`)
 //!   as a zero-copy `ndarray` view of rows and columns.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]

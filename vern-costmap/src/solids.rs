@@ -1,18 +1,4 @@
-//! The solid layer: bushes, trunks and people that the tiles' grass would clear, found by three
-//! detectors, remembered in odom and handed to [`VegetationCostmap::update`] as lethal spots.
-//!
-//! A tile's class speaks for its whole footprint (the VERN paper's `C_VA(Q^C_i)`), so a trunk,
-//! bush or person inside a tile of grass has its `C_low` cells cleared with the grass. Three
-//! kinds of evidence from the lidar alone keep them:
-//! - [`VerticalSurfaces`]: returns stacked over several rings at one range, above the grass;
-//! - [`ContinuousSurfaces`]: runs of neighbouring returns at nearly one range along a ring;
-//! - [`Permeability`]: cells that end every ray reaching them, which grass lets through.
-//!
-//! [`SolidLayer`] runs the three on each scan, remembers what they found in two
-//! [`SolidMemory`]s (trunks above the grass apart from the surfaces low down, each drawn with
-//! its own radius) and writes the remembered solids near the robot as [`UnsafeSpot`]s.
-//!
-//! [`VegetationCostmap::update`]: crate::VegetationCostmap::update
+//! The solid layer: the three lidar detectors of solids in grass and their memories.
 
 use vern_core::{ConfigViolation, GridGeometry, Odom, Point2, Pose2};
 
@@ -90,7 +76,21 @@ impl SolidLayerConfig {
     }
 }
 
-/// What the solid layer keeps between scans (see the [module docs](self)).
+/// The solid layer: bushes, trunks and people that the tiles' grass would clear, found by three
+/// detectors, remembered in odom and handed to [`VegetationCostmap::update`] as lethal spots.
+///
+/// A tile's class speaks for its whole footprint (the VERN paper's `C_VA(Q^C_i)`), so a trunk,
+/// bush or person inside a tile of grass has its `C_low` cells cleared with the grass. Three
+/// kinds of evidence from the lidar alone keep them:
+/// - [`VerticalSurfaces`]: returns stacked over several rings at one range, above the grass;
+/// - [`ContinuousSurfaces`]: runs of neighbouring returns at nearly one range along a ring;
+/// - [`Permeability`]: cells that end every ray reaching them, which grass lets through.
+///
+/// [`SolidLayer`] runs the three on each scan, remembers what they found in two
+/// [`SolidMemory`]s (trunks above the grass apart from the surfaces low down, each drawn with
+/// its own radius) and writes the remembered solids near the robot as [`UnsafeSpot`]s.
+///
+/// [`VegetationCostmap::update`]: crate::VegetationCostmap::update
 ///
 /// # Examples
 /// A trunk 2 m ahead, standing in what the tiles would call grass: every ray that reaches

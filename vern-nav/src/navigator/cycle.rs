@@ -1,4 +1,4 @@
-//! One control cycle, in the order of the [module docs](super): check the input, sense,
+//! One control cycle, in the order of [`Navigator`]'s docs: check the input, sense,
 //! perceive, map, then recover or plan, and watch.
 
 use vern_core::{

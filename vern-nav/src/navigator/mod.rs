@@ -1,57 +1,4 @@
-//! The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
-//! pipeline, a local planner and a recovery behaviour.
-//!
-//! One [`Navigator::step`] takes a [`SensorFrame`] (a robot-frame point cloud, optionally a
-//! camera image or tiles someone else classified, the odom pose, the measured velocity, the time)
-//! and a goal in odom, and returns a [`StepOutput`]: the command and a [`Status`]. In order:
-//!
-//! 1. at the goal (within [`NavigatorConfig::goal_tolerance`]): stop, [`Status::Reached`];
-//! 2. the cloud becomes the lidar slices `C_low`, `C_mid`, `C_high`, with what the lidar saw
-//!    in its blind zone close to the robot kept by an [`ObstacleMemory`];
-//! 3. the classifier labels the image's tiles, at most once every
-//!    [`NavigatorConfig::classify_period`] seconds; in between the class memory of
-//!    `vern-costmap` carries its last tiles to the cells they were seen at (with the memory off,
-//!    the last tiles are reused as they are);
-//! 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal, and so are
-//!    the solids that the tiles' grass would clear, which a [`SolidLayer`] finds and remembers
-//!    ([`NavigatorConfig::solids`]);
-//! 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
-//!    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
-//!    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
-//!    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence,
-//!    or [`Status::Frozen`] when no velocity is admissible;
-//! 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
-//!    sees freezing, entrapment or a collision, takes over from the next command on.
-//!
-//! Every part is a trait object of vern-core's seams, so a stack swaps any of them: its own
-//! classifier ([`TileClassifier`]), planner ([`LocalPlanner`]) or recovery
-//! ([`RecoveryBehavior`]).
-//!
-//! # Examples
-//! A navigator with the standard parts and no camera (no classifier: every lidar return keeps
-//! its cost), driving towards a goal 5 m ahead over empty ground:
-//! ```
-//! use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
-//! use vern_core::*;
-//!
-//! let mut nav = Navigator::standard(NavigatorConfig::default())?;
-//! let cloud = [[f32::NAN; 3]; 16]; // no return at all
-//! let frame = SensorFrame {
-//!     cloud: &cloud,
-//!     camera: CameraInput::None,
-//!     pose: Pose2::default(),
-//!     velocity: Twist2::ZERO,
-//!     time: 0.0,
-//!     collided: false,
-//! };
-//! let out = nav.step(&frame, Point2::new(5.0, 0.0))?;
-//! assert_eq!(out.status, Status::Moving);
-//! assert!(out.command.vx > 0.0);
-//! # Ok::<(), vern_nav::NavigatorError>(())
-//! ```
-//!
-//! [`ObstacleMemory`]: vern_costmap::ObstacleMemory
-//! [`SolidLayer`]: vern_costmap::SolidLayer
+//! The [`Navigator`] and what goes into and out of its cycle.
 
 mod config;
 mod cycle;
@@ -73,7 +20,60 @@ use vern_costmap::{
 use vern_planner::{Carrot, DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
 
-/// VERN's control cycle over boxed parts (see the [module docs](self)).
+/// The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
+/// pipeline, a local planner and a recovery behaviour.
+///
+/// One [`Navigator::step`] takes a [`SensorFrame`] (a robot-frame point cloud, optionally a
+/// camera image or tiles someone else classified, the odom pose, the measured velocity, the time)
+/// and a goal in odom, and returns a [`StepOutput`]: the command and a [`Status`]. In order:
+///
+/// 1. at the goal (within [`NavigatorConfig::goal_tolerance`]): stop, [`Status::Reached`];
+/// 2. the cloud becomes the lidar slices `C_low`, `C_mid`, `C_high`, with what the lidar saw
+///    in its blind zone close to the robot kept by an [`ObstacleMemory`];
+/// 3. the classifier labels the image's tiles, at most once every
+///    [`NavigatorConfig::classify_period`] seconds; in between the class memory of
+///    `vern-costmap` carries its last tiles to the cells they were seen at (with the memory off,
+///    the last tiles are reused as they are);
+/// 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal, and so are
+///    the solids that the tiles' grass would clear, which a [`SolidLayer`] finds and remembers
+///    ([`NavigatorConfig::solids`]);
+/// 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
+///    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
+///    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
+///    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence,
+///    or [`Status::Frozen`] when no velocity is admissible;
+/// 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
+///    sees freezing, entrapment or a collision, takes over from the next command on.
+///
+/// Every part is a trait object of vern-core's seams, so a stack swaps any of them: its own
+/// classifier ([`TileClassifier`]), planner ([`LocalPlanner`]) or recovery
+/// ([`RecoveryBehavior`]).
+///
+/// # Examples
+/// A navigator with the standard parts and no camera (no classifier: every lidar return keeps
+/// its cost), driving towards a goal 5 m ahead over empty ground:
+/// ```
+/// use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
+/// use vern_core::*;
+///
+/// let mut nav = Navigator::standard(NavigatorConfig::default())?;
+/// let cloud = [[f32::NAN; 3]; 16]; // no return at all
+/// let frame = SensorFrame {
+///     cloud: &cloud,
+///     camera: CameraInput::None,
+///     pose: Pose2::default(),
+///     velocity: Twist2::ZERO,
+///     time: 0.0,
+///     collided: false,
+/// };
+/// let out = nav.step(&frame, Point2::new(5.0, 0.0))?;
+/// assert_eq!(out.status, Status::Moving);
+/// assert!(out.command.vx > 0.0);
+/// # Ok::<(), vern_nav::NavigatorError>(())
+/// ```
+///
+/// [`ObstacleMemory`]: vern_costmap::ObstacleMemory
+/// [`SolidLayer`]: vern_costmap::SolidLayer
 pub struct Navigator {
     config: NavigatorConfig,
     classifier: Option<Box<dyn TileClassifier>>,
