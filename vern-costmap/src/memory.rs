@@ -47,6 +47,10 @@ struct Slot {
 }
 
 const EMPTY: u8 = u8::MAX;
+
+/// Entry times are f32 seconds from the memory's epoch; past 2^16 s (18 h) from it, where f32
+/// steps reach 8 ms, the epoch moves, so a clock of 1e9 s keeps the precision of one of 0 s.
+const REBASE_AFTER: f64 = 65536.0;
 const HEIGHT_MAX: f32 = core::f32::consts::FRAC_PI_2;
 
 impl Slot {
@@ -171,12 +175,40 @@ impl ClassMemory {
     }
 
     /// `time` relative to the epoch (set by the first call), or NaN for a non-finite time.
+    /// More than [`REBASE_AFTER`] from the epoch, the epoch moves to `time` first.
     #[inline]
     pub(crate) fn relative(&mut self, time: f64) -> f32 {
         if !time.is_finite() {
             return f32::NAN;
         }
-        (time - *self.epoch.get_or_insert(time)) as f32
+        let rel = time - *self.epoch.get_or_insert(time);
+        if rel.abs() > REBASE_AFTER {
+            self.rebase(time);
+            return 0.0;
+        }
+        rel as f32
+    }
+
+    /// Moves the epoch to `epoch`, keeping every entry's time; an entry that faded before
+    /// it is vacated (its time may not fit the new epoch's range).
+    #[cold]
+    fn rebase(&mut self, epoch: f64) {
+        let Some(old) = self.epoch else {
+            return;
+        };
+        let shift = old - epoch;
+        for slot in &mut self.slots {
+            if slot.class == EMPTY {
+                continue;
+            }
+            let seen = slot.seen_at as f64 + shift;
+            if seen < -self.fade_s || seen > REBASE_AFTER {
+                *slot = Slot::VACANT;
+            } else {
+                slot.seen_at = seen as f32;
+            }
+        }
+        self.epoch = Some(epoch);
     }
 
     /// Records with quantised values and a relative time, as [`ClassMemory::record`] prepares

@@ -44,6 +44,9 @@ pub struct SolidLayerConfig {
     /// (default: `1.5`: the grid's corners lie at `sqrt(2)` half extents, so every cell of the
     /// map gets the solids that fall on it).
     pub reach: f64,
+    /// Most cells each of the two memories keeps (default: `65536`, a 12.8 m square of 5 cm
+    /// cells all solid; beyond it the cells farthest from the robot go first).
+    pub capacity: usize,
 }
 
 impl Default for SolidLayerConfig {
@@ -57,6 +60,7 @@ impl Default for SolidLayerConfig {
             surface_radius: 0.0,
             fade: 60.0,
             reach: 1.5,
+            capacity: 1 << 16,
         }
     }
 }
@@ -66,12 +70,21 @@ impl SolidLayerConfig {
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a radius that
-    /// is negative or not finite, or a `fade` or `reach` that is not finite and positive.
+    /// is negative or not finite, a `fade` or `reach` that is not finite and positive, or a
+    /// `capacity` outside `1..=`[`SolidMemory::MAX_CAPACITY`].
     pub fn validate(&self) -> Result<()> {
         vern_core::require_non_negative("trunk_radius", self.trunk_radius)?;
         vern_core::require_non_negative("surface_radius", self.surface_radius)?;
         vern_core::require_positive("fade", self.fade)?;
         vern_core::require_positive("reach", self.reach)?;
+        if !(1..=SolidMemory::MAX_CAPACITY).contains(&self.capacity) {
+            return Err(ConfigViolation::new(
+                "capacity",
+                self.capacity as f64,
+                "must lie in 1..=2^20",
+            )
+            .into());
+        }
         Ok(())
     }
 }
@@ -147,8 +160,8 @@ impl SolidLayer {
             vertical: config.vertical.map(VerticalSurfaces::new).transpose()?,
             continuous: config.continuous.map(ContinuousSurfaces::new).transpose()?,
             permeability: config.permeability.map(Permeability::new).transpose()?,
-            trunks: SolidMemory::new(grid.resolution(), config.fade)?,
-            surfaces: SolidMemory::new(grid.resolution(), config.fade)?,
+            trunks: SolidMemory::new(grid.resolution(), config.fade, config.capacity)?,
+            surfaces: SolidMemory::new(grid.resolution(), config.fade, config.capacity)?,
             reach_m: half_extent * config.reach,
             detected: Vec::new(),
             recalled: Vec::new(),

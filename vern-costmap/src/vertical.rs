@@ -163,27 +163,45 @@ impl VerticalSurfaces {
     }
 }
 
-/// Vertical surfaces remembered in odom, by cell, until they fade.
+/// Vertical surfaces remembered in odom, by cell, until they fade; at most `capacity` cells,
+/// the farthest from the robot forgotten first (a stalled clock fades nothing, and a robot
+/// that walks on under one would otherwise pile up cells without end).
 #[derive(Clone, Debug)]
 pub struct SolidMemory {
     resolution: f64,
     fade_s: f64,
+    capacity: usize,
     cells: HashMap<(i64, i64), f64>,
+    scratch: Vec<(f64, (i64, i64))>,
 }
 
 impl SolidMemory {
-    /// An empty memory of `resolution` m cells whose entries fade after `fade_s` seconds.
+    /// The largest `capacity`.
+    pub const MAX_CAPACITY: usize = 1 << 20;
+
+    /// An empty memory of `resolution` m cells whose entries fade after `fade_s` seconds,
+    /// holding at most `capacity` cells.
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a value that is
-    /// not finite and positive.
-    pub fn new(resolution: f64, fade_s: f64) -> Result<Self> {
+    /// not finite and positive, or a capacity outside `1..=`[`SolidMemory::MAX_CAPACITY`].
+    pub fn new(resolution: f64, fade_s: f64, capacity: usize) -> Result<Self> {
         positive("resolution", resolution)?;
         positive("fade_s", fade_s)?;
+        if !(1..=Self::MAX_CAPACITY).contains(&capacity) {
+            return Err(vern_core::ConfigViolation::new(
+                "capacity",
+                capacity as f64,
+                "must lie in 1..=2^20",
+            )
+            .into());
+        }
         Ok(Self {
             resolution,
             fade_s,
+            capacity,
             cells: HashMap::new(),
+            scratch: Vec::new(),
         })
     }
 
@@ -197,13 +215,19 @@ impl SolidMemory {
         self.cells.is_empty()
     }
 
+    /// The most cells remembered.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
     /// Forgets everything.
     pub fn clear(&mut self) {
         self.cells.clear();
     }
 
     /// Records surfaces found at robot-frame `points` by a robot at `pose` at `time`, and
-    /// forgets the faded ones. A non-finite pose or time records nothing.
+    /// forgets the faded ones, then the farthest beyond the capacity. A non-finite pose or
+    /// time records nothing.
     pub fn record(&mut self, points: &[[f32; 2]], pose: Pose2<Odom>, time: f64) {
         if !(pose.is_finite() && time.is_finite()) {
             return;
@@ -218,6 +242,26 @@ impl SolidMemory {
         }
         let fade = self.fade_s;
         self.cells.retain(|_, seen| time - *seen <= fade);
+        if self.cells.len() > self.capacity {
+            self.forget_farthest(pose);
+        }
+    }
+
+    #[cold]
+    fn forget_farthest(&mut self, pose: Pose2<Odom>) {
+        let over = self.cells.len() - self.capacity;
+        let r = self.resolution;
+        self.scratch.clear();
+        self.scratch.extend(self.cells.keys().map(|&(i, j)| {
+            let (dx, dy) = ((i as f64 + 0.5) * r - pose.x, (j as f64 + 0.5) * r - pose.y);
+            (dx * dx + dy * dy, (i, j))
+        }));
+        // The `over` farthest first.
+        self.scratch
+            .select_nth_unstable_by(over - 1, |a, b| b.0.total_cmp(&a.0));
+        for (_, key) in &self.scratch[..over] {
+            self.cells.remove(key);
+        }
     }
 
     /// The remembered cells' centres in odom within `radius` m of `pose`, into `out` (cleared
@@ -283,7 +327,7 @@ mod tests {
 
     #[test]
     fn memory_keeps_surfaces_in_odom_until_they_fade() {
-        let mut m = SolidMemory::new(0.05, 10.0).unwrap();
+        let mut m = SolidMemory::new(0.05, 10.0, 1024).unwrap();
         m.record(&[[4.0, 0.0]], Pose2::default(), 0.0);
         // Turned left by 90 degrees 2 m on: the trunk is still at odom (4, 0).
         m.record(&[], Pose2::new(2.0, 0.0, core::f64::consts::FRAC_PI_2), 5.0);
@@ -293,5 +337,22 @@ mod tests {
         assert!((near[0].x - 4.025).abs() < 1e-9);
         m.record(&[], Pose2::default(), 20.0);
         assert!(m.is_empty());
+    }
+
+    #[test]
+    fn a_stalled_clock_keeps_the_memory_within_its_capacity_nearest_first() {
+        let mut m = SolidMemory::new(0.05, 10.0, 100).unwrap();
+        // Walking 5 m under a clock stuck at 3 s, a surface 1 m ahead every 5 cm.
+        for k in 0..100 {
+            let pose = Pose2::new(0.05 * k as f64, 0.0, 0.0);
+            m.record(&[[1.0, 0.0], [1.0, 0.5]], pose, 3.0);
+            assert!(m.len() <= 100);
+        }
+        assert_eq!(m.len(), 100);
+        let mut near = Vec::new();
+        m.near_into(Pose2::new(4.95, 0.0, 0.0), 1.2, &mut near);
+        assert!(near.iter().any(|p| (p.x - 5.975).abs() < 0.03), "{near:?}");
+        assert!(SolidMemory::new(0.05, 10.0, usize::MAX).is_err());
+        assert!(SolidMemory::new(0.05, 10.0, 0).is_err());
     }
 }

@@ -225,3 +225,22 @@ fn a_trunk_judged_by_the_tile_that_shows_its_body_stays_lethal() {
         "judged by its body's tile too, the trunk is lethal: {with_body:?} (lethal {lethal})"
     );
 }
+
+/// Time from a clock that has run for 1e9 s: an entry recorded now is found now, with its
+/// time to the millisecond, and fades after `fade_s` as one recorded at 0 s does.
+#[test]
+fn a_clock_of_1e9_s_works_as_one_of_0_s() {
+    let mut m = vern_costmap::ClassMemory::new(0.05, 256, 2.0).unwrap();
+    let p = vern_core::Point2::new(1.0, 1.0);
+    let q = vern_core::Point2::new(2.0, 1.0);
+    m.record(p, vern_core::VegetationClass::DenseGrass, 0.9, 0.5, 0.0);
+    for t0 in [1e9 + 0.3, 1e9 + 40.7, 3.7e9] {
+        m.record(q, vern_core::VegetationClass::Tree, 0.8, 0.5, t0);
+        let r = m.lookup(q, t0).expect("recorded now, found now");
+        assert!((r.seen_at - t0).abs() < 1e-3, "{} vs {t0}", r.seen_at);
+        assert!(m.lookup(q, t0 + 1.9).is_some());
+        assert!(m.lookup(q, t0 + 2.1).is_none());
+        // The entry of 0 s faded long ago.
+        assert!(m.lookup(p, t0).is_none());
+    }
+}

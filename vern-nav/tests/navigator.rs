@@ -7,7 +7,8 @@ use std::sync::{Arc, Mutex};
 use vern_core::*;
 use vern_costmap::SolidLayerConfig;
 use vern_nav::{
-    CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status, StepOutput,
+    CameraInput, FrameDrop, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status,
+    StepOutput,
 };
 use vern_planner::{DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
@@ -472,15 +473,22 @@ fn bad_input_is_a_typed_error() {
         .step(&frame(&[], CameraInput::None, Pose2::default(), 0.5), goal)
         .unwrap_err();
     assert!(e.to_string().contains("backwards"), "{e}");
-    // Tiles of the wrong count.
+    // Tiles of the wrong count are dropped, not the cycle.
     let tiles = [TileClassification::certain(VegetationClass::Bush); 3];
-    assert!(
-        nav.step(
+    let out = nav
+        .step(
             &frame(&[], CameraInput::Tiles(&tiles), Pose2::default(), 2.0),
-            goal
+            goal,
         )
-        .is_err()
+        .unwrap();
+    assert_eq!(
+        out.dropped,
+        Some(FrameDrop::TileCount {
+            expected: 4,
+            got: 3
+        })
     );
+    assert!(!out.classified);
     // NaN points are skipped and counted, not an error.
     let cloud = [[f32::NAN; 3], [1.0, 0.0, 0.3]];
     nav.step(

@@ -4,23 +4,42 @@
 use vern_core::{
     Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep, Twist2,
 };
-use vern_costmap::{CostmapError, FrameInput, UnsafeSpot, draw_unsafe_spots};
+use vern_costmap::{FrameInput, UnsafeSpot, draw_unsafe_spots};
 
-use super::{CameraInput, Navigator, NavigatorError, PlanOn, SensorFrame, Status, StepOutput};
+use super::{
+    CameraInput, FrameDrop, Navigator, NavigatorError, PlanOn, SensorFrame, Status, StepOutput,
+};
+
+/// An image of `image` px shows what the intrinsics' `camera` px show, at some scale: its
+/// width is the camera's aspect ratio times its height, to within a pixel of rounding.
+fn same_aspect(image: (u32, u32), camera: (u32, u32)) -> bool {
+    let (w, h) = (image.0 as f64, image.1 as f64);
+    let (cw, ch) = (camera.0 as f64, camera.1 as f64);
+    (w - h * cw / ch).abs() <= 1.0 && (h - w * ch / cw).abs() <= 1.0
+}
 
 impl Navigator {
     /// Runs one control cycle towards `goal` (odom).
     ///
+    /// A camera frame that cannot be used (an image whose aspect ratio is not the camera's, one
+    /// the classifier refuses, tiles that do not match the grid) does not cost the cycle: it
+    /// runs on the lidar and the class memory, and [`StepOutput::dropped`] says why.
+    ///
     /// # Errors
     /// [`NavigatorError::BadInput`] for a non-finite pose, velocity, time or goal, or a time
-    /// earlier than the last cycle's; the parts' errors for input they refuse (a tile count
-    /// that does not match the tile grid, an image the classifier cannot read).
+    /// earlier than the last cycle's: input that makes any command unsafe. The parts' errors
+    /// for a failure of their own (a planner or recovery behaviour that fails).
     pub fn step(
         &mut self,
         frame: &SensorFrame<'_>,
         goal: Point2<Odom>,
     ) -> Result<StepOutput, NavigatorError> {
-        let out = self.cycle(frame, goal)?;
+        self.dropped = None;
+        let mut out = self.cycle(frame, goal)?;
+        out.dropped = self.dropped;
+        out.clock_stalled = self.clock_stalled;
+        self.stats.dropped_frames += usize::from(self.dropped.is_some());
+        self.stats.stalled_cycles += usize::from(self.clock_stalled);
         self.last_command = out.command;
         Ok(out)
     }
@@ -77,6 +96,8 @@ impl Navigator {
             command,
             status,
             classified,
+            dropped: None,
+            clock_stalled: false,
         })
     }
 
@@ -101,6 +122,7 @@ impl Navigator {
         if self.last_time.is_some_and(|t| frame.time < t) {
             return Err(NavigatorError::BadInput("time went backwards"));
         }
+        self.clock_stalled = self.last_time == Some(frame.time);
         self.last_time = Some(frame.time);
         Ok(())
     }
@@ -116,17 +138,19 @@ impl Navigator {
     }
 
     /// Classifies the frame's image when its period has passed, or takes handed-in tiles.
-    /// Returns whether this cycle has fresh tiles.
+    /// Returns whether this cycle has fresh tiles; a frame that cannot be used is dropped
+    /// (`self.dropped` says why) and the cycle goes on without it.
     fn perceive(&mut self, frame: &SensorFrame<'_>) -> Result<bool, NavigatorError> {
+        let expected = self.config.tiles.len();
         match frame.camera {
             CameraInput::None => Ok(false),
             CameraInput::Tiles(tiles) => {
-                if tiles.len() != self.config.tiles.len() {
-                    return Err(CostmapError::TileCount {
-                        expected: self.config.tiles.len(),
+                if tiles.len() != expected {
+                    self.dropped = Some(FrameDrop::TileCount {
+                        expected,
                         got: tiles.len(),
-                    }
-                    .into());
+                    });
+                    return Ok(false);
                 }
                 self.tiles.clear();
                 self.tiles.extend_from_slice(tiles);
@@ -143,14 +167,32 @@ impl Navigator {
                 if !due {
                     return Ok(false);
                 }
-                classifier.classify_into(image, self.config.tiles, &mut self.tiles)?;
-                if self.tiles.len() != self.config.tiles.len() {
+                let k = self.config.camera.intrinsics();
+                let (w, h) = (image.width(), image.height());
+                if !same_aspect((w, h), (k.width, k.height)) {
+                    self.dropped = Some(FrameDrop::SizeMismatch {
+                        width: w,
+                        height: h,
+                        expected_width: k.width,
+                        expected_height: k.height,
+                    });
+                    return Ok(false);
+                }
+                if let Err(e) = classifier.classify_into(image, self.config.tiles, &mut self.tiles)
+                {
+                    // The classifier may have left its output half written.
                     self.have_tiles = false;
-                    return Err(CostmapError::TileCount {
-                        expected: self.config.tiles.len(),
+                    self.dropped = Some(FrameDrop::Classifier);
+                    self.dropped_error = Some(e);
+                    return Ok(false);
+                }
+                if self.tiles.len() != expected {
+                    self.have_tiles = false;
+                    self.dropped = Some(FrameDrop::TileCount {
+                        expected,
                         got: self.tiles.len(),
-                    }
-                    .into());
+                    });
+                    return Ok(false);
                 }
                 self.mark_classified(frame.time);
                 Ok(true)
@@ -274,8 +316,7 @@ impl Navigator {
         Ok(match step {
             RecoveryStep::Command(twist) => Some(StepOutput {
                 command: twist,
-                status: Status::Recovering(phenomenon),
-                classified: false,
+                ..StepOutput::stop(Status::Recovering(phenomenon), false)
             }),
             RecoveryStep::Done | RecoveryStep::NotApplicable => {
                 self.recovering = None;

@@ -53,6 +53,55 @@ pub enum Status {
     Failed(RecoveryFailure),
 }
 
+/// Why a cycle's camera frame (or handed-in tiles) went unused. The cycle still ran, on the
+/// lidar and the class memory, as a cycle between two classifications does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameDrop {
+    /// The image's aspect ratio is not the camera intrinsics' (a portrait frame, a crop):
+    /// its tiles would be projected with the wrong homography. An image of the intrinsics'
+    /// size at another scale (a driver's downscaled stream) is used.
+    SizeMismatch {
+        /// Image width, px.
+        width: u32,
+        /// Image height, px.
+        height: u32,
+        /// The intrinsics' width, px.
+        expected_width: u32,
+        /// The intrinsics' height, px.
+        expected_height: u32,
+    },
+    /// The classifier refused the image (too small for the tile grid, say); its error is
+    /// [`Navigator::dropped_frame_error`](crate::Navigator::dropped_frame_error).
+    Classifier,
+    /// Tiles handed in, or given by the classifier, do not match the tile grid.
+    TileCount {
+        /// Tiles in the grid.
+        expected: usize,
+        /// Tiles received.
+        got: usize,
+    },
+}
+
+impl core::fmt::Display for FrameDrop {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            FrameDrop::SizeMismatch {
+                width,
+                height,
+                expected_width,
+                expected_height,
+            } => write!(
+                f,
+                "image of {width} x {height} px is not the camera's {expected_width} x {expected_height} at any scale"
+            ),
+            FrameDrop::Classifier => write!(f, "the classifier refused the image"),
+            FrameDrop::TileCount { expected, got } => {
+                write!(f, "{got} tiles for a grid of {expected}")
+            }
+        }
+    }
+}
+
 /// What one cycle produced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutput {
@@ -62,6 +111,11 @@ pub struct StepOutput {
     pub status: Status,
     /// The classifier ran on this cycle's image (or tiles were handed in).
     pub classified: bool,
+    /// This cycle's camera frame (or tiles) went unused, and why.
+    pub dropped: Option<FrameDrop>,
+    /// This cycle's time is the last cycle's: the clock stalled. Nothing that fades or
+    /// measures progress over time moves while it does.
+    pub clock_stalled: bool,
 }
 
 impl StepOutput {
@@ -71,6 +125,8 @@ impl StepOutput {
             command: Twist2::ZERO,
             status,
             classified,
+            dropped: None,
+            clock_stalled: false,
         }
     }
 }
@@ -90,4 +146,8 @@ pub struct NavigatorStats {
     pub failed_recoveries: usize,
     /// Lidar points skipped as NaN or infinite, all cycles together.
     pub skipped_points: usize,
+    /// Camera frames (or handed-in tiles) that went unused ([`StepOutput::dropped`]).
+    pub dropped_frames: usize,
+    /// Cycles whose time was the last cycle's ([`StepOutput::clock_stalled`]).
+    pub stalled_cycles: usize,
 }

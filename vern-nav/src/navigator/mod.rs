@@ -7,7 +7,7 @@ mod frame;
 
 pub use config::{NavigatorConfig, PlanOn};
 pub use error::NavigatorError;
-pub use frame::{CameraInput, NavigatorStats, SensorFrame, Status, StepOutput};
+pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
 
 use vern_core::{
     Grid, LocalPlanner, Odom, Phenomenon, Point2, RecoveryBehavior, TileClassification,
@@ -106,6 +106,12 @@ pub struct Navigator {
     without_recovery_spots: Grid<f32>,
     last_slice: SliceStats,
     stats: NavigatorStats,
+    /// Why this cycle's frame went unused, if it did.
+    dropped: Option<FrameDrop>,
+    /// The classifier's error of the last frame it refused.
+    dropped_error: Option<vern_core::Error>,
+    /// This cycle's time is the last cycle's.
+    clock_stalled: bool,
 }
 
 impl core::fmt::Debug for Navigator {
@@ -183,6 +189,9 @@ impl Navigator {
             without_recovery_spots: Grid::new(config.grid, 0.0),
             last_slice: SliceStats::default(),
             stats: NavigatorStats::default(),
+            dropped: None,
+            dropped_error: None,
+            clock_stalled: false,
             config,
         })
     }
@@ -310,6 +319,11 @@ impl Navigator {
     /// Counts over the navigator's life.
     pub fn stats(&self) -> NavigatorStats {
         self.stats
+    }
+
+    /// The classifier's error for the last frame it refused ([`FrameDrop::Classifier`]).
+    pub fn dropped_frame_error(&self) -> Option<&vern_core::Error> {
+        self.dropped_error.as_ref()
     }
 
     /// The phenomenon whose recovery is running, if one is.
