@@ -53,6 +53,9 @@ use vern_nav::{
 /// What can go wrong in an evaluation.
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
+    /// An [`EvalConfig`] value breaks its constraint.
+    #[error(transparent)]
+    InvalidConfig(#[from] vern_core::ConfigViolation),
     /// The navigator refused its configuration or input.
     #[error(transparent)]
     Navigator(#[from] NavigatorError),
@@ -290,6 +293,42 @@ impl Default for EvalConfig {
             lidar_azimuths: 900,
             tiles: TileGrid::QUADRANTS,
         }
+    }
+}
+
+impl EvalConfig {
+    /// The most control steps a trial may take (`time_limit / dt`): ten days at 10 Hz.
+    pub const MAX_STEPS: f64 = 1e7;
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`EvalError::InvalidConfig`] naming the first time that is not finite and positive,
+    /// no trials, or a time limit of more than [`EvalConfig::MAX_STEPS`] steps.
+    pub fn validate(&self) -> Result<(), EvalError> {
+        use vern_core::{ConfigViolation, require_positive};
+        for (field, v) in [
+            ("dt", self.dt),
+            ("time_limit", self.time_limit),
+            ("give_up_after", self.give_up_after),
+            ("freeze_window", self.freeze_window),
+            ("freeze_distance", self.freeze_distance),
+            ("classify_period", self.classify_period),
+        ] {
+            require_positive(field, v)?;
+        }
+        if self.trials == 0 {
+            return Err(ConfigViolation::new("trials", 0.0, "must be at least 1").into());
+        }
+        if self.time_limit / self.dt > Self::MAX_STEPS {
+            return Err(ConfigViolation::new(
+                "time_limit",
+                self.time_limit,
+                "must be at most 1e7 steps of dt",
+            )
+            .into());
+        }
+        Ok(())
     }
 }
 
@@ -625,6 +664,7 @@ pub fn run_trial_observed(
     classifier: Option<&VegetationClassifier>,
     observe: &mut dyn FnMut(&TrialCycle<'_>),
 ) -> Result<TrialResult, EvalError> {
+    cfg.validate()?;
     let seed = trial_seed(cfg.seed, trial);
     let world = target.world(cfg.seed, trial);
     let mut nav = navigator_for(method, classifier, cfg)?;
