@@ -317,7 +317,8 @@ fn references_from(tensors: &HashMap<String, Tensor>, dim: usize) -> Result<Refe
     let emb = emb.to_dtype(DType::F32)?;
     for (row, r) in emb.to_vec2::<f32>()?.iter().enumerate() {
         let len = r.iter().map(|v| v * v).sum::<f32>().sqrt();
-        if !((len - 1.0).abs() <= UNIT_TOLERANCE) {
+        // Finite values (checked first) give a finite or infinite length, never NaN.
+        if (len - 1.0).abs() > UNIT_TOLERANCE {
             return Err(ClassifyError::BadTensorValue {
                 name: EMB.into(),
                 index: row,

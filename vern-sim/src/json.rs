@@ -454,8 +454,9 @@ fn parse_object(i: usize, v: &Value) -> Result<Object> {
                         ));
                     }
                     let shape = Shape::Polygon(pts);
-                    // NaN (from overflowing products) fails the comparison too.
-                    if !(shape.area() >= 1e-6) {
+                    // NaN comes from products that overflow.
+                    let area = shape.area();
+                    if area.is_nan() || area < 1e-6 {
                         return Err(at.err("polygon", "has no area (collinear vertices)"));
                     }
                     shape
