@@ -3,7 +3,7 @@
 //! [`TileClassifier`] seam.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Device, Tensor};
 use rayon::prelude::*;
@@ -257,17 +257,64 @@ impl VegetationClassifier {
     pub fn load(dir: impl AsRef<Path>, device: &Device) -> Result<Self> {
         let dir = dir.as_ref();
         let jpath = dir.join("classifier.json");
+        let meta = read_json(&jpath)?;
+        let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
+        Self::from_loaded(&jpath, &meta, tensors, device)
+    }
+
+    /// As [`VegetationClassifier::load`], from the two files' bytes (weights embedded in a
+    /// binary, or received over a network); errors name the files as `classifier.json` and
+    /// `classifier.safetensors`.
+    ///
+    /// # Errors
+    /// As [`VegetationClassifier::load`].
+    pub fn from_bytes(meta_json: &[u8], weights: &[u8], device: &Device) -> Result<Self> {
+        let jpath = PathBuf::from("classifier.json");
+        let wpath = PathBuf::from("classifier.safetensors");
         let bad = |reason: String| ClassifyError::Checkpoint {
             path: jpath.clone(),
             reason,
         };
-        let meta = read_json(&jpath)?;
+        if meta_json.len() as u64 > MAX_JSON_BYTES {
+            return Err(bad(format!("more than {MAX_JSON_BYTES} bytes")));
+        }
+        let meta: Value = serde_json::from_slice(meta_json).map_err(|e| bad(e.to_string()))?;
+        if weights.len() as u64 > crate::MAX_WEIGHTS_BYTES {
+            return Err(ClassifyError::WeightsFile {
+                path: wpath,
+                reason: format!(
+                    "{} bytes, more than the {} a weights file may hold",
+                    weights.len(),
+                    crate::MAX_WEIGHTS_BYTES
+                ),
+            });
+        }
+        let tensors = candle_core::safetensors::load_buffer(weights, device).map_err(|e| {
+            ClassifyError::WeightsFile {
+                path: wpath,
+                reason: e.to_string(),
+            }
+        })?;
+        Self::from_loaded(&jpath, &meta, tensors, device)
+    }
+
+    /// The checks and the construction of [`VegetationClassifier::load`], on a read folder.
+    fn from_loaded(
+        jpath: &Path,
+        meta: &Value,
+        tensors: HashMap<String, Tensor>,
+        device: &Device,
+    ) -> Result<Self> {
+        let bad = |reason: String| ClassifyError::Checkpoint {
+            path: jpath.to_owned(),
+            reason,
+        };
         match meta.get("format") {
             None => {}
             Some(v) if v.as_u64() == Some(1) => {}
             Some(v) => return Err(bad(format!("format: this crate reads format 1, got {v}"))),
         }
-        let config = embedding_config_from_json(&meta).map_err(bad)?;
+        let config = embedding_config_from_json(meta).map_err(bad)?;
         config.validate()?;
         let alpha = match meta.get("alpha") {
             None => DEFAULT_ALPHA,
@@ -277,7 +324,6 @@ impl VegetationClassifier {
                 as f32,
         };
         crate::error::positive("alpha", alpha as f64)?;
-        let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
         check_values(&tensors)?;
         let refs = references_from(&tensors, config.dim)?;
         let ps = ParamStore::from_tensors(device, tensors);

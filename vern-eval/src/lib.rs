@@ -7,8 +7,11 @@
 //! - [`eval`]: the paper's Table I in simulation, every method on seeded trials of the
 //!   paper's scenarios or of world files;
 //! - [`cli`] and [`progress`]: the examples' flag parsing, error printing and progress bar;
+//! - [`fuzzing`]: the bodies of the fuzz targets in `fuzz/`, replayed on stable by a test;
 //! - [`pythonrobotics`]: the facts of PythonRobotics' DWA scenario, the planner's peer;
-//! - [`scenes`]: small hand-made worlds for the examples, benches and tests of one part.
+//! - [`scenes`]: small hand-made worlds for the examples, benches and tests of one part;
+//! - [`soak`]: one navigator driven goal after goal for as many cycles as asked, its memories
+//!   sampled.
 //!
 //! # Examples
 //! ```
@@ -24,9 +27,11 @@ pub const DEFAULT_WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weigh
 
 pub mod cli;
 pub mod eval;
+pub mod fuzzing;
 pub mod progress;
 pub mod pythonrobotics;
 pub mod scenes;
+pub mod soak;
 
 /// The workspace README's code, compiled and run as a doc test so that it stays true.
 #[doc = include_str!("../../README.md")]

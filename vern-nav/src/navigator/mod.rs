@@ -286,6 +286,12 @@ impl Navigator {
         &self.solids
     }
 
+    /// What the lidar saw in its blind zone, kept while the robot is near; `None` when
+    /// [`NavigatorConfig::obstacle_memory`] is off.
+    pub fn blind_zone(&self) -> Option<&ObstacleMemory> {
+        self.blind_zone.as_ref()
+    }
+
     /// The last cycle's lidar slices.
     pub fn slices(&self) -> &Slices {
         &self.slices

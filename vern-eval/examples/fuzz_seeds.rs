@@ -1,0 +1,140 @@
+//! Writes the seed inputs of the fuzz targets in `fuzz/` (one folder a target under
+//! `fuzz/corpus/`), in the byte layouts `vern_eval::fuzzing` reads: a tiny classifier folder,
+//! PointCloud2 buffers of both endiannesses with padding, three LaserScans, the repository's
+//! world files, camera images of a few sizes.
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use vern_classify::candle_core::{Device, Tensor};
+use vern_classify::{
+    Arch, EmbeddingConfig, EmbeddingNet, MobileNetConfig, ParamStore, ReferenceSet,
+    VegetationClassifier,
+};
+use vern_core::VegetationClass;
+
+/// Writes the fuzz targets' seed inputs.
+#[derive(Parser)]
+#[command(version, about)]
+struct Args {
+    /// The corpus folder (one folder a target is made in it).
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/corpus"))]
+    out: PathBuf,
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join(name), bytes)
+}
+
+/// `[u32 length][classifier.json][classifier.safetensors]` of a classifier at width 0.1,
+/// dimension 4 and 8 px input: every tensor of the real one, at a size a fuzzer can mutate.
+fn tiny_classifier() -> Result<Vec<u8>, Box<dyn std::error::Error>> {
+    let config = EmbeddingConfig {
+        backbone: MobileNetConfig {
+            arch: Arch::Small,
+            width: 0.1,
+            num_classes: None,
+            bn_momentum: 0.1,
+        },
+        dim: 4,
+        input_size: 8,
+    };
+    let ps = ParamStore::new(&Device::Cpu, 1);
+    let net = EmbeddingNet::new(config, ps.var_builder())?;
+    let eye: Vec<f32> = (0..16)
+        .map(|i| if i % 5 == 0 { 1.0 } else { 0.0 })
+        .collect();
+    let refs = ReferenceSet::new(
+        Tensor::from_vec(eye, (4, 4), &Device::Cpu)?,
+        VegetationClass::ALL.to_vec(),
+    )?;
+    let c = VegetationClassifier::new(ps, net, refs, 2.0)?;
+    let dir = std::env::temp_dir().join(format!("vern-fuzz-seed-{}", std::process::id()));
+    c.save(&dir)?;
+    let json = std::fs::read(dir.join("classifier.json"))?;
+    let weights = std::fs::read(dir.join("classifier.safetensors"))?;
+    std::fs::remove_dir_all(&dir)?;
+    let mut out = (json.len() as u32).to_le_bytes().to_vec();
+    out.extend(json);
+    out.extend(weights);
+    Ok(out)
+}
+
+fn cloud(step: u8, offsets: [u8; 3], big_endian: bool, points: &[[f32; 3]]) -> Vec<u8> {
+    let mut out = vec![step, offsets[0], offsets[1], offsets[2], big_endian as u8];
+    for p in points {
+        let mut rec = vec![0xAB; step as usize];
+        for (v, &o) in p.iter().zip(&offsets) {
+            let b = if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            };
+            rec[o as usize..o as usize + 4].copy_from_slice(&b);
+        }
+        out.extend(rec);
+    }
+    out
+}
+
+fn scans() -> Vec<u8> {
+    let mut out = Vec::new();
+    for z in [0.3f32, 0.8, 1.6] {
+        for v in [-1.5f32, 0.1, 0.1, 10.0, 0.0, 0.0, z] {
+            out.extend(v.to_le_bytes());
+        }
+    }
+    for k in 0..90 {
+        let r = if k % 7 == 0 {
+            f32::INFINITY
+        } else {
+            1.0 + (k % 30) as f32 * 0.1
+        };
+        out.extend(r.to_le_bytes());
+    }
+    out
+}
+
+fn image(width: u16, height: u16, tiles: (u8, u8)) -> Vec<u8> {
+    let mut out = width.to_le_bytes().to_vec();
+    out.extend(height.to_le_bytes());
+    out.extend([tiles.0, tiles.1]);
+    out.extend((0..768u32).map(|i| (i * 37 % 256) as u8));
+    out
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    let dir = |t: &str| args.out.join(t);
+    write(&dir("classifier_folder"), "tiny", &tiny_classifier()?)?;
+    let pts = [
+        [1.0, 0.0, 0.3],
+        [2.0, 1.0, 0.7],
+        [f32::NAN, 0.0, 0.0],
+        [0.5, -0.5, 1.6],
+    ];
+    write(
+        &dir("cloud2"),
+        "xyzi-le",
+        &cloud(16, [0, 4, 8], false, &pts),
+    )?;
+    write(
+        &dir("cloud2"),
+        "xyz-be-padded",
+        &cloud(20, [4, 8, 12], true, &pts),
+    )?;
+    write(&dir("cloud2"), "zyx", &cloud(12, [8, 4, 0], false, &pts))?;
+    write(&dir("laser_scan"), "three", &scans())?;
+    let worlds = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../worlds");
+    for e in std::fs::read_dir(&worlds)? {
+        let p = e?.path();
+        if let Some(name) = p.file_stem().and_then(|s| s.to_str()) {
+            write(&dir("world_file"), name, &std::fs::read(&p)?)?;
+        }
+    }
+    write(&dir("camera_image"), "64x48", &image(64, 48, (1, 1)))?;
+    write(&dir("camera_image"), "192x144", &image(192, 144, (1, 2)))?;
+    write(&dir("camera_image"), "refused-1x1", &image(1, 1, (0, 0)))?;
+    Ok(())
+}

@@ -1,0 +1,290 @@
+//! The bodies of the fuzz targets in `fuzz/`: each takes any bytes, builds the input of one
+//! surface from them (a classifier folder, a PointCloud2 buffer, a LaserScan, a world file,
+//! a camera image), drives it through the crates, and checks what must hold of every answer.
+//! A panic is a finding. The stable test `tests/fuzz_corpus.rs` replays every kept input.
+//!
+//! Each returns whether the input was accepted (the surface refused it with a typed error
+//! otherwise), so a replay can also check that the seed inputs still pass the checks.
+
+use std::cell::RefCell;
+
+use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_core::{
+    GridGeometry, Odom, Point2, Pose2, RgbImageView, TileClassification, TileGrid, Twist2,
+    VegetationClass,
+};
+use vern_costmap::{
+    Camera, LaserScan, LidarSlicer, PointCloud2View, SliceConfig, Slices, TileFootprints,
+    VegetationConfig, VegetationCostmap,
+};
+use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame};
+use vern_sim::{
+    CameraConfig, Lidar, LidarConfig, LidarScan, Light, Robot, RobotConfig, SimRng, TopView, World,
+};
+
+/// Splits off the first `N` bytes.
+fn take<const N: usize>(data: &mut &[u8]) -> Option<[u8; N]> {
+    let (head, rest) = data.split_first_chunk::<N>()?;
+    *data = rest;
+    Some(*head)
+}
+
+fn f32_at(data: &mut &[u8]) -> Option<f32> {
+    take::<4>(data).map(f32::from_le_bytes)
+}
+
+/// A classifier folder: `[u32 LE length of classifier.json][classifier.json][classifier.safetensors]`,
+/// loaded, then used on a 64 x 48 image cut into 2 x 2 tiles. Every tile's class must come
+/// with a distance in `[0, 1]` and a confidence in `[0, 1]`.
+pub fn classifier_folder(mut data: &[u8]) -> bool {
+    let Some(n) = take::<4>(&mut data).map(u32::from_le_bytes) else {
+        return false;
+    };
+    let Some((json, weights)) = data.split_at_checked(n as usize) else {
+        return false;
+    };
+    let Ok(mut c) = VegetationClassifier::from_bytes(json, weights, &Device::Cpu) else {
+        return false;
+    };
+    let px: Vec<u8> = (0..64 * 48 * 3).map(|i| (i * 7 % 251) as u8).collect();
+    let Ok(image) = RgbImageView::new(64, 48, &px) else {
+        return false;
+    };
+    match c.classify_tiles(image, TileGrid::QUADRANTS) {
+        Ok(tiles) => {
+            assert_eq!(tiles.len(), 4);
+            tiles.iter().all(check_tile)
+        }
+        Err(_) => false,
+    }
+}
+
+fn check_tile(t: &TileClassification) -> bool {
+    assert!((0.0..=1.0).contains(&t.distance), "{t:?}");
+    assert!((0.0..=1.0).contains(&t.kappa), "{t:?}");
+    true
+}
+
+struct CostmapState {
+    slicer: LidarSlicer,
+    slices: Slices,
+    costmap: VegetationCostmap,
+    time: f64,
+}
+
+fn costmap_state() -> CostmapState {
+    // A small grid keeps an execution fast; the code paths are those of the full one.
+    let grid = GridGeometry::centered(40, 40, 0.1).expect("a valid grid");
+    let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &grid)
+        .expect("the default camera's footprints");
+    CostmapState {
+        slicer: LidarSlicer::new(SliceConfig::default(), grid).expect("the default slices"),
+        slices: Slices::new(grid),
+        costmap: VegetationCostmap::new(VegetationConfig::default(), footprints)
+            .expect("the default cost map"),
+        time: 0.0,
+    }
+}
+
+thread_local! {
+    static COSTMAP: RefCell<CostmapState> = RefCell::new(costmap_state());
+}
+
+/// Runs the slices through one cost-map frame, with tiles of a class and a confidence from
+/// `tag` on odd tags; every cost must be finite and non-negative.
+fn costmap_frame(state: &mut CostmapState, tag: u8) {
+    state.time += 0.1;
+    let class = VegetationClass::ALL[tag as usize % 4];
+    let tiles = [TileClassification::new(class, 0.2, tag as f32 / 255.0)
+        .unwrap_or(TileClassification::certain(class)); 4];
+    let input = vern_costmap::FrameInput {
+        slices: &state.slices,
+        tiles: (tag % 2 == 1).then_some(&tiles[..]),
+        pose: Pose2::<Odom>::new(tag as f64 * 0.01, 0.0, tag as f64 * 0.1),
+        time: state.time,
+        unsafe_spots: &[],
+    };
+    let map = state
+        .costmap
+        .update(&input)
+        .expect("a frame on the slices' own grid");
+    assert!(map.data().iter().all(|v| v.is_finite() && *v >= 0.0));
+}
+
+/// A PointCloud2 buffer: `[point_step][x offset][y offset][z offset][flags: bit 0 big-endian]`
+/// then the data, through the slicer and a cost-map frame.
+pub fn cloud2(mut data: &[u8]) -> bool {
+    let Some([step, ox, oy, oz, flags]) = take::<5>(&mut data) else {
+        return false;
+    };
+    let offsets = [ox as usize, oy as usize, oz as usize];
+    let Ok(view) = PointCloud2View::new(data, step as usize, offsets, flags & 1 == 1) else {
+        return false;
+    };
+    COSTMAP.with_borrow_mut(|s| {
+        let stats = s
+            .slicer
+            .slice_cloud2(&view, &mut s.slices)
+            .expect("slices of the slicer's grid");
+        assert_eq!(stats.points, view.len());
+        costmap_frame(s, flags);
+    });
+    true
+}
+
+/// Three LaserScans (low, mid, high band), each `[angle_min][angle_increment][range_min]
+/// [range_max][origin x y z]` as little-endian f32, the ranges the rest shared out in
+/// thirds; then a cost-map frame.
+pub fn laser_scan(mut data: &[u8]) -> bool {
+    let mut heads = [[0f32; 7]; 3];
+    for h in &mut heads {
+        for v in h.iter_mut() {
+            let Some(x) = f32_at(&mut data) else {
+                return false;
+            };
+            *v = x;
+        }
+    }
+    let ranges: Vec<f32> = data
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect();
+    let third = ranges.len() / 3;
+    let scan = |k: usize| {
+        let h = heads[k];
+        LaserScan {
+            ranges: &ranges[k * third..(k + 1) * third],
+            angle_min: h[0],
+            angle_increment: h[1],
+            range_min: h[2],
+            range_max: h[3],
+            origin: [h[4], h[5], h[6]],
+        }
+    };
+    COSTMAP.with_borrow_mut(|s| {
+        let r = s
+            .slicer
+            .slice_scans(&scan(0), &scan(1), &scan(2), &mut s.slices);
+        match r {
+            Ok(stats) => {
+                assert_eq!(stats.points, 3 * third);
+                costmap_frame(s, data.first().copied().unwrap_or(0));
+                true
+            }
+            Err(_) => false,
+        }
+    })
+}
+
+/// A world file (the bytes as UTF-8), parsed, then sensed from its start (a lidar scan and a
+/// 32 x 24 camera frame), walked for five steps and drawn.
+pub fn world_file(data: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return false;
+    };
+    let Ok(world) = World::from_json(text) else {
+        return false;
+    };
+    let mut rng = SimRng::new(1);
+    let mut lidar = Lidar::new(LidarConfig {
+        azimuths: 90,
+        ..LidarConfig::default()
+    })
+    .expect("a valid lidar");
+    let mut scan = LidarScan::default();
+    lidar.scan_into(&world, world.start, &mut rng, &mut scan);
+    assert_eq!(scan.points.len(), scan.rings * scan.azimuths);
+    let mut camera =
+        vern_sim::Camera::new(CameraConfig::default().resized(32, 24)).expect("a valid camera");
+    let mut frame = vern_sim::CameraFrame::default();
+    camera.render_into(&world, world.start, &Light::default(), &mut rng, &mut frame);
+    assert_eq!(frame.rgb.len(), 32 * 24 * 3);
+    if let Ok(mut robot) = Robot::new(RobotConfig::default(), world.start, 1) {
+        for _ in 0..5 {
+            if robot.step(&world, Twist2::new(0.5, 0.0, 0.2), 0.1).is_err() {
+                break;
+            }
+        }
+        assert!(robot.pose().is_finite());
+    }
+    let picture = TopView {
+        px_per_m: 4.0,
+        ..TopView::default()
+    }
+    .render(&world, &[]);
+    assert!(picture.width() <= 8000 && picture.height() <= 8000);
+    true
+}
+
+struct NavigatorState {
+    classifier: VegetationClassifier,
+    navigator: Navigator,
+    time: f64,
+}
+
+thread_local! {
+    static NAVIGATOR: RefCell<Option<NavigatorState>> = const { RefCell::new(None) };
+}
+
+/// A camera image of any size: `[width u16][height u16][tile rows][tile cols]` then pixels
+/// (repeated to fill `width x height x 3`; sides taken modulo 640), classified on a grid of
+/// up to 4 x 4 tiles, and handed to a Navigator with the committed classifier. Every cycle
+/// must give a finite command.
+pub fn camera_image(mut data: &[u8]) -> bool {
+    let Some([w0, w1, h0, h1, rows, cols]) = take::<6>(&mut data) else {
+        return false;
+    };
+    let width = u16::from_le_bytes([w0, w1]) as u32 % 640;
+    let height = u16::from_le_bytes([h0, h1]) as u32 % 640;
+    let n = width as usize * height as usize * 3;
+    let px: Vec<u8> = if data.is_empty() {
+        vec![0; n]
+    } else {
+        data.iter().copied().cycle().take(n).collect()
+    };
+    let Ok(image) = RgbImageView::new(width, height, &px) else {
+        return false;
+    };
+    let Ok(grid) = TileGrid::new(rows as usize % 4 + 1, cols as usize % 4 + 1) else {
+        return false;
+    };
+    NAVIGATOR.with_borrow_mut(|slot| {
+        let s = slot.get_or_insert_with(|| {
+            let classifier = VegetationClassifier::load(crate::DEFAULT_WEIGHTS, &Device::Cpu)
+                .expect("the committed weights");
+            let navigator = Navigator::standard(NavigatorConfig::default())
+                .expect("the default navigator")
+                .with_classifier(Box::new(classifier.clone()));
+            NavigatorState {
+                classifier,
+                navigator,
+                time: 0.0,
+            }
+        });
+        let accepted = match s.classifier.classify_tiles(image, grid) {
+            Ok(tiles) => {
+                assert_eq!(tiles.len(), grid.len());
+                tiles.iter().all(check_tile)
+            }
+            Err(_) => false,
+        };
+        // A classification period on: every frame is classified (or dropped).
+        s.time += 1.0;
+        let cloud = [[f32::NAN; 3]; 16];
+        let frame = SensorFrame {
+            cloud: &cloud,
+            camera: CameraInput::Image(image),
+            pose: Pose2::new(0.0, 0.0, 0.0),
+            velocity: Twist2::ZERO,
+            time: s.time,
+            collided: false,
+        };
+        let out = s
+            .navigator
+            .step(&frame, Point2::new(5.0, 0.0))
+            .expect("a finite frame is never an error");
+        assert!(out.command.is_finite());
+        assert_eq!(out.dropped.is_none(), out.classified);
+        accepted
+    })
+}
