@@ -280,6 +280,7 @@ impl<'a> PointCloud2View<'a> {
     /// let cloud = vern_costmap::PointCloud2View::new(&data, 16, [0, 4, 8], false).unwrap();
     /// assert_eq!(cloud.len(), 2);
     /// assert_eq!(cloud.point(1), Some([2.0, 1.0, 0.7]));
+    /// assert_eq!(cloud.point(usize::MAX / 16), None);
     /// ```
     pub fn new(
         data: &'a [u8],
@@ -325,7 +326,7 @@ impl<'a> PointCloud2View<'a> {
     /// Point `i` as `[x, y, z]`, `None` past the end.
     pub fn point(&self, i: usize) -> Option<[f32; 3]> {
         let start = i.checked_mul(self.point_step)?;
-        let p = self.data.get(start..start + self.point_step)?;
+        let p = self.data.get(start..start.checked_add(self.point_step)?)?;
         let read = |o: usize| {
             let b = [p[o], p[o + 1], p[o + 2], p[o + 3]];
             if self.big_endian {
