@@ -65,7 +65,7 @@ impl At<'_> {
         if v > 0.0 && v <= MAX_SIZE {
             Ok(v)
         } else if v > 0.0 {
-            Err(self.err(field, format!("must be at most {MAX_SIZE} m, got {v}")))
+            Err(self.err(field, format!("must be at most {MAX_SIZE} m, got {v:e}")))
         } else {
             Err(self.err(field, format!("must be > 0, got {v}")))
         }
@@ -82,7 +82,7 @@ impl At<'_> {
         match p.iter().find(|v| v.abs() > MAX_COORDINATE) {
             Some(v) => Err(self.err(
                 field,
-                format!("must lie within {MAX_COORDINATE} m of the origin, got {v}"),
+                format!("must lie within {MAX_COORDINATE} m of the origin, got {v:e}"),
             )),
             None => Ok(()),
         }
