@@ -559,6 +559,20 @@ fn oracle_tiles(truth: &[vern_sim::TileTruth], out: &mut Vec<TileClassification>
     }));
 }
 
+/// The simulated lidar and camera of `cfg`'s trials.
+///
+/// # Errors
+/// The simulator's, for a lidar or camera size it refuses.
+pub fn sensors(cfg: &EvalConfig) -> Result<(Lidar, Camera), EvalError> {
+    let lidar = Lidar::new(LidarConfig {
+        azimuths: cfg.lidar_azimuths,
+        ..LidarConfig::default()
+    })?;
+    let camera =
+        Camera::new(CameraConfig::default().resized(cfg.camera_size.0, cfg.camera_size.1))?;
+    Ok((lidar, camera))
+}
+
 /// The navigator of `method`, with `classifier` for the methods that use one.
 ///
 /// # Errors
@@ -669,12 +683,7 @@ pub fn run_trial_observed(
     let world = target.world(cfg.seed, trial);
     let mut nav = navigator_for(method, classifier, cfg)?;
     let mut robot = Robot::new(RobotConfig::default(), world.start, seed)?;
-    let mut lidar = Lidar::new(LidarConfig {
-        azimuths: cfg.lidar_azimuths,
-        ..LidarConfig::default()
-    })?;
-    let mut camera =
-        Camera::new(CameraConfig::default().resized(cfg.camera_size.0, cfg.camera_size.1))?;
+    let (mut lidar, mut camera) = sensors(cfg)?;
     let mut lidar_rng = SimRng::stream(seed, 1);
     let mut camera_rng = SimRng::stream(seed, 2);
     let light = Light::random(&mut SimRng::stream(seed, 3));

@@ -15,10 +15,10 @@ use vern_core::{
 };
 use vern_nav::{CameraInput, Navigator, SensorFrame, Status};
 use vern_recovery::{MemoryConfig, MonitorConfig, RecoveryChain};
-use vern_sim::{Camera, CameraConfig, CameraFrame, Lidar, LidarConfig, LidarScan, Light, Robot};
+use vern_sim::{CameraFrame, LidarScan, Light, Robot};
 use vern_sim::{RobotConfig, Scenario, SimRng, WorldFrame};
 
-use crate::eval::{EvalConfig, EvalError, Method, Target, navigator_for};
+use crate::eval::{EvalConfig, EvalError, Method, Target, navigator_for, sensors};
 
 /// The recovery chain shared between the navigator and the soak, which reads its memories.
 #[derive(Clone)]
@@ -140,12 +140,7 @@ pub fn soak(
         unsafe_spots: MemoryConfig::default().unsafe_capacity,
         blind_zone: nav.config().grid.len(),
     };
-    let mut lidar = Lidar::new(LidarConfig {
-        azimuths: cfg.lidar_azimuths,
-        ..LidarConfig::default()
-    })?;
-    let mut camera =
-        Camera::new(CameraConfig::default().resized(cfg.camera_size.0, cfg.camera_size.1))?;
+    let (mut lidar, mut camera) = sensors(&cfg)?;
     let (mut scan, mut image) = (LidarScan::default(), CameraFrame::default());
     let mut s = SoakSample::default();
     // Where the robot stands in odom when a world begins.
