@@ -475,7 +475,8 @@ impl MobileNetV3 {
     /// let copy = MobileNetV3::new(config, vb)?;
     /// let x = Tensor::ones((1, 3, 32, 32), DType::F32, &Device::Cpu)?;
     /// let (a, b) = (net.forward(&x, false)?, copy.forward(&x, false)?);
-    /// assert_eq!(a.logits.unwrap().to_vec2::<f32>()?, b.logits.unwrap().to_vec2::<f32>()?);
+    /// let logits = |o: vern_classify::MobileNetOutput| o.logits.ok_or("a head gives logits");
+    /// assert_eq!(logits(a)?.to_vec2::<f32>()?, logits(b)?.to_vec2::<f32>()?);
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn new(config: MobileNetConfig, vb: VarBuilder<'_>) -> Result<Self> {

@@ -73,7 +73,8 @@ struct Store {
 /// let vb = ps.var_builder();
 /// let w = vb.pp("embedding").get_with_hints((4, 8), "weight", candle_nn::Init::Randn { mean: 0.0, stdev: 0.1 })?;
 /// assert_eq!(ps.names()[0].0, "embedding.weight");
-/// assert_eq!(ps.tensor("embedding.weight").unwrap().to_vec2::<f32>()?, w.to_vec2::<f32>()?);
+/// let kept = ps.tensor("embedding.weight").ok_or("the store keeps it")?;
+/// assert_eq!(kept.to_vec2::<f32>()?, w.to_vec2::<f32>()?);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Clone, Debug)]

@@ -340,7 +340,9 @@ impl<T> Grid<T> {
     /// ```
     /// use vern_core::{Cell, Grid, GridGeometry};
     /// let mut g = Grid::new(GridGeometry::centered(4, 3, 0.5)?, 0.0f32);
-    /// *g.get_mut(Cell::new(3, 1)).unwrap() = 7.0;
+    /// if let Some(c) = g.get_mut(Cell::new(3, 1)) {
+    ///     *c = 7.0;
+    /// }
     /// let v = g.view();
     /// assert_eq!(v.dim(), (3, 4));
     /// assert_eq!(v[[1, 3]], 7.0);

@@ -51,8 +51,8 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
             assert!(v > 0.5, "{v}");
         }
     }
-    // VERN beats the baseline in scenario 2, where grass is the only way. One trial is a coin
-    // toss for a method that succeeds about two times in three, so this part runs five.
+    // VERN beats the baseline in scenario 2, where grass is the only way; one trial cannot tell
+    // a method that mostly succeeds from one that mostly fails, so this part runs five.
     let cfg = EvalConfig {
         trials: 5,
         ..EvalConfig::default()
