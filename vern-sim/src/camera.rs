@@ -190,9 +190,16 @@ pub struct CameraFrame {
     pub rgb: Vec<u8>,
     /// The true surface under each pixel (row-major).
     pub surfaces: Vec<Surface>,
+    /// The index in [`World::objects`] of the bush, tree or person under each pixel
+    /// (row-major), [`CameraFrame::NO_SOLID`] where the pixel shows none; empty for a frame
+    /// built by hand, whose tiles then name no solid.
+    pub solids: Vec<u32>,
 }
 
 impl CameraFrame {
+    /// The entry of [`CameraFrame::solids`] for a pixel that shows no bush, tree or person.
+    pub const NO_SOLID: u32 = u32::MAX;
+
     /// The image as the view that vern-core's classifier seam takes.
     ///
     /// # Errors
@@ -238,19 +245,36 @@ impl CameraFrame {
                 got: self.surfaces.len(),
             });
         }
+        let solids = (self.solids.len() == n).then_some(self.solids.as_slice());
         let mut out = Vec::with_capacity(grid.len());
+        // Pixels per solid in one tile; a tile shows a handful of objects at most.
+        let mut per_solid: Vec<(u32, u32)> = Vec::new();
         for i in 0..grid.len() {
             let Some(r) = grid.tile_rect(i, self.width, self.height)? else {
                 continue;
             };
             let mut t = TileTruth::default();
+            per_solid.clear();
             for v in r.v0..r.v1 {
                 for u in r.u0..r.u1 {
-                    let s = self.surfaces[(v * self.width + u) as usize];
+                    let k = (v * self.width + u) as usize;
+                    let s = self.surfaces[k];
                     t.counts[s.index()] += 1;
                     t.total += 1;
+                    if let Some(&o) = solids.and_then(|ids| ids.get(k))
+                        && o != Self::NO_SOLID
+                    {
+                        match per_solid.iter_mut().find(|(id, _)| *id == o) {
+                            Some((_, c)) => *c += 1,
+                            None => per_solid.push((o, 1)),
+                        }
+                    }
                 }
             }
+            t.solid = per_solid
+                .iter()
+                .max_by_key(|&&(id, c)| (c, core::cmp::Reverse(id)))
+                .map(|&(id, _)| id as usize);
             out.push(t);
         }
         Ok(out)
@@ -264,6 +288,9 @@ pub struct TileTruth {
     pub counts: [u32; Surface::COUNT],
     /// All pixels of the tile.
     pub total: u32,
+    /// The bush, tree or person that fills most of the tile's pixels (its index in
+    /// [`World::objects`]); `None` when the tile shows none.
+    pub solid: Option<usize>,
 }
 
 impl TileTruth {
@@ -435,8 +462,10 @@ impl Camera {
         out.height = c.height;
         out.rgb.clear();
         out.surfaces.clear();
+        out.solids.clear();
         out.rgb.reserve(self.rays.len() * 3);
         out.surfaces.reserve(self.rays.len());
+        out.solids.reserve(self.rays.len());
         let sun = light.sun();
         let sway = Sway::draw(world.sway, rng);
         for i in 0..self.rays.len() {
@@ -460,6 +489,10 @@ impl Camera {
                 out.rgb.push(v.clamp(0.0, 255.0) as u8);
             }
             out.surfaces.push(surface);
+            out.solids.push(match seen {
+                Seen::Solid(h) => h.object as u32,
+                _ => CameraFrame::NO_SOLID,
+            });
         }
     }
 

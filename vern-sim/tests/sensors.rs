@@ -172,6 +172,13 @@ fn camera_tiles_know_their_class() {
     assert_eq!(t[1].class(), Some(VegetationClass::Tree), "{t:?}");
     assert_eq!(t[2].class(), Some(VegetationClass::Bush), "{t:?}");
     assert!(t[1].is_non_pliable() && t[2].is_non_pliable());
+    // Each names the object it shows most of (its index in the world); in a world without
+    // solids, no tile names one.
+    assert_eq!((t[1].solid, t[2].solid), (Some(1), Some(0)));
+    let bare = World::empty("bare", [12.0, 0.0]);
+    let b = cam.render(&bare, bare.start, &Light::default(), &mut SimRng::new(1));
+    let tb = b.tile_truth(&TileGrid::QUADRANTS).unwrap();
+    assert!(tb.iter().all(|t| t.solid.is_none()), "{tb:?}");
     // Bare ground: no class, and not an obstacle.
     assert_eq!(t[3].class(), None, "{t:?}");
     assert!(!t[3].is_non_pliable());
