@@ -28,11 +28,27 @@ impl Metrics {
     /// ```
     pub fn from_pairs(pairs: impl IntoIterator<Item = (VegetationClass, VegetationClass)>) -> Self {
         let mut confusion = [[0usize; 4]; 4];
-        let mut n = 0;
         for (t, p) in pairs {
             confusion[t.index()][p.index()] += 1;
-            n += 1;
         }
+        Self::from_confusion(confusion)
+    }
+
+    /// The metrics of a confusion matrix, `confusion[true][predicted]` (summed over several
+    /// runs, for example).
+    ///
+    /// # Examples
+    /// ```
+    /// let mut c = [[0; 4]; 4];
+    /// c[0][0] = 3;
+    /// c[2][0] = 1;
+    /// let m = vern_classify::Metrics::from_confusion(c);
+    /// assert_eq!(m.accuracy, 0.75);
+    /// ```
+    pub fn from_confusion(
+        confusion: [[usize; VegetationClass::COUNT]; VegetationClass::COUNT],
+    ) -> Self {
+        let n: usize = confusion.iter().flatten().sum();
         let correct: usize = (0..4).map(|i| confusion[i][i]).sum();
         let f1 = |c: usize| {
             let tp = confusion[c][c] as f64;
