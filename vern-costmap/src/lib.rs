@@ -19,7 +19,10 @@
 //! 3. [`VegetationCostmap::update`]: the tiles' heights ([`tile_height`]), [`ClearWeights::clear`]
 //!    of each tile's class, confidence and height, the [`ClassMemory`] for cells outside the
 //!    camera's view, and unsafe spots -> `C_VA` in `[0, 100]` plus `INFINITY`.
-//! 4. [`Picture`]: any layer to PNG with one [`ColorScale`].
+//! 4. [`HiddenGround`]: the cells of `C_VA` whose grass the tiles cleared, where neither sensor
+//!    saw what stands below the blades: a little costlier, and walked slowly enough that a
+//!    hidden solid is touched, not hit.
+//! 5. [`Picture`]: any layer to PNG with one [`ColorScale`].
 //!
 //! # Examples
 //! ```
@@ -68,6 +71,7 @@ mod footprint;
 mod height;
 mod homography;
 mod memory;
+mod occlusion;
 mod permeability;
 mod persist;
 mod render;
@@ -86,6 +90,7 @@ pub use footprint::{FootprintStatus, TileFootprints};
 pub use height::{CRIT_MAX, tile_height};
 pub use homography::Homography;
 pub use memory::{ClassMemory, Remembered};
+pub use occlusion::{HiddenGround, OcclusionConfig};
 pub use permeability::{Permeability, PermeabilityConfig};
 pub use persist::{ObstacleMemory, ObstacleMemoryConfig, PersistStats};
 pub use render::{ColorScale, Picture};

@@ -243,6 +243,13 @@ impl VegetationCostmap {
         &self.va
     }
 
+    /// `C_VA` of the last frame, mutable, for a layer drawn over it after
+    /// [`VegetationCostmap::update`] (such as [`HiddenGround`](crate::HiddenGround)); the next
+    /// update rebuilds it.
+    pub fn costmap_mut(&mut self) -> &mut Grid<f32> {
+        &mut self.va
+    }
+
     /// `C_crit` of the last frame.
     pub fn crit(&self) -> &Grid<f32> {
         &self.crit

@@ -1,0 +1,400 @@
+//! Hidden ground: where the lidar met vegetation that the tiles cleared as grass, neither sensor
+//! saw what stands below the blades, so the cost map marks what it cannot know.
+//!
+//! `clear()` lowers grass by its class (the VERN paper's Sec. V-B), and the paper assumes the
+//! grass hides nothing. Grass taller than a bush, or taller than the sensors, hides a bush or a
+//! person from the camera (which sees the grass's tops) and from the lidar (whose rays end on
+//! the first blades, a few decimetres in). [`HiddenGround`] takes each cell of `C_VA` whose
+//! obstacle (`C_low > 0`) the tiles cleared below the lethal threshold as hidden, and:
+//! - raises its cost by [`OcclusionConfig::cost`], never above
+//!   [`ClearWeights::pliable_max_cost`](crate::ClearWeights::pliable_max_cost), so that
+//!   hidden grass stays below every non-pliable cost while a free detour around it costs less;
+//! - gives a speed limit for a command ([`HiddenGround::speed_limit`]): a robot that would
+//!   reach hidden ground within its braking distance walks no faster than
+//!   [`OcclusionConfig::speed`], so whatever it meets there it touches slowly enough to stop
+//!   against (a bump, not a collision).
+//!
+//! A solid lower than the lidar is partly hidden too: from above, the rings meet its top only
+//! along its near rim, and then pass over it, so its flanks are never seen. Lethal cells marked
+//! only below the mid band (`C_low > 0`, `C_mid = 0`) hold the speed limit as well, within
+//! [`OcclusionConfig::solid_margin`] of the body's sweep: a body that clips such a solid's
+//! unseen flank bumps it.
+
+use vern_core::{Grid, GridGeometry, Twist2};
+
+use crate::error::Result;
+
+/// How hidden ground is costed and crossed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+pub struct OcclusionConfig {
+    /// Added to the `C_VA` cost of a hidden cell, on `C_VA`'s 0-100 scale, so that the guide
+    /// path and the planner weigh unseen ground against a longer way round; the sum never
+    /// exceeds the pliable maximum (default: `10`, a third of the default pliable range
+    /// `[0, 32]`).
+    pub cost: f32,
+    /// The fastest walk towards hidden ground within braking distance, m/s (default: `0.25`:
+    /// below the 0.3 m/s at which a legged robot's contact with a trunk or bush stops it
+    /// instead of knocking it over, with a margin for its velocity tracking).
+    pub speed: f64,
+    /// The deceleration the robot brakes at, m/s^2 (default: `1.5`, a Spot's).
+    pub brake_accel: f64,
+    /// From a new command to the body slowing: one control period and the legs' response, s
+    /// (default: `0.2`).
+    pub latency: f64,
+    /// Half the body's length, m (default: `0.55`, a Spot-sized body).
+    pub half_length: f64,
+    /// Half the body's width, m (default: `0.25`).
+    pub half_width: f64,
+    /// Clearance around the swept body within which hidden ground counts as ahead, m
+    /// (default: `0.1`).
+    pub margin: f64,
+    /// Clearance around the swept body within which a low solid's lethal cells hold the
+    /// limit, m; `None` leaves low solids to the planner alone (default: `0.3`: a bush's flank
+    /// may reach that far beyond the rim the lidar saw).
+    pub solid_margin: Option<f64>,
+}
+
+impl Default for OcclusionConfig {
+    fn default() -> Self {
+        Self {
+            cost: 10.0,
+            speed: 0.25,
+            brake_accel: 1.5,
+            latency: 0.2,
+            half_length: 0.55,
+            half_width: 0.25,
+            margin: 0.1,
+            solid_margin: Some(0.3),
+        }
+    }
+}
+
+impl OcclusionConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a negative or
+    /// non-finite cost, latency, body size or margin, or a speed or deceleration that is not
+    /// finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        vern_core::require_non_negative("cost", self.cost as f64)?;
+        vern_core::require_positive("speed", self.speed)?;
+        vern_core::require_positive("brake_accel", self.brake_accel)?;
+        vern_core::require_non_negative("latency", self.latency)?;
+        vern_core::require_non_negative("half_length", self.half_length)?;
+        vern_core::require_non_negative("half_width", self.half_width)?;
+        vern_core::require_non_negative("margin", self.margin)?;
+        if let Some(m) = self.solid_margin {
+            vern_core::require_non_negative("solid_margin", m)?;
+        }
+        Ok(())
+    }
+
+    /// How far ahead of the body a robot walking at `speed` (m/s) looks for hidden ground: the
+    /// distance it covers while it slows to [`OcclusionConfig::speed`], its latency included,
+    /// plus the margin; just the margin at or below that speed.
+    pub fn lookahead(&self, speed: f64) -> f64 {
+        let v = speed.abs();
+        if v <= self.speed {
+            return self.margin;
+        }
+        (v * v - self.speed * self.speed) / (2.0 * self.brake_accel)
+            + v * self.latency
+            + self.margin
+    }
+}
+
+/// The hidden cells of each frame's `C_VA`, and the speed they allow.
+///
+/// # Examples
+/// Grass 1 m ahead that the tiles cleared to 20: it becomes hidden ground, costs 30, and a
+/// robot walking at 1 m/s towards it is held to 0.25 m/s; walking away, it is not.
+/// ```
+/// use vern_core::*;
+/// use vern_costmap::{HiddenGround, OcclusionConfig};
+///
+/// let g = GridGeometry::centered(100, 100, 0.05)?;
+/// let mut low = Grid::new(g, 0.0f32);
+/// let mut va = Grid::new(g, 0.0f32);
+/// for y in -10..10 {
+///     let i = g.index_of(nalgebra::Point2::new(1.0, 0.05 * y as f64)).unwrap();
+///     low.data_mut()[i] = 100.0;
+///     va.data_mut()[i] = 20.0;
+/// }
+/// let mut hidden = HiddenGround::new(OcclusionConfig::default(), g)?;
+/// let mid = Grid::new(g, 0.0f32);
+/// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0);
+/// assert_eq!(n, 20);
+/// assert_eq!(*va.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 30.0);
+/// assert_eq!(hidden.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+/// assert_eq!(hidden.speed_limit(Twist2::unicycle(-1.0, 0.0)), None);
+/// # Ok::<(), vern_costmap::CostmapError>(())
+/// ```
+#[derive(Clone, Debug)]
+pub struct HiddenGround {
+    config: OcclusionConfig,
+    geometry: GridGeometry,
+    /// The hidden cells of the last frame, row-major indices.
+    cells: Vec<u32>,
+    /// The lethal cells of low solids of the last frame, row-major indices.
+    low_solids: Vec<u32>,
+}
+
+impl HiddenGround {
+    /// A layer for cost maps of `geometry`.
+    ///
+    /// # Errors
+    /// As [`OcclusionConfig::validate`].
+    pub fn new(config: OcclusionConfig, geometry: GridGeometry) -> Result<Self> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            geometry,
+            cells: Vec::new(),
+            low_solids: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &OcclusionConfig {
+        &self.config
+    }
+
+    /// Finds the hidden cells of one frame (`C_low > 0` and a finite `C_VA` below
+    /// `lethal_threshold`) and raises their cost, at most to `pliable_max`, and the lethal
+    /// cells of low solids (`C_low > 0`, `C_mid = 0`, `C_VA` at or above the threshold);
+    /// returns how many hidden cells there are. Maps not on the layer's geometry find none.
+    pub fn apply(
+        &mut self,
+        low: &Grid<f32>,
+        mid: &Grid<f32>,
+        va: &mut Grid<f32>,
+        lethal_threshold: f32,
+        pliable_max: f32,
+    ) -> usize {
+        self.cells.clear();
+        self.low_solids.clear();
+        let g = self.geometry;
+        if *low.geometry() != g || *mid.geometry() != g || *va.geometry() != g {
+            return 0;
+        }
+        let add = self.config.cost;
+        let cells = va.data_mut().iter_mut().zip(low.data()).zip(mid.data());
+        for (i, ((v, &l), &m)) in cells.enumerate() {
+            if l <= 0.0 {
+                continue;
+            }
+            if *v < lethal_threshold {
+                self.cells.push(i as u32);
+                *v = (*v + add).min(pliable_max.max(*v));
+            } else if m <= 0.0 {
+                self.low_solids.push(i as u32);
+            }
+        }
+        self.cells.len()
+    }
+
+    /// The lethal cells of low solids of the last frame (row-major indices).
+    pub fn low_solids(&self) -> &[u32] {
+        &self.low_solids
+    }
+
+    /// The hidden cells of the last frame (row-major indices of the grid).
+    pub fn cells(&self) -> &[u32] {
+        &self.cells
+    }
+
+    /// The hidden cells of the last frame as a grid: 1 where hidden, 0 elsewhere (for
+    /// pictures).
+    pub fn mask(&self) -> Grid<f32> {
+        let mut m = Grid::new(self.geometry, 0.0f32);
+        let data = m.data_mut();
+        for &i in &self.cells {
+            if let Some(v) = data.get_mut(i as usize) {
+                *v = 1.0;
+            }
+        }
+        m
+    }
+
+    /// The speed limit for `command` (robot frame, the grid's centre): `Some(speed)` when the
+    /// command is faster than [`OcclusionConfig::speed`] and, along its direction of motion
+    /// within [`OcclusionConfig::lookahead`], hidden ground lies in the body's sweep grown by
+    /// [`OcclusionConfig::margin`], or a low solid's lethal cell in the sweep grown by
+    /// [`OcclusionConfig::solid_margin`]; else `None`.
+    pub fn speed_limit(&self, command: Twist2) -> Option<f64> {
+        let v = command.vx.hypot(command.vy);
+        let c = &self.config;
+        if v.is_nan() || v <= c.speed {
+            return None;
+        }
+        let (ux, uy) = (command.vx / v, command.vy / v);
+        // The body's extent along and across the direction of motion.
+        let along = c.half_length * ux.abs() + c.half_width * uy.abs();
+        let across = c.half_length * uy.abs() + c.half_width * ux.abs();
+        let reach = along + c.lookahead(v);
+        let w = self.geometry.width();
+        let (res, origin) = (self.geometry.resolution(), self.geometry.origin());
+        let in_sweep = |cells: &[u32], margin: f64| {
+            cells.iter().any(|&i| {
+                let (col, row) = ((i as usize % w) as f64, (i as usize / w) as f64);
+                let x = origin.x + (col + 0.5) * res;
+                let y = origin.y + (row + 0.5) * res;
+                let s = x * ux + y * uy;
+                let l = -x * uy + y * ux;
+                s >= -along && s <= reach && l.abs() <= across + margin
+            })
+        };
+        let ahead = in_sweep(&self.cells, c.margin)
+            || c.solid_margin
+                .is_some_and(|m| in_sweep(&self.low_solids, m));
+        ahead.then_some(c.speed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Point2;
+
+    fn grid() -> GridGeometry {
+        GridGeometry::centered(100, 100, 0.05).unwrap()
+    }
+
+    /// A mid band with nothing in it.
+    fn none() -> Grid<f32> {
+        Grid::new(grid(), 0.0f32)
+    }
+
+    /// A row of grass cells across the way at `x`, cleared to `cost`.
+    fn grass_at(x: f64, cost: f32) -> (Grid<f32>, Grid<f32>) {
+        let (mut low, mut va) = (Grid::new(grid(), 0.0f32), Grid::new(grid(), 0.0f32));
+        for k in -10..10 {
+            let i = grid()
+                .index_of(Point2::new(x, 0.05 * k as f64 + 0.025))
+                .unwrap();
+            low.data_mut()[i] = 100.0;
+            va.data_mut()[i] = cost;
+        }
+        (low, va)
+    }
+
+    #[test]
+    fn only_cleared_obstacle_cells_are_hidden_and_stay_pliable() {
+        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        // Lethal (a bush) and unclassified (C_low kept) cells are not hidden.
+        let (low, mut va) = grass_at(1.0, 60.0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        let (low, mut va) = grass_at(1.0, 100.0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        // Free cells neither.
+        let mut va = Grid::new(grid(), 0.0f32);
+        assert_eq!(
+            h.apply(&Grid::new(grid(), 0.0f32), &none(), &mut va, 46.0, 32.0),
+            0
+        );
+        // Grass at 28 rises to the pliable maximum 32, not past it.
+        let (low, mut va) = grass_at(1.0, 28.0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 20);
+        assert_eq!(*va.value_at(Point2::new(1.0, 0.0)).unwrap(), 32.0);
+        assert_eq!(h.mask().data().iter().filter(|&&v| v == 1.0).count(), 20);
+        // A map of another geometry finds none.
+        let other = GridGeometry::centered(50, 50, 0.05).unwrap();
+        let mut va = Grid::new(other, 0.0f32);
+        assert_eq!(
+            h.apply(
+                &Grid::new(other, 100.0f32),
+                &Grid::new(other, 0.0f32),
+                &mut va,
+                46.0,
+                32.0
+            ),
+            0
+        );
+    }
+
+    #[test]
+    fn the_limit_holds_within_braking_distance_and_along_the_motion() {
+        let cfg = OcclusionConfig::default();
+        let mut h = HiddenGround::new(cfg, grid()).unwrap();
+        // At 1 m/s the robot looks (1 - 0.0625) / 3 + 0.2 + 0.1 = 0.61 m past its front
+        // (0.55 m): grass 1.1 m ahead is in reach, grass 1.3 m ahead is not.
+        assert!((cfg.lookahead(1.0) - 0.6125).abs() < 1e-9);
+        let (low, mut va) = grass_at(1.1, 10.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        // Already slow enough, turning in place, or walking away: no limit.
+        assert_eq!(h.speed_limit(Twist2::unicycle(0.2, 0.0)), None);
+        assert_eq!(h.speed_limit(Twist2::unicycle(0.0, 1.0)), None);
+        assert_eq!(h.speed_limit(Twist2::unicycle(-1.0, 0.0)), None);
+        // Sideways, the body's width is what leads: grass ahead is beside that sweep.
+        assert_eq!(h.speed_limit(Twist2::new(0.0, 1.0, 0.0)), None);
+        let (low, mut va) = grass_at(1.3, 10.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+        // Under the body itself it holds too.
+        let (low, mut va) = grass_at(0.2, 10.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        assert_eq!(h.speed_limit(Twist2::unicycle(0.6, 0.0)), Some(0.25));
+    }
+
+    #[test]
+    fn a_low_solid_beside_the_sweep_holds_the_limit_a_tall_one_does_not() {
+        // A lethal patch 1 m ahead, 0.4-0.5 m to the left: outside the body's sweep (half
+        // width 0.25 m), inside it grown by the 0.3 m solid margin.
+        let (mut low, mut va) = (Grid::new(grid(), 0.0f32), Grid::new(grid(), 0.0f32));
+        let patch: Vec<usize> = [0.425, 0.475]
+            .iter()
+            .map(|&y| grid().index_of(Point2::new(1.0, y)).unwrap())
+            .collect();
+        for &i in &patch {
+            low.data_mut()[i] = 100.0;
+            va.data_mut()[i] = f32::INFINITY;
+        }
+        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.low_solids().len(), 2);
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        // Marked in the mid band too, it is taller than the rings pass over: seen, no limit.
+        let mut mid = none();
+        for &i in &patch {
+            mid.data_mut()[i] = 100.0;
+        }
+        h.apply(&low, &mid, &mut va, 46.0, 32.0);
+        assert!(h.low_solids().is_empty());
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+        // Without the solid margin, low solids are the planner's alone.
+        let off = OcclusionConfig {
+            solid_margin: None,
+            ..OcclusionConfig::default()
+        };
+        let mut h = HiddenGround::new(off, grid()).unwrap();
+        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+    }
+
+    #[test]
+    fn bad_config_is_refused() {
+        for bad in [
+            OcclusionConfig {
+                speed: 0.0,
+                ..OcclusionConfig::default()
+            },
+            OcclusionConfig {
+                cost: f32::NAN,
+                ..OcclusionConfig::default()
+            },
+            OcclusionConfig {
+                brake_accel: -1.0,
+                ..OcclusionConfig::default()
+            },
+        ] {
+            assert!(HiddenGround::new(bad, grid()).is_err(), "{bad:?}");
+        }
+    }
+}
