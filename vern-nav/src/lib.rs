@@ -60,8 +60,8 @@
 mod navigator;
 
 pub use navigator::{
-    CameraInput, FrameDrop, Navigator, NavigatorConfig, NavigatorError, NavigatorStats, PlanOn,
-    SensorFrame, Status, StepOutput,
+    BumpConfig, CameraInput, FrameDrop, Navigator, NavigatorConfig, NavigatorError, NavigatorStats,
+    PlanOn, SensorFrame, Status, StepOutput,
 };
 #[cfg(feature = "classifier")]
 pub use vern_classify;

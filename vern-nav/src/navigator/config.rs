@@ -1,7 +1,9 @@
 //! How a navigator is set up.
 
 use vern_core::{GridGeometry, TileGrid};
-use vern_costmap::{Camera, ObstacleMemoryConfig, SliceConfig, SolidLayerConfig, VegetationConfig};
+use vern_costmap::{
+    Camera, ObstacleMemoryConfig, OcclusionConfig, SliceConfig, SolidLayerConfig, VegetationConfig,
+};
 use vern_planner::GuideConfig;
 
 use super::NavigatorError;
@@ -77,6 +79,43 @@ pub struct NavigatorConfig {
     /// the goal itself, replanned every [`GuideConfig::replan_period`]; `None` plans towards
     /// the goal, as the paper does (default: [`GuideConfig::default`]).
     pub guide: Option<GuideConfig>,
+    /// Hidden ground: cells of `C_VA` whose grass the tiles cleared cost a little more, and
+    /// the command is held to [`OcclusionConfig::speed`] within braking distance of them, so
+    /// that a solid the grass hides is bumped, not hit; `None` plans as the paper does
+    /// (default: [`OcclusionConfig::default`]).
+    pub occlusion: Option<OcclusionConfig>,
+    /// A bump (the frame's `collided`) marks a solid at the body's edge in the direction it
+    /// was walking, remembered in odom and drawn lethal; `None` forgets bumps (default:
+    /// [`BumpConfig::default`]).
+    pub bumps: Option<BumpConfig>,
+}
+
+/// How a bump becomes a solid in the cost map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+pub struct BumpConfig {
+    /// Radius of the lethal disc drawn just beyond the body's edge where it touched, m
+    /// (default: `0.2`: the size of a small bush; the disc starts at the body's edge, so the
+    /// robot can still step back from it).
+    pub radius: f64,
+    /// A remembered bump fades after this long, s (default: `60`, as the solid layer's).
+    pub fade: f64,
+    /// Most bumps remembered; the oldest go first (default: `64`).
+    pub capacity: usize,
+}
+
+impl Default for BumpConfig {
+    fn default() -> Self {
+        Self {
+            radius: 0.2,
+            fade: 60.0,
+            capacity: 64,
+        }
+    }
 }
 
 impl Default for NavigatorConfig {
@@ -96,6 +135,8 @@ impl Default for NavigatorConfig {
             goal_tolerance: 0.5,
             window_from_command: true,
             guide: Some(GuideConfig::default()),
+            occlusion: Some(OcclusionConfig::default()),
+            bumps: Some(BumpConfig::default()),
         }
     }
 }
@@ -105,11 +146,25 @@ impl NavigatorConfig {
     ///
     /// # Errors
     /// [`NavigatorError::InvalidConfig`] for a `classify_period` or `body_radius` that is
-    /// negative or not finite, or a `goal_tolerance` that is not finite and positive.
+    /// negative or not finite, a `goal_tolerance` that is not finite and positive, or bumps
+    /// with a radius that is negative or not finite, a fade that is not finite and positive or
+    /// no capacity.
     pub fn validate(&self) -> Result<(), NavigatorError> {
         vern_core::require_non_negative("classify_period", self.classify_period)?;
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
         vern_core::require_non_negative("body_radius", self.body_radius)?;
+        if let Some(b) = self.bumps {
+            vern_core::require_non_negative("bumps.radius", b.radius)?;
+            vern_core::require_positive("bumps.fade", b.fade)?;
+            if b.capacity == 0 {
+                return Err(vern_core::ConfigViolation::new(
+                    "bumps.capacity",
+                    0.0,
+                    "must be at least 1",
+                )
+                .into());
+            }
+        }
         Ok(())
     }
 }

@@ -18,6 +18,10 @@ fn same_aspect(image: (u32, u32), camera: (u32, u32)) -> bool {
     (w - h * cw / ch).abs() <= 1.0 && (h - w * ch / cw).abs() <= 1.0
 }
 
+/// The most a command may exceed the hidden-ground speed limit by, for grass that slows the
+/// body below its command.
+const MAX_LAG: f64 = 2.0;
+
 impl Navigator {
     /// Runs one control cycle towards `goal` (odom).
     ///
@@ -226,6 +230,16 @@ impl Navigator {
                 .map(|&(at, radius)| UnsafeSpot { at, radius }),
         );
         self.solids.update(frame.cloud, frame.pose, frame.time)?;
+        if let Some(b) = self.config.bumps {
+            if frame.collided {
+                self.remember_bump(frame, b.radius, b.capacity);
+            }
+            self.bumped.retain(|(_, t)| frame.time - t < b.fade);
+        }
+        self.lethal_spots.clear();
+        self.lethal_spots.extend_from_slice(self.solids.spots());
+        self.lethal_spots
+            .extend(self.bumped.iter().map(|&(spot, _)| spot));
         let fresh = classified || self.costmap.memory().is_none();
         let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
         self.costmap.update(&FrameInput {
@@ -233,8 +247,18 @@ impl Navigator {
             tiles,
             pose: frame.pose,
             time: frame.time,
-            unsafe_spots: self.solids.spots(),
+            unsafe_spots: &self.lethal_spots,
         })?;
+        if let Some(h) = &mut self.hidden {
+            let w = self.config.vegetation.weights;
+            h.apply(
+                &self.slices.low,
+                &self.slices.mid,
+                self.costmap.costmap_mut(),
+                w.lethal_threshold(),
+                w.pliable_max_cost(),
+            );
+        }
         // The recovery's own spots last, keeping the map without them for the recovery.
         if !self.recovery_spots.is_empty() {
             self.without_recovery_spots
@@ -247,7 +271,7 @@ impl Navigator {
             self.low_with_spots
                 .data_mut()
                 .copy_from_slice(self.slices.low.data());
-            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, self.solids.spots());
+            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, &self.lethal_spots);
             draw_unsafe_spots(&mut self.low_with_spots, frame.pose, &self.recovery_spots);
         }
         Ok(())
@@ -280,6 +304,30 @@ impl Navigator {
             regions,
             path: self.carrot.as_ref().map_or(&[], |c| c.path()),
         })?;
+        // Towards hidden ground within braking distance, no faster than a bump.
+        let limit = match (&plan, &self.hidden) {
+            (Plan::Move(cmd), Some(h)) => h.speed_limit(cmd.twist),
+            _ => None,
+        };
+        if let (Plan::Move(cmd), Some(limit)) = (&plan, limit) {
+            // The limit is on the body's speed, which grass holds below the command: the
+            // command may exceed it by what the grass took last cycle, up to twice (a body
+            // caught and released would otherwise lunge).
+            let asked = self.last_command.vx.hypot(self.last_command.vy);
+            let made = frame.velocity.vx.hypot(frame.velocity.vy);
+            let lag = if asked > 0.0 && made > 0.0 {
+                (asked / made).clamp(1.0, MAX_LAG)
+            } else {
+                1.0
+            };
+            let speed = cmd.twist.vx.hypot(cmd.twist.vy);
+            if speed > limit * lag {
+                self.stats.hidden_slowed += 1;
+                let k = limit * lag / speed;
+                let twist = Twist2::new(cmd.twist.vx * k, cmd.twist.vy * k, cmd.twist.wz);
+                return Ok((twist, Status::Cautious(cmd.scale.min(1.0) * k)));
+            }
+        }
         Ok(match plan {
             Plan::Move(cmd) if cmd.scale < 1.0 => (cmd.twist, Status::Cautious(cmd.scale)),
             Plan::Move(cmd) => (cmd.twist, Status::Moving),
@@ -288,6 +336,30 @@ impl Navigator {
                 (Twist2::ZERO, Status::Frozen)
             }
         })
+    }
+
+    /// Remembers a solid just beyond the body's edge in the direction it was walking (the
+    /// last command; straight ahead when that was standing still).
+    fn remember_bump(&mut self, frame: &SensorFrame<'_>, radius: f64, capacity: usize) {
+        let c = self.last_command;
+        let v = c.vx.hypot(c.vy);
+        let (ux, uy) = if v > 1e-6 {
+            (c.vx / v, c.vy / v)
+        } else {
+            (1.0, 0.0)
+        };
+        let body = self.config.slices.self_filter;
+        let along = body.half_length as f64 * ux.abs() + body.half_width as f64 * uy.abs();
+        let d = along + radius;
+        let at = frame
+            .pose
+            .costmap_to_frame()
+            .apply(Point2::new(d * ux, d * uy));
+        if self.bumped.len() >= capacity {
+            self.bumped.remove(0);
+        }
+        self.bumped.push((UnsafeSpot { at, radius }, frame.time));
+        self.stats.bumps += 1;
     }
 
     /// Runs one recovery step. `Some` is this cycle's output; `None` means the recovery is

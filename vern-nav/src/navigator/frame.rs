@@ -150,4 +150,9 @@ pub struct NavigatorStats {
     pub dropped_frames: usize,
     /// Cycles whose time was the last cycle's ([`StepOutput::clock_stalled`]).
     pub stalled_cycles: usize,
+    /// Cycles whose command was slowed for hidden ground ahead
+    /// ([`NavigatorConfig::occlusion`](crate::NavigatorConfig::occlusion)).
+    pub hidden_slowed: usize,
+    /// Bumps remembered as solids ([`NavigatorConfig::bumps`](crate::NavigatorConfig::bumps)).
+    pub bumps: usize,
 }

@@ -5,7 +5,7 @@ mod cycle;
 mod error;
 mod frame;
 
-pub use config::{NavigatorConfig, PlanOn};
+pub use config::{BumpConfig, NavigatorConfig, PlanOn};
 pub use error::NavigatorError;
 pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
 
@@ -14,7 +14,7 @@ use vern_core::{
     TileClassifier, Twist2,
 };
 use vern_costmap::{
-    LidarSlicer, ObstacleMemory, PermeabilityConfig, SliceStats, Slices, SolidLayer,
+    HiddenGround, LidarSlicer, ObstacleMemory, PermeabilityConfig, SliceStats, Slices, SolidLayer,
     SolidLayerConfig, TileFootprints, UnsafeSpot, VegetationCostmap,
 };
 use vern_planner::{Carrot, DwaConfig, DwaPlanner};
@@ -36,12 +36,15 @@ use vern_recovery::RecoveryChain;
 ///    the last tiles are reused as they are);
 /// 4. `C_VA` is built, with the recovery behaviour's unsafe spots drawn as lethal, and so are
 ///    the solids that the tiles' grass would clear, which a [`SolidLayer`] finds and remembers
-///    ([`NavigatorConfig::solids`]);
+///    ([`NavigatorConfig::solids`]), and the solids the robot bumped into
+///    ([`NavigatorConfig::bumps`]); grass the tiles cleared is hidden ground, a little
+///    costlier ([`NavigatorConfig::occlusion`]);
 /// 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
 ///    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
 ///    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
-///    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence,
-///    or [`Status::Frozen`] when no velocity is admissible;
+///    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence
+///    or the command slowed for hidden ground within braking distance, or [`Status::Frozen`]
+///    when no velocity is admissible;
 /// 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
 ///    sees freezing, entrapment or a collision, takes over from the next command on.
 ///
@@ -85,6 +88,12 @@ pub struct Navigator {
     blind_zone: Option<ObstacleMemory>,
     /// Solids the tiles' grass would clear, remembered in odom.
     solids: SolidLayer,
+    /// The cells of `C_VA` whose grass hides what stands in it, when the config has them.
+    hidden: Option<HiddenGround>,
+    /// Solids the robot bumped into, odom, with the time of the bump.
+    bumped: Vec<(UnsafeSpot, f64)>,
+    /// The solid layer's spots and the bumps, handed to `C_VA` each cycle.
+    lethal_spots: Vec<UnsafeSpot>,
     costmap: VegetationCostmap,
     /// `C_low` with the solids and unsafe spots drawn, the map of [`PlanOn::LidarLow`].
     low_with_spots: Grid<f32>,
@@ -156,6 +165,10 @@ impl Navigator {
             .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
             .transpose()?;
         let carrot = config.guide.map(Carrot::new).transpose()?;
+        let hidden = config
+            .occlusion
+            .map(|c| HiddenGround::new(c, config.grid))
+            .transpose()?;
         // The permeability detector drops the robot's own body as the slicer does.
         let solids = SolidLayer::new(
             SolidLayerConfig {
@@ -175,6 +188,9 @@ impl Navigator {
             slices: Slices::new(config.grid),
             blind_zone,
             solids,
+            hidden,
+            bumped: Vec::new(),
+            lethal_spots: Vec::new(),
             costmap,
             low_with_spots: Grid::new(config.grid, 0.0),
             tiles: Vec::with_capacity(config.tiles.len()),
@@ -286,6 +302,17 @@ impl Navigator {
         &self.solids
     }
 
+    /// The hidden ground of the last cycle; `None` when [`NavigatorConfig::occlusion`] is
+    /// off.
+    pub fn hidden_ground(&self) -> Option<&HiddenGround> {
+        self.hidden.as_ref()
+    }
+
+    /// The solids remembered from bumps, odom, with the time of each bump.
+    pub fn bumped(&self) -> &[(UnsafeSpot, f64)] {
+        &self.bumped
+    }
+
     /// What the lidar saw in its blind zone, kept while the robot is near; `None` when
     /// [`NavigatorConfig::obstacle_memory`] is off.
     pub fn blind_zone(&self) -> Option<&ObstacleMemory> {
@@ -345,6 +372,7 @@ impl Navigator {
             m.clear();
         }
         self.solids.reset();
+        self.bumped.clear();
         self.have_tiles = false;
         self.last_classified = None;
         self.last_time = None;
