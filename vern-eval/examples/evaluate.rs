@@ -1,21 +1,30 @@
-//! The paper's Table I in simulation: every method on the four scenarios, seeded trials.
+//! VERN against the paper's method and DWA on three families of generated worlds, each trial
+//! a world never tuned on; or the paper's Table I on its four scenarios.
 //!
 //! ```sh
 //! cargo run --release -p vern-eval --example evaluate
 //! cargo run --release -p vern-eval --example evaluate -- --help
 //! ```
 //!
-//! With no flags: scenarios 1 to 4, the methods `dwa`, `vern_no_height`, `vern_no_recovery`,
-//! `vern`, `vern_oracle`, `vern_holonomic`, 10 trials each; prints the table in markdown, per
-//! method the grass tiles classified as bush or tree and the collisions with a solid hidden in
-//! taller grass, and a line for each trial that failed or froze; writes `results.json`, `scenario_<name>.png` (trial 0's world from above, each method's path
-//! in its colour) and `trials/<name>_<k>.png` (every trial) into `out/evaluate/`.
+//! With no flags: the families `paper` (the four scenarios in turn), `mixed` and `occluded`,
+//! 20 worlds each from the report seeds 10000-10019 (one trial a world), the methods `dwa`,
+//! `vern_paper` and `vern`; under 10 minutes on 2 cores. It prints the table in
+//! markdown (each rate with its 95 % Wilson interval), per method the classifier's accuracy
+//! and macro F1 on the tiles it labelled, the grass tiles it called bush or tree, the
+//! collisions and contacts, `occluded` split by whether a free way exists, and a line for
+//! each trial that failed or froze; writes `results.json`, `<family>.png` (world 0 from above,
+//! each method's path in its colour) and `trials/<family>_<k>.png` (every world) into
+//! `out/evaluate/`.
 //!
 //! Flags:
-//! - `--world FILE` (repeatable): a world file instead of the generated scenarios;
-//! - `--scenarios 1,2,..` [1,2,3,4]: which generated scenarios;
-//! - `--trials N` [10], `--seed S` [1];
-//! - `--methods a,b,..` [all six];
+//! - `--family NAME` (repeatable or `a,b`) [paper,mixed,occluded]; `--worlds N` [20];
+//!   `--seed S` [10000: world k of a family is seed S + k; seeds below 10000 are for
+//!   development];
+//! - `--scenarios 1,2,..`: the paper's scenarios instead, `--trials N` [10] each, trial k of
+//!   seed S [1] on world 1000 S + k (the paper's Table I);
+//! - `--world FILE` (repeatable): a world file instead, `--trials N` times;
+//! - `--methods a,b,..` [dwa,vern_paper,vern]; also `vern_oracle` (VERN with the true tile
+//!   classes) and the ablations `vern_no_height`, `vern_no_recovery` and `vern_holonomic`;
 //! - `--weights DIR` [`weights/vern-small`]: the classifier (`classifier.safetensors` and
 //!   `classifier.json`, as `train` writes them);
 //! - `--out DIR` [`out/evaluate`], `--json PATH` [`DIR/results.json`];
@@ -27,39 +36,58 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_classify::{Metrics, VegetationClassifier, candle_core::Device};
 use vern_core::TileGrid;
 use vern_eval::cli;
 use vern_eval::eval::{
-    EvalConfig, Method, Target, draw_trial, markdown_table, run_all, summaries_json, summarise,
+    EvalConfig, Method, Target, TrialResult, WorldFamily, draw_trial, markdown_table, run_all,
+    summaries_json, summarise, wilson,
 };
 use vern_eval::progress::ProgressBar;
 
-/// The paper's Table I in simulation: every method on the paper's four scenarios (or on world
-/// files), seeded trials in parallel; prints the table and writes results.json and pictures.
+/// The first report seed: seeds below it are for development and tuning.
+const REPORT_SEED: u64 = 10_000;
+
+/// VERN against the paper's method and DWA on generated worlds of three families (or the
+/// paper's four scenarios, or world files), one seeded trial a world, in parallel; prints the
+/// table with 95 % intervals and writes results.json and pictures.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// A world file to run instead of the generated scenarios (repeatable).
+    /// Which families of generated worlds: paper (the four scenarios in turn), mixed,
+    /// occluded (repeatable, or a,b).
+    #[arg(
+        long,
+        value_name = "NAME",
+        value_delimiter = ',',
+        default_value = "paper,mixed,occluded"
+    )]
+    family: Vec<WorldFamily>,
+    /// Worlds a family, one trial each: worlds S, S+1, ... of --seed.
+    #[arg(long, value_name = "N", default_value_t = 20,
+          value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    worlds: u64,
+    /// The paper's scenarios (1 to 4) instead of the families, --trials each.
+    #[arg(long, value_name = "N,..", value_delimiter = ',',
+          value_parser = clap::value_parser!(u8).range(1..=4), conflicts_with = "world")]
+    scenarios: Vec<u8>,
+    /// A world file to run instead of the families (repeatable), --trials times.
     #[arg(long, value_name = "FILE")]
     world: Vec<PathBuf>,
-    /// Which generated scenarios, 1 to 4.
-    #[arg(long, value_name = "N,..", value_delimiter = ',', default_value = "1,2,3,4",
-          value_parser = clap::value_parser!(u8).range(1..=4))]
-    scenarios: Vec<u8>,
-    /// Trials per method and scenario.
+    /// Trials per method on each scenario or world file (the families run --worlds).
     #[arg(long, value_name = "N", default_value_t = 10,
           value_parser = clap::value_parser!(u64).range(1..=100_000))]
     trials: u64,
-    /// The base seed: trial k of seed S runs world, robot and sensor noise of seed 1000 S + k.
-    #[arg(long, value_name = "S", default_value_t = 1)]
-    seed: u64,
+    /// The first world's seed [default: 10000, the first report seed, for the families; 1 for
+    /// scenarios and world files, whose trial k runs seed 1000 S + k].
+    #[arg(long, value_name = "S")]
+    seed: Option<u64>,
     /// Which methods, by id.
     #[arg(
         long,
         value_name = "ID,..",
         value_delimiter = ',',
-        default_value = "dwa,vern_no_height,vern_no_recovery,vern,vern_oracle,vern_holonomic"
+        default_value = "dwa,vern_paper,vern"
     )]
     methods: Vec<Method>,
     /// The classifier folder (classifier.safetensors and classifier.json, as train writes
@@ -91,9 +119,15 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    let families = args.scenarios.is_empty() && args.world.is_empty();
+    let seed = args.seed.unwrap_or(if families { REPORT_SEED } else { 1 });
     let cfg = EvalConfig {
-        trials: args.trials as usize,
-        seed: args.seed,
+        trials: if families {
+            args.worlds as usize
+        } else {
+            args.trials as usize
+        },
+        seed,
         time_limit: args.time_limit,
         tiles: args.tiles,
         camera_size: args.camera,
@@ -109,20 +143,25 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             .num_threads(n as usize)
             .build_global()?;
     }
-    let (worlds, scenarios, json) = (args.world, args.scenarios, args.json);
-    let targets: Vec<Target> = if worlds.is_empty() {
-        scenarios
-            .iter()
-            .map(|&n| {
-                Target::scenario(n).ok_or(format!("there is no scenario {n}: they are 1 to 4"))
-            })
-            .collect::<Result<_, _>>()?
+    let json = args.json;
+    let mut targets: Vec<Target> = Vec::new();
+    if families {
+        for f in &args.family {
+            if !targets.contains(&Target::Family(*f)) {
+                targets.push(Target::Family(*f));
+            }
+        }
+    } else if args.world.is_empty() {
+        for &n in &args.scenarios {
+            targets.push(
+                Target::scenario(n).ok_or(format!("there is no scenario {n}: they are 1 to 4"))?,
+            );
+        }
     } else {
-        worlds
-            .iter()
-            .map(Target::world_file)
-            .collect::<Result<_, _>>()?
-    };
+        for w in &args.world {
+            targets.push(Target::world_file(w)?);
+        }
+    }
     let classifier = if methods.iter().any(|m| m.uses_classifier()) {
         Some(
             VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
@@ -155,45 +194,95 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     )?;
     let summaries = summarise(&results);
     println!("{}", markdown_table(&summaries));
+    let what = if families {
+        format!(
+            "{} worlds a family, seeds {}-{}{}",
+            cfg.trials,
+            seed,
+            seed + cfg.trials as u64 - 1,
+            if seed >= REPORT_SEED {
+                " (report seeds)"
+            } else {
+                " (development seeds)"
+            }
+        )
+    } else {
+        format!("{} trials a method and target, seed {seed}", cfg.trials)
+    };
     println!(
-        "{} trials in {:.0} s ({} per method and scenario, seed {}, time limit {} s)",
+        "{} trials in {:.0} s ({what}, time limit {} s)",
         results.len(),
         started.elapsed().as_secs_f64(),
-        cfg.trials,
-        cfg.seed,
         cfg.time_limit
     );
 
-    // How often the classifier raised a false wall (grass called bush or tree), per method.
-    for m in &methods {
-        let (pv, wall) = results
-            .iter()
-            .filter(|r| r.method == *m)
-            .fold((0, 0), |(a, b), r| (a + r.pv_tiles, b + r.pv_as_npv));
+    let of = |m: Method| results.iter().filter(move |r| r.method == m);
+    for &m in &methods {
+        if !(m.uses_classifier() || m == Method::VernOracle) {
+            continue;
+        }
+        // The classifier on the tiles of the worlds it ran in, against the paper's Table II.
+        let mut confusion = [[0usize; 4]; 4];
+        for r in of(m) {
+            for (row, add) in confusion.iter_mut().zip(&r.confusion) {
+                for (c, a) in row.iter_mut().zip(add) {
+                    *c += a;
+                }
+            }
+        }
+        let scores = Metrics::from_confusion(confusion);
+        let (pv, wall) = of(m).fold((0, 0), |(a, b), r| (a + r.pv_tiles, b + r.pv_as_npv));
         if m.uses_classifier() && pv > 0 {
             println!(
-                "{}: {wall} of {pv} grass tiles classified as bush or tree ({:.3})",
+                "{}: tiles labelled: accuracy {:.3}, macro F1 {:.3} (the paper's Table II: 0.957, \
+                 0.833); {wall} of {pv} grass tiles called bush or tree ({:.3})",
                 m.id(),
+                scores.accuracy,
+                scores.macro_f1,
                 wall as f64 / pv as f64
             );
         }
     }
-    // Collisions with a solid standing in grass taller than the part the robot touches (the
-    // camera sees grass tops there, and dense grass stops the lidar's rays within decimetres),
-    // per method.
-    for m in &methods {
-        let hits: Vec<bool> = results
+    // Collisions, and with what; contacts; the buried solids.
+    for &m in &methods {
+        let hits: Vec<(vern_sim::Surface, bool)> = of(m).filter_map(|r| r.collision_with).collect();
+        let bumped = of(m).filter(|r| r.bumps > 0).count();
+        if hits.is_empty() && bumped == 0 {
+            continue;
+        }
+        let people = hits
             .iter()
-            .filter(|r| r.method == *m)
-            .filter_map(|r| r.collision_with.map(|(_, hidden)| hidden))
-            .collect();
-        if !hits.is_empty() {
-            let n = hits.len();
+            .filter(|(s, _)| *s == vern_sim::Surface::Person)
+            .count();
+        println!(
+            "{}: {} collision{} ({} with a person, {} with a solid buried in grass), {bumped} \
+             trial{} with a bump",
+            m.id(),
+            hits.len(),
+            if hits.len() == 1 { "" } else { "s" },
+            people,
+            hits.iter().filter(|(_, h)| *h).count(),
+            if bumped == 1 { "" } else { "s" }
+        );
+    }
+    // The occluded family split by whether the grass can be walked around.
+    for &m in &methods {
+        for (free, label) in [(true, "with a free way"), (false, "without a free way")] {
+            let trials: Vec<&TrialResult> = of(m)
+                .filter(|r| r.family == Some(WorldFamily::Occluded) && r.free_way == Some(free))
+                .collect();
+            if trials.is_empty() {
+                continue;
+            }
+            let ok = trials.iter().filter(|r| r.success()).count();
+            let (lo, hi) = wilson(ok, trials.len());
             println!(
-                "{}: {n} collision{}, {} of them with a solid hidden in taller grass",
+                "{}: occluded {label}: {ok} of {} reached the goal ({:.0} %, 95 % CI {:.0}-{:.0})",
                 m.id(),
-                if n == 1 { "" } else { "s" },
-                hits.iter().filter(|&&h| h).count()
+                trials.len(),
+                100.0 * ok as f64 / trials.len() as f64,
+                100.0 * lo,
+                100.0 * hi
             );
         }
     }
@@ -201,13 +290,12 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(&json, summaries_json(&summaries) + "\n")?;
     for target in &targets {
         let name = target.name();
-        draw_trial(
-            target,
-            0,
-            &cfg,
-            &results,
-            out.join(format!("scenario_{name}.png")),
-        )?;
+        let first = if families {
+            format!("{name}.png")
+        } else {
+            format!("scenario_{name}.png")
+        };
+        draw_trial(target, 0, &cfg, &results, out.join(first))?;
         for k in 0..cfg.trials {
             draw_trial(
                 target,
@@ -223,33 +311,35 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     for r in results.iter().filter(|r| !r.success() || r.froze) {
         let with = match r.collision_with {
             Some((s, hidden)) => format!(
-                " with a {}{}",
+                " with a {}{} at {:.1} m/s",
                 format!("{s:?}").to_lowercase(),
-                if hidden {
-                    " standing in tall grass"
-                } else {
-                    ""
-                }
+                if hidden { " buried in grass" } else { "" },
+                r.contact_speed.unwrap_or(0.0)
             ),
             None => String::new(),
         };
+        let world = if families {
+            format!("world {}", cfg.seed + r.trial as u64)
+        } else {
+            format!("trial {}", r.trial)
+        };
         println!(
-            "  {} {} trial {}: {}{with} at {:.1} s{}, {} recoveries, {} entrapments",
+            "  {} {} {world}: {}{with} at {:.1} s{}, {} recoveries, {} entrapments, {} bumps",
             r.method.id(),
             r.target,
-            r.trial,
             r.outcome.name(),
             r.time,
             r.froze_at
                 .map_or(String::new(), |t| format!(", froze from {t:.1} s")),
             r.recoveries,
-            r.entrapments
+            r.entrapments,
+            r.bumps
         );
     }
     println!(
         "wrote {}, {} and {}",
         json.display(),
-        out.join("scenario_*.png").display(),
+        out.join("*.png").display(),
         out.join("trials").display()
     );
     Ok(())

@@ -9,7 +9,8 @@
 //! cargo run --release -p vern-eval --example trial -- --scenario 2 --trial 0 --method vern --every 10
 //! ```
 //!
-//! Flags: `--scenario N` [2] or `--world FILE`, `--trial K` [0], `--seed S` [1], `--method ID`
+//! Flags: `--scenario N` [2], `--family paper|mixed|occluded` (world S + K) or `--world FILE`,
+//! `--trial K` [0], `--seed S` [1], `--method ID`
 //! [vern], `--weights DIR` [`weights/vern-small`], `--every N` [10] (0: no pictures),
 //! `--out DIR` [`out/trial`].
 

@@ -74,6 +74,9 @@ pub enum EvalError {
     /// The planner's configuration is invalid.
     #[error(transparent)]
     Planner(#[from] vern_planner::PlannerError),
+    /// A recovery behaviour's configuration is invalid.
+    #[error(transparent)]
+    Recovery(#[from] vern_recovery::RecoveryError),
     /// A method that needs the classifier was run without one.
     #[error("method {0} needs a classifier, and none was given")]
     NoClassifier(&'static str),
@@ -92,11 +95,17 @@ pub enum EvalError {
 pub enum Method {
     /// DWA over `C_low`, every lidar return an obstacle, no recovery: the paper's baseline.
     Dwa,
+    /// The paper's method as written: classifier, slices, `clear()`, cautious DWA towards the
+    /// goal and the return to a safe point; none of this project's additions (no solid
+    /// detectors, guide path, side step, back-up, tile body height or occlusion layer).
+    VernPaper,
     /// VERN with `h = 0` in clear().
     VernNoHeight,
     /// VERN without the recovery behaviours.
     VernNoRecovery,
-    /// VERN: classifier, `C_VA`, cautious DWA, recovery.
+    /// VERN: the paper's method and everything this project adds to it (the solid detectors,
+    /// the guide path, the side step and back-up, the tiles' body height, the occlusion layer
+    /// and bumps remembered as solids).
     Vern,
     /// VERN with the true tile classes instead of the classifier's (the classifier's share of
     /// the gap to perfect perception).
@@ -107,8 +116,9 @@ pub enum Method {
 
 impl Method {
     /// Every method, in Table I's order.
-    pub const ALL: [Method; 6] = [
+    pub const ALL: [Method; 7] = [
         Method::Dwa,
+        Method::VernPaper,
         Method::VernNoHeight,
         Method::VernNoRecovery,
         Method::Vern,
@@ -120,6 +130,7 @@ impl Method {
     pub const fn id(self) -> &'static str {
         match self {
             Method::Dwa => "dwa",
+            Method::VernPaper => "vern_paper",
             Method::VernNoHeight => "vern_no_height",
             Method::VernNoRecovery => "vern_no_recovery",
             Method::Vern => "vern",
@@ -144,6 +155,7 @@ impl Method {
     pub const fn label(self) -> &'static str {
         match self {
             Method::Dwa => "DWA",
+            Method::VernPaper => "VERN as in the paper",
             Method::VernNoHeight => "VERN without height",
             Method::VernNoRecovery => "VERN without recovery",
             Method::Vern => "VERN",
@@ -156,6 +168,7 @@ impl Method {
     pub const fn color(self) -> [u8; 3] {
         match self {
             Method::Dwa => [230, 30, 30],
+            Method::VernPaper => [30, 150, 40],
             Method::VernNoHeight => [255, 150, 0],
             Method::VernNoRecovery => [170, 40, 200],
             Method::Vern => [20, 60, 240],
@@ -168,7 +181,11 @@ impl Method {
     pub const fn uses_classifier(self) -> bool {
         matches!(
             self,
-            Method::VernNoHeight | Method::VernNoRecovery | Method::Vern | Method::VernHolonomic
+            Method::VernPaper
+                | Method::VernNoHeight
+                | Method::VernNoRecovery
+                | Method::Vern
+                | Method::VernHolonomic
         )
     }
 
@@ -192,11 +209,73 @@ impl core::str::FromStr for Method {
 #[error("unknown method {0:?}; the methods are {methods}", methods = Method::ALL.map(Method::id).join(", "))]
 pub struct UnknownMethod(pub String);
 
-/// Where trials run: a paper scenario (a new world from each trial's seed) or a fixed world.
+/// A family of generated worlds that [`Target::Family`] runs, one world a trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum WorldFamily {
+    /// The paper's four scenarios in turn (world `k` is scenario `k mod 4 + 1`): grass that
+    /// hides no solid, bushes and a person beside it, trees in it.
+    Paper,
+    /// [`Family::Mixed`](vern_sim::Family::Mixed): the paper's vegetation composed at random,
+    /// nothing buried.
+    Mixed,
+    /// [`Family::Occluded`](vern_sim::Family::Occluded): most worlds bury a bush or a person
+    /// in grass that hides it.
+    Occluded,
+}
+
+impl WorldFamily {
+    /// Every family, in the order tables list them.
+    pub const ALL: [WorldFamily; 3] = [
+        WorldFamily::Paper,
+        WorldFamily::Mixed,
+        WorldFamily::Occluded,
+    ];
+
+    /// The name used by `--family` and the JSON.
+    pub const fn name(self) -> &'static str {
+        match self {
+            WorldFamily::Paper => "paper",
+            WorldFamily::Mixed => "mixed",
+            WorldFamily::Occluded => "occluded",
+        }
+    }
+
+    /// World `k` of the family from seed `seed + k`.
+    pub fn generate(self, seed: u64, k: usize) -> World {
+        let s = seed.wrapping_add(k as u64);
+        match self {
+            WorldFamily::Paper => Scenario::ALL[k % Scenario::ALL.len()].generate(s),
+            WorldFamily::Mixed => vern_sim::Family::Mixed.generate(s),
+            WorldFamily::Occluded => vern_sim::Family::Occluded.generate(s),
+        }
+    }
+}
+
+impl core::str::FromStr for WorldFamily {
+    type Err = UnknownFamily;
+
+    fn from_str(name: &str) -> Result<Self, Self::Err> {
+        WorldFamily::ALL
+            .into_iter()
+            .find(|f| f.name() == name.trim())
+            .ok_or_else(|| UnknownFamily(name.to_owned()))
+    }
+}
+
+/// A name that is not `paper`, `mixed` or `occluded`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown world family {0:?}; the families are paper, mixed, occluded")]
+pub struct UnknownFamily(pub String);
+
+/// Where trials run: a paper scenario (a new world from each trial's seed), a family of
+/// generated worlds (trial `k` on world `k`) or a fixed world.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Target {
     /// One of the paper's four scenarios.
     Scenario(Scenario),
+    /// A family: trial `k` runs the family's world of seed `seed + k`
+    /// ([`WorldFamily::generate`]).
+    Family(WorldFamily),
     /// A world (from a file), the same in every trial; `name` names it in results.
     World {
         /// The name in tables and JSON (a file's name without its extension).
@@ -231,26 +310,41 @@ impl Target {
         })
     }
 
-    /// The name in tables and JSON: `"1"` to `"4"`, or the world's name.
+    /// The name in tables and JSON: `"1"` to `"4"`, the family's name, or the world's name.
     pub fn name(&self) -> String {
         match self {
             Target::Scenario(s) => s.number().to_string(),
+            Target::Family(f) => f.name().to_owned(),
             Target::World { name, .. } => name.clone(),
+        }
+    }
+
+    /// The family, for a [`Target::Family`].
+    pub fn family(&self) -> Option<WorldFamily> {
+        match self {
+            Target::Family(f) => Some(*f),
+            _ => None,
         }
     }
 
     /// The world of trial `trial` under `seed`.
     pub fn world(&self, seed: u64, trial: usize) -> World {
         match self {
-            Target::Scenario(s) => s.generate(trial_seed(seed, trial)),
+            Target::Scenario(s) => s.generate(self.trial_seed(seed, trial)),
+            Target::Family(f) => f.generate(seed, trial),
             Target::World { world, .. } => (**world).clone(),
         }
     }
-}
 
-/// The seed of trial `trial`: worlds, robot and sensor noise derive from it.
-fn trial_seed(seed: u64, trial: usize) -> u64 {
-    seed.wrapping_mul(1000).wrapping_add(trial as u64)
+    /// The seed of trial `trial`, from which its robot and sensor noise derive (and the
+    /// world, for a scenario or family): `1000 seed + trial` for a scenario or world file,
+    /// `seed + trial` (the world's seed) for a family.
+    pub fn trial_seed(&self, seed: u64, trial: usize) -> u64 {
+        match self {
+            Target::Family(_) => seed.wrapping_add(trial as u64),
+            _ => seed.wrapping_mul(1000).wrapping_add(trial as u64),
+        }
+    }
 }
 
 /// How trials run.
@@ -412,6 +506,25 @@ pub struct TrialResult {
     pub bumps: usize,
     /// The fastest contact with a solid (a bump or the collision), m/s; `None` without one.
     pub contact_speed: Option<f64>,
+    /// The family of the trial's world, for a [`Target::Family`].
+    pub family: Option<WorldFamily>,
+    /// Whether the world has a free way around its grass
+    /// ([`World::free_way`](vern_sim::World::free_way) at
+    /// [`FREE_WAY_CLEARANCE`](vern_sim::FREE_WAY_CLEARANCE) and
+    /// [`FREE_WAY_MARGIN`](vern_sim::FREE_WAY_MARGIN)); `None` outside a family.
+    pub free_way: Option<bool>,
+    /// Whether a solid is buried in grass that hides it from the sensors
+    /// ([`World::buried`](vern_sim::World::buried) at [`vern_sim::SENSOR_HEIGHT`]).
+    pub buried: bool,
+    /// Non-pliable obstacles met: bushes, trees and people that filled most of the solid
+    /// pixels of a non-pliable tile the classifier (or the true classes) labelled.
+    pub solids_met: usize,
+    /// Of those, the ones predicted traversable: labelled grass in more than half of the tiles
+    /// they filled.
+    pub solids_as_pv: usize,
+    /// The labelled tiles with a true class, `confusion[true][predicted]` in
+    /// [`VegetationClass::index`] order.
+    pub confusion: [[usize; VegetationClass::COUNT]; VegetationClass::COUNT],
 }
 
 impl TrialResult {
@@ -419,6 +532,33 @@ impl TrialResult {
     pub fn success(&self) -> bool {
         self.outcome == Outcome::Reached
     }
+
+    /// The paper's false positive rate of this trial: the non-pliable obstacles met that were
+    /// predicted traversable over those met; `None` when it met none.
+    pub fn obstacle_fpr(&self) -> Option<f64> {
+        (self.solids_met > 0).then(|| self.solids_as_pv as f64 / self.solids_met as f64)
+    }
+}
+
+/// The Wilson score interval of `k` successes in `n` trials at 95 % (z = 1.96), as
+/// `(low, high)`; `(0, 1)` for no trials.
+///
+/// # Examples
+/// ```
+/// let (lo, hi) = vern_eval::eval::wilson(9, 10);
+/// assert!((lo - 0.596).abs() < 1e-3 && (hi - 0.982).abs() < 1e-3);
+/// assert_eq!(vern_eval::eval::wilson(0, 0), (0.0, 1.0));
+/// ```
+pub fn wilson(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.96f64;
+    let (nf, p) = (n as f64, k as f64 / n as f64);
+    let denom = 1.0 + z * z / nf;
+    let centre = (p + z * z / (2.0 * nf)) / denom;
+    let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
+    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// One row of Table I: a method on a target over its trials.
@@ -446,6 +586,16 @@ pub struct Summary {
     /// Non-pliable tiles called grass over non-pliable tiles classified; `None` without a
     /// classifier or without a non-pliable tile.
     pub fpr: Option<f64>,
+    /// The family's name, for a [`Target::Family`].
+    pub family: Option<&'static str>,
+    /// Trials that reached the goal.
+    pub successes: usize,
+    /// Trials that froze.
+    pub freezes: usize,
+    /// The paper's false positive rate: each trial's [`TrialResult::obstacle_fpr`], averaged
+    /// over the trials that met a non-pliable obstacle; `None` without a classifier or
+    /// without such a trial.
+    pub obstacle_fpr: Option<f64>,
 }
 
 impl Summary {
@@ -467,7 +617,14 @@ impl Summary {
         let (npv, fp) = trials
             .iter()
             .fold((0, 0), |(a, b), t| (a + t.npv_tiles, b + t.npv_as_pv));
+        let labels = method.uses_classifier() || method == Method::VernOracle;
+        let per_trial: Vec<f64> = trials.iter().filter_map(|t| t.obstacle_fpr()).collect();
         Summary {
+            family: trials.first().and_then(|t| t.family).map(WorldFamily::name),
+            successes: trials.iter().filter(|t| t.success()).count(),
+            freezes: trials.iter().filter(|t| t.froze).count(),
+            obstacle_fpr: (labels && !per_trial.is_empty())
+                .then(|| per_trial.iter().sum::<f64>() / per_trial.len() as f64),
             method,
             scenario: scenario.to_owned(),
             trials: n,
@@ -480,20 +637,30 @@ impl Summary {
                 (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
             },
             norm_traj_length: (!ok.is_empty()).then(|| ok.iter().sum::<f64>() / ok.len() as f64),
-            fpr: (method.uses_classifier() || method == Method::VernOracle)
+            fpr: labels
                 .then_some(())
                 .filter(|_| npv > 0)
                 .map(|_| fp as f64 / npv as f64),
         }
     }
 
-    /// The JSON record: `{"method", "scenario", "trials", "success_rate", "freezing_rate",
-    /// "collision_rate", "bump_rate", "contact_speed", "norm_traj_length", "fpr"}` (the last
-    /// three `null` when undefined).
+    /// The JSON record: `{"method", "scenario", "family", "trials", "success_rate",
+    /// "success_ci", "freezing_rate", "freezing_ci", "collision_rate", "bump_rate",
+    /// "contact_speed", "norm_traj_length", "fpr", "obstacle_fpr"}`: the `_ci` pairs are the
+    /// rates' 95 % Wilson intervals, and `family`, `contact_speed`, `norm_traj_length` and
+    /// the FPRs are `null` when undefined.
     pub fn to_json(&self) -> serde_json::Value {
+        let ci = |k| {
+            let (lo, hi) = wilson(k, self.trials);
+            [lo, hi]
+        };
         serde_json::json!({
             "method": self.method.id(),
             "scenario": self.scenario,
+            "family": self.family,
+            "success_ci": ci(self.successes),
+            "freezing_ci": ci(self.freezes),
+            "obstacle_fpr": self.obstacle_fpr,
             "trials": self.trials,
             "success_rate": self.success_rate,
             "freezing_rate": self.freezing_rate,
@@ -512,8 +679,9 @@ pub fn summaries_json(summaries: &[Summary]) -> String {
     serde_json::to_string_pretty(&v).unwrap_or_else(|_| "[]".to_owned())
 }
 
-/// Table I in markdown: one row a method and target: success, freezing, collision and bump
-/// rates (%), normalised trajectory length and false positive rate.
+/// Table I in markdown: one row a method and target: success and freezing rates (%) with their
+/// 95 % Wilson intervals, collision and bump rates (%), normalised trajectory length, and the
+/// false positive rate by tiles and as the paper defines it (per trial, by obstacles).
 pub fn markdown_table(summaries: &[Summary]) -> String {
     let mut targets: Vec<&str> = Vec::new();
     let mut methods: Vec<Method> = Vec::new();
@@ -526,9 +694,9 @@ pub fn markdown_table(summaries: &[Summary]) -> String {
         }
     }
     let mut out = String::from(
-        "| method | scenario | trials | success % | freezing % | collision % | bump % | norm. length | FPR |\n",
+        "| method | worlds | trials | success % (95 % CI) | freezing % (95 % CI) | collision % | bump % | norm. length | FPR, tiles | FPR, paper |\n",
     );
-    out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
     for m in &methods {
         for t in &targets {
             let Some(s) = summaries
@@ -538,17 +706,22 @@ pub fn markdown_table(summaries: &[Summary]) -> String {
                 continue;
             };
             let opt = |v: Option<f64>, p: usize| v.map_or("–".to_owned(), |v| format!("{v:.p$}"));
+            let with_ci = |k: usize, rate: f64| {
+                let (lo, hi) = wilson(k, s.trials);
+                format!("{:.0} ({:.0}-{:.0})", 100.0 * rate, 100.0 * lo, 100.0 * hi)
+            };
             out.push_str(&format!(
-                "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {:.0} | {:.0} | {} | {} | {} |\n",
                 m.label(),
                 t,
                 s.trials,
-                100.0 * s.success_rate,
-                100.0 * s.freezing_rate,
+                with_ci(s.successes, s.success_rate),
+                with_ci(s.freezes, s.freezing_rate),
                 100.0 * s.collision_rate,
                 100.0 * s.bump_rate,
                 opt(s.norm_traj_length, 2),
                 opt(s.fpr, 2),
+                opt(s.obstacle_fpr, 2),
             ));
         }
     }
@@ -611,8 +784,35 @@ pub fn navigator_for(
         use_height: method != Method::VernNoHeight,
         ..NavigatorConfig::default().vegetation
     };
+    let defaults = NavigatorConfig::default();
+    let paper = method == Method::VernPaper;
     let nav_cfg = NavigatorConfig {
         vegetation,
+        solids: if paper {
+            vern_costmap::SolidLayerConfig {
+                vertical: None,
+                continuous: None,
+                permeability: None,
+                ..defaults.solids
+            }
+        } else {
+            defaults.solids
+        },
+        // The paper's ground homography judges a cell by the tile that shows its foot.
+        body_height: if paper { 0.0 } else { defaults.body_height },
+        guide: if paper { None } else { defaults.guide },
+        // The occlusion layer and bump memory are this project's additions; the DWA baseline
+        // and the paper's method run without them.
+        occlusion: if paper || method == Method::Dwa {
+            None
+        } else {
+            defaults.occlusion
+        },
+        bumps: if paper || method == Method::Dwa {
+            None
+        } else {
+            defaults.bumps
+        },
         plan_on: if method == Method::Dwa {
             PlanOn::LidarLow
         } else {
@@ -620,7 +820,7 @@ pub fn navigator_for(
         },
         classify_period: cfg.classify_period,
         tiles: cfg.tiles,
-        ..NavigatorConfig::default()
+        ..defaults
     };
     let base = if method == Method::VernHolonomic {
         DwaConfig {
@@ -638,6 +838,18 @@ pub fn navigator_for(
     })?;
     let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
         Method::Dwa | Method::VernNoRecovery => None,
+        // The paper's recovery alone: back to the safe point nearest the goal, no side step
+        // first and no back-up or wait after it.
+        Method::VernPaper => Some(Box::new(RecoveryChain::new(
+            vern_recovery::MonitorConfig::default(),
+            vern_recovery::MemoryConfig::default(),
+            vec![vern_recovery::Fallback::ReturnToSafe(
+                vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig {
+                    release_first: false,
+                    ..vern_recovery::ReturnConfig::default()
+                })?,
+            )],
+        )?)),
         _ => Some(Box::new(RecoveryChain::standard())),
     };
     let classifier: Option<Box<dyn TileClassifier>> = if method.uses_classifier() {
@@ -713,8 +925,9 @@ pub fn run_trial_observed(
     observe: &mut dyn FnMut(&TrialCycle<'_>),
 ) -> Result<TrialResult, EvalError> {
     cfg.validate()?;
-    let seed = trial_seed(cfg.seed, trial);
+    let seed = target.trial_seed(cfg.seed, trial);
     let world = target.world(cfg.seed, trial);
+    let family = target.family();
     let mut nav = navigator_for(method, classifier, cfg)?;
     let mut robot = Robot::new(RobotConfig::default(), world.start, seed)?;
     let (mut lidar, mut camera) = sensors(cfg)?;
@@ -752,7 +965,17 @@ pub fn run_trial_observed(
         entrapments: 0,
         bumps: 0,
         contact_speed: None,
+        family,
+        free_way: family
+            .map(|_| world.free_way(vern_sim::FREE_WAY_CLEARANCE, vern_sim::FREE_WAY_MARGIN)),
+        buried: !world.buried(vern_sim::SENSOR_HEIGHT).is_empty(),
+        solids_met: 0,
+        solids_as_pv: 0,
+        confusion: [[0; VegetationClass::COUNT]; VegetationClass::COUNT],
     };
+    // Each non-pliable obstacle met: (its index in the world, tiles it filled, of those
+    // labelled grass).
+    let mut met: Vec<(usize, usize, usize)> = Vec::new();
     // The robot's legs feel a bump: the navigator hears of it on the next cycle.
     let mut in_contact = false;
     let steps = (cfg.time_limit / cfg.dt).ceil() as usize;
@@ -810,12 +1033,25 @@ pub fn run_trial_observed(
         });
         if out.classified {
             for (t, c) in truth.iter().zip(nav.tiles()) {
+                let as_pv = c.class.is_pliable();
                 if t.is_non_pliable() {
                     result.npv_tiles += 1;
-                    result.npv_as_pv += usize::from(c.class.is_pliable());
+                    result.npv_as_pv += usize::from(as_pv);
+                    if let Some(object) = t.solid {
+                        match met.iter_mut().find(|m| m.0 == object) {
+                            Some(m) => {
+                                m.1 += 1;
+                                m.2 += usize::from(as_pv);
+                            }
+                            None => met.push((object, 1, usize::from(as_pv))),
+                        }
+                    }
                 } else if t.class().is_some() {
                     result.pv_tiles += 1;
-                    result.pv_as_npv += usize::from(!c.class.is_pliable());
+                    result.pv_as_npv += usize::from(!as_pv);
+                }
+                if let Some(true_class) = t.class() {
+                    result.confusion[true_class.index()][c.class.index()] += 1;
                 }
             }
         }
@@ -877,6 +1113,8 @@ pub fn run_trial_observed(
     result.frozen_cycles = stats.frozen_cycles;
     result.entrapments = robot.entrapments();
     result.bumps = robot.bumps();
+    result.solids_met = met.len();
+    result.solids_as_pv = met.iter().filter(|m| 2 * m.2 > m.1).count();
     result.path_length = path_length;
     result.path = path;
     Ok(result)

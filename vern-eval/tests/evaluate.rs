@@ -3,7 +3,9 @@
 //! the only way, checking that VERN beats the baseline.
 
 use vern_classify::{VegetationClassifier, candle_core::Device};
-use vern_eval::eval::{EvalConfig, Method, Target, run_all, summaries_json, summarise};
+use vern_eval::eval::{
+    EvalConfig, Method, Target, WorldFamily, navigator_for, run_all, summaries_json, summarise,
+};
 
 #[test]
 fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
@@ -30,15 +32,33 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
                 "bump_rate",
                 "collision_rate",
                 "contact_speed",
+                "family",
                 "fpr",
+                "freezing_ci",
                 "freezing_rate",
                 "method",
                 "norm_traj_length",
+                "obstacle_fpr",
                 "scenario",
+                "success_ci",
                 "success_rate",
                 "trials"
             ]
         );
+        assert!(o["family"].is_null());
+        // Each rate lies in its interval.
+        for (rate, ci) in [
+            ("success_rate", "success_ci"),
+            ("freezing_rate", "freezing_ci"),
+        ] {
+            let v = o[rate].as_f64().unwrap();
+            let lo = o[ci][0].as_f64().unwrap();
+            let hi = o[ci][1].as_f64().unwrap();
+            assert!(
+                lo <= v && v <= hi && 0.0 <= lo && hi <= 1.0,
+                "{rate} {v} in {lo}-{hi}"
+            );
+        }
         assert!(Method::parse(o["method"].as_str().unwrap()).is_some());
         assert!(["1", "2", "3", "4"].contains(&o["scenario"].as_str().unwrap()));
         assert_eq!(o["trials"].as_u64(), Some(1));
@@ -51,8 +71,10 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
             let v = o[k].as_f64().unwrap();
             assert!((0.0..=1.0).contains(&v), "{k} = {v}");
         }
-        if let Some(v) = o["fpr"].as_f64() {
-            assert!((0.0..=1.0).contains(&v));
+        for k in ["fpr", "obstacle_fpr"] {
+            if let Some(v) = o[k].as_f64() {
+                assert!((0.0..=1.0).contains(&v), "{k} = {v}");
+            }
         }
         // The fastest contact of a trial is one the robot's top speed allows.
         if let Some(v) = o["contact_speed"].as_f64() {
@@ -91,4 +113,64 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
         "DWA crossed the grass: {summaries:?}"
     );
     assert!(rate(Method::Vern) > rate(Method::Dwa), "{summaries:?}");
+}
+
+#[test]
+fn family_trials_run_one_world_each_and_say_their_family() {
+    // DWA needs no classifier and is the quickest method: one world of each family.
+    let cfg = EvalConfig {
+        trials: 1,
+        seed: 7,
+        time_limit: 20.0,
+        ..EvalConfig::default()
+    };
+    let targets: Vec<Target> = WorldFamily::ALL.into_iter().map(Target::Family).collect();
+    let results = run_all(&targets, &[Method::Dwa], &cfg, None, &|_, _| {}).unwrap();
+    assert_eq!(results.len(), 3);
+    for (r, f) in results.iter().zip(WorldFamily::ALL) {
+        assert_eq!(r.family, Some(f));
+        assert_eq!(r.target, f.name());
+        // The trial ran the family's world of seed 7.
+        let world = f.generate(7, 0);
+        assert_eq!(
+            r.free_way,
+            Some(world.free_way(vern_sim::FREE_WAY_CLEARANCE, vern_sim::FREE_WAY_MARGIN))
+        );
+        assert_eq!(r.buried, !world.buried(vern_sim::SENSOR_HEIGHT).is_empty());
+        assert_eq!(r.path[0], [world.start.x, world.start.y]);
+    }
+    // The paper family runs the four scenarios in turn.
+    assert_eq!(
+        WorldFamily::Paper.generate(7, 1),
+        vern_sim::Scenario::ALL[1].generate(8)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&summaries_json(&summarise(&results))).unwrap();
+    let families: Vec<&str> = json
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["family"].as_str().unwrap())
+        .collect();
+    assert_eq!(families, ["paper", "mixed", "occluded"]);
+    assert!("forest".parse::<WorldFamily>().is_err());
+}
+
+#[test]
+fn the_papers_method_runs_without_this_projects_additions() {
+    let cfg = EvalConfig::default();
+    // The DWA baseline needs no classifier; the paper's method is refused without one.
+    assert!(navigator_for(Method::VernPaper, None, &cfg).is_err());
+    let classifier = VegetationClassifier::load(vern_eval::DEFAULT_WEIGHTS, &Device::Cpu).unwrap();
+    let paper = navigator_for(Method::VernPaper, Some(&classifier), &cfg).unwrap();
+    let c = paper.config();
+    assert!(c.guide.is_none() && c.occlusion.is_none() && c.bumps.is_none());
+    assert!(c.solids.vertical.is_none() && c.solids.continuous.is_none());
+    assert!(c.solids.permeability.is_none());
+    assert_eq!(c.body_height, 0.0);
+    assert_eq!(paper.recovery().map(|r| r.name()), Some("return_to_safe"));
+    let vern = navigator_for(Method::Vern, Some(&classifier), &cfg).unwrap();
+    let c = vern.config();
+    assert!(c.guide.is_some() && c.occlusion.is_some() && c.bumps.is_some());
+    assert!(c.solids.vertical.is_some() && c.solids.continuous.is_some());
 }

@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use vern_eval::eval::{Method, Target};
+use vern_eval::eval::{Method, Target, WorldFamily};
 
-/// Which trial: a scenario or a world file, the trial's index, the base seed, the method and
-/// the classifier folder.
+/// Which trial: a scenario, a family's world or a world file, the trial's index, the base
+/// seed, the method and the classifier folder.
 #[derive(Debug, clap::Args)]
 pub struct TrialArgs {
     /// The generated scenario, 1 to 4.
@@ -15,10 +15,14 @@ pub struct TrialArgs {
     /// A world file instead of a generated scenario.
     #[arg(long, value_name = "FILE")]
     pub world: Option<PathBuf>,
+    /// A family's world instead (paper, mixed, occluded): world S + K of --seed S and
+    /// --trial K, as evaluate --family runs them.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["world", "scenario"])]
+    pub family: Option<WorldFamily>,
     /// The trial's index, as evaluate numbers them.
     #[arg(long, value_name = "K", default_value_t = 0)]
     pub trial: usize,
-    /// The base seed, as evaluate's --seed.
+    /// The base seed, as evaluate's --seed (for a family, the first world's seed).
     #[arg(long, value_name = "S", default_value_t = 1)]
     pub seed: u64,
     /// The method, by id.
@@ -32,9 +36,10 @@ pub struct TrialArgs {
 impl TrialArgs {
     /// The scenario or world file.
     pub fn target(&self) -> Result<Target, Box<dyn std::error::Error>> {
-        Ok(match &self.world {
-            Some(path) => Target::world_file(path)?,
-            None => Target::scenario(self.scenario).ok_or("scenarios are 1 to 4")?,
+        Ok(match (&self.world, self.family) {
+            (Some(path), _) => Target::world_file(path)?,
+            (None, Some(f)) => Target::Family(f),
+            (None, None) => Target::scenario(self.scenario).ok_or("scenarios are 1 to 4")?,
         })
     }
 
