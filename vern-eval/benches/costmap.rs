@@ -1,7 +1,7 @@
 //! The cost-map pipeline on a VLP-16-sized cloud (16 rings x 1800 points) and a 10 m x 10 m
 //! grid at 0.05 m (200 x 200 cells): slicing, the continuous and vertical surface detectors,
 //! the permeability ray tracing, `C_crit`, `C_VA` with four tile footprints and class memory,
-//! and all of it in one frame.
+//! the hidden ground over it and its speed limit, and all of it in one frame.
 //!
 //! ```text
 //! cargo bench -p vern-eval --bench costmap
@@ -16,9 +16,10 @@ use vern_core::{
     Grid, GridGeometry, Odom, Point2, Pose2, TileClassification, TileGrid, VegetationClass,
 };
 use vern_costmap::{
-    Camera, ContinuousConfig, ContinuousSurfaces, FrameInput, LidarSlicer, Permeability,
-    PermeabilityConfig, SliceConfig, Slices, TileFootprints, UnsafeSpot, VegetationConfig,
-    VegetationCostmap, VerticalConfig, VerticalSurfaces,
+    Camera, ClearWeights, ContinuousConfig, ContinuousSurfaces, FrameInput, HiddenGround,
+    LidarSlicer, OcclusionConfig, Permeability, PermeabilityConfig, SliceConfig, Slices,
+    TileFootprints, UnsafeSpot, VegetationConfig, VegetationCostmap, VerticalConfig,
+    VerticalSurfaces,
 };
 use vern_eval::scenes::{self, bush, grass, tree};
 use vern_sim::{Lidar, LidarConfig, SimRng, World};
@@ -125,6 +126,26 @@ fn costmap_bench(c: &mut Criterion) {
             };
             costmap.update(black_box(&input)).map(|_| ()).unwrap()
         })
+    });
+    // Hidden ground over that C_VA (its cells stay below lethal, so every pass finds the same
+    // ones), and the speed limit of a command at full speed straight ahead.
+    let mut hidden = HiddenGround::new(OcclusionConfig::default(), geometry).unwrap();
+    let w = ClearWeights::default();
+    let mut va = costmap.costmap().clone();
+    g.bench_function("hidden_ground", |b| {
+        b.iter(|| {
+            hidden.apply(
+                &slices.low,
+                &slices.mid,
+                black_box(&mut va),
+                w.lethal_threshold(),
+                w.pliable_max_cost(),
+            )
+        })
+    });
+    assert!(!hidden.cells().is_empty());
+    g.bench_function("hidden_ground_speed_limit", |b| {
+        b.iter(|| hidden.speed_limit(black_box(vern_core::Twist2::unicycle(1.0, 0.0))))
     });
     // One whole frame: cloud -> three slices -> C_crit -> C_VA (moving pose, memory on).
     let mut k = 0u32;

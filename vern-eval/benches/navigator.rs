@@ -5,7 +5,9 @@
 //!   the Spot DWA (11 x 21 samples, 25 states) and the recovery monitor, the classifier not due;
 //! - `navigator/cycle_classify`: the same plus the classifier on the image's four tiles
 //!   (the committed MobileNetV3-Small 0.5 at 64 x 64), as on every fifth cycle at 10 Hz;
-//! - `navigator/cycle_holonomic`: the memory cycle with the holonomic DWA (7 x 15 x 7).
+//! - `navigator/cycle_holonomic`: the memory cycle with the holonomic DWA (7 x 15 x 7);
+//! - `navigator/cycle_paper`: the memory cycle of the paper's method alone (`vern_paper`: no
+//!   solid detectors, guide path, occlusion layer or bump memory), for what those cost.
 //!
 //! With 2 CPU threads (`RAYON_NUM_THREADS=2`, set here when unset).
 //!
@@ -47,6 +49,7 @@ fn navigator_bench(c: &mut Criterion) {
         ("cycle_memory", Method::Vern, false),
         ("cycle_classify", Method::Vern, true),
         ("cycle_holonomic", Method::VernHolonomic, false),
+        ("cycle_paper", Method::VernPaper, false),
     ] {
         let mut nav = navigator_for(method, Some(&classifier), &cfg).unwrap();
         let mut time = 0.0;

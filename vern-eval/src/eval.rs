@@ -1,10 +1,11 @@
-//! Closed-loop evaluation in the simulator: the paper's Table I.
+//! Closed-loop evaluation in the simulator: the methods on families of generated worlds, or the
+//! paper's Table I on its scenarios.
 //!
-//! A trial puts a [`Navigator`] in a [`World`] (one of the paper's four
-//! [`Scenario`]s, generated from a seed, or a world file) on the simulated legged robot, with
-//! its lidar at 10 Hz and its camera at the classifier's rate, and runs it until the robot
-//! reaches the goal, collides with a bush, tree or person, or runs out of time. A slow touch
-//! of a trunk or bush is a bump: the robot is stopped, the navigator is told
+//! A trial puts a [`Navigator`] in a [`World`] (a world of a [`WorldFamily`], one of the
+//! paper's four [`Scenario`]s, generated from a seed, or a world file) on the simulated legged
+//! robot, with its lidar at 10 Hz and its camera at the classifier's rate, and runs it until
+//! the robot reaches the goal, collides with a bush, tree or person, or runs out of time. A
+//! slow touch of a trunk or bush is a bump: the robot is stopped, the navigator is told
 //! ([`SensorFrame::collided`](vern_nav::SensorFrame::collided), as a legged robot's contact
 //! sensing would), and the trial goes on. Every method
 //! meets the same worlds, robot seeds and sensor noise in the same trial, so their results
@@ -26,7 +27,10 @@
 //!   successful trials;
 //! - false positive rate: non-pliable tiles (bush, tree or person on at least a fifth of the
 //!   tile, by the camera's true surfaces) that the classifier called grass, over all the
-//!   non-pliable tiles it classified; `None` for a method without a classifier.
+//!   non-pliable tiles it classified; `None` for a method without a classifier;
+//! - the paper's false positive rate ([`TrialResult::obstacle_fpr`]): per trial, the
+//!   non-pliable obstacles met that were predicted traversable over those met, averaged over
+//!   the trials that met one.
 //!
 //! # Examples
 //! One trial of VERN with the true tile classes in scenario 2:
