@@ -46,7 +46,8 @@ pub struct OcclusionConfig {
     /// From a new command to the body slowing: one control period and the legs' response, s
     /// (default: `0.2`).
     pub latency: f64,
-    /// Half the body's length, m (default: `0.55`, a Spot-sized body).
+    /// Half the body's length, m (default: `0.55`, a Spot-sized body; a `vern-nav` navigator
+    /// takes it from its self filter).
     pub half_length: f64,
     /// Half the body's width, m (default: `0.25`).
     pub half_width: f64,

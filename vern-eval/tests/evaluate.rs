@@ -130,7 +130,7 @@ fn family_trials_run_one_world_each_and_say_their_family() {
     for (r, f) in results.iter().zip(WorldFamily::ALL) {
         assert_eq!(r.family, Some(f));
         assert_eq!(r.target, f.name());
-        // The trial ran the family's world of seed 7.
+        // The trial ran the family's first world of the configured seed.
         let world = f.generate(7, 0);
         assert_eq!(
             r.free_way,

@@ -14,8 +14,8 @@ use vern_core::{
     TileClassifier, Twist2,
 };
 use vern_costmap::{
-    HiddenGround, LidarSlicer, ObstacleMemory, PermeabilityConfig, SliceStats, Slices, SolidLayer,
-    SolidLayerConfig, TileFootprints, UnsafeSpot, VegetationCostmap,
+    HiddenGround, LidarSlicer, ObstacleMemory, OcclusionConfig, PermeabilityConfig, SliceStats,
+    Slices, SolidLayer, SolidLayerConfig, TileFootprints, UnsafeSpot, VegetationCostmap,
 };
 use vern_planner::{Carrot, DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
@@ -165,9 +165,18 @@ impl Navigator {
             .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
             .transpose()?;
         let carrot = config.guide.map(Carrot::new).transpose()?;
+        // The hidden ground's body is the self filter's, as the permeability detector's is.
+        let body = config.slices.self_filter;
         let hidden = config
             .occlusion
-            .map(|c| HiddenGround::new(c, config.grid))
+            .map(|c| {
+                let c = OcclusionConfig {
+                    half_length: body.half_length as f64,
+                    half_width: body.half_width as f64,
+                    ..c
+                };
+                HiddenGround::new(c, config.grid)
+            })
             .transpose()?;
         // The permeability detector drops the robot's own body as the slicer does.
         let solids = SolidLayer::new(
