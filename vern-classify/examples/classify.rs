@@ -1,6 +1,7 @@
 //! Classifies the tiles of an image with a trained classifier and draws the result, as the
 //! VERN paper's Fig. 3 does: each tile outlined in green (pliable: grass) or red (bush,
-//! tree), labelled with its class and confidence kappa. Prints one JSON line a tile.
+//! tree), labelled with its class and confidence kappa ("unsure" where the calibration
+//! finds the tile unlike every tile it was fitted on). Prints one JSON line a tile.
 //!
 //! ```text
 //! cargo run --release -p vern-classify --example classify -- --weights out/classifier --image view.png --out tiles.png [--grid 2x2]
@@ -16,9 +17,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use image::{Rgb, RgbImage};
-use vern_classify::VegetationClassifier;
 use vern_classify::candle_core::Device;
+use vern_classify::report::{draw_text, outline};
+use vern_classify::{OOD_CONFIDENCE, VegetationClassifier};
 use vern_core::{RgbImageView, TileGrid};
 
 /// Classifies the tiles of an image with a trained classifier and draws each tile's class and
@@ -84,12 +85,27 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         let inset = |a: u32, b: u32| (a + t, b.saturating_sub(t));
         let (u0, u1) = inset(r.u0, r.u1);
         let (v0, v1) = inset(r.v0, r.v1);
-        rect_outline(&mut img, u0, v0, u1, v1, t, color);
-        let label = format!("{} {:.2}", tile.class.name().replace('_', " "), tile.kappa);
+        outline(&mut img, (u0, v0, u1, v1), t, color);
+        // Out of distribution: the calibration holds the tile to the chance level.
+        let unsure = classifier.calibration().is_some() && tile.kappa <= OOD_CONFIDENCE;
+        let label = format!(
+            "{} {:.2}{}",
+            tile.class.name().replace('_', " "),
+            tile.kappa,
+            if unsure { " unsure" } else { "" }
+        );
         let scale = 1.max(r.width() / 100);
-        text(&mut img, u0 + 2 * t, v0 + 2 * t, &label, scale, color);
+        draw_text(
+            &mut img,
+            u0 + 2 * t,
+            v0 + 2 * t,
+            &label,
+            scale,
+            color,
+            Some([20, 20, 20]),
+        );
         println!(
-            "{{\"tile\": {i}, \"class\": \"{}\", \"distance\": {:.4}, \"kappa\": {:.4}}}",
+            "{{\"tile\": {i}, \"class\": \"{}\", \"distance\": {:.4}, \"kappa\": {:.4}, \"out_of_distribution\": {unsure}}}",
             tile.class.name(),
             tile.distance,
             tile.kappa
@@ -98,73 +114,4 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     img.save(&out)?;
     eprintln!("wrote {}", out.display());
     Ok(())
-}
-
-fn rect_outline(img: &mut RgbImage, u0: u32, v0: u32, u1: u32, v1: u32, t: u32, c: [u8; 3]) {
-    for v in v0..v1 {
-        for u in u0..u1 {
-            let edge = u < u0 + t || u + t >= u1 || v < v0 + t || v + t >= v1;
-            if edge && u < img.width() && v < img.height() {
-                img.put_pixel(u, v, Rgb(c));
-            }
-        }
-    }
-}
-
-/// A 3 x 5 pixel font for the labels (lowercase letters of the class names, digits, '.').
-fn glyph(ch: char) -> [u8; 5] {
-    match ch {
-        '0' => [7, 5, 5, 5, 7],
-        '1' => [2, 6, 2, 2, 7],
-        '2' => [7, 1, 7, 4, 7],
-        '3' => [7, 1, 7, 1, 7],
-        '4' => [5, 5, 7, 1, 1],
-        '5' => [7, 4, 7, 1, 7],
-        '6' => [7, 4, 7, 5, 7],
-        '7' => [7, 1, 1, 1, 1],
-        '8' => [7, 5, 7, 5, 7],
-        '9' => [7, 5, 7, 1, 7],
-        '.' => [0, 0, 0, 0, 2],
-        'a' => [2, 5, 7, 5, 5],
-        'b' => [6, 5, 6, 5, 6],
-        'd' => [6, 5, 5, 5, 6],
-        'e' => [7, 4, 6, 4, 7],
-        'g' => [3, 4, 5, 5, 3],
-        'h' => [5, 5, 7, 5, 5],
-        'n' => [5, 7, 7, 7, 5],
-        'p' => [6, 5, 6, 4, 4],
-        'r' => [6, 5, 6, 5, 5],
-        's' => [3, 4, 2, 1, 6],
-        't' => [7, 2, 2, 2, 2],
-        'u' => [5, 5, 5, 5, 7],
-        _ => [0; 5],
-    }
-}
-
-/// Draws `s` at `(u, v)` on a dark box, each font pixel `scale` x `scale`.
-fn text(img: &mut RgbImage, u: u32, v: u32, s: &str, scale: u32, c: [u8; 3]) {
-    let (cw, chh) = (4 * scale, 7 * scale);
-    let width = s.chars().count() as u32 * cw + scale;
-    for y in v..(v + chh).min(img.height()) {
-        for x in u..(u + width).min(img.width()) {
-            img.put_pixel(x, y, Rgb([20, 20, 20]));
-        }
-    }
-    for (k, ch) in s.chars().enumerate() {
-        for (row, bits) in glyph(ch).iter().enumerate() {
-            for col in 0..3 {
-                if bits & (4 >> col) != 0 {
-                    for dy in 0..scale {
-                        for dx in 0..scale {
-                            let x = u + scale + k as u32 * cw + col * scale + dx;
-                            let y = v + scale + row as u32 * scale + dy;
-                            if x < img.width() && y < img.height() {
-                                img.put_pixel(x, y, Rgb(c));
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
 }

@@ -11,7 +11,8 @@ use serde_json::{Value, json};
 use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
 
 use crate::arch::Arch;
-use crate::data::preprocess_into;
+use crate::calibrate::{Calibration, CalibrationConfig, ColourRange, TileColour};
+use crate::data::{ImageSet, preprocess_into};
 use crate::embed::{EmbeddingConfig, EmbeddingNet};
 use crate::error::{ClassifyError, Result};
 use crate::net::MobileNetConfig;
@@ -22,6 +23,7 @@ use crate::params::{ParamStore, check_values, read_safetensors, write_safetensor
 pub struct ReferenceSet {
     embeddings: Tensor,
     labels: Vec<VegetationClass>,
+    sources: Vec<String>,
 }
 
 impl ReferenceSet {
@@ -45,7 +47,33 @@ impl ReferenceSet {
                 )));
             }
         }
-        Ok(Self { embeddings, labels })
+        Ok(Self {
+            embeddings,
+            labels,
+            sources: Vec::new(),
+        })
+    }
+
+    /// The same set, with the image each reference came from (a file name, saved with the
+    /// classifier so that a user can see which photos stand for a class).
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] when the counts differ.
+    pub fn with_sources(mut self, sources: Vec<String>) -> Result<Self> {
+        if sources.len() != self.labels.len() {
+            return Err(ClassifyError::References(format!(
+                "{} sources for {} references",
+                sources.len(),
+                self.labels.len()
+            )));
+        }
+        self.sources = sources;
+        Ok(self)
+    }
+
+    /// Where each reference came from, if known (else empty).
+    pub fn sources(&self) -> &[String] {
+        &self.sources
     }
 
     /// The embeddings `[R, D]`.
@@ -83,20 +111,51 @@ impl ReferenceSet {
         }
         Ok(out)
     }
+
+    /// The nearest class of each unit query (`[T, D]`) and its distance `d_i`.
+    ///
+    /// # Errors
+    /// As [`ReferenceSet::distances`].
+    pub fn nearest(&self, queries: &Tensor) -> Result<Vec<(VegetationClass, f32)>> {
+        Ok(self
+            .distances(queries)?
+            .iter()
+            .map(nearest_of_row)
+            .collect())
+    }
+}
+
+/// The class of least distance in a row of `V` (the first on ties), and that distance.
+fn nearest_of_row(row: &[f32; VegetationClass::COUNT]) -> (VegetationClass, f32) {
+    let (j, d) = row
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(j, d)| (j, *d))
+        .unwrap_or((0, 1.0));
+    (
+        VegetationClass::from_index(j).unwrap_or(VegetationClass::SparseGrass),
+        d,
+    )
 }
 
 /// The vegetation classifier: an embedding network and its cached references.
 ///
 /// Saved as two files in a folder: `classifier.safetensors` (the network's tensors under
 /// torchvision's names, `embedding.*`, and `references.embeddings` / `references.labels`)
-/// and `classifier.json` (architecture, width, dimension, input size, alpha).
+/// and `classifier.json` (architecture, width, dimension, input size, alpha, and where
+/// present the calibration and the references' source files).
 /// Cloning is cheap: the clone shares the network's tensors.
+///
+/// The confidence of a tile is its [`Calibration`]'s when it has one, else
+/// `exp(-alpha d)` (folders written before calibration existed).
 #[derive(Clone, Debug)]
 pub struct VegetationClassifier {
     ps: ParamStore,
     net: EmbeddingNet,
     refs: ReferenceSet,
     alpha: f32,
+    calibration: Option<Calibration>,
     buf: Vec<f32>,
 }
 
@@ -115,8 +174,97 @@ impl VegetationClassifier {
             net,
             refs,
             alpha,
+            calibration: None,
             buf: Vec::new(),
         })
+    }
+
+    /// The calibration, if the classifier has one.
+    pub fn calibration(&self) -> Option<&Calibration> {
+        self.calibration.as_ref()
+    }
+
+    /// Sets (or, with `None`, removes) the calibration.
+    pub fn set_calibration(&mut self, calibration: Option<Calibration>) {
+        self.calibration = calibration;
+    }
+
+    /// The confidence of a tile at distance `d` from its nearest reference, of colour
+    /// `colour` where known: the calibration's, else `exp(-alpha d)`.
+    pub fn confidence(&self, d: f32, colour: Option<TileColour>) -> f32 {
+        match &self.calibration {
+            Some(c) => c.confidence(d, colour),
+            None => (-self.alpha * d).exp(),
+        }
+    }
+
+    /// The classification of each image of `set` (evaluation mode, in batches of 32).
+    ///
+    /// # Errors
+    /// [`ClassifyError::Input`] when the set's images are not of the network's input size;
+    /// candle's otherwise.
+    pub fn classify_set(&self, set: &ImageSet) -> Result<Vec<TileClassification>> {
+        let near = self.nearest_of_set(set)?;
+        let per = 3 * set.size * set.size;
+        near.iter()
+            .enumerate()
+            .map(|(i, &(class, d))| {
+                let colour = set
+                    .pixels
+                    .get(i * per..(i + 1) * per)
+                    .and_then(|px| TileColour::of_preprocessed(px, set.size));
+                let kappa = self.confidence(d, colour).clamp(0.0, 1.0);
+                Ok(TileClassification::new(class, d, kappa)?)
+            })
+            .collect()
+    }
+
+    /// The nearest class and distance of each image of `set` (evaluation mode, in batches
+    /// of 32).
+    ///
+    /// # Errors
+    /// As [`VegetationClassifier::classify_set`].
+    pub fn nearest_of_set(&self, set: &ImageSet) -> Result<Vec<(VegetationClass, f32)>> {
+        let s = self.net.config().input_size;
+        if set.size != s {
+            return Err(ClassifyError::Input(format!(
+                "images of {} px for a network of {s} px",
+                set.size
+            )));
+        }
+        let mut out = Vec::with_capacity(set.len());
+        let idx: Vec<usize> = (0..set.len()).collect();
+        for chunk in idx.chunks(32) {
+            let x = set.batch(chunk, &[], self.ps.device())?;
+            let net = &self.net;
+            let e = rayon::scope(|_| net.embed(&x, false))?;
+            out.extend(self.refs.nearest(&e)?);
+        }
+        Ok(out)
+    }
+
+    /// Fits the calibration on the labelled images of `set` (tiles the network did not
+    /// train on), sets it and returns it.
+    ///
+    /// # Errors
+    /// As [`VegetationClassifier::nearest_of_set`] and [`Calibration::fit`].
+    pub fn calibrate(&mut self, set: &ImageSet, config: CalibrationConfig) -> Result<Calibration> {
+        let tiles: Vec<(f32, bool)> = self
+            .nearest_of_set(set)?
+            .iter()
+            .zip(&set.labels)
+            .map(|(&(c, d), &t)| (d, c == t))
+            .collect();
+        let per = 3 * set.size * set.size;
+        let colours: Vec<TileColour> = set
+            .pixels
+            .chunks_exact(per.max(1))
+            .filter_map(|px| TileColour::of_preprocessed(px, set.size))
+            .collect();
+        let cal = Calibration::fit(&tiles, config)?
+            .with_colour_range(ColourRange::fit(&colours, config.colour_share));
+        self.calibration = Some(cal.clone());
+        Ok(cal)
     }
 
     /// The network.
@@ -173,7 +321,7 @@ impl VegetationClassifier {
     }
 
     /// The classification of each tile: `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`,
-    /// `kappa_i = exp(-alpha d_i)`.
+    /// `kappa_i` the confidence of `d_i` ([`VegetationClassifier::confidence`]).
     ///
     /// # Errors
     /// As [`VegetationClassifier::embed_tiles`].
@@ -183,17 +331,19 @@ impl VegetationClassifier {
         tiles: TileGrid,
     ) -> Result<Vec<TileClassification>> {
         let e = self.embed_tiles(image, tiles)?;
-        let v = self.refs.distances(&e)?;
-        v.iter()
-            .map(|row| {
-                let (j, d) = row
-                    .iter()
-                    .enumerate()
-                    .min_by(|a, b| a.1.total_cmp(b.1))
-                    .map(|(j, d)| (j, *d))
-                    .unwrap_or((0, 1.0));
-                let class = VegetationClass::from_index(j).unwrap_or(VegetationClass::SparseGrass);
-                Ok(TileClassification::from_distance(class, d, self.alpha)?)
+        let s = self.net.config().input_size;
+        let per = 3 * s * s;
+        self.refs
+            .nearest(&e)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, (class, d))| {
+                let colour = self
+                    .buf
+                    .get(i * per..(i + 1) * per)
+                    .and_then(|px| TileColour::of_preprocessed(px, s));
+                let kappa = self.confidence(d, colour).clamp(0.0, 1.0);
+                Ok(TileClassification::new(class, d, kappa)?)
             })
             .collect()
     }
@@ -218,8 +368,8 @@ impl VegetationClassifier {
         );
         write_safetensors(&dir.join("classifier.safetensors"), &map)?;
         let c = self.net.config();
-        let meta = json!({
-            "format": 1,
+        let mut meta = json!({
+            "format": 2,
             "arch": c.backbone.arch.name(),
             "width": c.backbone.width,
             "bn_momentum": c.backbone.bn_momentum,
@@ -227,6 +377,12 @@ impl VegetationClassifier {
             "input_size": c.input_size,
             "alpha": self.alpha,
         });
+        if let Some(cal) = &self.calibration {
+            meta["calibration"] = cal.to_json();
+        }
+        if !self.refs.sources.is_empty() {
+            meta["reference_files"] = json!(self.refs.sources);
+        }
         write_json(&dir.join("classifier.json"), &meta)
     }
 
@@ -311,8 +467,12 @@ impl VegetationClassifier {
         };
         match meta.get("format") {
             None => {}
-            Some(v) if v.as_u64() == Some(1) => {}
-            Some(v) => return Err(bad(format!("format: this crate reads format 1, got {v}"))),
+            Some(v) if matches!(v.as_u64(), Some(1 | 2)) => {}
+            Some(v) => {
+                return Err(bad(format!(
+                    "format: this crate reads formats 1 and 2, got {v}"
+                )));
+            }
         }
         let config = embedding_config_from_json(meta).map_err(bad)?;
         config.validate()?;
@@ -324,8 +484,21 @@ impl VegetationClassifier {
                 as f32,
         };
         crate::error::positive("alpha", alpha as f64)?;
+        let calibration = match meta.get("calibration") {
+            None => None,
+            Some(v) => Some(Calibration::from_json(v).map_err(|e| bad(e.to_string()))?),
+        };
         check_values(&tensors)?;
-        let refs = references_from(&tensors, config.dim)?;
+        let mut refs = references_from(&tensors, config.dim)?;
+        if let Some(files) = meta.get("reference_files") {
+            let files = files
+                .as_array()
+                .and_then(|a| a.iter().map(|f| f.as_str().map(String::from)).collect())
+                .ok_or_else(|| bad("reference_files: must be a list of file names".into()))?;
+            refs = refs
+                .with_sources(files)
+                .map_err(|e| bad(format!("reference_files: {e}")))?;
+        }
         let ps = ParamStore::from_tensors(device, tensors);
         let net = EmbeddingNet::new(config, ps.var_builder());
         let failure = ps.end_load();
@@ -333,7 +506,9 @@ impl VegetationClassifier {
             (_, Some(f)) => return Err(f),
             (net, None) => net?,
         };
-        Self::new(ps, net, refs, alpha)
+        let mut c = Self::new(ps, net, refs, alpha)?;
+        c.calibration = calibration;
+        Ok(c)
     }
 }
 

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use candle_core::{Device, Tensor};
 use vern_core::{PixelRect, RgbImageView, VegetationClass};
 
+use crate::augment::Augment;
 use crate::error::{ClassifyError, Result};
 use crate::rng::Rng;
 
@@ -203,6 +204,8 @@ pub struct ImageSet {
     pub pixels: Vec<f32>,
     /// Each image's class.
     pub labels: Vec<VegetationClass>,
+    /// Each image's file.
+    pub files: Vec<PathBuf>,
     /// Files that could not be read or decoded, skipped.
     pub skipped: Vec<(PathBuf, String)>,
 }
@@ -216,6 +219,7 @@ impl ImageSet {
             size,
             pixels: Vec::with_capacity(files.len() * per),
             labels: Vec::with_capacity(files.len()),
+            files: Vec::with_capacity(files.len()),
             skipped: Vec::new(),
         };
         for (class, path) in files {
@@ -236,7 +240,10 @@ impl ImageSet {
                         v1: h,
                     };
                     match preprocess_into(view, rect, size, &mut set.pixels[start..]) {
-                        Ok(()) => set.labels.push(*class),
+                        Ok(()) => {
+                            set.labels.push(*class);
+                            set.files.push(path.clone());
+                        }
                         Err(e) => {
                             set.pixels.truncate(start);
                             set.skipped.push((path.clone(), e.to_string()));
@@ -288,6 +295,30 @@ impl ImageSet {
             } else {
                 data.extend_from_slice(img);
             }
+        }
+        Ok(Tensor::from_vec(data, (idx.len(), 3, s, s), device)?)
+    }
+
+    /// A batch `[n, 3, S, S]` of the images `idx`, each augmented by `augment` with draws
+    /// from `rng`.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Input`] for an index past the set's end.
+    pub(crate) fn augmented_batch(
+        &self,
+        idx: &[usize],
+        augment: &Augment,
+        rng: &mut Rng,
+        device: &Device,
+    ) -> Result<Tensor> {
+        let s = self.size;
+        let per = 3 * s * s;
+        let mut data = vec![0f32; idx.len() * per];
+        for (&i, out) in idx.iter().zip(data.chunks_exact_mut(per)) {
+            let img = self.pixels.get(i * per..(i + 1) * per).ok_or_else(|| {
+                ClassifyError::Input(format!("image {i} of a set of {}", self.len()))
+            })?;
+            augment.apply(img, out, s, rng);
         }
         Ok(Tensor::from_vec(data, (idx.len(), 3, s, s), device)?)
     }

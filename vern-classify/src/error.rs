@@ -83,6 +83,9 @@ pub enum ClassifyError {
     /// The reference set is empty for a class, or holds embeddings of another dimension.
     #[error("references: {0}")]
     References(String),
+    /// A calibration that cannot be fitted (too few tiles) or whose knots break a rule.
+    #[error("calibration: {0}")]
+    Calibration(String),
     /// An input tensor or image of the wrong shape.
     #[error("input: {0}")]
     Input(String),

@@ -14,13 +14,19 @@
 //!   backend for training: seeded initial weights in creation order, buffers apart.
 //! - [`EmbeddingNet`]: backbone, global pooling, a linear projection to `D` dimensions, L2
 //!   normalisation; [`contrastive_loss`] `y d^2 + (1 - y) max(margin - d, 0)^2`.
-//! - [`Trainer`] ([`TrainConfig`], [`FolderDataset`], [`AdamW`], [`Metrics`]): balanced
-//!   seeded pairs from `root/<class>/*.png`, batch norm in training mode, a validation split,
+//! - [`Trainer`] ([`TrainConfig`], [`FolderDataset`], [`Augment`], [`AdamW`], [`Metrics`]):
+//!   balanced seeded pairs from `root/<class>/*.png`, flips, crops, rotations and colour
+//!   jitter, batch norm in training mode, a validation split with early stopping on its
+//!   loss, a backbone from a torchvision checkpoint ([`Trainer::load_backbone`]),
 //!   checkpoints that resume exactly, accuracy, macro F1 and the confusion matrix.
 //! - [`VegetationClassifier`] ([`ReferenceSet`]): per frame, each tile resized and
 //!   normalised, embedded in one batch, `V[i][j] = min_r ||q_i - r|| / 2` over the references
-//!   of class `j`, `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`, `kappa_i = exp(-alpha d_i)`;
-//!   it implements [`vern_core::TileClassifier`].
+//!   of class `j`, `v_i = argmin_j V[i][j]`, `d_i = V[i][v_i]`, and the confidence
+//!   `kappa_i`: its [`Calibration`]'s (a monotone map from `d_i` fitted on held-out tiles,
+//!   the chance level for a tile unlike all of them), else `exp(-alpha d_i)`; it implements
+//!   [`vern_core::TileClassifier`].
+//! - [`Reliability`]: the expected calibration error of a set of confidences; [`report`]
+//!   draws its reliability diagram and a grid of labelled tiles.
 //!
 //! Depthwise convolutions run as one custom operation with its backward pass (candle runs a
 //! grouped convolution as one convolution a group), 1 x 1 convolutions as one matrix
@@ -52,6 +58,8 @@
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
 mod arch;
+mod augment;
+mod calibrate;
 mod classifier;
 mod data;
 mod embed;
@@ -60,10 +68,16 @@ mod metrics;
 mod net;
 mod ops;
 mod params;
+pub mod report;
 mod rng;
 mod train;
 
 pub use arch::{Arch, BlockSpec, Layout, make_divisible};
+pub use augment::Augment;
+pub use calibrate::{
+    Calibration, CalibrationConfig, ColourRange, OOD_CONFIDENCE, Reliability, ReliabilityBin,
+    TileColour,
+};
 pub use candle_core;
 pub use candle_nn;
 pub use classifier::{DEFAULT_ALPHA, ReferenceSet, VegetationClassifier};

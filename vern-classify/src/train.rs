@@ -1,6 +1,7 @@
-//! Siamese training from a folder per class: balanced seeded pairs, the contrastive loss,
-//! AdamW, batch norm in training mode, a validation split, resumable checkpoints, and
-//! evaluation by nearest references.
+//! Siamese training from a folder per class: balanced seeded pairs, augmentations, the
+//! contrastive loss, AdamW, batch norm in training mode, a validation split with early
+//! stopping on its loss, a backbone from a torchvision checkpoint, resumable checkpoints,
+//! evaluation by nearest references, and the calibration of the exported classifier.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -11,6 +12,8 @@ use rayon::prelude::*;
 use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
+use crate::augment::Augment;
+use crate::calibrate::{Calibration, CalibrationConfig};
 use crate::classifier::{
     ReferenceSet, VegetationClassifier, create_dir, embedding_config_from_json, read_json,
     write_json,
@@ -43,8 +46,11 @@ pub struct TrainConfig {
     pub val_fraction: f64,
     /// References a class for validation and for the exported classifier (default 16).
     pub refs_per_class: usize,
-    /// Flip images left to right at random (default true).
-    pub flip: bool,
+    /// The augmentations of training images (default [`Augment::default`]).
+    pub augment: Augment,
+    /// Stop after this many epochs without a lower validation loss, and keep the weights of
+    /// the best epoch (default 8; 0 trains every epoch and keeps the last).
+    pub patience: usize,
     /// Seed of the initial weights, the split and the pairs (default 0).
     pub seed: u64,
 }
@@ -61,7 +67,8 @@ impl Default for TrainConfig {
             margin: 1.0,
             val_fraction: 0.15,
             refs_per_class: 16,
-            flip: true,
+            augment: Augment::default(),
+            patience: 8,
             seed: 0,
         }
     }
@@ -82,6 +89,7 @@ impl TrainConfig {
                 )));
             }
         }
+        self.augment.validate()?;
         crate::error::positive("lr", self.lr)?;
         crate::error::positive("margin", self.margin)?;
         vern_core::require_non_negative("weight_decay", self.weight_decay)?;
@@ -104,7 +112,8 @@ impl TrainConfig {
             "steps_per_epoch": self.steps_per_epoch, "epochs": self.epochs, "lr": self.lr,
             "weight_decay": self.weight_decay, "margin": self.margin,
             "val_fraction": self.val_fraction, "refs_per_class": self.refs_per_class,
-            "flip": self.flip, "seed": self.seed,
+            "flip": self.augment.flip, "augment": self.augment.to_json(),
+            "patience": self.patience, "seed": self.seed,
         })
     }
 
@@ -125,7 +134,13 @@ impl TrainConfig {
             margin: f("margin")?,
             val_fraction: f("val_fraction")?,
             refs_per_class: u("refs_per_class")?,
-            flip: v["flip"].as_bool().ok_or("flip: missing")?,
+            // Runs from before the other augmentations flipped, or did nothing.
+            augment: match Augment::from_json(&v["augment"]) {
+                Some(a) => a,
+                None if v["flip"].as_bool().ok_or("flip: missing")? => Augment::FLIP_ONLY,
+                None => Augment::NONE,
+            },
+            patience: v["patience"].as_u64().unwrap_or(0) as usize,
             seed: v["seed"].as_u64().ok_or("seed: missing")?,
         })
     }
@@ -291,6 +306,11 @@ pub struct EpochReport {
     pub epoch: usize,
     /// Mean training loss over its steps.
     pub loss: f64,
+    /// The contrastive loss on the validation pairs (evaluation mode), if there is a
+    /// validation split.
+    pub val_loss: Option<f64>,
+    /// `true` when the validation loss is the lowest so far (its weights are kept).
+    pub best: bool,
     /// Validation metrics (nearest references from the training split), if there is a
     /// validation split.
     pub val: Option<Metrics>,
@@ -306,8 +326,59 @@ pub struct Trainer {
     train: ImageSet,
     val: ImageSet,
     by_class: [Vec<usize>; VegetationClass::COUNT],
+    val_pairs: (Vec<usize>, Vec<usize>, Vec<f32>),
+    ref_images: Option<ImageSet>,
+    best: Option<Best>,
     rng: Rng,
     epoch: usize,
+}
+
+/// The epoch of least validation loss and its weights.
+#[derive(Debug)]
+struct Best {
+    loss: f64,
+    epoch: usize,
+    weights: HashMap<String, Tensor>,
+}
+
+/// At most this many validation pairs (a positive and a negative an image).
+const MAX_VAL_PAIRS: usize = 512;
+
+/// The fixed validation pairs of `set`: each image with another of its class (where there is
+/// one) and with one of another class, seeded.
+fn validation_pairs(set: &ImageSet, seed: u64) -> (Vec<usize>, Vec<usize>, Vec<f32>) {
+    let by_class = set.by_class();
+    let mut rng = Rng::new(seed ^ 0x7A11_DA7E);
+    let (mut a, mut b, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    for (i, c) in set.labels.iter().enumerate() {
+        let same = &by_class[c.index()];
+        if same.len() >= 2 {
+            let mut j = same[rng.below(same.len())];
+            while j == i {
+                j = same[rng.below(same.len())];
+            }
+            a.push(i);
+            b.push(j);
+            y.push(1.0);
+        }
+        let others: Vec<usize> = (0..VegetationClass::COUNT)
+            .filter(|&k| k != c.index() && !by_class[k].is_empty())
+            .collect();
+        if !others.is_empty() {
+            let of = &by_class[others[rng.below(others.len())]];
+            a.push(i);
+            b.push(of[rng.below(of.len())]);
+            y.push(0.0);
+        }
+    }
+    let n = a.len().min(MAX_VAL_PAIRS);
+    // Spread the kept pairs over the whole set when there are more than the cap.
+    let keep: Vec<usize> = (0..n).map(|k| k * a.len() / n.max(1)).collect();
+    (
+        keep.iter().map(|&k| a[k]).collect(),
+        keep.iter().map(|&k| b[k]).collect(),
+        keep.iter().map(|&k| y[k]).collect(),
+    )
 }
 
 impl Trainer {
@@ -335,6 +406,7 @@ impl Trainer {
         let ps = ParamStore::new(device, config.seed);
         let net = EmbeddingNet::new(config.embedding, ps.var_builder())?;
         let opt = AdamW::new(ps.trainable(), config.lr, config.weight_decay)?;
+        let val_pairs = validation_pairs(&val, config.seed);
         Ok(Self {
             config,
             ps,
@@ -343,6 +415,9 @@ impl Trainer {
             train,
             val,
             by_class,
+            val_pairs,
+            ref_images: None,
+            best: None,
             rng: Rng::new(config.seed ^ 0x5A17),
             epoch: 0,
         })
@@ -371,6 +446,115 @@ impl Trainer {
     /// The network's tensors.
     pub fn params(&self) -> &ParamStore {
         &self.ps
+    }
+
+    /// Starts the backbone from a torchvision MobileNetV3 checkpoint (`tensors` under
+    /// torchvision's state_dict names, as `tools/torchvision_to_safetensors.py` writes
+    /// them): every `features.*` tensor, batch-norm statistics included, is set from it; the
+    /// projection to the embedding starts fresh, and the checkpoint's `classifier.*` head is
+    /// not used. Returns the keys of `tensors` that were not used. Call it before the first
+    /// step.
+    ///
+    /// # Errors
+    /// [`ClassifyError::MissingTensor`] or [`ClassifyError::ShapeMismatch`] naming the
+    /// first tensor that the checkpoint lacks or holds in another shape (another
+    /// architecture or width); [`ClassifyError::BadTensorValue`] for a value that is not
+    /// finite or a negative running variance. Nothing is changed on error.
+    pub fn load_backbone(&mut self, tensors: &HashMap<String, Tensor>) -> Result<Vec<String>> {
+        let features: HashMap<String, Tensor> = tensors
+            .iter()
+            .filter(|(k, _)| k.starts_with("features."))
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect();
+        crate::params::check_values(&features)?;
+        let mut unused = self.ps.load_from(&features, "features.")?;
+        unused.extend(
+            tensors
+                .keys()
+                .filter(|k| !k.starts_with("features."))
+                .cloned(),
+        );
+        unused.sort();
+        Ok(unused)
+    }
+
+    /// Takes the references of the exported classifier from `set` (every image of it, by
+    /// class) instead of spreading them over the training images.
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] when a class has no image in `set` or its images are
+    /// of another size than the network's input.
+    pub fn set_reference_images(&mut self, set: ImageSet) -> Result<()> {
+        if set.size != self.config.embedding.input_size {
+            return Err(ClassifyError::References(format!(
+                "reference images of {} px for a network of {} px",
+                set.size, self.config.embedding.input_size
+            )));
+        }
+        if let Some(c) = VegetationClass::ALL
+            .iter()
+            .find(|c| !set.labels.contains(c))
+        {
+            return Err(ClassifyError::References(format!(
+                "no reference image of class {c}"
+            )));
+        }
+        self.ref_images = Some(set);
+        Ok(())
+    }
+
+    /// The epoch of least validation loss so far, and that loss.
+    pub fn best_epoch(&self) -> Option<(usize, f64)> {
+        self.best.as_ref().map(|b| (b.epoch, b.loss))
+    }
+
+    /// `true` when early stopping says to stop: [`TrainConfig::patience`] epochs have passed
+    /// without a lower validation loss.
+    pub fn should_stop(&self) -> bool {
+        let p = self.config.patience;
+        p > 0
+            && self
+                .best
+                .as_ref()
+                .is_some_and(|b| self.epoch >= b.epoch + p)
+    }
+
+    /// Sets the network to the weights of the epoch of least validation loss, when early
+    /// stopping is on and there is one. Returns that epoch.
+    ///
+    /// # Errors
+    /// candle's.
+    pub fn restore_best(&mut self) -> Result<Option<usize>> {
+        if self.config.patience == 0 {
+            return Ok(None);
+        }
+        match &self.best {
+            Some(b) => {
+                self.ps.load_from(&b.weights, "")?;
+                Ok(Some(b.epoch))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// The contrastive loss on the fixed validation pairs, in evaluation mode.
+    ///
+    /// # Errors
+    /// candle's.
+    pub fn validation_loss(&self) -> Result<Option<f64>> {
+        let (a, b, y) = &self.val_pairs;
+        if y.is_empty() {
+            return Ok(None);
+        }
+        let idx: Vec<usize> = (0..self.val.len()).collect();
+        let e = self.embed_images(&self.val, &idx)?;
+        let dev = e.device().clone();
+        let ids =
+            |v: &[usize]| Tensor::from_vec(v.iter().map(|&i| i as u32).collect(), v.len(), &dev);
+        let d = pair_distance(&e.index_select(&ids(a)?, 0)?, &e.index_select(&ids(b)?, 0)?)?;
+        let y = Tensor::from_slice(y, y.len(), &dev)?;
+        let loss = contrastive_loss(&d, &y, self.config.margin)?;
+        Ok(Some(loss.to_scalar::<f32>()? as f64))
     }
 
     /// A balanced batch of pairs: half of one class (y = 1), half of two (y = 0).
@@ -404,7 +588,7 @@ impl Trainer {
         idx.extend(b);
         let flip: Vec<bool> = idx
             .iter()
-            .map(|_| self.config.flip && self.rng.below(2) == 1)
+            .map(|_| self.config.augment.flip && self.rng.below(2) == 1)
             .collect();
         (idx, flip, y)
     }
@@ -424,7 +608,13 @@ impl Trainer {
     fn step_in_pool(&mut self) -> Result<f32> {
         let (idx, flip, y) = self.sample_pairs();
         let n = y.len();
-        let x = self.train.batch(&idx, &flip, self.ps.device())?;
+        let aug = self.config.augment;
+        let x = if aug.is_none() || aug == Augment::FLIP_ONLY {
+            self.train.batch(&idx, &flip, self.ps.device())?
+        } else {
+            self.train
+                .augmented_batch(&idx, &aug, &mut self.rng, self.ps.device())?
+        };
         let e = self.net.embed(&x, true)?;
         let d = pair_distance(&e.narrow(0, 0, n)?, &e.narrow(0, n, n)?)?;
         let y = Tensor::from_vec(y, n, self.ps.device())?;
@@ -434,8 +624,10 @@ impl Trainer {
         Ok(loss.to_scalar::<f32>()?)
     }
 
-    /// One epoch of steps, then validation. `progress` is called after every step with the
-    /// step within the epoch, the steps an epoch and the loss.
+    /// One epoch of steps, then validation: the validation loss (the best epoch's weights
+    /// are kept for [`Trainer::restore_best`]) and the nearest-reference metrics.
+    /// `progress` is called after every step with the step within the epoch, the steps an
+    /// epoch and the loss.
     ///
     /// # Errors
     /// candle's.
@@ -454,12 +646,35 @@ impl Trainer {
         let val = if self.val.is_empty() {
             None
         } else {
-            let val = self.val.clone();
-            Some(self.evaluate(&val)?)
+            Some(self.evaluate(&self.val)?)
+        };
+        let val_loss = self.validation_loss()?;
+        let best = match val_loss {
+            Some(l) if self.best.as_ref().is_none_or(|b| l < b.loss) => {
+                let weights = if self.config.patience > 0 {
+                    // Deep copies: the optimiser updates the network's tensors in place.
+                    self.ps
+                        .to_map()?
+                        .into_iter()
+                        .map(|(k, t)| Ok((k, t.copy()?)))
+                        .collect::<Result<HashMap<_, _>>>()?
+                } else {
+                    HashMap::new()
+                };
+                self.best = Some(Best {
+                    loss: l,
+                    epoch: self.epoch,
+                    weights,
+                });
+                true
+            }
+            _ => false,
         };
         Ok(EpochReport {
             epoch: self.epoch,
             loss: sum / steps as f64,
+            val_loss,
+            best,
             val,
         })
     }
@@ -474,23 +689,40 @@ impl Trainer {
         Ok(Tensor::cat(&parts, 0)?)
     }
 
-    /// The reference set: `refs_per_class` training images a class, spread evenly over
-    /// each class's images, embedded.
+    /// The reference set, embedded, with each reference's file name: every image given to
+    /// [`Trainer::set_reference_images`], else `refs_per_class` training images a class,
+    /// spread evenly over each class's images.
     ///
     /// # Errors
     /// candle's.
     pub fn references(&self) -> Result<ReferenceSet> {
-        let mut idx = Vec::new();
-        let mut labels = Vec::new();
-        for c in VegetationClass::ALL {
-            let of = &self.by_class[c.index()];
-            let k = self.config.refs_per_class.min(of.len());
-            for j in 0..k {
-                idx.push(of[j * of.len() / k]);
-                labels.push(c);
+        let (set, idx, labels) = match &self.ref_images {
+            Some(set) => (set, (0..set.len()).collect(), set.labels.clone()),
+            None => {
+                let mut idx = Vec::new();
+                let mut labels = Vec::new();
+                for c in VegetationClass::ALL {
+                    let of = &self.by_class[c.index()];
+                    let k = self.config.refs_per_class.min(of.len());
+                    for j in 0..k {
+                        idx.push(of[j * of.len() / k]);
+                        labels.push(c);
+                    }
+                }
+                (&self.train, idx, labels)
             }
-        }
-        ReferenceSet::new(self.embed_images(&self.train, &idx)?, labels)
+        };
+        let sources = idx
+            .iter()
+            .map(|&i| {
+                set.files
+                    .get(i)
+                    .and_then(|p| p.file_name())
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            })
+            .collect();
+        ReferenceSet::new(self.embed_images(set, &idx)?, labels)?.with_sources(sources)
     }
 
     /// Accuracy, macro F1 and confusion of nearest-reference classification on `set`.
@@ -501,15 +733,10 @@ impl Trainer {
         let refs = self.references()?;
         let idx: Vec<usize> = (0..set.len()).collect();
         let e = self.embed_images(set, &idx)?;
-        let v = refs.distances(&e)?;
-        Ok(Metrics::from_pairs(set.labels.iter().zip(&v).map(
-            |(t, row)| {
-                let j = (0..4)
-                    .min_by(|a, b| row[*a].total_cmp(&row[*b]))
-                    .unwrap_or(0);
-                (*t, VegetationClass::from_index(j).unwrap_or(*t))
-            },
-        )))
+        let v = refs.nearest(&e)?;
+        Ok(Metrics::from_pairs(
+            set.labels.iter().zip(&v).map(|(t, (p, _))| (*t, *p)),
+        ))
     }
 
     /// Writes `checkpoint.safetensors` (the network, AdamW's moments) and `checkpoint.json`
@@ -523,13 +750,20 @@ impl Trainer {
         let mut map = self.ps.to_map()?;
         self.opt.state(&mut map);
         write_safetensors(&dir.join("checkpoint.safetensors"), &map)?;
-        let meta = json!({
+        let mut meta = json!({
             "format": 1,
             "step": self.opt.steps(),
             "epoch": self.epoch,
             "rng_state": self.rng.state().to_string(),
             "config": self.config.to_json(),
         });
+        if let Some(b) = &self.best {
+            meta["best_epoch"] = json!(b.epoch);
+            meta["best_loss"] = json!(b.loss);
+            if !b.weights.is_empty() {
+                write_safetensors(&dir.join("best.safetensors"), &b.weights)?;
+            }
+        }
         write_json(&dir.join("checkpoint.json"), &meta)
     }
 
@@ -565,6 +799,18 @@ impl Trainer {
         t.opt.load_state(&tensors, step)?;
         t.epoch = epoch;
         t.rng = Rng::from_state(rng_state);
+        if let (Some(be), Some(bl)) = (meta["best_epoch"].as_u64(), meta["best_loss"].as_f64()) {
+            let weights = if t.config.patience > 0 {
+                read_safetensors(&dir.join("best.safetensors"), device)?
+            } else {
+                HashMap::new()
+            };
+            t.best = Some(Best {
+                loss: bl,
+                epoch: be as usize,
+                weights,
+            });
+        }
         Ok(t)
     }
 
@@ -577,6 +823,23 @@ impl Trainer {
     pub fn classifier(&self, alpha: f32) -> Result<VegetationClassifier> {
         let refs = self.references()?;
         VegetationClassifier::new(self.ps.clone(), self.net.clone(), refs, alpha)
+    }
+
+    /// [`Trainer::classifier`], calibrated on the validation split: its confidence is how
+    /// often a validation tile at that distance was classified right, and a tile farther
+    /// than the validation tiles gets a chance-level confidence.
+    ///
+    /// # Errors
+    /// [`ClassifyError::Calibration`] when the validation split holds fewer than two
+    /// images; as [`Trainer::classifier`].
+    pub fn calibrated_classifier(
+        &self,
+        alpha: f32,
+        config: CalibrationConfig,
+    ) -> Result<(VegetationClassifier, Calibration)> {
+        let mut c = self.classifier(alpha)?;
+        let cal = c.calibrate(&self.val, config)?;
+        Ok((c, cal))
     }
 }
 

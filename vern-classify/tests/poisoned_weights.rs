@@ -189,8 +189,15 @@ fn a_missing_tensor_is_named() {
 
 #[test]
 fn an_unknown_format_or_a_non_numeric_alpha_is_refused() {
-    let dir = poisoned("format", |_| {}, |j| j["format"] = serde_json::json!(2));
+    let dir = poisoned("format", |_| {}, |j| j["format"] = serde_json::json!(3));
     assert!(load(&dir).unwrap_err().to_string().contains("format"));
+    // A calibration that is not one: an out-of-distribution distance that is no number.
+    let dir = poisoned(
+        "calibration",
+        |_| {},
+        |j| j["calibration"]["ood_distance"] = serde_json::json!("far"),
+    );
+    assert!(load(&dir).unwrap_err().to_string().contains("ood_distance"));
     let dir = poisoned("alpha", |_| {}, |j| j["alpha"] = serde_json::json!("two"));
     assert!(load(&dir).unwrap_err().to_string().contains("alpha"));
     let dir = poisoned(

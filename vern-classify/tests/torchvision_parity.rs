@@ -231,3 +231,92 @@ fn any_input_size_runs_and_bad_inputs_are_errors() {
         Err(ClassifyError::Input(_))
     ));
 }
+
+/// `train --backbone`: a torchvision checkpoint starts the backbone (every `features.*`
+/// tensor equals the file's before the first step), the projection starts fresh, the head
+/// is left unused, and training moves the loaded backbone. A checkpoint of another width is
+/// refused, naming the tensor, and changes nothing.
+#[test]
+fn training_starts_from_a_torchvision_backbone() {
+    let root = std::env::temp_dir().join(format!("vern-backbone-{}", std::process::id()));
+    for (i, class) in vern_core::VegetationClass::ALL.iter().enumerate() {
+        let dir = root.join(class.name());
+        std::fs::create_dir_all(&dir).unwrap();
+        for k in 0..4u32 {
+            let img = image::RgbImage::from_fn(24, 24, |x, y| {
+                let v = ((x * (i as u32 + 1) + y * k) % 7 * 36) as u8;
+                image::Rgb([v, 255 - v, (i * 60) as u8])
+            });
+            img.save(dir.join(format!("{k}.png"))).unwrap();
+        }
+    }
+    let ds = FolderDataset::open(&root).unwrap();
+    let config = TrainConfig {
+        embedding: EmbeddingConfig {
+            backbone: MobileNetConfig {
+                arch: Arch::Small,
+                width: 0.5,
+                num_classes: None,
+                bn_momentum: BN_MOMENTUM,
+            },
+            dim: 16,
+            input_size: 32,
+        },
+        steps_per_epoch: 1,
+        pairs_per_step: 4,
+        val_fraction: 0.25,
+        refs_per_class: 2,
+        ..TrainConfig::default()
+    };
+    let weights = fixture("small_w050.safetensors");
+    let first = "features.0.0.weight";
+    let mut t = Trainer::new(config, &ds, &best_device()).unwrap();
+    assert!(rel_err(&t.params().tensor(first).unwrap(), &weights[first]) > 0.1);
+    let unused = t.load_backbone(&weights).unwrap();
+    assert!(
+        unused.iter().all(|k| !k.starts_with("features.")),
+        "{unused:?}"
+    );
+    assert!(
+        unused.iter().any(|k| k.starts_with("classifier.")),
+        "{unused:?}"
+    );
+    for (name, _, _) in t.params().names() {
+        let got = t.params().tensor(&name).unwrap();
+        if name.starts_with("features.") {
+            assert_eq!(rel_err(&got, &weights[&name]), 0.0, "{name}");
+        } else if let Some(w) = weights.get(&name) {
+            assert!(
+                rel_err(&got, w) > 0.1,
+                "{name} was loaded but should start fresh"
+            );
+        }
+    }
+    t.run_epoch(|_, _, _| {}).unwrap();
+    assert!(rel_err(&t.params().tensor(first).unwrap(), &weights[first]) > 0.0);
+    let mut narrow = Trainer::new(
+        TrainConfig {
+            embedding: EmbeddingConfig {
+                backbone: MobileNetConfig {
+                    width: 0.25,
+                    ..config.embedding.backbone
+                },
+                ..config.embedding
+            },
+            ..config
+        },
+        &ds,
+        &best_device(),
+    )
+    .unwrap();
+    let before = narrow.params().tensor(first).unwrap();
+    match narrow.load_backbone(&weights) {
+        Err(ClassifyError::ShapeMismatch { name, .. }) => assert!(name.starts_with("features.")),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        rel_err(&narrow.params().tensor(first).unwrap(), &before),
+        0.0
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -211,7 +211,163 @@ fn a_folder_of_jpeg_photos_of_any_size_trains() {
         "every format decodes"
     );
     assert_eq!(train.len() + val.len(), 24);
-    let loss = t.run_epoch(|_, _, _| {}).unwrap().loss;
-    assert!(loss.is_finite(), "{loss}");
+    // Two epochs with the full augmentations and early stopping, references from a folder
+    // of their own, calibration on the validation split, and the saved classifier run on a
+    // JPEG photo of its own.
+    for _ in 0..2 {
+        let r = t.run_epoch(|_, _, _| {}).unwrap();
+        assert!(
+            r.loss.is_finite() && r.val_loss.is_some_and(f64::is_finite),
+            "{r:?}"
+        );
+    }
+    let refs_root = root.join("refs");
+    for (i, class) in VegetationClass::ALL.iter().enumerate() {
+        let dir = refs_root.join(class.name());
+        std::fs::create_dir_all(&dir).unwrap();
+        texture(i, 500 + i as u32)
+            .save(dir.join("ref.jpg"))
+            .unwrap();
+    }
+    let refs = FolderDataset::open(&refs_root).unwrap();
+    t.set_reference_images(ImageSet::load(refs.files(), 32))
+        .unwrap();
+    assert!(
+        t.set_reference_images(ImageSet::load(refs.files(), 48))
+            .is_err()
+    );
+    t.restore_best().unwrap();
+    let (c, _) = t
+        .calibrated_classifier(DEFAULT_ALPHA, CalibrationConfig::default())
+        .unwrap();
+    let out = root.join("model");
+    c.save(&out).unwrap();
+    let mut d = VegetationClassifier::load(&out, &best_device()).unwrap();
+    assert_eq!(d.references().sources(), ["ref.jpg"; 4]);
+    mosaic().save(root.join("view.jpg")).unwrap();
+    let photo = image::open(root.join("view.jpg")).unwrap().to_rgb8();
+    let view = RgbImageView::new(80, 80, photo.as_raw()).unwrap();
+    let tiles = d.classify(view, TileGrid::QUADRANTS).unwrap();
+    assert_eq!(tiles.len(), 4);
+    assert!(tiles.iter().all(|t| (0.0..=1.0).contains(&t.kappa)));
     cleanup(&root);
+}
+
+#[test]
+fn early_stopping_keeps_the_epoch_of_least_validation_loss() {
+    let root = dataset("early", 8);
+    let ds = FolderDataset::open(&root).unwrap();
+    let cfg = TrainConfig {
+        patience: 2,
+        epochs: 10,
+        lr: 2e-2,
+        ..small_config()
+    };
+    let mut t = Trainer::new(cfg, &ds, &best_device()).unwrap();
+    let mut losses: Vec<f64> = Vec::new();
+    while t.epoch() < cfg.epochs && !t.should_stop() {
+        let r = t.run_epoch(|_, _, _| {}).unwrap();
+        let l = r
+            .val_loss
+            .expect("a validation split gives a validation loss");
+        let best_so_far = losses.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(
+            r.best,
+            l < best_so_far,
+            "epoch {}: {l} after {losses:?}",
+            r.epoch
+        );
+        losses.push(l);
+    }
+    let (epoch, loss) = t.best_epoch().unwrap();
+    assert_eq!(loss, losses.iter().copied().fold(f64::INFINITY, f64::min));
+    assert_eq!(losses[epoch - 1], loss);
+    // It stops exactly `patience` epochs after the best one, or runs out of epochs.
+    if t.should_stop() {
+        assert_eq!(t.epoch(), epoch + 2);
+    } else {
+        assert_eq!(t.epoch(), cfg.epochs);
+    }
+    // Restoring gives back the best epoch's network: its validation loss again.
+    assert_eq!(t.restore_best().unwrap(), Some(epoch));
+    let again = t.validation_loss().unwrap().unwrap();
+    assert!((again - loss).abs() < 1e-5, "{again} vs {loss}");
+    cleanup(&root);
+}
+
+/// A 2 x 2 mosaic of the four textures.
+fn mosaic() -> RgbImage {
+    let mut img = RgbImage::new(80, 80);
+    for (i, (x, y)) in [(0, 0), (40, 0), (0, 40), (40, 40)].into_iter().enumerate() {
+        image::imageops::replace(&mut img, &texture(i, 7), x, y);
+    }
+    img
+}
+
+#[test]
+fn a_calibrated_classifier_keeps_its_calibration_and_old_folders_still_load() {
+    let root = dataset("cal", 10);
+    let ds = FolderDataset::open(&root).unwrap();
+    let mut t = Trainer::new(small_config(), &ds, &best_device()).unwrap();
+    t.run_epoch(|_, _, _| {}).unwrap();
+    let (c, cal) = t
+        .calibrated_classifier(DEFAULT_ALPHA, CalibrationConfig::default())
+        .unwrap();
+    assert_eq!(c.calibration(), Some(&cal));
+    let out = root.join("model");
+    c.save(&out).unwrap();
+    let mut d = VegetationClassifier::load(&out, &best_device()).unwrap();
+    assert_eq!(d.calibration(), Some(&cal));
+    // The references' files are saved with the weights: four training images a class.
+    let sources = d.references().sources().to_vec();
+    assert_eq!(sources.len(), 16);
+    assert!(sources.iter().all(|s| s.ends_with(".png")), "{sources:?}");
+    let img = mosaic();
+    let view = RgbImageView::new(80, 80, img.as_raw()).unwrap();
+    for tile in d.classify(view, TileGrid::QUADRANTS).unwrap() {
+        // The map's confidence, or the chance level where the tile is out of distribution.
+        let map = cal.confidence(tile.distance, None);
+        assert!(
+            tile.kappa == map || tile.kappa == map.min(OOD_CONFIDENCE),
+            "{tile:?}"
+        );
+    }
+    // A folder from before calibration (format 1, no calibration): kappa = exp(-alpha d).
+    let json_path = out.join("classifier.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+    let obj = meta.as_object_mut().unwrap();
+    obj.remove("calibration");
+    obj.remove("reference_files");
+    obj.insert("format".into(), 1.into());
+    std::fs::write(&json_path, meta.to_string()).unwrap();
+    let mut old = VegetationClassifier::load(&out, &best_device()).unwrap();
+    assert!(old.calibration().is_none() && old.references().sources().is_empty());
+    for tile in old.classify(view, TileGrid::QUADRANTS).unwrap() {
+        assert!((tile.kappa - (-DEFAULT_ALPHA * tile.distance).exp()).abs() < 1e-6);
+    }
+    // A calibration whose confidence rises with distance is refused, naming the file.
+    obj_insert(
+        &json_path,
+        "calibration",
+        serde_json::json!({"knots": [[0.1, 0.3], [0.4, 0.9]], "ood_distance": 0.5}),
+    );
+    match VegetationClassifier::load(&out, &best_device()) {
+        Err(ClassifyError::Checkpoint { path, reason }) => {
+            assert!(
+                path.ends_with("classifier.json") && reason.contains("knot 1"),
+                "{reason}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    cleanup(&root);
+}
+
+/// Sets `key` of the JSON object in `path` to `value`.
+fn obj_insert(path: &Path, key: &str, value: serde_json::Value) {
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    meta[key] = value;
+    std::fs::write(path, meta.to_string()).unwrap();
 }

@@ -14,25 +14,46 @@
 //!   matrix on at the end;
 //! - `--arch small|large` [small], `--width W` [0.5], `--size S` (input px) [64],
 //!   `--dim D` (embedding) [64];
+//! - `--backbone FILE`: start the backbone from a torchvision MobileNetV3 checkpoint in
+//!   safetensors (`tools/torchvision_to_safetensors.py` writes one); its `--arch` and
+//!   `--width` must match;
 //! - `--epochs E` [30], `--steps N` (a epoch) [50], `--pairs P` (a step) [8], `--lr LR`
 //!   [0.003], `--weight-decay WD` [0.0001], `--margin M` [1.0], `--val F` [0.15],
-//!   `--refs K` (references a class) [16], `--alpha A` (confidence sharpness) [2.0],
-//!   `--seed S` [0], `--no-flip`;
-//!
-//! With the defaults on 200 simulator tiles a class (`make_dataset --per-class 200`), the run
-//! takes about 4 minutes on 2 cores and reaches about 0.75 accuracy on a held-out set, with
-//! bushes and trees almost never called grass.
+//!   `--patience P` (epochs without a lower validation loss before stopping; 0 never
+//!   stops early) [8], `--refs K` (references a class) [16], `--refs-dir DIR` (reference
+//!   images, a folder per class, instead of `K` training images), `--alpha A` (the
+//!   confidence sharpness of an uncalibrated classifier) [2.0], `--seed S` [0];
+//! - `--augment full|flip|none` [full]: flips, crops, small rotations and brightness,
+//!   contrast and saturation jitter; flips only; nothing;
 //! - `--resume`: continue the run whose checkpoint is in `--out`;
 //! - `--threads N` [2]: the CPU threads of candle's matrix products.
+//!
+//! At the end the classifier is calibrated on the validation split and written with its
+//! references, and the report goes to `--out`: `report.json` (accuracy, macro F1, the
+//! confusion matrix and the expected calibration error, on the validation split and on
+//! `--eval`), `reliability.png` (the reliability diagram on `--eval`, else on the
+//! validation split) and `tiles.png` (those tiles with their class and confidence, the
+//! wrong ones crossed out).
+//!
+//! With the defaults on 200 simulator tiles a class (`make_dataset --per-class 200`), the run
+//! takes about 4 minutes on 2 cores.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{Parser, ValueEnum};
+use serde_json::json;
 use vern_classify::candle_core::Device;
-use vern_classify::{Arch, FolderDataset, ImageSet, TrainConfig, Trainer};
+use vern_classify::{
+    Arch, Augment, CalibrationConfig, FolderDataset, ImageSet, TrainConfig, Trainer,
+    read_safetensors,
+};
 use vern_eval::cli;
 use vern_eval::progress::ProgressBar;
+
+#[path = "shared/classifier_report.rs"]
+mod classifier_report;
+use classifier_report::{set_report, write_pictures};
 
 /// Trains the siamese vegetation classifier on a folder per class and writes the classifier
 /// (weights and cached references) that classify, evaluate and the Navigator load.
@@ -54,6 +75,13 @@ struct Args {
     /// Continue the run whose checkpoint is in OUT (its configuration wins over the flags).
     #[arg(long)]
     resume: bool,
+    /// Start the backbone from this torchvision MobileNetV3 checkpoint (safetensors, as
+    /// tools/torchvision_to_safetensors.py writes it); ARCH and WIDTH must match it.
+    #[arg(long, value_name = "FILE")]
+    backbone: Option<PathBuf>,
+    /// Reference images, a folder per class, instead of REFS training images a class.
+    #[arg(long, value_name = "DIR")]
+    refs_dir: Option<PathBuf>,
     /// MobileNetV3 architecture: small or large.
     #[arg(long, value_name = "ARCH", default_value = "small", value_parser = parse_arch)]
     arch: Arch,
@@ -84,24 +112,52 @@ struct Args {
     /// The contrastive loss's margin, for distances in [0, 2].
     #[arg(long, value_name = "M", default_value = "1.0", value_parser = cli::parse_positive)]
     margin: f64,
+    /// Epochs without a lower validation loss before training stops and the best epoch's
+    /// weights are kept (0: train every epoch, keep the last).
+    #[arg(long, value_name = "P", default_value_t = 8)]
+    patience: usize,
     /// Share of each class held out for validation, in [0, 1).
     #[arg(long, value_name = "F", default_value = "0.15", value_parser = cli::parse_unit)]
     val: f64,
     /// References a class for validation and for the exported classifier.
     #[arg(long, value_name = "K", default_value_t = 16)]
     refs: usize,
-    /// Confidence sharpness: kappa = exp(-alpha d).
+    /// Confidence sharpness of an uncalibrated classifier, kappa = exp(-alpha d) (used only
+    /// when there is no validation split to calibrate on).
     #[arg(long, value_name = "A", default_value = "2.0", value_parser = cli::parse_positive)]
     alpha: f64,
     /// Seed of the initial weights, the split and the pairs.
     #[arg(long, value_name = "S", default_value_t = 0)]
     seed: u64,
-    /// Do not flip images left to right at random.
-    #[arg(long)]
-    no_flip: bool,
+    /// Augmentations of the training images: full (flips, crops, small rotations,
+    /// brightness, contrast and saturation jitter), flip (flips only) or none.
+    #[arg(long, value_enum, default_value = "full")]
+    augment: AugmentArg,
     /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set).
     #[arg(long, value_name = "N", default_value_t = 2)]
     threads: usize,
+}
+
+/// The `--augment` choices.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum AugmentArg {
+    /// Flips, crops at 60-100 % of the area, rotations up to 10 degrees, and brightness,
+    /// contrast and saturation within 25 %.
+    Full,
+    /// Left-right flips only.
+    Flip,
+    /// None.
+    None,
+}
+
+impl AugmentArg {
+    fn augment(self) -> Augment {
+        match self {
+            Self::Full => Augment::default(),
+            Self::Flip => Augment::FLIP_ONLY,
+            Self::None => Augment::NONE,
+        }
+    }
 }
 
 fn parse_arch(s: &str) -> Result<Arch, String> {
@@ -133,7 +189,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     c.val_fraction = args.val;
     c.refs_per_class = args.refs;
     c.seed = args.seed;
-    c.flip = !args.no_flip;
+    c.augment = args.augment.augment();
+    c.patience = args.patience;
     let (data, eval, out, resume) = (args.data, args.eval, args.out, args.resume);
     let alpha = args.alpha as f32;
     let dataset = FolderDataset::open(&data)?;
@@ -141,9 +198,31 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut trainer = if resume {
         Trainer::resume(&out, &dataset, &device)?
     } else {
-        Trainer::new(c, &dataset, &device)?
+        let mut t = Trainer::new(c, &dataset, &device)?;
+        if let Some(file) = &args.backbone {
+            let tensors = read_safetensors(file, &device)?;
+            let unused = t.load_backbone(&tensors).map_err(|e| {
+                format!(
+                    "the backbone {} does not fit MobileNetV3-{} at width {}: {e}",
+                    file.display(),
+                    c.embedding.backbone.arch.name(),
+                    c.embedding.backbone.width
+                )
+            })?;
+            eprintln!(
+                "backbone from {} ({} of its tensors unused: the ImageNet head)",
+                file.display(),
+                unused.len()
+            );
+        }
+        t
     };
     let c = *trainer.config();
+    if let Some(dir) = &args.refs_dir {
+        let refs = FolderDataset::open(dir)?;
+        let set = ImageSet::load(refs.files(), c.embedding.input_size);
+        trainer.set_reference_images(set)?;
+    }
     let (train, val) = trainer.images();
     eprintln!(
         "{} training and {} validation images ({} skipped), {} x {} px; MobileNetV3-{} width {} ({} parameters), embedding {}",
@@ -158,29 +237,67 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         c.embedding.dim,
     );
     let mut stderr = std::io::stderr();
-    while trainer.epoch() < c.epochs {
+    while trainer.epoch() < c.epochs && !trainer.should_stop() {
         let mut bar = ProgressBar::new(
             format!("epoch {}/{}", trainer.epoch() + 1, c.epochs),
             c.steps_per_epoch,
         );
         let report = trainer.run_epoch(|k, _, _| bar.set(k, &mut stderr))?;
-        match report.val {
-            Some(m) => eprintln!(
-                "epoch {}: loss {:.4}, validation accuracy {:.3}, macro F1 {:.3}",
-                report.epoch, report.loss, m.accuracy, m.macro_f1
+        match (report.val, report.val_loss) {
+            (Some(m), Some(l)) => eprintln!(
+                "epoch {}: loss {:.4}, validation loss {l:.4}{}, accuracy {:.3}, macro F1 {:.3}",
+                report.epoch,
+                report.loss,
+                if report.best { " (best)" } else { "" },
+                m.accuracy,
+                m.macro_f1
             ),
-            None => eprintln!("epoch {}: loss {:.4}", report.epoch, report.loss),
+            _ => eprintln!("epoch {}: loss {:.4}", report.epoch, report.loss),
         }
         trainer.save_checkpoint(&out)?;
     }
-    let classifier = trainer.classifier(alpha)?;
+    if let Some(e) = trainer.restore_best()? {
+        eprintln!("kept the weights of epoch {e}, the lowest validation loss");
+    }
+    let (_, val) = trainer.images();
+    let val = val.clone();
+    let classifier = if val.len() >= 2 {
+        let (classifier, cal) =
+            trainer.calibrated_classifier(alpha, CalibrationConfig::default())?;
+        eprintln!(
+            "calibrated on {} validation tiles: {} knots, out of distribution beyond d = {:.3}",
+            val.len(),
+            cal.knots().len(),
+            cal.ood_distance()
+        );
+        classifier
+    } else {
+        eprintln!("no validation split: the confidence stays exp(-{alpha} d), uncalibrated");
+        trainer.classifier(alpha)?
+    };
     classifier.save(&out)?;
     println!("classifier written to {}", out.display());
-    if let Some(eval) = eval {
-        let held = FolderDataset::open(&eval)?;
-        let set = ImageSet::load(held.files(), c.embedding.input_size);
-        let m = trainer.evaluate(&set)?;
-        println!("held-out {} ({} images): {m}", eval.display(), set.len());
+    let mut rep =
+        json!({ "epochs": trainer.epoch(), "best_epoch": trainer.best_epoch().map(|b| b.0) });
+    if !val.is_empty() {
+        rep["validation"] = set_report(&classifier, &val)?.0;
     }
+    let shown = match eval {
+        Some(eval) => {
+            let held = FolderDataset::open(&eval)?;
+            let set = ImageSet::load(held.files(), c.embedding.input_size);
+            let (r, m) = set_report(&classifier, &set)?;
+            println!("held-out {} ({} images): {m}", eval.display(), set.len());
+            rep["held_out"] = r;
+            Some((set, format!("held-out {}", eval.display())))
+        }
+        None => (!val.is_empty()).then(|| (val, "validation split (calibrated on it)".to_string())),
+    };
+    if let Some((set, name)) = shown {
+        write_pictures(&classifier, &set, &name, &out)?;
+    }
+    let path = out.join("report.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&rep)? + "\n")?;
+    println!("report written to {}", path.display());
     Ok(())
 }
