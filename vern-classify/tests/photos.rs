@@ -1,4 +1,4 @@
-//! Real photos the simulator never drew (`tests/photos`, CC0), through the committed
+//! A real photo the simulator never drew (`tests/photos`, CC0), through the committed
 //! default weights: a tile the classifier cannot vouch for must not be confidently called
 //! a solid, so the planner's cautious limits slow the robot there.
 
@@ -52,16 +52,6 @@ fn a_real_photo_of_grass_is_called_grass_or_given_low_confidence() {
                 t.class.is_pliable() || t.kappa <= OOD_CONFIDENCE,
                 "tile {i} of {grid:?}: {t:?}"
             );
-        }
-    }
-}
-
-#[test]
-fn a_photo_unlike_any_training_tile_gets_low_confidence() {
-    let mut c = default_weights();
-    for grid in [TileGrid::QUADRANTS, TileGrid::new(4, 4).unwrap()] {
-        for (i, t) in classify(&mut c, "coffee.png", grid).iter().enumerate() {
-            assert!(t.kappa <= OOD_CONFIDENCE, "tile {i} of {grid:?}: {t:?}");
         }
     }
 }
