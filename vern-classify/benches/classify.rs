@@ -3,8 +3,12 @@
 //! - `classify/frame_4x224_small`: one frame's classification, 4 tiles of a 640 x 480
 //!   image resized to 224 x 224, MobileNetV3-Small at width 1, a 64-dimension embedding,
 //!   against 8 cached references a class (preprocessing included);
+//!   `classify/frame_4x224_small_calibrated` the same with a calibration (the confidence map
+//!   and each tile's colour bounds);
 //! - `classify/train_step_8pairs_112`: one training step, 8 pairs (16 images) at 112 x 112,
-//!   the same network: forward in training mode, contrastive loss, backward, AdamW.
+//!   the same network: forward in training mode, contrastive loss, backward, AdamW, with
+//!   flips only; `classify/train_step_8pairs_112_augmented` with the default augmentation
+//!   (crops, rotations, colour jitter).
 //!
 //! - `classify/adamw_step_ours` and `classify/adamw_step_candle_nn`: one optimiser update of
 //!   MobileNetV3-Small's parameters from one batch's gradients, ours against candle-nn's.
@@ -60,6 +64,22 @@ fn classify_bench(c: &mut Criterion) {
         })
     });
 
+    // The same with a calibration: the map and each tile's colour bounds.
+    let range = ColourRange {
+        chroma: (0.02, 0.3),
+        luma: (0.05, 0.6),
+    };
+    let cal = Calibration::new(vec![(0.01, 0.9), (0.05, 0.75), (0.12, 0.7)], 0.14)
+        .unwrap()
+        .with_colour_range(Some(range));
+    clf.set_calibration(Some(cal));
+    g.bench_function("frame_4x224_small_calibrated", |b| {
+        b.iter(|| {
+            clf.classify_tiles(black_box(view), TileGrid::QUADRANTS)
+                .unwrap()
+        })
+    });
+
     // Training: a synthetic folder dataset of 112 x 112 images.
     let root = std::env::temp_dir().join(format!("vern-bench-classify-{}", std::process::id()));
     for class in VegetationClass::ALL {
@@ -81,10 +101,20 @@ fn classify_bench(c: &mut Criterion) {
         embedding: config(112),
         pairs_per_step: 8,
         val_fraction: 0.0,
+        augment: Augment::FLIP_ONLY,
         ..TrainConfig::default()
     };
     let mut trainer = Trainer::new(tc, &ds, &dev).unwrap();
     g.bench_function("train_step_8pairs_112", |b| {
+        b.iter(|| trainer.step().unwrap())
+    });
+    // With the crops, rotations and colour jitter of the default augmentation.
+    let tc = TrainConfig {
+        augment: Augment::default(),
+        ..tc
+    };
+    let mut trainer = Trainer::new(tc, &ds, &dev).unwrap();
+    g.bench_function("train_step_8pairs_112_augmented", |b| {
         b.iter(|| trainer.step().unwrap())
     });
 

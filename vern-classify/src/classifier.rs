@@ -333,15 +333,21 @@ impl VegetationClassifier {
         let e = self.embed_tiles(image, tiles)?;
         let s = self.net.config().input_size;
         let per = 3 * s * s;
+        // A tile's colour matters only to a calibration with colour bounds.
+        let colours: Vec<Option<TileColour>> = match &self.calibration {
+            Some(c) if c.colour_range().is_some() => self
+                .buf
+                .par_chunks(per.max(1))
+                .map(|px| TileColour::of_preprocessed(px, s))
+                .collect(),
+            _ => Vec::new(),
+        };
         self.refs
             .nearest(&e)?
             .into_iter()
             .enumerate()
             .map(|(i, (class, d))| {
-                let colour = self
-                    .buf
-                    .get(i * per..(i + 1) * per)
-                    .and_then(|px| TileColour::of_preprocessed(px, s));
+                let colour = colours.get(i).copied().flatten();
                 let kappa = self.confidence(d, colour).clamp(0.0, 1.0);
                 Ok(TileClassification::new(class, d, kappa)?)
             })
