@@ -2,8 +2,9 @@
 //! pose, status, the obstacle cells of `C_VA` cleared by a tile now / by the class memory /
 //! never classified, the tiles' classes and confidences against their true classes) and, every
 //! `--every` cycles, the cost map `C_VA` with the guide path (orange), the planner's rollout
-//! (blue), the tiles' outlines and, on top, the closed cells (magenta: unsafe spots and
-//! remembered solid surfaces), and the camera image.
+//! (blue), the tiles' outlines, the hidden ground's outline (cyan) and the low solids'
+//! (red-orange), and on top the closed cells (magenta: unsafe spots and remembered solid
+//! surfaces), and the camera image.
 //!
 //! ```sh
 //! cargo run --release -p vern-eval --example trial -- --scenario 2 --trial 0 --method vern --every 10
@@ -113,6 +114,12 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             }
             for t in 0..nav.vegetation().footprints().tiles().len() {
                 pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
+            }
+            // What the occlusion layer slows the robot near: grass no sensor saw below, and
+            // low solids whose flanks the lidar cannot see.
+            if let Some(h) = nav.hidden_ground() {
+                pic.outline(h.cells(), [0, 190, 200]);
+                pic.outline(h.low_solids(), [255, 90, 20]);
             }
             // Closed cells (unsafe spots, remembered solid surfaces) on top, where outlines hide them.
             let map = nav.costmap();
