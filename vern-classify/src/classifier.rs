@@ -398,7 +398,9 @@ impl VegetationClassifier {
     ///
     /// # Errors
     /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json` (an unknown
-    /// format, arch, `dim` or `input_size` out of bounds, an `alpha` that is not a number);
+    /// format, arch, `dim` or `input_size` out of bounds, an `alpha` that is not a number, a
+    /// calibration whose knots break its rules, reference file names that do not match the
+    /// references);
     /// [`ClassifyError::InvalidConfig`] for a `dim`, `input_size`, width or `alpha` out of
     /// bounds; the weights' errors: [`ClassifyError::WeightsFile`] (unreadable, or over
     /// [`MAX_WEIGHTS_BYTES`](crate::MAX_WEIGHTS_BYTES)), [`ClassifyError::MissingTensor`],

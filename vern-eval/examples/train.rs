@@ -196,6 +196,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let dataset = FolderDataset::open(&data)?;
     let device = Device::Cpu;
     let mut trainer = if resume {
+        if args.backbone.is_some() {
+            eprintln!("--backbone is not used with --resume: the checkpoint holds the network");
+        }
         Trainer::resume(&out, &dataset, &device)?
     } else {
         let mut t = Trainer::new(c, &dataset, &device)?;
