@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use serde_json::json;
-use vern_classify::{ImageSet, Metrics, Reliability, VegetationClassifier, report};
+use vern_classify::{ImageSet, Metrics, Reliability, TileColour, VegetationClassifier, report};
 
 /// Accuracy, macro F1, the confusion matrix and the calibration error of `classifier` on
 /// `set`, as JSON and as metrics.
@@ -21,11 +21,16 @@ pub fn set_report(
         .map(|(p, &t)| (p.kappa, p.class == t))
         .collect();
     let rel = Reliability::of(&right, 10);
-    // Out of distribution: held to the chance-level confidence below the map's value.
+    // Out of distribution: too far from every reference, or of a colour unlike the
+    // calibration tiles'.
+    let per = 3 * set.size * set.size;
     let ood = classifier.calibration().map(|c| {
         tiles
             .iter()
-            .filter(|p| p.kappa < c.confidence(p.distance, None))
+            .zip(set.pixels.chunks_exact(per.max(1)))
+            .filter(|(p, px)| {
+                c.is_out_of_distribution(p.distance, TileColour::of_preprocessed(px, set.size))
+            })
             .count()
     });
     let r = json!({
