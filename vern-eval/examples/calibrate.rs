@@ -4,9 +4,11 @@
 //! network and the references are unchanged.
 //!
 //! ```text
-//! cargo run --release -p vern-eval --example make_dataset -- --out out/ds_cal --per-class 150 --seed 3 --robot-views 0.5
-//! cargo run --release -p vern-eval --example calibrate -- --weights weights/vern-small --data out/ds_cal --eval out/ds_eval --out out/vern-small-cal
+//! cargo run --release -p vern-eval --example calibrate -- --weights DIR --data LABELLED_DIR [--eval HELD_OUT_DIR] [--out DIR]
 //! ```
+//!
+//! The tiles to calibrate on must come from worlds (or photos) the network did not train on;
+//! `weights/vern-small/README.md` gives the commands that calibrated the committed weights.
 //!
 //! Writes the calibrated classifier, `report.json` (accuracy, macro F1, the confusion matrix
 //! and the expected calibration error on `--eval`, before and after), `reliability.png` and
