@@ -216,7 +216,8 @@ pub struct UnknownMethod(pub String);
 /// A family of generated worlds that [`Target::Family`] runs, one world a trial.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum WorldFamily {
-    /// The paper's four scenarios in turn (world `k` is scenario `k mod 4 + 1`): grass that
+    /// The paper's four scenarios in turn (the world of seed `s` is scenario `s mod 4 + 1`, so
+    /// a seed names its world whatever run it is part of): grass that
     /// hides no solid, bushes and a person beside it, trees in it.
     Paper,
     /// [`Family::Mixed`](vern_sim::Family::Mixed): the paper's vegetation composed at random,
@@ -248,7 +249,9 @@ impl WorldFamily {
     pub fn generate(self, seed: u64, k: usize) -> World {
         let s = seed.wrapping_add(k as u64);
         match self {
-            WorldFamily::Paper => Scenario::ALL[k % Scenario::ALL.len()].generate(s),
+            WorldFamily::Paper => {
+                Scenario::ALL[(s % Scenario::ALL.len() as u64) as usize].generate(s)
+            }
             WorldFamily::Mixed => vern_sim::Family::Mixed.generate(s),
             WorldFamily::Occluded => vern_sim::Family::Occluded.generate(s),
         }
