@@ -289,9 +289,8 @@ impl Default for DwaConfig {
 impl DwaConfig {
     /// A Spot-class legged robot driven in the paper's `(v, w)` form: 1.1 x 0.5 m body, up to
     /// 1 m/s and 1 rad/s, 2.5 s rollouts at 0.1 s, 11 x 21 samples, and the default critics
-    /// plus [`Critic::PathProgress`] at 1.0 (it acts only on requests that carry a guide path;
-    /// in the simulator's scenarios it took summed success over 4 x 25 paired trials from 268
-    /// to 284 points with the classifier and from 312 to 324 with the true classes).
+    /// plus [`Critic::PathProgress`] at 1.0 (it acts only on requests that carry a guide path,
+    /// and draws the robot round an obstacle that the goal lies behind).
     pub fn spot() -> Self {
         Self {
             v_max: 1.0,
