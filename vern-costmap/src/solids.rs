@@ -153,8 +153,10 @@ pub struct SolidLayer {
     detected: Vec<[f32; 2]>,
     /// One memory's solids near the robot, odom.
     recalled: Vec<Point2<Odom>>,
-    /// Every remembered solid near the robot, as lethal spots.
+    /// Every remembered solid near the robot, as lethal spots: the vertical surfaces first.
     spots: Vec<UnsafeSpot>,
+    /// How many of `spots` are vertical surfaces.
+    vertical_spots: usize,
 }
 
 impl SolidLayer {
@@ -179,6 +181,7 @@ impl SolidLayer {
             detected: Vec::new(),
             recalled: Vec::new(),
             spots: Vec::new(),
+            vertical_spots: 0,
             config,
         })
     }
@@ -219,13 +222,19 @@ impl SolidLayer {
             self.surfaces.record(&self.detected, pose, time);
         }
         self.spots.clear();
-        for (memory, radius) in [
+        for (k, (memory, radius)) in [
             (&self.trunks, self.config.trunk_radius),
             (&self.surfaces, self.config.surface_radius),
-        ] {
+        ]
+        .into_iter()
+        .enumerate()
+        {
             memory.near_into(pose, self.reach_m, &mut self.recalled);
             self.spots
                 .extend(self.recalled.iter().map(|&at| UnsafeSpot { at, radius }));
+            if k == 0 {
+                self.vertical_spots = self.spots.len();
+            }
         }
         Ok(())
     }
@@ -234,6 +243,20 @@ impl SolidLayer {
     /// (pass them to [`FrameInput::unsafe_spots`](crate::FrameInput::unsafe_spots)).
     pub fn spots(&self) -> &[UnsafeSpot] {
         &self.spots
+    }
+
+    /// The vertical surfaces among [`SolidLayer::spots`].
+    pub fn vertical_spots(&self) -> &[UnsafeSpot] {
+        self.spots
+            .split_at(self.vertical_spots.min(self.spots.len()))
+            .0
+    }
+
+    /// The continuous surfaces and impermeable cells among [`SolidLayer::spots`].
+    pub fn surface_spots(&self) -> &[UnsafeSpot] {
+        self.spots
+            .split_at(self.vertical_spots.min(self.spots.len()))
+            .1
     }
 
     /// Remembered cells: vertical surfaces, then continuous surfaces and impermeable cells.
@@ -249,6 +272,7 @@ impl SolidLayer {
             p.reset();
         }
         self.spots.clear();
+        self.vertical_spots = 0;
     }
 }
 
