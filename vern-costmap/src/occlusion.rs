@@ -19,6 +19,16 @@
 //! only below the mid band (`C_low > 0`, `C_mid = 0`) hold the speed limit as well, within
 //! [`OcclusionConfig::solid_margin`] of the body's sweep: a body that clips such a solid's
 //! unseen flank bumps it.
+//!
+//! A cell lethal only by its tile's class (a finite `C_VA` at or above the lethal threshold:
+//! the detectors' solids, bumps and unsafe spots are drawn infinite) where the lidar also
+//! returned in the mid band (`C_mid > 0`) is taller than any bush, and no detector found a
+//! trunk's or a person's surface there: tall grass that the classifier took for a bush or a
+//! tree looks exactly so. With [`OcclusionConfig::doubt_tall_solids`] such a cell costs
+//! halfway between the pliable maximum and the lethal threshold (dearer than any grass,
+//! yet crossable) and holds the speed limit as a low solid does, so a robot hemmed in by
+//! misclassified grass walks on slowly rather than freeze, and a solid that was there after
+//! all is a bump.
 
 use vern_core::{Grid, GridGeometry, Twist2};
 
@@ -58,6 +68,11 @@ pub struct OcclusionConfig {
     /// limit, m; `None` leaves low solids to the planner alone (default: `0.3`: a bush's flank
     /// may reach that far beyond the rim the lidar saw).
     pub solid_margin: Option<f64>,
+    /// Doubt the cells lethal only by their tile's class that the lidar shows taller than a
+    /// bush (`C_mid > 0`) with no detector's surface: they cost halfway between the pliable
+    /// maximum and the lethal threshold and hold the speed limit within `solid_margin` (or
+    /// `margin` without it); `false` keeps them lethal, as the paper does (default: `true`).
+    pub doubt_tall_solids: bool,
 }
 
 impl Default for OcclusionConfig {
@@ -71,6 +86,7 @@ impl Default for OcclusionConfig {
             half_width: 0.25,
             margin: 0.1,
             solid_margin: Some(0.3),
+            doubt_tall_solids: true,
         }
     }
 }
@@ -144,6 +160,8 @@ pub struct HiddenGround {
     cells: Vec<u32>,
     /// The lethal cells of low solids of the last frame, row-major indices.
     low_solids: Vec<u32>,
+    /// The doubted cells of the last frame (`doubt_tall_solids`), row-major indices.
+    doubted: Vec<u32>,
 }
 
 impl HiddenGround {
@@ -158,6 +176,7 @@ impl HiddenGround {
             geometry,
             cells: Vec::new(),
             low_solids: Vec::new(),
+            doubted: Vec::new(),
         })
     }
 
@@ -167,9 +186,12 @@ impl HiddenGround {
     }
 
     /// Finds the hidden cells of one frame (`C_low > 0` and a finite `C_VA` below
-    /// `lethal_threshold`) and raises their cost, at most to `pliable_max`, and the lethal
-    /// cells of low solids (`C_low > 0`, `C_mid = 0`, `C_VA` at or above the threshold);
-    /// returns how many hidden cells there are. Maps not on the layer's geometry find none.
+    /// `lethal_threshold`) and raises their cost, at most to `pliable_max`, the lethal
+    /// cells of low solids (`C_low > 0`, `C_mid = 0`, `C_VA` at or above the threshold) and,
+    /// with [`OcclusionConfig::doubt_tall_solids`], the doubted cells (`C_low > 0`,
+    /// `C_mid > 0`, a finite `C_VA` at or above the threshold), which it lowers to halfway
+    /// between `pliable_max` and the threshold; returns how many hidden cells there are. Maps
+    /// not on the layer's geometry find none.
     pub fn apply(
         &mut self,
         low: &Grid<f32>,
@@ -180,11 +202,14 @@ impl HiddenGround {
     ) -> usize {
         self.cells.clear();
         self.low_solids.clear();
+        self.doubted.clear();
         let g = self.geometry;
         if *low.geometry() != g || *mid.geometry() != g || *va.geometry() != g {
             return 0;
         }
         let add = self.config.cost;
+        let doubt = self.config.doubt_tall_solids;
+        let doubted_cost = 0.5 * (pliable_max + lethal_threshold);
         let cells = va.data_mut().iter_mut().zip(low.data()).zip(mid.data());
         for (i, ((v, &l), &m)) in cells.enumerate() {
             if l <= 0.0 {
@@ -195,6 +220,9 @@ impl HiddenGround {
                 *v = (*v + add).min(pliable_max.max(*v));
             } else if m <= 0.0 {
                 self.low_solids.push(i as u32);
+            } else if doubt && v.is_finite() && doubted_cost < lethal_threshold {
+                self.doubted.push(i as u32);
+                *v = doubted_cost;
             }
         }
         self.cells.len()
@@ -203,6 +231,12 @@ impl HiddenGround {
     /// The lethal cells of low solids of the last frame (row-major indices).
     pub fn low_solids(&self) -> &[u32] {
         &self.low_solids
+    }
+
+    /// The doubted cells of the last frame (row-major indices), lowered below the lethal
+    /// threshold by [`OcclusionConfig::doubt_tall_solids`].
+    pub fn doubted(&self) -> &[u32] {
+        &self.doubted
     }
 
     /// The hidden cells of the last frame (row-major indices of the grid).
@@ -227,7 +261,8 @@ impl HiddenGround {
     /// command is faster than [`OcclusionConfig::speed`] and, along its direction of motion
     /// within [`OcclusionConfig::lookahead`], hidden ground lies in the body's sweep grown by
     /// [`OcclusionConfig::margin`], or a low solid's lethal cell in the sweep grown by
-    /// [`OcclusionConfig::solid_margin`]; else `None`.
+    /// [`OcclusionConfig::solid_margin`], or a doubted cell in the sweep grown by
+    /// `solid_margin` (`margin` without it); else `None`.
     pub fn speed_limit(&self, command: Twist2) -> Option<f64> {
         let v = command.vx.hypot(command.vy);
         let c = &self.config;
@@ -251,9 +286,11 @@ impl HiddenGround {
                 s >= -along && s <= reach && l.abs() <= across + margin
             })
         };
+        let solid_margin = c.solid_margin.unwrap_or(c.margin);
         let ahead = in_sweep(&self.cells, c.margin)
             || c.solid_margin
-                .is_some_and(|m| in_sweep(&self.low_solids, m));
+                .is_some_and(|m| in_sweep(&self.low_solids, m))
+            || in_sweep(&self.doubted, solid_margin);
         ahead.then_some(c.speed)
     }
 }
@@ -377,6 +414,43 @@ mod tests {
         let mut h = HiddenGround::new(off, grid()).unwrap();
         h.apply(&low, &none(), &mut va, 46.0, 32.0);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+    }
+
+    #[test]
+    fn tall_cells_lethal_by_class_alone_are_doubted_and_hold_the_limit() {
+        // A row of cells 1 m ahead across the way: returns in both bands, lethal by the
+        // tile's class (60), one of them a detector's surface (infinite).
+        let (low, mut va) = grass_at(1.0, 60.0);
+        let mut mid = none();
+        for (m, &l) in mid.data_mut().iter_mut().zip(low.data()) {
+            *m = l;
+        }
+        let detected = grid().index_of(Point2::new(1.0, 0.025)).unwrap();
+        va.data_mut()[detected] = f32::INFINITY;
+        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        assert_eq!(h.apply(&low, &mid, &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.doubted().len(), 19);
+        assert!(!h.doubted().contains(&(detected as u32)));
+        // Halfway between the pliable maximum and the lethal threshold; the surface stays.
+        assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 39.0);
+        assert_eq!(va.data()[detected], f32::INFINITY);
+        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        // Below the mid band it is a low solid: lethal, not doubted.
+        let (low, mut va) = grass_at(1.0, 60.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        assert!(h.doubted().is_empty());
+        assert_eq!(h.low_solids().len(), 20);
+        assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 60.0);
+        // Turned off, the paper's rule: the class keeps them lethal.
+        let off = OcclusionConfig {
+            doubt_tall_solids: false,
+            ..OcclusionConfig::default()
+        };
+        let mut h = HiddenGround::new(off, grid()).unwrap();
+        let (low, mut va) = grass_at(1.0, 60.0);
+        h.apply(&low, &mid, &mut va, 46.0, 32.0);
+        assert!(h.doubted().is_empty());
+        assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 60.0);
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! pose, status, the obstacle cells of `C_VA` cleared by a tile now / by the class memory /
 //! never classified, the tiles' classes and confidences against their true classes) and, every
 //! `--every` cycles, the cost map `C_VA` with the guide path (orange), the planner's rollout
-//! (blue), the tiles' outlines, the hidden ground's outline (cyan) and the low solids'
-//! (red-orange), and on top the closed cells (magenta: unsafe spots and remembered solid
+//! (blue), the tiles' outlines, the hidden ground's outline (cyan), the low solids'
+//! (red-orange) and the doubted cells' (yellow: classed bush or tree, but taller than a bush
+//! and without a detector's surface), and on top the closed cells (magenta: unsafe spots and remembered solid
 //! surfaces), and the camera image.
 //!
 //! ```sh
@@ -115,11 +116,12 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             for t in 0..nav.vegetation().footprints().tiles().len() {
                 pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
             }
-            // What the occlusion layer slows the robot near: grass no sensor saw below, and
-            // low solids whose flanks the lidar cannot see.
+            // What the occlusion layer slows the robot near: grass no sensor saw below, low
+            // solids whose flanks the lidar cannot see, and cells it doubts are solid.
             if let Some(h) = nav.hidden_ground() {
                 pic.outline(h.cells(), [0, 190, 200]);
                 pic.outline(h.low_solids(), [255, 90, 20]);
+                pic.outline(h.doubted(), [230, 200, 0]);
             }
             // Closed cells (unsafe spots, remembered solid surfaces) on top, where outlines hide them.
             let map = nav.costmap();

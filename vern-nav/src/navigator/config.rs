@@ -81,7 +81,9 @@ pub struct NavigatorConfig {
     pub guide: Option<GuideConfig>,
     /// Hidden ground: cells of `C_VA` whose grass the tiles cleared cost a little more, and
     /// the command is held to [`OcclusionConfig::speed`] within braking distance of them, so
-    /// that a solid the grass hides is bumped, not hit; `None` plans as the paper does. Its
+    /// that a solid the grass hides is bumped, not hit; cells lethal only by their tile's
+    /// class that the lidar shows taller than a bush are doubted
+    /// ([`OcclusionConfig::doubt_tall_solids`]); `None` plans as the paper does. Its
     /// body size is replaced by `slices.self_filter`'s (default: [`OcclusionConfig::default`]).
     pub occlusion: Option<OcclusionConfig>,
     /// A bump (the frame's `collided`) marks a solid at the body's edge in the direction it

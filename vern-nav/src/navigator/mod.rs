@@ -38,7 +38,8 @@ use vern_recovery::RecoveryChain;
 ///    the solids that the tiles' grass would clear, which a [`SolidLayer`] finds and remembers
 ///    ([`NavigatorConfig::solids`]), and the solids the robot bumped into
 ///    ([`NavigatorConfig::bumps`]); grass the tiles cleared is hidden ground, a little
-///    costlier ([`NavigatorConfig::occlusion`]);
+///    costlier, and a cell lethal only by its tile's class that the lidar shows taller than
+///    a bush is doubted, crossable at a cost above any grass ([`NavigatorConfig::occlusion`]);
 /// 5. while a recovery runs, its command is sent ([`Status::Recovering`]); otherwise the planner
 ///    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
 ///    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
