@@ -50,13 +50,15 @@ impl RecoveryChain {
         })
     }
 
-    /// The standard chain with default settings: return to safe, then back up, then wait 2 s.
+    /// The standard chain with default settings: after a bump, back off
+    /// ([`BackUpConfig::after_bump`]); otherwise, or where no safe point lies behind, return
+    /// to safe, then back up, then wait 2 s.
     ///
     /// # Examples
     /// ```
     /// use vern_core::RecoveryBehavior;
     /// let chain = vern_recovery::RecoveryChain::standard();
-    /// assert_eq!(chain.name(), "return_to_safe");
+    /// assert_eq!(chain.name(), "back_off");
     /// let _boxed: Box<dyn RecoveryBehavior> = Box::new(chain);
     /// ```
     pub fn standard() -> Self {
@@ -65,6 +67,7 @@ impl RecoveryChain {
             monitor: ProgressMonitor::from_valid(MonitorConfig::default()),
             memory: SafeMemory::from_valid(MemoryConfig::default()),
             fallbacks: vec![
+                Fallback::BackOff(BackUp::from_valid(BackUpConfig::after_bump())),
                 Fallback::ReturnToSafe(ReturnToSafe::from_valid(ReturnConfig::default())),
                 Fallback::BackUp(BackUp::from_valid(BackUpConfig::default())),
                 Fallback::Wait(Wait::from_valid(2.0)),
@@ -202,6 +205,7 @@ mod tests {
         assert!(MemoryConfig::default().validate().is_ok());
         assert!(ReturnConfig::default().validate().is_ok());
         assert!(BackUp::new(BackUpConfig::default()).is_ok());
+        assert!(BackUp::new(BackUpConfig::after_bump()).is_ok());
         assert!(Wait::new(2.0).is_ok());
     }
 }

@@ -1,7 +1,8 @@
-//! The fallbacks after return-to-safe: backing up along the travelled path, for a base that
-//! cannot move sideways, and waiting; and [`Fallback`], the value a chain holds.
+//! The fallbacks beside return-to-safe: backing off a bump, backing up along the travelled
+//! path, for a base that cannot move sideways, and waiting; and [`Fallback`], the value a chain
+//! holds.
 
-use vern_core::{RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2, wrap_angle};
+use vern_core::{Phenomenon, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2, wrap_angle};
 
 use crate::corridor::Corridor;
 use crate::error::{Result, positive};
@@ -37,6 +38,21 @@ impl Default for BackUpConfig {
             k_turn: 1.5,
             w_max: 0.6,
             clearance: 0.3,
+        }
+    }
+}
+
+impl BackUpConfig {
+    /// The back-off after a bump ([`Fallback::BackOff`]): to the newest safe point at least
+    /// 0.5 m behind (the safe points' default spacing), at 0.5 m/s (the return's speed), within
+    /// 4 s. From there a Spot-sized body, whose corners sweep 0.6 m from its centre, turns in
+    /// place clear of the remembered bump, whose disc begins at its nose (0.55 m).
+    pub fn after_bump() -> Self {
+        Self {
+            speed: 0.5,
+            distance: 0.5,
+            timeout: 4.0,
+            ..Self::default()
         }
     }
 }
@@ -170,6 +186,11 @@ impl Wait {
 /// A recovery strategy as a value, for a [`RecoveryChain`](crate::RecoveryChain).
 #[derive(Clone, Debug)]
 pub enum Fallback {
+    /// After a collision only (a bump the robot's contact sensing felt), back up a short way
+    /// along the travelled path and hand back to the planner: the navigator remembers the
+    /// bumped solid as lethal, so the planner goes round it, and a walk back to a safe point
+    /// would retrace ground for nothing. Not applicable to freezing or entrapment.
+    BackOff(BackUp),
     /// The paper's holonomic return to the safe point nearest the goal.
     ReturnToSafe(ReturnToSafe),
     /// Back up along the travelled path (no sideways motion).
@@ -182,6 +203,7 @@ impl Fallback {
     /// The name used in reports.
     pub fn name(&self) -> &'static str {
         match self {
+            Fallback::BackOff(_) => "back_off",
             Fallback::ReturnToSafe(_) => "return_to_safe",
             Fallback::BackUp(_) => "back_up",
             Fallback::Wait(_) => "wait",
@@ -194,6 +216,8 @@ impl Fallback {
         memory: &SafeMemory,
     ) -> Result<RecoveryStep> {
         match self {
+            Fallback::BackOff(b) if req.phenomenon == Phenomenon::Collision => b.step(req, memory),
+            Fallback::BackOff(_) => Ok(RecoveryStep::NotApplicable),
             Fallback::ReturnToSafe(b) => b.step(req, memory),
             Fallback::BackUp(b) => b.step(req, memory),
             Fallback::Wait(b) => Ok(b.step(req)),
@@ -202,6 +226,7 @@ impl Fallback {
 
     pub(crate) fn reset(&mut self) {
         match self {
+            Fallback::BackOff(b) => b.reset(),
             Fallback::ReturnToSafe(b) => b.reset(),
             Fallback::BackUp(b) => b.reset(),
             Fallback::Wait(b) => b.reset(),

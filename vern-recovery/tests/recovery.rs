@@ -671,3 +671,80 @@ fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
     let c = first_command(ReturnConfig::default(), &req, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
 }
+
+#[test]
+fn after_a_bump_the_standard_chain_backs_off_half_a_metre_and_hands_back() {
+    let world = World {
+        ground: 0.0,
+        discs: vec![(3.9, 0.0, 0.3, 100.0)], // the bush it bumped
+    };
+    let mut chain = RecoveryChain::standard();
+    let mut t = 0.0;
+    for k in 0..=60 {
+        let p = Pose2::new(k as f64 * 0.05, 0.0, 0.0);
+        assert_eq!(chain.observe(&obs(t, p, Twist2::unicycle(0.25, 0.0))), None);
+        t += 0.1;
+    }
+    let mut pose = Pose2::new(3.0, 0.0, 0.0);
+    let bumped = vern_recovery::Observation {
+        collided: true,
+        ..obs(t, pose, Twist2::unicycle(0.25, 0.0))
+    };
+    assert_eq!(chain.observe(&bumped), Some(Phenomenon::Collision));
+    let goal: Point2<Odom> = Point2::new(8.0, 0.0);
+    let mut done = false;
+    for _ in 0..60 {
+        t += 0.1;
+        let map = world.costmap(pose);
+        let req = RecoveryRequest {
+            time: t,
+            pose,
+            goal,
+            costmap: &map,
+            without_own_spots: None,
+            traversable_below: lethal(),
+            phenomenon: Phenomenon::Collision,
+        };
+        match chain.step(&req).unwrap() {
+            RecoveryStep::Command(cmd) => {
+                assert_eq!(chain.name(), "back_off");
+                assert!(cmd.vx < 0.0 && cmd.vy == 0.0, "{cmd:?}");
+                pose = pose.moved_by(cmd, 0.1);
+            }
+            RecoveryStep::Done => {
+                done = true;
+                break;
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    assert!(done, "still backing off at {pose:?}");
+    // The newest safe point at least 0.5 m behind, not the one nearest the goal's far side.
+    assert!(pose.x > 2.0 && pose.x < 2.6 + 0.15, "{pose:?}");
+    assert!(pose.y.abs() < 0.05 && pose.yaw.abs() < 0.1, "{pose:?}");
+}
+
+#[test]
+fn the_back_off_does_not_apply_to_freezing_or_entrapment() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![(1.0, 1.0, 0.5, 100.0)],
+    };
+    let mut chain = RecoveryChain::standard();
+    let (t, pose) = walk_and_get_caught(&mut chain);
+    let map = world.costmap(pose);
+    let req = RecoveryRequest {
+        time: t,
+        pose,
+        goal: Point2::new(-1.0, -1.0),
+        costmap: &map,
+        without_own_spots: None,
+        traversable_below: lethal(),
+        phenomenon: Phenomenon::Entrapment,
+    };
+    assert!(matches!(
+        chain.step(&req).unwrap(),
+        RecoveryStep::Command(_)
+    ));
+    assert_eq!(chain.name(), "return_to_safe");
+}
