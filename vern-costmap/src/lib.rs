@@ -21,7 +21,8 @@
 //!    camera's view, and unsafe spots -> `C_VA` in `[0, 100]` plus `INFINITY`.
 //! 4. [`HiddenGround`]: the cells of `C_VA` whose grass the tiles cleared, where neither sensor
 //!    saw what stands below the blades: a little costlier, and walked slowly enough that a
-//!    hidden solid is touched, not hit.
+//!    hidden solid is touched, not hit; and the cells lethal only by their tile's class that
+//!    the lidar shows taller than a bush, doubted: crossable at a cost above any grass.
 //! 5. [`Picture`]: any layer to PNG with one [`ColorScale`].
 //!
 //! # Examples

@@ -145,7 +145,7 @@ impl OcclusionConfig {
 /// }
 /// let mut hidden = HiddenGround::new(OcclusionConfig::default(), g)?;
 /// let mid = Grid::new(g, 0.0f32);
-/// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0);
+/// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
 /// assert_eq!(n, 20);
 /// assert_eq!(*va.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 30.0);
 /// assert_eq!(hidden.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
@@ -189,9 +189,11 @@ impl HiddenGround {
     /// `lethal_threshold`) and raises their cost, at most to `pliable_max`, the lethal
     /// cells of low solids (`C_low > 0`, `C_mid = 0`, `C_VA` at or above the threshold) and,
     /// with [`OcclusionConfig::doubt_tall_solids`], the doubted cells (`C_low > 0`,
-    /// `C_mid > 0`, a finite `C_VA` at or above the threshold), which it lowers to halfway
-    /// between `pliable_max` and the threshold; returns how many hidden cells there are. Maps
-    /// not on the layer's geometry find none.
+    /// `C_mid > 0`, a finite `C_VA` at or above the threshold, not in `unclassified`), which
+    /// it lowers to halfway between `pliable_max` and the threshold; returns how many hidden
+    /// cells there are. `unclassified` lists, in ascending order, the cells no tile classified
+    /// ([`VegetationCostmap::unclassified`](crate::VegetationCostmap::unclassified)): they are
+    /// lethal by the lidar alone, and stay so. Maps not on the layer's geometry find none.
     pub fn apply(
         &mut self,
         low: &Grid<f32>,
@@ -199,6 +201,7 @@ impl HiddenGround {
         va: &mut Grid<f32>,
         lethal_threshold: f32,
         pliable_max: f32,
+        unclassified: &[u32],
     ) -> usize {
         self.cells.clear();
         self.low_solids.clear();
@@ -210,17 +213,20 @@ impl HiddenGround {
         let add = self.config.cost;
         let doubt = self.config.doubt_tall_solids;
         let doubted_cost = 0.5 * (pliable_max + lethal_threshold);
+        let mut never = unclassified.iter().copied().peekable();
         let cells = va.data_mut().iter_mut().zip(low.data()).zip(mid.data());
         for (i, ((v, &l), &m)) in cells.enumerate() {
             if l <= 0.0 {
                 continue;
             }
+            while never.next_if(|&u| (u as usize) < i).is_some() {}
+            let classified = never.peek().is_none_or(|&u| u as usize != i);
             if *v < lethal_threshold {
                 self.cells.push(i as u32);
                 *v = (*v + add).min(pliable_max.max(*v));
             } else if m <= 0.0 {
                 self.low_solids.push(i as u32);
-            } else if doubt && v.is_finite() && doubted_cost < lethal_threshold {
+            } else if doubt && classified && v.is_finite() && doubted_cost < lethal_threshold {
                 self.doubted.push(i as u32);
                 *v = doubted_cost;
             }
@@ -327,18 +333,25 @@ mod tests {
         let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
         // Lethal (a bush) and unclassified (C_low kept) cells are not hidden.
         let (low, mut va) = grass_at(1.0, 60.0);
-        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
         let (low, mut va) = grass_at(1.0, 100.0);
-        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
         // Free cells neither.
         let mut va = Grid::new(grid(), 0.0f32);
         assert_eq!(
-            h.apply(&Grid::new(grid(), 0.0f32), &none(), &mut va, 46.0, 32.0),
+            h.apply(
+                &Grid::new(grid(), 0.0f32),
+                &none(),
+                &mut va,
+                46.0,
+                32.0,
+                &[]
+            ),
             0
         );
         // Grass at 28 rises to the pliable maximum 32, not past it.
         let (low, mut va) = grass_at(1.0, 28.0);
-        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 20);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 20);
         assert_eq!(*va.value_at(Point2::new(1.0, 0.0)).unwrap(), 32.0);
         assert_eq!(h.mask().data().iter().filter(|&&v| v == 1.0).count(), 20);
         // A map of another geometry finds none.
@@ -350,7 +363,8 @@ mod tests {
                 &Grid::new(other, 0.0f32),
                 &mut va,
                 46.0,
-                32.0
+                32.0,
+                &[]
             ),
             0
         );
@@ -364,7 +378,7 @@ mod tests {
         // (0.55 m): grass 1.1 m ahead is in reach, grass 1.3 m ahead is not.
         assert!((cfg.lookahead(1.0) - 0.6125).abs() < 1e-9);
         let (low, mut va) = grass_at(1.1, 10.0);
-        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
         // Already slow enough, turning in place, or walking away: no limit.
         assert_eq!(h.speed_limit(Twist2::unicycle(0.2, 0.0)), None);
@@ -373,11 +387,11 @@ mod tests {
         // Sideways, the body's width is what leads: grass ahead is beside that sweep.
         assert_eq!(h.speed_limit(Twist2::new(0.0, 1.0, 0.0)), None);
         let (low, mut va) = grass_at(1.3, 10.0);
-        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
         // Under the body itself it holds too.
         let (low, mut va) = grass_at(0.2, 10.0);
-        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(0.6, 0.0)), Some(0.25));
     }
 
@@ -395,7 +409,7 @@ mod tests {
             va.data_mut()[i] = f32::INFINITY;
         }
         let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
-        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
         assert_eq!(h.low_solids().len(), 2);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
         // Marked in the mid band too, it is taller than the rings pass over: seen, no limit.
@@ -403,7 +417,7 @@ mod tests {
         for &i in &patch {
             mid.data_mut()[i] = 100.0;
         }
-        h.apply(&low, &mid, &mut va, 46.0, 32.0);
+        h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
         assert!(h.low_solids().is_empty());
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
         // Without the solid margin, low solids are the planner's alone.
@@ -412,7 +426,7 @@ mod tests {
             ..OcclusionConfig::default()
         };
         let mut h = HiddenGround::new(off, grid()).unwrap();
-        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
     }
 
@@ -428,16 +442,24 @@ mod tests {
         let detected = grid().index_of(Point2::new(1.0, 0.025)).unwrap();
         va.data_mut()[detected] = f32::INFINITY;
         let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
-        assert_eq!(h.apply(&low, &mid, &mut va, 46.0, 32.0), 0);
+        assert_eq!(h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]), 0);
         assert_eq!(h.doubted().len(), 19);
         assert!(!h.doubted().contains(&(detected as u32)));
         // Halfway between the pliable maximum and the lethal threshold; the surface stays.
         assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 39.0);
         assert_eq!(va.data()[detected], f32::INFINITY);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        // A cell no tile classified is lethal by the lidar alone: it stays lethal.
+        let (low, mut va) = grass_at(1.0, 60.0);
+        let never = grid().index_of(Point2::new(1.0, -0.225)).unwrap() as u32;
+        h.apply(&low, &mid, &mut va, 46.0, 32.0, &[never]);
+        assert_eq!(h.doubted().len(), 19);
+        assert!(!h.doubted().contains(&never));
+        assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 60.0);
+        assert_eq!(*va.value_at(Point2::new(1.0, -0.175)).unwrap(), 39.0);
         // Below the mid band it is a low solid: lethal, not doubted.
         let (low, mut va) = grass_at(1.0, 60.0);
-        h.apply(&low, &none(), &mut va, 46.0, 32.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert!(h.doubted().is_empty());
         assert_eq!(h.low_solids().len(), 20);
         assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 60.0);
@@ -448,7 +470,7 @@ mod tests {
         };
         let mut h = HiddenGround::new(off, grid()).unwrap();
         let (low, mut va) = grass_at(1.0, 60.0);
-        h.apply(&low, &mid, &mut va, 46.0, 32.0);
+        h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
         assert!(h.doubted().is_empty());
         assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 60.0);
     }

@@ -116,6 +116,8 @@ pub struct VegetationCostmap {
     regions: Vec<TileRegion>,
     regions_current: bool,
     occupied: Vec<u32>,
+    /// The obstacle cells of the last frame that neither a tile nor the memory classified.
+    unclassified: Vec<u32>,
     stats: CostmapStats,
 }
 
@@ -211,6 +213,7 @@ impl VegetationCostmap {
             regions,
             regions_current: false,
             occupied: Vec::with_capacity(geometry.len()),
+            unclassified: Vec::new(),
             stats: CostmapStats::default(),
             footprints,
         })
@@ -277,6 +280,12 @@ impl VegetationCostmap {
         } else {
             &[]
         }
+    }
+
+    /// The obstacle cells of the last frame that neither a tile nor the class memory
+    /// classified, whose `C_low` `C_VA` keeps, in ascending row-major order.
+    pub fn unclassified(&self) -> &[u32] {
+        &self.unclassified
     }
 
     /// Counts of the last frame.
@@ -384,6 +393,7 @@ impl VegetationCostmap {
             obstacle_cells: self.occupied.len(),
             ..CostmapStats::default()
         };
+        self.unclassified.clear();
         let va = self.va.data_mut();
         va.copy_from_slice(low);
         let use_height = self.config.use_height;
@@ -421,6 +431,7 @@ impl VegetationCostmap {
                         }
                         None => {
                             stats.unclassified += 1;
+                            self.unclassified.push(i as u32);
                             1.0
                         }
                     }

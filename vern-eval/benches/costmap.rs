@@ -140,6 +140,7 @@ fn costmap_bench(c: &mut Criterion) {
                 black_box(&mut va),
                 w.lethal_threshold(),
                 w.pliable_max_cost(),
+                costmap.unclassified(),
             )
         })
     });

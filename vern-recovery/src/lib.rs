@@ -12,7 +12,9 @@
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
 //! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
 //!   aside when a robot is entrapped (before any return) or a return stalls.
-//! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest.
+//! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest; a
+//!   [`BackUp`] as [`Fallback::BackOff`] is the standard chain's answer to a bump (our
+//!   addition: the navigator remembers the bumped solid, so half a metre back is enough).
 //! - [`RecoveryChain`]: all of it, implementing vern-core's
 //!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
 //!

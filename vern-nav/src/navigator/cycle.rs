@@ -251,12 +251,16 @@ impl Navigator {
         })?;
         if let Some(h) = &mut self.hidden {
             let w = self.config.vegetation.weights;
+            self.unclassified.clear();
+            self.unclassified
+                .extend_from_slice(self.costmap.unclassified());
             h.apply(
                 &self.slices.low,
                 &self.slices.mid,
                 self.costmap.costmap_mut(),
                 w.lethal_threshold(),
                 w.pliable_max_cost(),
+                &self.unclassified,
             );
         }
         // The recovery's own spots last, keeping the map without them for the recovery.
