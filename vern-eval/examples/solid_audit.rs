@@ -1,8 +1,8 @@
 //! Audits the lethal cells of the navigator's cost map against the world's truth: for each
 //! source (the lidar's vertical-surface and continuous-surface detectors, bumps, the
 //! recovery's unsafe spots, and the vegetation cost map itself, `C_low` as clear() leaves it,
-//! by the class the memory holds of the cell), how many of its cells lie on a solid (a trunk, bush or person, within
-//! two cells of its footprint), in grass, or on bare ground.
+//! by the class the memory holds of the cell), how many of its cells lie on a solid (a trunk,
+//! bush or person, within two cells of its footprint), in grass, or on bare ground.
 //!
 //! Two counts a source:
 //! - the distinct cells it made lethal within `--near` of the robot, over each trial (a
@@ -280,8 +280,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         last,
         if last < 10_000 {
             "development"
-        } else {
+        } else if args.seed >= 10_000 {
             "report"
+        } else {
+            "development and report"
         },
         args.near
     );
