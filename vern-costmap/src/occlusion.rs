@@ -71,8 +71,16 @@ pub struct OcclusionConfig {
     /// Doubt the cells lethal only by their tile's class that the lidar shows taller than a
     /// bush (`C_mid > 0`) with no detector's surface: they cost halfway between the pliable
     /// maximum and the lethal threshold and hold the speed limit within `solid_margin` (or
-    /// `margin` without it); `false` keeps them lethal, as the paper does (default: `true`).
+    /// `margin` without it); `false` keeps them lethal, as the paper does (default: `true`;
+    /// a config file without the field gets it too).
+    #[cfg_attr(feature = "serde", serde(default = "doubt_by_default"))]
     pub doubt_tall_solids: bool,
+}
+
+/// [`OcclusionConfig::doubt_tall_solids`] for a config file written before the field existed.
+#[cfg(feature = "serde")]
+fn doubt_by_default() -> bool {
+    true
 }
 
 impl Default for OcclusionConfig {
