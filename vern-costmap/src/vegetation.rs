@@ -253,6 +253,12 @@ impl VegetationCostmap {
         &mut self.va
     }
 
+    /// [`VegetationCostmap::costmap_mut`] with [`VegetationCostmap::unclassified`], for a layer
+    /// such as [`HiddenGround`](crate::HiddenGround) that needs both.
+    pub fn costmap_mut_and_unclassified(&mut self) -> (&mut Grid<f32>, &[u32]) {
+        (&mut self.va, &self.unclassified)
+    }
+
     /// `C_crit` of the last frame.
     pub fn crit(&self) -> &Grid<f32> {
         &self.crit

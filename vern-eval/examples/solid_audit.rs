@@ -11,12 +11,13 @@
 //!   m/s, no recovery running), summed over those cycles: what held the robot where it stood.
 //!
 //! ```sh
-//! cargo run --release -p vern-eval --example solid_audit -- --seed 9000 --worlds 20
+//! cargo run --release -p vern-eval --example solid_audit -- --worlds 20
 //! ```
 //!
 //! Flags: `--family paper|mixed|occluded` (repeatable; default all three), `--seed S`
-//! [9000], `--worlds N` [20], `--method ID` [vern], `--weights DIR`, `--near M` [1.5],
-//! `--out DIR` [`out/solid_audit`] (where `audit.json` goes).
+//! (default: development seeds, below the report seeds), `--worlds N` [20], `--method ID`
+//! [vern], `--weights DIR`, `--near M` [1.5], `--out DIR` [`out/solid_audit`] (where
+//! `audit.json` goes).
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -25,7 +26,8 @@ use std::process::ExitCode;
 use clap::Parser;
 use rayon::prelude::*;
 use vern_classify::{VegetationClassifier, candle_core::Device};
-use vern_core::{Costmap, Odom, Point2, Twist2, VegetationClass};
+use vern_core::{Costmap, Grid, Odom, Point2, Pose2, Twist2, VegetationClass};
+use vern_costmap::{UnsafeSpot, draw_unsafe_spots};
 use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, Method, Target, TrialCycle, WorldFamily, run_trial_observed};
 use vern_eval::progress::ProgressBar;
@@ -192,33 +194,20 @@ impl Audit {
     }
 }
 
-/// Marks `spots` (odom discs) on `mask` (cost-map cells, a source a cell), keeping a source
-/// already there.
+/// Draws `spots` (odom) as the navigator draws them ([`draw_unsafe_spots`]) into `scratch`,
+/// and marks the cells they cover on `mask` (a source a cell), keeping a source already there.
 fn mark(
     mask: &mut [Option<Source>],
-    geometry: &vern_core::GridGeometry,
-    to_costmap: &vern_core::Transform2<Odom, Costmap>,
-    spots: impl Iterator<Item = (Point2<Odom>, f64)>,
+    scratch: &mut Grid<f32>,
+    pose: Pose2<Odom>,
+    spots: &[UnsafeSpot],
     source: Source,
 ) {
-    let res = geometry.resolution();
-    for (at, radius) in spots {
-        let c = to_costmap.apply(at);
-        let r = radius.max(0.0) + 0.5 * res;
-        let steps = (r / res).ceil() as i64;
-        for dy in -steps..=steps {
-            for dx in -steps..=steps {
-                let (ox, oy) = (dx as f64 * res, dy as f64 * res);
-                if ox.hypot(oy) > r {
-                    continue;
-                }
-                if let Some(i) = geometry.index_of(nalgebra::Point2::new(c.x + ox, c.y + oy))
-                    && let Some(m) = mask.get_mut(i)
-                    && m.is_none()
-                {
-                    *m = Some(source);
-                }
-            }
+    scratch.data_mut().fill(0.0);
+    draw_unsafe_spots(scratch, pose, spots);
+    for (m, v) in mask.iter_mut().zip(scratch.data()) {
+        if m.is_none() && v.is_infinite() {
+            *m = Some(source);
         }
     }
 }
@@ -363,53 +352,49 @@ fn audit_trial(
     let mut seen: HashMap<(Source, i64, i64), Truth> = HashMap::new();
     let mut mask: Vec<Option<Source>> = Vec::new();
     let mut recovery_spots = Vec::new();
+    let mut spots: Vec<UnsafeSpot> = Vec::new();
+    let mut scratch = Grid::new(vern_core::GridGeometry::default(), 0.0f32);
     let near = args.near;
     let mut observe = |c: &TrialCycle<'_>| {
         let nav = c.navigator;
         let map = nav.costmap();
         let g = *map.geometry();
         let lethal = nav.config().vegetation.weights.lethal_threshold();
-        let to_costmap = c.odom_pose.frame_to_costmap();
         let to_world = c.pose.costmap_to_frame();
         let from_costmap = c.odom_pose.costmap_to_frame();
         mask.clear();
         mask.resize(map.data().len(), None);
-        mark(
-            &mut mask,
-            &g,
-            &to_costmap,
-            nav.bumped().iter().map(|(s, _)| (s.at, s.radius)),
-            Source::Bump,
-        );
+        if *scratch.geometry() != g {
+            scratch = Grid::new(g, 0.0f32);
+        }
+        let pose = c.odom_pose;
+        spots.clear();
+        spots.extend(nav.bumped().iter().map(|&(s, _)| s));
+        mark(&mut mask, &mut scratch, pose, &spots, Source::Bump);
         match nav.recovery() {
             Some(r) => r.unsafe_spots_into(&mut recovery_spots),
             None => recovery_spots.clear(),
         }
-        mark(
-            &mut mask,
-            &g,
-            &to_costmap,
-            recovery_spots.iter().copied(),
-            Source::Recovery,
-        );
-        mark(
-            &mut mask,
-            &g,
-            &to_costmap,
-            nav.solids()
-                .vertical_spots()
+        spots.clear();
+        spots.extend(
+            recovery_spots
                 .iter()
-                .map(|s| (s.at, s.radius)),
+                .map(|&(at, radius)| UnsafeSpot { at, radius }),
+        );
+        mark(&mut mask, &mut scratch, pose, &spots, Source::Recovery);
+        let solids = nav.solids();
+        mark(
+            &mut mask,
+            &mut scratch,
+            pose,
+            solids.vertical_spots(),
             Source::Vertical,
         );
         mark(
             &mut mask,
-            &g,
-            &to_costmap,
-            nav.solids()
-                .surface_spots()
-                .iter()
-                .map(|s| (s.at, s.radius)),
+            &mut scratch,
+            pose,
+            solids.surface_spots(),
             Source::Continuous,
         );
         let cmd: Twist2 = c.output.command;

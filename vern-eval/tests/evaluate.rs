@@ -139,8 +139,8 @@ fn family_trials_run_one_world_each_and_say_their_family() {
         assert_eq!(r.buried, !world.buried(vern_sim::SENSOR_HEIGHT).is_empty());
         assert_eq!(r.path[0], [world.start.x, world.start.y]);
     }
-    // The paper family runs the four scenarios in turn, by the world's seed: world 1 of seed 7
-    // is the world of seed 8 whatever run it is part of.
+    // The paper family runs the four scenarios in turn, by the world's own seed, whatever run
+    // the world is part of.
     assert_eq!(
         WorldFamily::Paper.generate(7, 1),
         vern_sim::Scenario::ALL[0].generate(8)

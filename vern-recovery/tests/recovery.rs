@@ -15,6 +15,25 @@ fn lethal() -> f32 {
     vern_costmap::ClearWeights::default().lethal_threshold()
 }
 
+/// A request with no map of the recovery's own spots, traversable below [`lethal`].
+fn request<'a>(
+    time: f64,
+    pose: Pose2<Odom>,
+    goal: Point2<Odom>,
+    costmap: &'a Grid<f32>,
+    phenomenon: Phenomenon,
+) -> RecoveryRequest<'a> {
+    RecoveryRequest {
+        time,
+        pose,
+        goal,
+        costmap,
+        without_own_spots: None,
+        traversable_below: lethal(),
+        phenomenon,
+    }
+}
+
 /// Walks the robot east along y = 0 to (2, 0), then north to (2, 2.5), where it is caught.
 fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     let mut t = 0.0;
@@ -80,15 +99,7 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
     let mut target = None;
     for _ in 0..400 {
         let map = world.costmap(pose);
-        let req = RecoveryRequest {
-            time: t,
-            pose,
-            goal,
-            costmap: &map,
-            without_own_spots: None,
-            traversable_below: lethal(),
-            phenomenon: Phenomenon::Entrapment,
-        };
+        let req = request(t, pose, goal, &map, Phenomenon::Entrapment);
         match chain.step(&req).unwrap() {
             RecoveryStep::Command(cmd) => {
                 assert_eq!(cmd.wz, 0.0, "no rotation");
@@ -696,15 +707,7 @@ fn after_a_bump_the_standard_chain_backs_off_half_a_metre_and_hands_back() {
     for _ in 0..60 {
         t += 0.1;
         let map = world.costmap(pose);
-        let req = RecoveryRequest {
-            time: t,
-            pose,
-            goal,
-            costmap: &map,
-            without_own_spots: None,
-            traversable_below: lethal(),
-            phenomenon: Phenomenon::Collision,
-        };
+        let req = request(t, pose, goal, &map, Phenomenon::Collision);
         match chain.step(&req).unwrap() {
             RecoveryStep::Command(cmd) => {
                 assert_eq!(chain.name(), "back_off");
@@ -733,15 +736,13 @@ fn the_back_off_does_not_apply_to_freezing_or_entrapment() {
     let mut chain = RecoveryChain::standard();
     let (t, pose) = walk_and_get_caught(&mut chain);
     let map = world.costmap(pose);
-    let req = RecoveryRequest {
-        time: t,
+    let req = request(
+        t,
         pose,
-        goal: Point2::new(-1.0, -1.0),
-        costmap: &map,
-        without_own_spots: None,
-        traversable_below: lethal(),
-        phenomenon: Phenomenon::Entrapment,
-    };
+        Point2::new(-1.0, -1.0),
+        &map,
+        Phenomenon::Entrapment,
+    );
     assert!(matches!(
         chain.step(&req).unwrap(),
         RecoveryStep::Command(_)

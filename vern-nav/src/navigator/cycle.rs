@@ -251,16 +251,14 @@ impl Navigator {
         })?;
         if let Some(h) = &mut self.hidden {
             let w = self.config.vegetation.weights;
-            self.unclassified.clear();
-            self.unclassified
-                .extend_from_slice(self.costmap.unclassified());
+            let (va, unclassified) = self.costmap.costmap_mut_and_unclassified();
             h.apply(
                 &self.slices.low,
                 &self.slices.mid,
-                self.costmap.costmap_mut(),
+                va,
                 w.lethal_threshold(),
                 w.pliable_max_cost(),
-                &self.unclassified,
+                unclassified,
             );
         }
         // The recovery's own spots last, keeping the map without them for the recovery.

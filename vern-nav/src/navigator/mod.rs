@@ -110,8 +110,6 @@ pub struct Navigator {
     carrot: Option<Carrot>,
     /// The recovery's unsafe spots (odom centre, radius), as it reports them.
     recovery_spots_odom: Vec<(Point2<Odom>, f64)>,
-    /// The cost map's unclassified cells this cycle, for the hidden ground.
-    unclassified: Vec<u32>,
     /// Those of them the robot's body is out of, drawn into `C_VA` after the solids.
     recovery_spots: Vec<UnsafeSpot>,
     /// `C_VA` without `recovery_spots`, for the recovery.
@@ -213,7 +211,6 @@ impl Navigator {
             last_command: Twist2::ZERO,
             carrot,
             recovery_spots_odom: Vec::new(),
-            unclassified: Vec::new(),
             recovery_spots: Vec::new(),
             without_recovery_spots: Grid::new(config.grid, 0.0),
             last_slice: SliceStats::default(),
