@@ -845,10 +845,10 @@ pub fn navigator_for(
     })?;
     let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
         Method::Dwa | Method::VernNoRecovery => None,
-        // The paper's recovery alone: back to the safe point nearest the goal, no side step
-        // first and no back-up or wait after it.
+        // The paper's recovery alone: its freezing tests, back to the safe point nearest the
+        // goal, no side step first and no back-up or wait after it.
         Method::VernPaper => Some(Box::new(RecoveryChain::new(
-            vern_recovery::MonitorConfig::default(),
+            vern_recovery::MonitorConfig::paper(),
             vern_recovery::MemoryConfig::default(),
             vec![vern_recovery::Fallback::ReturnToSafe(
                 vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig {

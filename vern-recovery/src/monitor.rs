@@ -3,7 +3,9 @@
 //!
 //! - Freezing: the planner reports `V_r` empty on every cycle for `frozen_for` seconds, or the
 //!   robot's net displacement over `freeze_window` stays below `min_progress` (stuck or
-//!   oscillating; the paper counts 5 s).
+//!   oscillating; the paper counts 5 s), or, sooner, the planner has asked for next to no
+//!   motion over `stand_window` seconds (it stands before a way it will not take, and a still
+//!   scene seen from a still robot gives it nothing new to choose).
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
 //!   than `trap_motion` and turns less than `trap_rotation`; when every command asked to walk
 //!   (fast enough to cover twice `trap_motion` over the window), turning does not count as
@@ -64,6 +66,16 @@ pub struct MonitorConfig {
     /// samples again. Taking that cycle for freezing would start a recovery (and mark the
     /// place unsafe) where braking was all it needed.
     pub frozen_for: f64,
+    /// Window of the standing test, s, or `None` for the paper's tests alone (default:
+    /// `Some(2.5)`, the Spot planner's rollout horizon). Over it, no point of the body was
+    /// asked to move faster on average than `command_eps` (the commanded speed plus the yaw
+    /// rate times `reach`) and the robot moved less than `min_progress`: the planner stands
+    /// before a way it will not take, nudging and turning by a few centimetres. Found this
+    /// soon, a recovery that steps aside is done before the paper's 5 s window has passed.
+    pub stand_window: Option<f64>,
+    /// The body's reach from its centre, m, which turns a commanded yaw rate into the speed of
+    /// its farthest point for the standing test (default: `0.6`, a Spot-sized half diagonal).
+    pub reach: f64,
 }
 
 impl Default for MonitorConfig {
@@ -79,6 +91,8 @@ impl Default for MonitorConfig {
             jump: 1.0,
             capacity: 4096,
             frozen_for: 0.25,
+            stand_window: Some(2.5),
+            reach: 0.6,
         }
     }
 }
@@ -87,6 +101,21 @@ impl MonitorConfig {
     /// The largest `capacity`: 2^20 observations, over an hour of a 100 Hz cycle (the history
     /// is allocated up front).
     pub const MAX_CAPACITY: usize = 1 << 20;
+
+    /// The paper's freezing tests alone: the defaults without the standing test.
+    ///
+    /// # Examples
+    /// ```
+    /// let paper = vern_recovery::MonitorConfig::paper();
+    /// assert_eq!(paper.stand_window, None);
+    /// assert_eq!(paper.freeze_window, 5.0);
+    /// ```
+    pub fn paper() -> Self {
+        Self {
+            stand_window: None,
+            ..Self::default()
+        }
+    }
 
     /// Checks every field.
     ///
@@ -103,6 +132,10 @@ impl MonitorConfig {
         positive("command_eps", self.command_eps)?;
         positive("jump", self.jump)?;
         non_negative("frozen_for", self.frozen_for)?;
+        if let Some(w) = self.stand_window {
+            positive("stand_window", w)?;
+        }
+        non_negative("reach", self.reach)?;
         if self.capacity < 2 {
             return Err(RecoveryError::from(vern_core::ConfigViolation::new(
                 "capacity",
@@ -131,6 +164,8 @@ struct Sample {
     walking_command: bool,
     /// The command's planar speed, m/s.
     speed: f64,
+    /// The speed the command asks of the body's farthest point, m/s.
+    sweep: f64,
 }
 
 /// Detects freezing, entrapment and collision from the history of observations.
@@ -234,10 +269,16 @@ impl ProgressMonitor {
             moving_command: c.vx.abs() > eps || c.vy.abs() > eps || c.wz.abs() > eps,
             walking_command: c.vx.hypot(c.vy) * self.cfg.trap_window > 2.0 * self.cfg.trap_motion,
             speed: c.vx.hypot(c.vy),
+            sweep: c.vx.hypot(c.vy) + c.wz.abs() * self.cfg.reach,
         });
         // Keep one observation at or before the longest window's start, and no more than the
         // capacity.
-        let horizon = obs.time - self.cfg.freeze_window.max(self.cfg.trap_window);
+        let longest = self
+            .cfg
+            .freeze_window
+            .max(self.cfg.trap_window)
+            .max(self.cfg.stand_window.unwrap_or(0.0));
+        let horizon = obs.time - longest;
         while self.history.len() > 2 && self.history[1].time <= horizon {
             self.history.pop_front();
         }
@@ -259,7 +300,7 @@ impl ProgressMonitor {
         if self.entrapped(obs) {
             return Some(Phenomenon::Entrapment);
         }
-        if self.no_progress(obs) {
+        if self.no_progress(obs) || self.standing(obs) {
             return Some(Phenomenon::Freezing);
         }
         None
@@ -308,6 +349,30 @@ impl ProgressMonitor {
                     )
                 });
         asked >= 2.0 * self.cfg.trap_motion && made < self.cfg.trap_ratio * asked
+    }
+
+    /// Over the standing window the commands' sweep speeds average below `command_eps`
+    /// (weighted by time), and the robot is still within `min_progress` of where it began.
+    fn standing(&self, obs: &Observation) -> bool {
+        let Some(window) = self.cfg.stand_window else {
+            return false;
+        };
+        let Some(start) = self.start_of(obs.time - window) else {
+            return false;
+        };
+        let first = &self.history[start];
+        let span = obs.time - first.time;
+        if span <= 0.0
+            || first.pose.position().distance(obs.pose.position()) >= self.cfg.min_progress
+        {
+            return false;
+        }
+        let samples = || self.history.range(start..);
+        let asked: f64 = samples()
+            .zip(samples().skip(1))
+            .map(|(a, b)| a.sweep * (b.time - a.time))
+            .sum();
+        asked < self.cfg.command_eps * span
     }
 
     fn no_progress(&self, obs: &Observation) -> bool {

@@ -294,3 +294,61 @@ fn huge_capacities_are_invalid_config_not_a_panic() {
         .is_ok()
     );
 }
+
+#[test]
+fn a_planner_that_stands_nudging_is_freezing_within_the_standing_window() {
+    // The planner alternates 6 cm/s and nothing, turning by a few hundredths of a radian: its
+    // body is asked for under 5 cm/s on average, and it is freezing once 2.5 s of that are
+    // in the history, long before the paper's 5 s window. The paper's tests alone see nothing
+    // by then.
+    let mut m = monitor();
+    let mut paper = ProgressMonitor::new(MonitorConfig::paper()).unwrap();
+    let mut first = None;
+    for k in 0..40 {
+        let cmd = if k % 2 == 0 {
+            Twist2::unicycle(0.06, -0.03)
+        } else {
+            Twist2::ZERO
+        };
+        let p = Pose2::new(k as f64 * 0.003, 0.0, 0.0);
+        if let Some(ph) = m.update(&obs(k as f64 * 0.1, p, cmd)) {
+            first.get_or_insert((k, ph));
+        }
+        assert_eq!(
+            paper.update(&obs(k as f64 * 0.1, p, cmd)),
+            None,
+            "cycle {k}"
+        );
+    }
+    let (k, ph) = first.expect("detected");
+    assert_eq!(ph, Phenomenon::Freezing);
+    assert_eq!(k, 25, "the first cycle with 2.5 s of history");
+}
+
+#[test]
+fn walking_slowly_or_turning_in_place_is_not_standing() {
+    // 0.1 m/s through dense grass whose legs make 4 cm/s of it, and a turn in place at
+    // 0.3 rad/s: the planner asks for motion, so neither is standing.
+    let mut slow = monitor();
+    let mut turning = monitor();
+    for k in 0..45 {
+        let t = k as f64 * 0.1;
+        let p = Pose2::new(k as f64 * 0.004, 0.0, 0.0);
+        assert_eq!(
+            slow.update(&obs(t, p, Twist2::unicycle(0.1, 0.0))),
+            None,
+            "{k}"
+        );
+        let q = Pose2::new(0.0, 0.0, 0.03 * k as f64);
+        assert_eq!(
+            turning.update(&obs(t, q, Twist2::unicycle(0.0, 0.3))),
+            None,
+            "{k}"
+        );
+    }
+    let bad = MonitorConfig {
+        stand_window: Some(0.0),
+        ..MonitorConfig::default()
+    };
+    assert!(ProgressMonitor::new(bad).is_err());
+}
