@@ -853,6 +853,7 @@ pub fn navigator_for(
             vec![vern_recovery::Fallback::ReturnToSafe(
                 vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig {
                     release_first: false,
+                    step_aside_when_frozen: false,
                     ..vern_recovery::ReturnConfig::default()
                 })?,
             )],

@@ -50,6 +50,13 @@ pub struct ReturnConfig {
     /// the unsafe spot's margin (1 m and more) and turning there took 4-6 s, over ground
     /// the robot had just walked, which is the to and fro the paper counts as freezing.
     pub release_first: bool,
+    /// A frozen robot (the planner stands, or makes no progress) first takes the same step
+    /// aside as an entrapped one with [`ReturnConfig::release_first`], and is done there;
+    /// only when neither side is clear does it return to a safe point (default: `true`;
+    /// `false` is the paper's behaviour). A step across the heading gives the planner a new
+    /// view and new rollouts without walking back over ground just walked, which the paper's
+    /// freezing measure counts as to and fro.
+    pub step_aside_when_frozen: bool,
     /// Half the body's length, m (default: `0.55`, a Spot-sized body). A step aside sweeps
     /// the whole body across its heading: its corridor is tested from points along the body
     /// every `clearance` or nearer, nose to tail, not from the centre alone. Stepping aside
@@ -76,6 +83,7 @@ impl Default for ReturnConfig {
             min_distance: 0.3,
             unsafe_margin: 0.6,
             release_first: true,
+            step_aside_when_frozen: true,
             half_length: 0.55,
             half_width: 0.25,
         }
@@ -371,13 +379,11 @@ impl ReturnToSafe {
                 self.target = None;
             }
         }
-        let fresh_entrapment = self.target.is_none()
-            && self.tried.is_empty()
-            && req.phenomenon == Phenomenon::Entrapment;
-        if fresh_entrapment
-            && self.cfg.release_first
-            && let Some(step) = self.release(req, false)
-        {
+        let fresh = self.target.is_none() && self.tried.is_empty();
+        let fresh_entrapment = fresh && req.phenomenon == Phenomenon::Entrapment;
+        let step_aside = (fresh_entrapment && self.cfg.release_first)
+            || (fresh && req.phenomenon == Phenomenon::Freezing && self.cfg.step_aside_when_frozen);
+        if step_aside && let Some(step) = self.release(req, false) {
             return Ok(step);
         }
         if self.target.is_none() {

@@ -63,18 +63,19 @@ fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     (t, caught)
 }
 
-/// The paper's return: no release step aside before the return to a safe point.
+/// The paper's return: no step aside before the return to a safe point, entrapped or frozen.
 fn paper_return() -> ReturnConfig {
     ReturnConfig {
         release_first: false,
+        step_aside_when_frozen: false,
         ..ReturnConfig::default()
     }
 }
 
-/// The standard chain with the paper's return.
+/// The standard chain with the paper's return and freezing tests.
 fn paper_chain() -> RecoveryChain {
     RecoveryChain::new(
-        MonitorConfig::default(),
+        MonitorConfig::paper(),
         MemoryConfig::default(),
         vec![
             Fallback::ReturnToSafe(ReturnToSafe::new(paper_return()).unwrap()),
@@ -458,15 +459,16 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
     }
 }
 
-/// Steps `back` from `pose` towards `goal` over `world`, entrapped, moving the robot by each
-/// command for 0.1 s, until it is done (at most 4 s); every command must step to the robot's
-/// right without turning. Returns where it is done.
+/// Steps `back` from `pose` towards `goal` over `world`, in `phenomenon`, moving the robot by
+/// each command for 0.1 s, until it is done (at most 4 s); every command must step to the
+/// robot's right without turning. Returns where it is done.
 fn step_right_until_done(
     back: &mut ReturnToSafe,
     memory: &SafeMemory,
     world: &World,
     mut pose: Pose2<Odom>,
     goal: Point2<Odom>,
+    phenomenon: Phenomenon,
 ) -> Pose2<Odom> {
     for k in 0..40 {
         let m = world.costmap(pose);
@@ -477,7 +479,7 @@ fn step_right_until_done(
             costmap: &m,
             without_own_spots: None,
             traversable_below: lethal(),
-            phenomenon: Phenomenon::Entrapment,
+            phenomenon,
         };
         match back.step(&req, memory).unwrap() {
             RecoveryStep::Command(c) => {
@@ -496,7 +498,8 @@ fn step_right_until_done(
 fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
     // Grass all over and no safe point yet (caught in its first metres of grass), with a
     // trunk 0.4-0.8 m to the left: the robot steps 0.5 m to its right, without turning, and the
-    // recovery is done there. Frozen instead (not entrapped), it reports no safe point.
+    // recovery is done there. Frozen instead (not entrapped), with the paper's return, it
+    // reports no safe point.
     let world = World {
         ground: 10.0,
         discs: vec![(2.0, 1.6, 0.2, f32::INFINITY)],
@@ -504,7 +507,15 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     let start = Pose2::<Odom>::new(2.0, 1.0, 0.0);
-    let pose = step_right_until_done(&mut back, &memory, &world, start, Point2::new(8.0, 1.0));
+    let goal = Point2::new(8.0, 1.0);
+    let pose = step_right_until_done(
+        &mut back,
+        &memory,
+        &world,
+        start,
+        goal,
+        Phenomenon::Entrapment,
+    );
     assert!(
         (pose.y - 0.5).abs() < 0.1 && (pose.x - 2.0).abs() < 1e-6,
         "{pose:?}"
@@ -519,8 +530,9 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
     };
+    let mut paper = ReturnToSafe::new(paper_return()).unwrap();
     assert!(matches!(
-        back.step(&frozen, &memory).unwrap(),
+        paper.step(&frozen, &memory).unwrap(),
         RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
     ));
 }
@@ -540,7 +552,15 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     }
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
-    let pose = step_right_until_done(&mut back, &memory, &world, start, Point2::new(6.0, -2.0));
+    let goal = Point2::new(6.0, -2.0);
+    let pose = step_right_until_done(
+        &mut back,
+        &memory,
+        &world,
+        start,
+        goal,
+        Phenomenon::Entrapment,
+    );
     assert!(
         (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
         "{pose:?}"
@@ -748,4 +768,57 @@ fn the_back_off_does_not_apply_to_freezing_or_entrapment() {
         RecoveryStep::Command(_)
     ));
     assert_eq!(chain.name(), "return_to_safe");
+}
+
+#[test]
+fn a_frozen_robot_steps_aside_toward_the_goal_instead_of_walking_back() {
+    // Frozen in grass with safe points behind it and a trunk straight ahead: the robot steps
+    // 0.5 m across its heading to the goal's side (its right) without turning and is done
+    // there, rather than retrace its way. With the paper's return it heads back instead; with
+    // both sides closed it returns to a safe point.
+    let world = World {
+        ground: 10.0,
+        discs: vec![(1.2, 0.0, 0.3, f32::INFINITY)],
+    };
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for x in [-2.0, -1.5, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    let goal = Point2::new(6.0, -2.0);
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let pose = step_right_until_done(
+        &mut back,
+        &memory,
+        &world,
+        start,
+        goal,
+        Phenomenon::Freezing,
+    );
+    assert!(
+        (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
+        "{pose:?}"
+    );
+    assert_eq!(back.target(), None);
+
+    let m = world.costmap(start);
+    let frozen = request(0.0, start, goal, &m, Phenomenon::Freezing);
+    let c = first_command(paper_return(), &frozen, &memory);
+    assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
+
+    // Trunks beside it on both sides, and beside the steps aside and back: it returns.
+    let boxed = World {
+        ground: 10.0,
+        discs: vec![
+            (1.2, 0.0, 0.3, f32::INFINITY),
+            (0.0, 0.7, 0.2, f32::INFINITY),
+            (0.0, -0.7, 0.2, f32::INFINITY),
+            (-0.4, 0.7, 0.2, f32::INFINITY),
+            (-0.4, -0.7, 0.2, f32::INFINITY),
+        ],
+    };
+    let m = boxed.costmap(start);
+    let frozen = request(0.0, start, goal, &m, Phenomenon::Freezing);
+    let c = first_command(ReturnConfig::default(), &frozen, &memory);
+    assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
 }
