@@ -52,7 +52,7 @@ impl RecoveryChain {
 
     /// The standard chain with default settings: after a bump, back off
     /// ([`BackUpConfig::after_bump`]); otherwise, or where no safe point lies behind, return
-    /// to safe, then back up, then wait 2 s.
+    /// to safe (a frozen or entrapped robot steps aside first), then back up, then wait 2 s.
     ///
     /// # Examples
     /// ```

@@ -1,17 +1,19 @@
 //! # vern-recovery
 //!
 //! Recovery behaviours of VERN-rs (VERN, Sec. III-B and V-D): a legged robot in dense
-//! vegetation may still freeze (no admissible velocity, or no progress for 5 s) or be entrapped
-//! (legs caught: commands without motion). It then returns, without turning, to the safe point
+//! vegetation may still freeze (no admissible velocity, or no progress for 5 s; by our
+//! addition also a planner asking for next to no motion for 2.5 s) or be entrapped (legs
+//! caught: commands without motion). It then returns, without turning, to the safe point
 //! nearest the goal that it can reach through free or pliable cells, and marks where it was
-//! caught as unsafe so that the planner goes around it. An entrapped robot first steps aside
-//! across its heading instead, where it can (our addition: legs come free that way, and the
-//! robot does not walk back over ground it has just crossed).
+//! caught as unsafe so that the planner goes around it. An entrapped or frozen robot first
+//! steps aside across its heading instead, where it can (our addition: legs come free that
+//! way, the planner gets a new view, and the robot does not walk back over ground it has just
+//! crossed).
 //!
 //! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
 //! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
-//!   aside when a robot is entrapped (before any return) or a return stalls.
+//!   aside when a robot is entrapped or frozen (before any return) or a return stalls.
 //! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest; a
 //!   [`BackUp`] as [`Fallback::BackOff`] is the standard chain's answer to a bump (our
 //!   addition: the navigator remembers the bumped solid, so half a metre back is enough).

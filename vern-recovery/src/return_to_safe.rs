@@ -113,9 +113,10 @@ impl ReturnConfig {
 
 /// Returns the robot, sideways or backwards without turning, to the safe point nearest the goal
 /// that it can reach through free or pliable cells. A return that stalls steps
-/// [`SIDESTEP`] aside once and tries again; an entrapped robot with no point to return to
-/// steps [`SIDESTEP`] (plus the tolerance) to the side of its heading and is done there, where
-/// the corridor allows (our additions to the paper's behaviour).
+/// [`SIDESTEP`] aside once and tries again; an entrapped or frozen robot first steps
+/// [`SIDESTEP`] (plus the tolerance) to the side of its heading and is done there, where the
+/// corridor allows ([`ReturnConfig::release_first`], [`ReturnConfig::step_aside_when_frozen`];
+/// our additions to the paper's behaviour).
 #[derive(Clone, Debug)]
 pub struct ReturnToSafe {
     cfg: ReturnConfig,
