@@ -494,6 +494,29 @@ fn step_right_until_done(
     panic!("never done; at {pose:?}");
 }
 
+/// Safe points at x = -2, -1.5 and -1 m on the line behind a robot at the origin facing east.
+fn safe_points_behind() -> SafeMemory {
+    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
+    for x in [-2.0, -1.5, -1.0] {
+        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
+    }
+    memory
+}
+
+/// A default return for a robot at the origin facing east, goal at (6, -2), in `phenomenon`:
+/// it steps 0.5 m to its right without turning and is done there, with no safe point chosen.
+fn steps_right_from_origin(world: &World, memory: &SafeMemory, phenomenon: Phenomenon) {
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
+    let goal = Point2::new(6.0, -2.0);
+    let pose = step_right_until_done(&mut back, memory, world, start, goal, phenomenon);
+    assert!(
+        (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
+        "{pose:?}"
+    );
+    assert_eq!(back.target(), None);
+}
+
 #[test]
 fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
     // Grass all over and no safe point yet (caught in its first metres of grass), with a
@@ -546,26 +569,8 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
         ground: 10.0,
         discs: vec![],
     };
-    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
-    for x in [-2.0, -1.5, -1.0] {
-        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
-    }
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
-    let goal = Point2::new(6.0, -2.0);
-    let pose = step_right_until_done(
-        &mut back,
-        &memory,
-        &world,
-        start,
-        goal,
-        Phenomenon::Entrapment,
-    );
-    assert!(
-        (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
-        "{pose:?}"
-    );
-    assert_eq!(back.target(), None);
+    let memory = safe_points_behind();
+    steps_right_from_origin(&world, &memory, Phenomenon::Entrapment);
 
     let mut paper = ReturnToSafe::new(paper_return()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
@@ -780,27 +785,11 @@ fn a_frozen_robot_steps_aside_toward_the_goal_instead_of_walking_back() {
         ground: 10.0,
         discs: vec![(1.2, 0.0, 0.3, f32::INFINITY)],
     };
-    let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
-    for x in [-2.0, -1.5, -1.0] {
-        memory.observe_safe(Pose2::new(x, 0.0, 0.0));
-    }
+    let memory = safe_points_behind();
+    steps_right_from_origin(&world, &memory, Phenomenon::Freezing);
+
     let goal = Point2::new(6.0, -2.0);
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
-    let pose = step_right_until_done(
-        &mut back,
-        &memory,
-        &world,
-        start,
-        goal,
-        Phenomenon::Freezing,
-    );
-    assert!(
-        (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
-        "{pose:?}"
-    );
-    assert_eq!(back.target(), None);
-
     let m = world.costmap(start);
     let frozen = request(0.0, start, goal, &m, Phenomenon::Freezing);
     let c = first_command(paper_return(), &frozen, &memory);
