@@ -854,6 +854,7 @@ pub fn navigator_for(
                 vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig {
                     release_first: false,
                     step_aside_when_frozen: false,
+                    step_aside_after_bump: false,
                     ..vern_recovery::ReturnConfig::default()
                 })?,
             )],

@@ -50,15 +50,16 @@ impl RecoveryChain {
         })
     }
 
-    /// The standard chain with default settings: after a bump, back off
-    /// ([`BackUpConfig::after_bump`]); otherwise, or where no safe point lies behind, return
-    /// to safe (a frozen or entrapped robot steps aside first), then back up, then wait 2 s.
+    /// The standard chain with default settings: return to safe (a bumped, frozen or
+    /// entrapped robot steps aside first, and a bumped one goes no further); after a bump
+    /// where no step aside is clear, back off ([`BackUpConfig::after_bump`]); otherwise, or
+    /// where no safe point lies behind, back up, then wait 2 s.
     ///
     /// # Examples
     /// ```
     /// use vern_core::RecoveryBehavior;
     /// let chain = vern_recovery::RecoveryChain::standard();
-    /// assert_eq!(chain.name(), "back_off");
+    /// assert_eq!(chain.name(), "return_to_safe");
     /// let _boxed: Box<dyn RecoveryBehavior> = Box::new(chain);
     /// ```
     pub fn standard() -> Self {
@@ -67,8 +68,8 @@ impl RecoveryChain {
             monitor: ProgressMonitor::from_valid(MonitorConfig::default()),
             memory: SafeMemory::from_valid(MemoryConfig::default()),
             fallbacks: vec![
-                Fallback::BackOff(BackUp::from_valid(BackUpConfig::after_bump())),
                 Fallback::ReturnToSafe(ReturnToSafe::from_valid(ReturnConfig::default())),
+                Fallback::BackOff(BackUp::from_valid(BackUpConfig::after_bump())),
                 Fallback::BackUp(BackUp::from_valid(BackUpConfig::default())),
                 Fallback::Wait(Wait::from_valid(2.0)),
             ],

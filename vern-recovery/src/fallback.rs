@@ -189,7 +189,9 @@ pub enum Fallback {
     /// After a collision only (a bump the robot's contact sensing felt), back up a short way
     /// along the travelled path and hand back to the planner: the navigator remembers the
     /// bumped solid as lethal, so the planner goes round it, and a walk back to a safe point
-    /// would retrace ground for nothing. Not applicable to freezing or entrapment.
+    /// would retrace ground for nothing. Not applicable to freezing or entrapment. The
+    /// standard chain tries it after the return's step aside
+    /// ([`ReturnConfig::step_aside_after_bump`](crate::ReturnConfig::step_aside_after_bump)).
     BackOff(BackUp),
     /// The paper's holonomic return to the safe point nearest the goal.
     ReturnToSafe(ReturnToSafe),

@@ -5,18 +5,19 @@
 //! addition also a planner asking for next to no motion for 2.5 s) or be entrapped (legs
 //! caught: commands without motion). It then returns, without turning, to the safe point
 //! nearest the goal that it can reach through free or pliable cells, and marks where it was
-//! caught as unsafe so that the planner goes around it. An entrapped or frozen robot first
-//! steps aside across its heading instead, where it can (our addition: legs come free that
+//! caught as unsafe so that the planner goes around it. An entrapped, frozen or bumped robot
+//! first steps aside across its heading instead, where it can (our addition: legs come free that
 //! way, the planner gets a new view, and the robot does not walk back over ground it has just
 //! crossed).
 //!
 //! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
 //! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
-//!   aside when a robot is entrapped or frozen (before any return) or a return stalls.
+//!   aside when a robot is entrapped, frozen or bumped (before any return) or a return stalls.
 //! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest; a
-//!   [`BackUp`] as [`Fallback::BackOff`] is the standard chain's answer to a bump (our
-//!   addition: the navigator remembers the bumped solid, so half a metre back is enough).
+//!   [`BackUp`] as [`Fallback::BackOff`] is the standard chain's answer to a bump where no
+//!   step aside is clear (our addition: the navigator remembers the bumped solid, so half a
+//!   metre back is enough).
 //! - [`RecoveryChain`]: all of it, implementing vern-core's
 //!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
 //!

@@ -57,6 +57,15 @@ pub struct ReturnConfig {
     /// view and new rollouts without walking back over ground just walked, which the paper's
     /// freezing measure counts as to and fro.
     pub step_aside_when_frozen: bool,
+    /// After a bump (a collision phenomenon), step aside as an entrapped robot does, the
+    /// goal's side first; where the nose is too near the bumped solid for a step straight
+    /// across, aside and back, and where neither side is clear, straight back; then done
+    /// (default: `true`). With no such step clear the behaviour is not applicable, and a
+    /// chain goes on to its next fallback (the standard chain's back-off). `false` treats a
+    /// bump as the paper does any phenomenon: a return to the safe point nearest the goal. A
+    /// step off the line of the bump nets more than half a metre from every point of the
+    /// slow approach, where the back-off along the path walked retraced it.
+    pub step_aside_after_bump: bool,
     /// Half the body's length, m (default: `0.55`, a Spot-sized body). A step aside sweeps
     /// the whole body across its heading: its corridor is tested from points along the body
     /// every `clearance` or nearer, nose to tail, not from the centre alone. Stepping aside
@@ -84,6 +93,7 @@ impl Default for ReturnConfig {
             unsafe_margin: 0.6,
             release_first: true,
             step_aside_when_frozen: true,
+            step_aside_after_bump: true,
             half_length: 0.55,
             half_width: 0.25,
         }
@@ -113,10 +123,10 @@ impl ReturnConfig {
 
 /// Returns the robot, sideways or backwards without turning, to the safe point nearest the goal
 /// that it can reach through free or pliable cells. A return that stalls steps
-/// [`SIDESTEP`] aside once and tries again; an entrapped or frozen robot first steps
+/// [`SIDESTEP`] aside once and tries again; an entrapped, frozen or bumped robot first steps
 /// [`SIDESTEP`] (plus the tolerance) to the side of its heading and is done there, where the
-/// corridor allows ([`ReturnConfig::release_first`], [`ReturnConfig::step_aside_when_frozen`];
-/// our additions to the paper's behaviour).
+/// corridor allows ([`ReturnConfig::release_first`], [`ReturnConfig::step_aside_when_frozen`],
+/// [`ReturnConfig::step_aside_after_bump`]; our additions to the paper's behaviour).
 #[derive(Clone, Debug)]
 pub struct ReturnToSafe {
     cfg: ReturnConfig,
@@ -386,6 +396,11 @@ impl ReturnToSafe {
             || (fresh && req.phenomenon == Phenomenon::Freezing && self.cfg.step_aside_when_frozen);
         if step_aside && let Some(step) = self.release(req, false) {
             return Ok(step);
+        }
+        if fresh && req.phenomenon == Phenomenon::Collision && self.cfg.step_aside_after_bump {
+            return Ok(self
+                .release(req, true)
+                .unwrap_or(RecoveryStep::NotApplicable));
         }
         if self.target.is_none() {
             match self.choose(req, memory) {

@@ -68,6 +68,7 @@ fn paper_return() -> ReturnConfig {
     ReturnConfig {
         release_first: false,
         step_aside_when_frozen: false,
+        step_aside_after_bump: false,
         ..ReturnConfig::default()
     }
 }
@@ -708,48 +709,96 @@ fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
 }
 
-#[test]
-fn after_a_bump_the_standard_chain_backs_off_half_a_metre_and_hands_back() {
-    let world = World {
-        ground: 0.0,
-        discs: vec![(3.9, 0.0, 0.3, 100.0)], // the bush it bumped
-    };
-    let mut chain = RecoveryChain::standard();
+/// Walks the standard chain east along y = 0 at 0.25 m/s to (3, 0), where it bumps; returns
+/// the time and the pose.
+fn walk_and_bump(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     let mut t = 0.0;
     for k in 0..=60 {
         let p = Pose2::new(k as f64 * 0.05, 0.0, 0.0);
         assert_eq!(chain.observe(&obs(t, p, Twist2::unicycle(0.25, 0.0))), None);
         t += 0.1;
     }
-    let mut pose = Pose2::new(3.0, 0.0, 0.0);
+    let pose = Pose2::new(3.0, 0.0, 0.0);
     let bumped = vern_recovery::Observation {
         collided: true,
         ..obs(t, pose, Twist2::unicycle(0.25, 0.0))
     };
     assert_eq!(chain.observe(&bumped), Some(Phenomenon::Collision));
+    (t, pose)
+}
+
+/// Steps `chain` after a bump over `world` until done (at most 6 s), moving the robot by each
+/// command for 0.1 s, checking each command with `check`; returns where it is done.
+fn recover_from_bump(
+    chain: &mut RecoveryChain,
+    world: &World,
+    (mut t, mut pose): (f64, Pose2<Odom>),
+    check: impl Fn(&RecoveryChain, Twist2),
+) -> Pose2<Odom> {
     let goal: Point2<Odom> = Point2::new(8.0, 0.0);
-    let mut done = false;
     for _ in 0..60 {
         t += 0.1;
         let map = world.costmap(pose);
         let req = request(t, pose, goal, &map, Phenomenon::Collision);
         match chain.step(&req).unwrap() {
             RecoveryStep::Command(cmd) => {
-                assert_eq!(chain.name(), "back_off");
-                assert!(cmd.vx < 0.0 && cmd.vy == 0.0, "{cmd:?}");
+                check(chain, cmd);
                 pose = pose.moved_by(cmd, 0.1);
             }
-            RecoveryStep::Done => {
-                done = true;
-                break;
-            }
+            RecoveryStep::Done => return pose,
             other => panic!("unexpected {other:?}"),
         }
     }
-    assert!(done, "still backing off at {pose:?}");
-    // The newest safe point at least 0.5 m behind, not the one nearest the goal's far side.
-    assert!(pose.x > 2.0 && pose.x < 2.6 + 0.15, "{pose:?}");
-    assert!(pose.y.abs() < 0.05 && pose.yaw.abs() < 0.1, "{pose:?}");
+    panic!("still recovering at {pose:?}");
+}
+
+#[test]
+fn after_a_bump_the_standard_chain_steps_aside_and_hands_back() {
+    // A bush just beyond the nose, open ground beside: the robot steps 0.65 m across its
+    // heading, without turning and never towards the bush, and hands back to the planner.
+    let world = World {
+        ground: 0.0,
+        discs: vec![(3.9, 0.0, 0.3, 100.0)], // the bush it bumped
+    };
+    let mut chain = RecoveryChain::standard();
+    let start = walk_and_bump(&mut chain);
+    let end = recover_from_bump(&mut chain, &world, start, |chain, cmd| {
+        assert_eq!(chain.name(), "return_to_safe");
+        assert!(cmd.vx <= 1e-9 && cmd.vy != 0.0 && cmd.wz == 0.0, "{cmd:?}");
+    });
+    assert!(end.x > 2.5 && end.x <= 3.0 + 1e-9, "{end:?}");
+    assert!(
+        (end.y.abs() - 0.65).abs() < 0.15 && end.yaw == 0.0,
+        "{end:?}"
+    );
+}
+
+#[test]
+fn after_a_bump_with_both_sides_closed_the_robot_steps_straight_back() {
+    // Bushes ahead, on both sides and beside the steps aside and back: the robot steps
+    // 0.65 m straight back without turning, not to the safe point nearest the goal's far
+    // side, and hands back to the planner.
+    let world = World {
+        ground: 0.0,
+        discs: vec![
+            (3.9, 0.0, 0.3, 100.0),
+            (3.0, 0.75, 0.3, 100.0),
+            (3.0, -0.75, 0.3, 100.0),
+            (2.5, 0.75, 0.3, 100.0),
+            (2.5, -0.75, 0.3, 100.0),
+        ],
+    };
+    let mut chain = RecoveryChain::standard();
+    let start = walk_and_bump(&mut chain);
+    let end = recover_from_bump(&mut chain, &world, start, |chain, cmd| {
+        assert_eq!(chain.name(), "return_to_safe");
+        assert!(
+            cmd.vx < 0.0 && cmd.vy.abs() < 1e-9 && cmd.wz == 0.0,
+            "{cmd:?}"
+        );
+    });
+    assert!((end.x - 2.35).abs() < 0.15, "{end:?}");
+    assert!(end.y.abs() < 0.05 && end.yaw.abs() < 0.1, "{end:?}");
 }
 
 #[test]
