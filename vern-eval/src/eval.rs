@@ -851,12 +851,7 @@ pub fn navigator_for(
             vern_recovery::MonitorConfig::paper(),
             vern_recovery::MemoryConfig::default(),
             vec![vern_recovery::Fallback::ReturnToSafe(
-                vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig {
-                    release_first: false,
-                    step_aside_when_frozen: false,
-                    step_aside_after_bump: false,
-                    ..vern_recovery::ReturnConfig::default()
-                })?,
+                vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig::paper())?,
             )],
         )?)),
         _ => Some(Box::new(RecoveryChain::standard())),

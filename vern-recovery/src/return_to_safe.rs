@@ -101,6 +101,35 @@ impl Default for ReturnConfig {
 }
 
 impl ReturnConfig {
+    /// The paper's return: the defaults without any step aside first, for an entrapped, a
+    /// frozen or a bumped robot alike.
+    ///
+    /// # Examples
+    /// ```
+    /// let paper = vern_recovery::ReturnConfig::paper();
+    /// assert!(!paper.release_first && !paper.step_aside_when_frozen);
+    /// assert!(!paper.step_aside_after_bump);
+    /// ```
+    pub fn paper() -> Self {
+        Self {
+            release_first: false,
+            step_aside_when_frozen: false,
+            step_aside_after_bump: false,
+            ..Self::default()
+        }
+    }
+
+    /// Whether a fresh recovery from `phenomenon` steps aside first, and if so whether its
+    /// last step may be straight back (after a bump only: the bumped solid is ahead).
+    fn steps_aside(&self, phenomenon: Phenomenon) -> Option<bool> {
+        let (on, straight_back) = match phenomenon {
+            Phenomenon::Entrapment => (self.release_first, false),
+            Phenomenon::Freezing => (self.step_aside_when_frozen, false),
+            Phenomenon::Collision => (self.step_aside_after_bump, true),
+        };
+        on.then_some(straight_back)
+    }
+
     /// Checks every field.
     ///
     /// # Errors
@@ -392,15 +421,16 @@ impl ReturnToSafe {
         }
         let fresh = self.target.is_none() && self.tried.is_empty();
         let fresh_entrapment = fresh && req.phenomenon == Phenomenon::Entrapment;
-        let step_aside = (fresh_entrapment && self.cfg.release_first)
-            || (fresh && req.phenomenon == Phenomenon::Freezing && self.cfg.step_aside_when_frozen);
-        if step_aside && let Some(step) = self.release(req, false) {
-            return Ok(step);
-        }
-        if fresh && req.phenomenon == Phenomenon::Collision && self.cfg.step_aside_after_bump {
-            return Ok(self
-                .release(req, true)
-                .unwrap_or(RecoveryStep::NotApplicable));
+        if fresh && let Some(straight_back) = self.cfg.steps_aside(req.phenomenon) {
+            match self.release(req, straight_back) {
+                Some(step) => return Ok(step),
+                // After a bump a walk back to a safe point retraces the approach for
+                // nothing: the chain's back-off follows instead.
+                None if req.phenomenon == Phenomenon::Collision => {
+                    return Ok(RecoveryStep::NotApplicable);
+                }
+                None => {}
+            }
         }
         if self.target.is_none() {
             match self.choose(req, memory) {

@@ -63,23 +63,13 @@ fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     (t, caught)
 }
 
-/// The paper's return: no step aside before the return to a safe point, entrapped or frozen.
-fn paper_return() -> ReturnConfig {
-    ReturnConfig {
-        release_first: false,
-        step_aside_when_frozen: false,
-        step_aside_after_bump: false,
-        ..ReturnConfig::default()
-    }
-}
-
 /// The standard chain with the paper's return and freezing tests.
 fn paper_chain() -> RecoveryChain {
     RecoveryChain::new(
         MonitorConfig::paper(),
         MemoryConfig::default(),
         vec![
-            Fallback::ReturnToSafe(ReturnToSafe::new(paper_return()).unwrap()),
+            Fallback::ReturnToSafe(ReturnToSafe::new(ReturnConfig::paper()).unwrap()),
             Fallback::BackUp(BackUp::new(BackUpConfig::default()).unwrap()),
             Fallback::Wait(Wait::new(2.0).unwrap()),
         ],
@@ -191,7 +181,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
     };
     let cfg = ReturnConfig {
         timeout: 1.0,
-        ..paper_return()
+        ..ReturnConfig::paper()
     };
     let mut back = ReturnToSafe::new(cfg).unwrap();
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
@@ -402,7 +392,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     memory.observe_safe(Pose2::new(-1.0, 0.0, 0.0));
     memory.observe_safe(Pose2::new(0.0, 1.2, 0.0));
-    let mut back = ReturnToSafe::new(paper_return()).unwrap();
+    let mut back = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
     let goal = Point2::new(-5.0, 0.0);
     let mut phases = Vec::new();
     for k in 0..70 {
@@ -554,7 +544,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
     };
-    let mut paper = ReturnToSafe::new(paper_return()).unwrap();
+    let mut paper = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
     assert!(matches!(
         paper.step(&frozen, &memory).unwrap(),
         RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
@@ -573,7 +563,7 @@ fn an_entrapped_robot_steps_aside_toward_the_goal_before_any_return() {
     let memory = safe_points_behind();
     steps_right_from_origin(&world, &memory, Phenomenon::Entrapment);
 
-    let mut paper = ReturnToSafe::new(paper_return()).unwrap();
+    let mut paper = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
     let req = entrapped_at_origin(&m);
@@ -841,7 +831,7 @@ fn a_frozen_robot_steps_aside_toward_the_goal_instead_of_walking_back() {
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
     let frozen = request(0.0, start, goal, &m, Phenomenon::Freezing);
-    let c = first_command(paper_return(), &frozen, &memory);
+    let c = first_command(ReturnConfig::paper(), &frozen, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
 
     // Trunks beside it on both sides, and beside the steps aside and back: it returns.
