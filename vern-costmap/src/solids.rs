@@ -33,8 +33,8 @@ pub struct SolidLayerConfig {
     /// [`Permeability`](crate::Permeability)).
     pub permeability: Option<PermeabilityConfig>,
     /// Rings of the organised cloud (ring-major), for `vertical` and `continuous`; a cloud
-    /// whose length they do not divide is unorganised and only `permeability` reads it
-    /// (default: `16`, a VLP-16).
+    /// handed in with another ring count, or none, is not read by them, and only
+    /// `permeability` reads it (default: `16`, a VLP-16).
     pub rings: usize,
     /// Radius of the lethal disc drawn at each remembered vertical surface, m (default: `0.1`:
     /// a surface is found on a trunk's face, whose centre lies a trunk radius behind it).
@@ -131,7 +131,7 @@ impl SolidLayerConfig {
 ///     .flat_map(|k| [[2.02, -0.2 + 0.01 * k as f32, 0.3], [2.02, -0.2 + 0.01 * k as f32, 0.8]])
 ///     .collect();
 /// for k in 0..10 {
-///     solids.update(&cloud, Pose2::default(), k as f64 * 0.1)?;
+///     solids.update(&cloud, None, Pose2::default(), k as f64 * 0.1)?;
 /// }
 /// assert!(!solids.spots().is_empty());
 /// assert!(solids.spots().iter().all(|s| (s.at.x - 2.0).abs() < 0.1));
@@ -192,12 +192,21 @@ impl SolidLayer {
     }
 
     /// Runs the detectors on one scan (robot-frame points of a robot at `pose` in odom, at
-    /// `time`), remembers what they found and rewrites [`SolidLayer::spots`].
+    /// `time`), remembers what they found and rewrites [`SolidLayer::spots`]. `rings` is the
+    /// cloud's ring count when it is organised (ring-major rows of equal length), `None`
+    /// when it is not: the ring detectors read only a cloud of [`SolidLayerConfig::rings`]
+    /// rings, never one whose rings are guessed from its length.
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a non-finite
     /// pose.
-    pub fn update(&mut self, cloud: &[[f32; 3]], pose: Pose2<Odom>, time: f64) -> Result<()> {
+    pub fn update(
+        &mut self,
+        cloud: &[[f32; 3]],
+        rings: Option<usize>,
+        pose: Pose2<Odom>,
+        time: f64,
+    ) -> Result<()> {
         if !pose.is_finite() {
             return Err(crate::CostmapError::from(vern_core::ConfigViolation::new(
                 "pose",
@@ -205,9 +214,11 @@ impl SolidLayer {
                 "must be finite",
             )));
         }
+        // Only a cloud organised in the configured rings has columns to read.
+        let organised =
+            rings == Some(self.config.rings) && cloud.len().is_multiple_of(self.config.rings);
         let rings = self.config.rings;
-        // An unorganised cloud (a length the rings do not divide) has no rings or columns.
-        if cloud.len().is_multiple_of(rings) {
+        if organised {
             if let Some(detector) = &mut self.vertical {
                 detector.detect(cloud, rings, &mut self.detected)?;
                 self.trunks.record(&self.detected, pose, time);
@@ -216,6 +227,10 @@ impl SolidLayer {
                 detector.detect(cloud, rings, &mut self.detected)?;
                 self.surfaces.record(&self.detected, pose, time);
             }
+        } else {
+            // Nothing to read this scan, but what the ring detectors found still fades.
+            self.trunks.record(&[], pose, time);
+            self.surfaces.record(&[], pose, time);
         }
         if let Some(detector) = &mut self.permeability {
             detector.update(cloud, pose, &mut self.detected)?;
@@ -315,22 +330,32 @@ mod tests {
         let mut layer = SolidLayer::new(continuous, grid()).unwrap();
         for k in 0..10 {
             layer
-                .update(&organised_wall(), Pose2::default(), k as f64 * 0.1)
+                .update(
+                    &organised_wall(),
+                    Some(16),
+                    Pose2::default(),
+                    k as f64 * 0.1,
+                )
                 .unwrap();
         }
         let n = layer.spots().len();
         assert!(n > 0);
         // An empty scan 1 m on: the solids are still where they were in odom.
         let pose = Pose2::new(1.0, 0.0, 0.0);
-        layer.update(&[], pose, 2.0).unwrap();
+        layer.update(&[], None, pose, 2.0).unwrap();
         assert_eq!(layer.spots().len(), n);
         assert!(layer.spots().iter().all(|s| (s.at.x - 2.0).abs() < 0.1));
         // Past the fade they are gone; a reset forgets at once.
-        layer.update(&[], pose, 62.0).unwrap();
+        layer.update(&[], None, pose, 62.0).unwrap();
         assert!(layer.spots().is_empty());
         for k in 0..10 {
             layer
-                .update(&organised_wall(), Pose2::default(), 70.0 + k as f64 * 0.1)
+                .update(
+                    &organised_wall(),
+                    Some(16),
+                    Pose2::default(),
+                    70.0 + k as f64 * 0.1,
+                )
                 .unwrap();
         }
         assert!(!layer.spots().is_empty());
@@ -352,7 +377,7 @@ mod tests {
         let mut layer = SolidLayer::new(off, grid()).unwrap();
         for k in 0..10 {
             layer
-                .update(&cloud, Pose2::default(), k as f64 * 0.1)
+                .update(&cloud, None, Pose2::default(), k as f64 * 0.1)
                 .unwrap();
         }
         assert!(layer.spots().is_empty());
@@ -363,10 +388,30 @@ mod tests {
         let mut layer = SolidLayer::new(on, grid()).unwrap();
         for k in 0..10 {
             layer
-                .update(&cloud, Pose2::default(), k as f64 * 0.1)
+                .update(&cloud, None, Pose2::default(), k as f64 * 0.1)
                 .unwrap();
         }
         assert!(!layer.spots().is_empty());
+    }
+
+    #[test]
+    fn a_cloud_whose_length_the_rings_divide_is_not_read_as_rings_unless_it_has_them() {
+        // The organised wall's 16 x 1800 points, handed in unorganised (a filtered cloud of
+        // that length, one frame in sixteen) or as 8 rings: the ring detectors must not read
+        // it. As 16 rings, the control, they find the wall.
+        let off = SolidLayerConfig {
+            permeability: None,
+            ..SolidLayerConfig::default()
+        };
+        for (rings, found) in [(None, false), (Some(8), false), (Some(16), true)] {
+            let mut layer = SolidLayer::new(off, grid()).unwrap();
+            for k in 0..10 {
+                layer
+                    .update(&organised_wall(), rings, Pose2::default(), k as f64 * 0.1)
+                    .unwrap();
+            }
+            assert_eq!(!layer.spots().is_empty(), found, "rings {rings:?}");
+        }
     }
 
     #[test]
@@ -393,6 +438,6 @@ mod tests {
         }
         let mut layer = SolidLayer::new(SolidLayerConfig::default(), grid()).unwrap();
         let nan = Pose2::new(f64::NAN, 0.0, 0.0);
-        assert!(layer.update(&wall(), nan, 0.0).is_err());
+        assert!(layer.update(&wall(), None, nan, 0.0).is_err());
     }
 }

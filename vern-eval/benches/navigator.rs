@@ -59,6 +59,7 @@ fn navigator_bench(c: &mut Criterion) {
                 time += if classify { 1.0 } else { 0.0 };
                 let frame = SensorFrame {
                     cloud: &scan.points,
+                    rings: Some(scan.rings),
                     camera: if classify || time == 0.0 {
                         CameraInput::Image(image.view().unwrap())
                     } else {

@@ -1013,6 +1013,7 @@ pub fn run_trial_observed(
         let out = nav.step(
             &SensorFrame {
                 cloud: &scan.points,
+                rings: Some(scan.rings),
                 camera: camera_input,
                 pose: to_odom.apply_pose(pose_w),
                 velocity,

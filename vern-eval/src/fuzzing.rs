@@ -273,6 +273,7 @@ pub fn camera_image(mut data: &[u8]) -> bool {
         let cloud = [[f32::NAN; 3]; 16];
         let frame = SensorFrame {
             cloud: &cloud,
+            rings: None,
             camera: CameraInput::Image(image),
             pose: Pose2::new(0.0, 0.0, 0.0),
             velocity: Twist2::ZERO,

@@ -177,6 +177,7 @@ pub fn soak(
             let out = nav.step(
                 &SensorFrame {
                     cloud: &scan.points,
+                    rings: Some(scan.rings),
                     camera: if render {
                         CameraInput::Image(image.view()?)
                     } else {

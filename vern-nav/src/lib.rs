@@ -34,6 +34,7 @@
 //! let cloud = [[f32::NAN; 3]; 16]; // no return at all
 //! let frame = SensorFrame {
 //!     cloud: &cloud,
+//!     rings: None,
 //!     camera: CameraInput::None,
 //!     pose: Pose2::default(),
 //!     velocity: Twist2::ZERO,

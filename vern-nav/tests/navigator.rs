@@ -66,6 +66,7 @@ fn frame<'a>(
 ) -> SensorFrame<'a> {
     SensorFrame {
         cloud,
+        rings: None,
         camera,
         pose,
         velocity: Twist2::ZERO,
@@ -195,7 +196,10 @@ fn a_bush_in_a_tile_of_grass_stays_lethal() {
     let cost_ahead = |config: NavigatorConfig, cloud: &[[f32; 3]]| {
         let mut nav = Navigator::standard(config).unwrap();
         nav.step(
-            &frame(cloud, CameraInput::Tiles(&tiles), Pose2::default(), 0.0),
+            &SensorFrame {
+                rings: Some(16),
+                ..frame(cloud, CameraInput::Tiles(&tiles), Pose2::default(), 0.0)
+            },
             goal,
         )
         .unwrap();
@@ -263,12 +267,15 @@ fn a_person_seen_through_moving_grass_is_lethal_with_the_ray_tracing_on() {
         for k in 0..10 {
             let cloud = person_through_grass(k);
             nav.step(
-                &frame(
-                    &cloud,
-                    CameraInput::Tiles(&tiles),
-                    Pose2::default(),
-                    k as f64 * 0.1,
-                ),
+                &SensorFrame {
+                    rings: Some(16),
+                    ..frame(
+                        &cloud,
+                        CameraInput::Tiles(&tiles),
+                        Pose2::default(),
+                        k as f64 * 0.1,
+                    )
+                },
                 goal,
             )
             .unwrap();

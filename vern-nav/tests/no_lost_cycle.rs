@@ -20,6 +20,7 @@ fn step(nav: &mut Navigator, camera: CameraInput<'_>, time: f64) -> vern_nav::St
     let cloud = [[f32::NAN; 3]; 16];
     let frame = SensorFrame {
         cloud: &cloud,
+        rings: None,
         camera,
         // Walking at 0.4 m/s, as commanded: no recovery has cause to start.
         pose: Pose2::new(0.4 * time, 0.0, 0.0),

@@ -20,6 +20,7 @@ fn grass_wall(x: f32) -> Vec<[f32; 3]> {
 fn frame<'a>(cloud: &'a [[f32; 3]], tiles: &'a [TileClassification], t: f64) -> SensorFrame<'a> {
     SensorFrame {
         cloud,
+        rings: None,
         camera: CameraInput::Tiles(tiles),
         pose: Pose2::default(),
         velocity: Twist2::ZERO,
@@ -92,6 +93,7 @@ fn bump(config: NavigatorConfig) -> Navigator {
     let goal = Point2::new(6.0, 0.0);
     let mut f = SensorFrame {
         cloud: &[],
+        rings: None,
         camera: CameraInput::None,
         pose: Pose2::default(),
         velocity: Twist2::ZERO,

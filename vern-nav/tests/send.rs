@@ -21,6 +21,7 @@ fn a_navigator_built_here_steps_in_another_thread() {
         let cloud = [[f32::NAN; 3]; 16];
         let frame = SensorFrame {
             cloud: &cloud,
+            rings: None,
             camera: CameraInput::None,
             pose: Pose2::default(),
             velocity: Twist2::ZERO,

@@ -87,6 +87,8 @@ pub struct Controller {
     navigator: Navigator,
     lidar_mount: Option<Isometry3<f32>>,
     cloud: Vec<[f32; 3]>,
+    /// The cloud's rows when it is organised (more than one).
+    cloud_rings: Option<usize>,
     cloud_at: Option<f64>,
     image: RgbFrame,
     image_at: Option<f64>,
@@ -140,6 +142,7 @@ impl Controller {
             navigator,
             lidar_mount,
             cloud: Vec::new(),
+            cloud_rings: None,
             cloud_at: None,
             image: RgbFrame::default(),
             image_at: None,
@@ -202,7 +205,10 @@ impl Controller {
     /// A lidar cloud arrived at `now` (the node's clock, s).
     pub fn on_cloud(&mut self, msg: &PointCloud2, now: f64) {
         match convert::cloud_points(msg, self.lidar_mount.as_ref(), &mut self.cloud) {
-            Ok(_) => self.cloud_at = Some(now),
+            Ok(rows) => {
+                self.cloud_rings = (rows > 1).then_some(rows);
+                self.cloud_at = Some(now);
+            }
             Err(e) => {
                 self.refused.points += 1;
                 self.cloud_at = None;
@@ -359,6 +365,7 @@ impl Controller {
         };
         let frame = SensorFrame {
             cloud: &self.cloud,
+            rings: self.cloud_rings,
             camera: view.map_or(CameraInput::None, CameraInput::Image),
             pose,
             velocity,

@@ -229,7 +229,8 @@ impl Navigator {
                 .filter(|(at, radius)| at.distance(here) > radius + body)
                 .map(|&(at, radius)| UnsafeSpot { at, radius }),
         );
-        self.solids.update(frame.cloud, frame.pose, frame.time)?;
+        self.solids
+            .update(frame.cloud, frame.rings, frame.pose, frame.time)?;
         if let Some(b) = self.config.bumps {
             if frame.collided {
                 self.remember_bump(frame, b.radius, b.capacity);

@@ -22,6 +22,11 @@ pub enum CameraInput<'a> {
 pub struct SensorFrame<'a> {
     /// Lidar points `[x, y, z]` in the robot frame, m (NaN points are skipped and counted).
     pub cloud: &'a [[f32; 3]],
+    /// Rings of an organised cloud (`cloud` is that many rows of equal length, ring-major, as
+    /// a spinning lidar's driver lays them out); `None` for an unorganised cloud (filtered,
+    /// merged, or from a non-repetitive scanner). The solid layer's ring detectors read only
+    /// a cloud with as many rings as [`SolidLayerConfig::rings`](vern_costmap::SolidLayerConfig::rings).
+    pub rings: Option<usize>,
     /// The camera's contribution.
     pub camera: CameraInput<'a>,
     /// The robot's pose in odom.
