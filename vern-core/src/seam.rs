@@ -240,6 +240,14 @@ pub trait RecoveryBehavior: Send {
     /// Forgets the state of a recovery in progress.
     fn reset(&mut self) {}
 
+    /// Forgets what the behaviour remembers in odom (safe points, unsafe spots) and any
+    /// recovery in progress: the odom frame moved under it (an odometry reset), so those
+    /// places are no longer where the robot was. The provided method only calls
+    /// [`RecoveryBehavior::reset`], for a behaviour that remembers no place.
+    fn forget_places(&mut self) {
+        self.reset();
+    }
+
     /// Feeds one navigation cycle while no recovery runs; returns the phenomenon that should
     /// start one, if any holds (the provided method detects nothing).
     fn observe(&mut self, _obs: &Observation) -> Option<Phenomenon> {

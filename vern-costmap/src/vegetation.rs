@@ -163,43 +163,11 @@ impl VegetationCostmap {
             None => None,
         };
         let n_tiles = footprints.tiles().len();
-        let centres = (0..n_tiles)
-            .map(|t| {
-                footprints
-                    .cells(t)
-                    .filter_map(|c| geometry.cell_center(c))
-                    .map(|p| [p.x, p.y])
-                    .collect()
-            })
-            .collect();
-        let above = (0..n_tiles)
-            .map(|t| {
-                let mut groups: Vec<AboveGroup> = Vec::new();
-                for &i in footprints.above_indices(t) {
-                    let own = footprints.tile_of_index(i as usize);
-                    let Some(p) = geometry
-                        .cell(i as usize)
-                        .and_then(|c| geometry.cell_center(c))
-                    else {
-                        continue;
-                    };
-                    match groups.iter_mut().find(|(o, _)| *o == own) {
-                        Some((_, g)) => g.push([p.x, p.y]),
-                        None => groups.push((own, vec![[p.x, p.y]])),
-                    }
-                }
-                groups
-            })
-            .collect();
-        let regions = (0..n_tiles)
-            .map(|t| TileRegion {
-                tile: t,
-                class: vern_core::VegetationClass::Tree,
-                cost: 100.0,
-                kappa: 0.0,
-                cells: footprints.cells(t).collect(),
-            })
-            .collect();
+        let FootprintCells {
+            centres,
+            above,
+            regions,
+        } = footprint_cells(&footprints);
         Ok(Self {
             config,
             centres,
@@ -227,6 +195,31 @@ impl VegetationCostmap {
     /// The tile footprints.
     pub fn footprints(&self) -> &TileFootprints {
         &self.footprints
+    }
+
+    /// Replaces the tile footprints (the camera's intrinsics or mount changed), keeping the
+    /// class memory, which is in odom and does not depend on the camera. The next update
+    /// judges its tiles by the new footprints.
+    ///
+    /// # Errors
+    /// [`CostmapError::GeometryMismatch`] when `footprints` are on another grid or cut the
+    /// image into another number of tiles: either would change the layers' sizes.
+    pub fn set_footprints(&mut self, footprints: TileFootprints) -> Result<()> {
+        let describe =
+            |f: &TileFootprints| format!("{} tiles on {}", f.tiles().len(), f.geometry());
+        if self.footprints.geometry() != footprints.geometry()
+            || self.footprints.tiles().len() != footprints.tiles().len()
+        {
+            return Err(CostmapError::GeometryMismatch {
+                expected: describe(&self.footprints),
+                got: describe(&footprints),
+            });
+        }
+        let cells = footprint_cells(&footprints);
+        (self.centres, self.above, self.regions) = (cells.centres, cells.above, cells.regions);
+        self.regions_current = false;
+        self.footprints = footprints;
+        Ok(())
     }
 
     /// The class memory, `None` when turned off.
@@ -450,6 +443,62 @@ impl VegetationCostmap {
         self.stats = stats;
         Ok(&self.va)
     }
+}
+
+/// Per tile of `footprints`: its cells' centres, the cells it sees only at the body height
+/// grouped by the tile that sees their ground, and its region (filled by each update).
+fn footprint_cells(footprints: &TileFootprints) -> FootprintCells {
+    let geometry = *footprints.geometry();
+    let n_tiles = footprints.tiles().len();
+    let centres = (0..n_tiles)
+        .map(|t| {
+            footprints
+                .cells(t)
+                .filter_map(|c| geometry.cell_center(c))
+                .map(|p| [p.x, p.y])
+                .collect()
+        })
+        .collect();
+    let above = (0..n_tiles)
+        .map(|t| {
+            let mut groups: Vec<AboveGroup> = Vec::new();
+            for &i in footprints.above_indices(t) {
+                let own = footprints.tile_of_index(i as usize);
+                let Some(p) = geometry
+                    .cell(i as usize)
+                    .and_then(|c| geometry.cell_center(c))
+                else {
+                    continue;
+                };
+                match groups.iter_mut().find(|(o, _)| *o == own) {
+                    Some((_, g)) => g.push([p.x, p.y]),
+                    None => groups.push((own, vec![[p.x, p.y]])),
+                }
+            }
+            groups
+        })
+        .collect();
+    let regions = (0..n_tiles)
+        .map(|t| TileRegion {
+            tile: t,
+            class: vern_core::VegetationClass::Tree,
+            cost: 100.0,
+            kappa: 0.0,
+            cells: footprints.cells(t).collect(),
+        })
+        .collect();
+    FootprintCells {
+        centres,
+        above,
+        regions,
+    }
+}
+
+/// What [`VegetationCostmap`] derives from its footprints, per tile.
+struct FootprintCells {
+    centres: Vec<Vec<[f64; 2]>>,
+    above: Vec<Vec<AboveGroup>>,
+    regions: Vec<TileRegion>,
 }
 
 /// Draws `spots` (odom) as lethal discs (`INFINITY`, at least half a cell wide) into the

@@ -245,3 +245,55 @@ fn a_clock_of_1e9_s_works_as_one_of_0_s() {
         assert!(m.lookup(p, t0).is_none());
     }
 }
+
+/// New intrinsics (a driver's `camera_info` replaced the configured ones) replace the tile
+/// footprints and nothing else: grass classified before is still remembered after.
+#[test]
+fn new_footprints_keep_the_class_memory() {
+    let geometry = GridGeometry::centered(100, 100, 0.05).unwrap();
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let camera = Camera::default();
+    let fp = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry).unwrap();
+    let mut costmap = VegetationCostmap::new(VegetationConfig::default(), fp).unwrap();
+    let mut slices = Slices::new(geometry);
+    let tiles = [TileClassification::certain(VegetationClass::SparseGrass); 4];
+    slicer.slice(&[[2.0, 0.0, 0.3]], &mut slices).unwrap();
+    let frame = |time, tiles| FrameInput {
+        slices: &slices,
+        tiles,
+        pose: Pose2::default(),
+        time,
+        unsafe_spots: &[],
+    };
+    let at = |va: &Grid<f32>| *va.value_at(P::new(2.0, 0.0)).unwrap();
+    let v0 = at(costmap.update(&frame(0.0, Some(&tiles))).unwrap());
+    assert!(v0 < 10.0);
+    // A longer focal length: every footprint lies farther out.
+    let k = *camera.intrinsics();
+    let zoomed = PinholeIntrinsics {
+        fx: k.fx * 1.2,
+        fy: k.fy * 1.2,
+        ..k
+    };
+    let camera2 = Camera::new(zoomed, *camera.pose(), camera.max_range()).unwrap();
+    let fp2 = TileFootprints::compute(&camera2, TileGrid::QUADRANTS, &geometry).unwrap();
+    let before: Vec<usize> = (0..4)
+        .map(|t| costmap.footprints().cells(t).count())
+        .collect();
+    costmap.set_footprints(fp2).unwrap();
+    let after: Vec<usize> = (0..4)
+        .map(|t| costmap.footprints().cells(t).count())
+        .collect();
+    assert_ne!(before, after);
+    let v1 = at(costmap.update(&frame(1.0, None)).unwrap());
+    assert!((v1 - v0).abs() < 1e-3, "{v1} vs {v0}");
+    // Footprints of another grid or tile count would resize the layers: refused.
+    let other = GridGeometry::centered(80, 80, 0.05).unwrap();
+    let fp3 = TileFootprints::compute(&camera2, TileGrid::QUADRANTS, &other).unwrap();
+    assert!(matches!(
+        costmap.set_footprints(fp3),
+        Err(CostmapError::GeometryMismatch { .. })
+    ));
+    let fp4 = TileFootprints::compute(&camera2, TileGrid::new(3, 3).unwrap(), &geometry).unwrap();
+    assert!(costmap.set_footprints(fp4).is_err());
+}

@@ -579,3 +579,84 @@ fn the_recovery_gets_the_cost_map_without_its_own_spots() {
             .is_infinite()
     );
 }
+
+/// A wall of grass classified once, then a cycle without tiles at `time` after `between`
+/// has run on the navigator: the cost of the wall then.
+fn grass_wall_cost_after(between: impl FnOnce(&mut Navigator), time: f64) -> f32 {
+    let cloud = wall(1.6);
+    let tiles = dense_grass_tiles();
+    let goal = Point2::new(5.0, 0.0);
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    nav.step(
+        &frame(&cloud, CameraInput::Tiles(&tiles), Pose2::default(), 0.0),
+        goal,
+    )
+    .unwrap();
+    between(&mut nav);
+    nav.step(
+        &frame(&cloud, CameraInput::None, Pose2::default(), time),
+        goal,
+    )
+    .unwrap();
+    *nav.costmap()
+        .value_at(nalgebra::Point2::new(1.62, 0.0))
+        .unwrap()
+}
+
+#[test]
+fn new_camera_intrinsics_keep_every_memory() {
+    let lethal = lethal_threshold();
+    // The control: the class memory keeps the classified grass pliable.
+    let c = grass_wall_cost_after(|_| {}, 0.3);
+    assert!(c < lethal, "{c}");
+    let c = grass_wall_cost_after(
+        |nav| {
+            let cam = nav.config().camera;
+            let k = *cam.intrinsics();
+            let zoomed = vern_costmap::PinholeIntrinsics {
+                fx: k.fx * 1.1,
+                fy: k.fy * 1.1,
+                ..k
+            };
+            let new = vern_costmap::Camera::new(zoomed, *cam.pose(), cam.max_range()).unwrap();
+            nav.set_camera(new).unwrap();
+            assert_eq!(nav.config().camera.intrinsics().fx, k.fx * 1.1);
+            assert_eq!(nav.stats().cycles, 1);
+        },
+        0.3,
+    );
+    assert!(c < lethal, "{c}");
+    // A camera below the body height cannot judge obstacles by their body: refused, the old
+    // camera kept.
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let low = vern_costmap::Camera::forward(
+        vern_costmap::PinholeIntrinsics::default(),
+        [0.0, 0.0, 0.2],
+        0.3,
+        8.0,
+    )
+    .unwrap();
+    assert!(nav.set_camera(low).is_err());
+    assert_eq!(nav.config().camera, NavigatorConfig::default().camera);
+}
+
+#[test]
+fn an_odometry_reset_forgets_what_was_remembered_in_odom() {
+    let lethal = lethal_threshold();
+    let c = grass_wall_cost_after(Navigator::reset_odom, 0.3);
+    assert!(c >= lethal, "{c}");
+    // The clock stays: the next cycle may follow the last one's time, and counts go on.
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let goal = Point2::new(5.0, 0.0);
+    nav.step(&frame(&[], CameraInput::None, Pose2::default(), 1.0), goal)
+        .unwrap();
+    nav.reset_odom();
+    assert!(
+        nav.step(&frame(&[], CameraInput::None, Pose2::default(), 0.5), goal)
+            .is_err(),
+        "time went backwards"
+    );
+    nav.step(&frame(&[], CameraInput::None, Pose2::default(), 1.1), goal)
+        .unwrap();
+    assert_eq!(nav.stats().cycles, 2);
+}

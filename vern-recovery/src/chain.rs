@@ -182,6 +182,11 @@ impl RecoveryBehavior for RecoveryChain {
         self.finish();
     }
 
+    fn forget_places(&mut self) {
+        self.finish();
+        self.memory.clear();
+    }
+
     fn observe(&mut self, obs: &Observation) -> Option<Phenomenon> {
         RecoveryChain::observe(self, obs)
     }
@@ -199,6 +204,7 @@ impl RecoveryBehavior for RecoveryChain {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vern_core::Twist2;
 
     #[test]
     fn standard_defaults_pass_validation() {
@@ -208,5 +214,30 @@ mod tests {
         assert!(BackUp::new(BackUpConfig::default()).is_ok());
         assert!(BackUp::new(BackUpConfig::after_bump()).is_ok());
         assert!(Wait::new(2.0).is_ok());
+    }
+
+    #[test]
+    fn forgetting_places_clears_the_safe_points_and_unsafe_spots() {
+        let mut chain = RecoveryChain::standard();
+        // Walking 0.5 m/s along x for 3 s, then a collision: safe points behind, a spot here.
+        for k in 0..=30 {
+            let t = k as f64 * 0.1;
+            chain.observe(&Observation {
+                time: t,
+                pose: Pose2::new(0.5 * t, 0.0, 0.0),
+                command: Twist2::new(0.5, 0.0, 0.0),
+                frozen: false,
+                collided: k == 30,
+            });
+        }
+        let mut spots = Vec::new();
+        RecoveryBehavior::unsafe_spots_into(&chain, &mut spots);
+        assert!(!spots.is_empty());
+        assert!(chain.memory().safe_point(0).is_some());
+        chain.forget_places();
+        RecoveryBehavior::unsafe_spots_into(&chain, &mut spots);
+        assert!(spots.is_empty());
+        assert!(chain.memory().safe_point(0).is_none());
+        assert!(!chain.is_recovering());
     }
 }

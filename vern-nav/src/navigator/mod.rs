@@ -14,8 +14,9 @@ use vern_core::{
     TileClassifier, Twist2,
 };
 use vern_costmap::{
-    HiddenGround, LidarSlicer, ObstacleMemory, OcclusionConfig, PermeabilityConfig, SliceStats,
-    Slices, SolidLayer, SolidLayerConfig, TileFootprints, UnsafeSpot, VegetationCostmap,
+    Camera, HiddenGround, LidarSlicer, ObstacleMemory, OcclusionConfig, PermeabilityConfig,
+    SliceStats, Slices, SolidLayer, SolidLayerConfig, TileFootprints, UnsafeSpot,
+    VegetationCostmap,
 };
 use vern_planner::{Carrot, DwaConfig, DwaPlanner};
 use vern_recovery::RecoveryChain;
@@ -376,8 +377,20 @@ impl Navigator {
     }
 
     /// Forgets everything carried between cycles (class memory, remembered solids, last
-    /// tiles, guide path, planner and recovery state), for a new run.
+    /// tiles, guide path, planner and recovery state, the recovery's safe points), the clock
+    /// and the counts, for a new run.
     pub fn reset(&mut self) {
+        self.reset_odom();
+        self.last_time = None;
+        self.stats = NavigatorStats::default();
+    }
+
+    /// Forgets everything held in odom, after the odom frame moved under the navigator (an
+    /// odometry reset, a jump): the class memory, the blind zone's memory, the remembered
+    /// solids and bumps, the last tiles, the guide path, the planner's state, any recovery in
+    /// progress and the recovery's safe points and unsafe spots. The clock and the counts
+    /// stay, so the next cycle goes on from the last one's time.
+    pub fn reset_odom(&mut self) {
         self.costmap.clear_memory();
         if let Some(m) = &mut self.blind_zone {
             m.clear();
@@ -386,16 +399,45 @@ impl Navigator {
         self.bumped.clear();
         self.have_tiles = false;
         self.last_classified = None;
-        self.last_time = None;
+        if let Some(r) = &mut self.recovery {
+            r.forget_places();
+        }
+        self.end_goal();
+    }
+
+    /// Ends the current goal (reached elsewhere, canceled, aborted): a recovery in progress
+    /// stops, the recovery's watch starts a new window, and the planner and the guide path
+    /// forget their state, so that the next goal starts afresh. What the navigator remembers
+    /// of the world stays.
+    pub fn end_goal(&mut self) {
         self.recovering = None;
+        if let Some(r) = &mut self.recovery {
+            r.reset();
+        }
         self.last_command = Twist2::ZERO;
         if let Some(c) = &mut self.carrot {
             c.reset();
         }
         self.planner.reset();
-        if let Some(r) = &mut self.recovery {
-            r.reset();
-        }
-        self.stats = NavigatorStats::default();
+    }
+
+    /// Replaces the camera (new intrinsics from the driver, a corrected mount): the tile
+    /// footprints are computed again and nothing else changes; the classifier, every memory
+    /// and the recovery state stay.
+    ///
+    /// # Errors
+    /// [`NavigatorError::Costmap`] when the camera's footprints cannot be computed on the
+    /// navigator's grid (a camera that sees no ground, a body height above the camera); the
+    /// navigator keeps its camera then.
+    pub fn set_camera(&mut self, camera: Camera) -> Result<(), NavigatorError> {
+        let footprints = TileFootprints::compute_with_body(
+            &camera,
+            self.config.tiles,
+            &self.config.grid,
+            self.config.body_height,
+        )?;
+        self.costmap.set_footprints(footprints)?;
+        self.config.camera = camera;
+        Ok(())
     }
 }
