@@ -405,19 +405,27 @@ impl Navigator {
         self.end_goal();
     }
 
-    /// Ends the current goal (reached elsewhere, canceled, aborted): a recovery in progress
-    /// stops, the recovery's watch starts a new window, and the planner and the guide path
-    /// forget their state, so that the next goal starts afresh. What the navigator remembers
-    /// of the world stays.
+    /// Ends the current goal (reached elsewhere, canceled, aborted): as
+    /// [`Navigator::hold`], and the guide path forgets its state, so that the next goal
+    /// starts afresh. What the navigator remembers of the world stays.
     pub fn end_goal(&mut self) {
+        self.hold();
+        if let Some(c) = &mut self.carrot {
+            c.reset();
+        }
+    }
+
+    /// The caller held the robot at zero instead of sending the last cycles' commands (a
+    /// stale sensor, an operator's stop): the last command counts as zero, a recovery in
+    /// progress stops, and the planner's and the recovery's watches start afresh, so that a
+    /// robot that stood because it was told to is not taken for an entrapped one. Memories
+    /// and the guide path stay.
+    pub fn hold(&mut self) {
         self.recovering = None;
         if let Some(r) = &mut self.recovery {
             r.reset();
         }
         self.last_command = Twist2::ZERO;
-        if let Some(c) = &mut self.carrot {
-            c.reset();
-        }
         self.planner.reset();
     }
 
