@@ -10,7 +10,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vern_ros2::controller::Controller;
-use vern_ros2::convert::{RgbFrame, cloud_points, image_rgb, occupancy_grid};
+use vern_ros2::convert::{CloudLimits, RgbFrame, cloud_points, image_rgb, occupancy_grid};
 use vern_ros2::msg::{Image, Odometry, PointCloud2, PointField, PoseStamped, Time};
 use vern_ros2::params::Params;
 
@@ -63,11 +63,18 @@ fn bench(c: &mut Criterion) {
     let cloud = vlp16();
     let mut points = Vec::new();
     c.bench_function("cloud_points_vlp16_16x1800", |b| {
-        b.iter(|| cloud_points(black_box(&cloud), None, &mut points))
+        b.iter(|| cloud_points(black_box(&cloud), None, CloudLimits::default(), &mut points))
     });
     let mount = nalgebra::Isometry3::translation(0.0, 0.0, 0.6);
     c.bench_function("cloud_points_vlp16_mounted", |b| {
-        b.iter(|| cloud_points(black_box(&cloud), Some(&mount), &mut points))
+        b.iter(|| {
+            cloud_points(
+                black_box(&cloud),
+                Some(&mount),
+                CloudLimits::default(),
+                &mut points,
+            )
+        })
     });
     let image = Image {
         width: 640,
@@ -95,8 +102,9 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut goal = PoseStamped::default();
-    goal.pose.position.x = 50.0;
-    controller.on_goal(&goal);
+    goal.pose.position.x = 25.0;
+    controller.on_odom(&Odometry::default(), 0.0);
+    controller.on_goal(&goal, 0.0);
     let mut now = 0.0;
     // One cycle as the node runs it: the cloud and odometry taken, the Navigator stepped.
     c.bench_function("controller_cycle_vlp16_lidar_only", |b| {

@@ -10,9 +10,39 @@ use crate::msg::{
     PoseStamped, Quaternion, Time, Twist, Vector3,
 };
 
-/// Why a message was refused.
+/// Why a message was refused. Text that came from the message (an encoding, a frame name) is
+/// cut to [`PEER_TEXT`] characters, so that a refusal's size does not depend on what a peer
+/// sends.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConvertError {
+    /// The cloud has no point at all (`height` or `width` is zero): no lidar, not a clear
+    /// field of view.
+    #[error("PointCloud2 of {height} x {width} points holds no point")]
+    EmptyCloud {
+        /// Its rows.
+        height: u32,
+        /// Its points a row.
+        width: u32,
+    },
+    /// Too few of the cloud's points have finite coordinates to show the ground around the
+    /// robot (a covered or restarting lidar).
+    #[error("PointCloud2 has {finite} finite points, fewer than lidar.min_points = {min}")]
+    TooFewPoints {
+        /// Points with three finite coordinates.
+        finite: usize,
+        /// The least the node takes.
+        min: usize,
+    },
+    /// More points than the node reads in one cloud.
+    #[error("PointCloud2 of {height} x {width} points is more than lidar.max_points = {max}")]
+    TooManyPoints {
+        /// Its rows.
+        height: u32,
+        /// Its points a row.
+        width: u32,
+        /// The most the node reads.
+        max: usize,
+    },
     /// The cloud has no field of this name.
     #[error("PointCloud2 has no field `{0}`")]
     MissingField(&'static str),
@@ -55,6 +85,71 @@ pub enum ConvertError {
     Intrinsics(String),
 }
 
+/// The most characters of a message's own text a [`ConvertError`] keeps.
+pub const PEER_TEXT: usize = 64;
+
+/// `text` cut to [`PEER_TEXT`] characters (a longer one ends in `...`).
+pub fn peer_text(text: &str) -> String {
+    match text.char_indices().nth(PEER_TEXT) {
+        Some((i, _)) => format!("{}...", &text[..i]),
+        None => text.to_string(),
+    }
+}
+
+impl ConvertError {
+    /// A short, fixed name of the refusal's kind, for counting and rate-limiting refusals
+    /// whatever their text.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            ConvertError::EmptyCloud { .. } => "empty cloud",
+            ConvertError::TooFewPoints { .. } => "too few points",
+            ConvertError::TooManyPoints { .. } => "too many points",
+            ConvertError::MissingField(_) => "missing field",
+            ConvertError::FieldType { .. } => "field type",
+            ConvertError::CloudLayout(_) => "cloud layout",
+            ConvertError::Encoding(_) => "encoding",
+            ConvertError::ImageLayout(_) => "image layout",
+            ConvertError::BadPose(_) => "bad pose",
+            ConvertError::Frame { .. } => "frame",
+            ConvertError::Intrinsics(_) => "intrinsics",
+        }
+    }
+}
+
+/// How many points a cloud may hold to be read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CloudLimits {
+    /// The fewest points with finite coordinates a cloud must hold.
+    pub min_points: usize,
+    /// The most points (finite or not) the node reads from one cloud.
+    pub max_points: usize,
+}
+
+impl Default for CloudLimits {
+    fn default() -> Self {
+        Self {
+            min_points: 0,
+            max_points: usize::MAX,
+        }
+    }
+}
+
+/// What [`cloud_points`] read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CloudRead {
+    /// The cloud's rows (`height`): its rings when organised, 1 when not.
+    pub rows: usize,
+    /// Points with three finite coordinates.
+    pub finite: usize,
+}
+
+impl CloudRead {
+    /// The rings of an organised cloud (more than one row), `None` for an unorganised one.
+    pub fn rings(&self) -> Option<usize> {
+        (self.rows > 1).then_some(self.rows)
+    }
+}
+
 /// The byte offset of the FLOAT32 field `name`.
 fn float_field(fields: &[PointField], name: &'static str) -> Result<usize, ConvertError> {
     let f = fields
@@ -75,19 +170,23 @@ fn float_field(fields: &[PointField], name: &'static str) -> Result<usize, Conve
 /// Reads a cloud's points into `out` (cleared first), row after row, each moved into the
 /// robot frame by `mount` (the cloud's frame in the robot frame; `None` when the cloud is in
 /// it already). Rows stay in order, so an organised cloud of `height` rings stays ring-major.
-/// Returns the number of rows.
 ///
 /// Any field order, extra fields, padding inside `point_step` and after each row
-/// (`row_step`), and both endiannesses are read.
+/// (`row_step`), and both endiannesses are read. The layout is checked against the data
+/// before anything is reserved, so the memory taken is bounded by the message's own size and
+/// by `limits.max_points`.
 ///
 /// # Errors
-/// [`ConvertError::MissingField`] and [`ConvertError::FieldType`] when x, y or z is absent or
-/// not one FLOAT32; [`ConvertError::CloudLayout`] when a field lies outside the step, a row
-/// is longer than `row_step`, or `data` is shorter than its rows.
+/// [`ConvertError::EmptyCloud`] for a cloud of no point; [`ConvertError::TooManyPoints`]
+/// beyond `limits.max_points`; [`ConvertError::MissingField`] and
+/// [`ConvertError::FieldType`] when x, y or z is absent or not one FLOAT32;
+/// [`ConvertError::CloudLayout`] when a field lies outside the step, a row is longer than
+/// `row_step`, or `data` is shorter than its rows; [`ConvertError::TooFewPoints`] when fewer
+/// than `limits.min_points` points are finite (`out` is then left empty).
 ///
 /// # Examples
 /// ```
-/// use vern_ros2::convert::cloud_points;
+/// use vern_ros2::convert::{cloud_points, CloudLimits};
 /// use vern_ros2::msg::{PointCloud2, PointField};
 /// let field = |name: &str, offset| PointField { name: name.into(), offset, datatype: 7, count: 1 };
 /// let mut data = Vec::new();
@@ -98,28 +197,48 @@ fn float_field(fields: &[PointField], name: &'static str) -> Result<usize, Conve
 ///     ..Default::default()
 /// };
 /// let mut points = Vec::new();
-/// cloud_points(&msg, None, &mut points)?;
+/// let read = cloud_points(&msg, None, CloudLimits::default(), &mut points)?;
 /// assert_eq!(points, vec![[1.0, 2.0, 0.5]]);
+/// assert_eq!((read.rows, read.finite, read.rings()), (1, 1, None));
 /// # Ok::<(), vern_ros2::convert::ConvertError>(())
 /// ```
 pub fn cloud_points(
     msg: &PointCloud2,
     mount: Option<&Isometry3<f32>>,
+    limits: CloudLimits,
     out: &mut Vec<[f32; 3]>,
-) -> Result<usize, ConvertError> {
+) -> Result<CloudRead, ConvertError> {
     out.clear();
-    if msg.height == 0 || msg.width == 0 {
-        return Ok(msg.height as usize);
+    let (h, w) = (msg.height, msg.width);
+    if h == 0 || w == 0 {
+        return Err(ConvertError::EmptyCloud {
+            height: h,
+            width: w,
+        });
+    }
+    let (height, width) = (h as usize, w as usize);
+    let too_many = ConvertError::TooManyPoints {
+        height: h,
+        width: w,
+        max: limits.max_points,
+    };
+    let points = height.checked_mul(width).ok_or(too_many.clone())?;
+    if points > limits.max_points {
+        return Err(too_many);
     }
     let offsets = [
         float_field(&msg.fields, "x")?,
         float_field(&msg.fields, "y")?,
         float_field(&msg.fields, "z")?,
     ];
-    let (height, width) = (msg.height as usize, msg.width as usize);
     let point_step = msg.point_step as usize;
     let row_step = msg.row_step as usize;
     let layout = |why: String| ConvertError::CloudLayout(why);
+    if let Some(&o) = offsets.iter().find(|&&o| o.saturating_add(4) > point_step) {
+        return Err(layout(format!(
+            "a coordinate at byte {o} does not fit in point_step {point_step}"
+        )));
+    }
     let row_bytes = width
         .checked_mul(point_step)
         .ok_or_else(|| layout("width x point_step overflows".into()))?;
@@ -138,7 +257,8 @@ pub fn cloud_points(
             msg.data.len()
         )));
     }
-    out.try_reserve(height * width)
+    // Every point now has its 12 bytes in `data`: the reservation is bounded by the message.
+    out.try_reserve(points)
         .map_err(|_| layout(format!("{height} x {width} points do not fit in memory")))?;
     for r in 0..height {
         let start = r * row_step;
@@ -153,7 +273,21 @@ pub fn cloud_points(
             None => p,
         }));
     }
-    Ok(height)
+    let finite = out
+        .iter()
+        .filter(|p| p.iter().all(|v| v.is_finite()))
+        .count();
+    if finite < limits.min_points {
+        out.clear();
+        return Err(ConvertError::TooFewPoints {
+            finite,
+            min: limits.min_points,
+        });
+    }
+    Ok(CloudRead {
+        rows: height,
+        finite,
+    })
 }
 
 /// An RGB image read from a `sensor_msgs/Image`: `width x height` pixels, 3 bytes each,
@@ -177,7 +311,7 @@ pub fn image_rgb(msg: &Image, out: &mut RgbFrame) -> Result<(), ConvertError> {
     let bgr = match msg.encoding.as_str() {
         "rgb8" => false,
         "bgr8" => true,
-        other => return Err(ConvertError::Encoding(other.to_string())),
+        other => return Err(ConvertError::Encoding(peer_text(other))),
     };
     let (w, h, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
     let layout = |why: String| ConvertError::ImageLayout(why);
@@ -277,7 +411,7 @@ fn check_frame(what: &'static str, got: &str, expected: &str) -> Result<(), Conv
     } else {
         Err(ConvertError::Frame {
             what,
-            got: got.to_string(),
+            got: peer_text(got),
             expected: expected.to_string(),
         })
     }
@@ -574,6 +708,14 @@ mod tests {
         }
     }
 
+    fn read(
+        msg: &PointCloud2,
+        mount: Option<&Isometry3<f32>>,
+        out: &mut Vec<[f32; 3]>,
+    ) -> Result<CloudRead, ConvertError> {
+        cloud_points(msg, mount, CloudLimits::default(), out)
+    }
+
     fn sample() -> Vec<[f32; 3]> {
         (0..6)
             .map(|i| [i as f32, -(i as f32) * 0.5, 0.1 * i as f32])
@@ -585,7 +727,7 @@ mod tests {
         let pts = sample();
         let msg = point_cloud(&pts, 2, "base_link", Time::default()).unwrap();
         let mut back = Vec::new();
-        assert_eq!(cloud_points(&msg, None, &mut back), Ok(2));
+        assert_eq!(read(&msg, None, &mut back).map(|r| r.rows), Ok(2));
         assert_eq!(back, pts);
         assert!(point_cloud(&pts, 4, "base_link", Time::default()).is_err());
         let rgb: Vec<u8> = (0..2 * 3 * 3).map(|v| v as u8).collect();
@@ -619,7 +761,7 @@ mod tests {
             // x after z, 22-byte points with intensity and ring, 6 bytes after each row.
             let msg = cloud(&pts, 3, 22, [8, 4, 0], 6, big);
             let mut out = Vec::new();
-            assert_eq!(cloud_points(&msg, None, &mut out), Ok(2));
+            assert_eq!(read(&msg, None, &mut out).map(|r| r.rows), Ok(2));
             assert_eq!(out, pts, "big endian: {big}");
         }
     }
@@ -632,7 +774,7 @@ mod tests {
             nalgebra::Vector3::new(0.0, 0.0, core::f32::consts::FRAC_PI_2),
         );
         let mut out = Vec::new();
-        cloud_points(&msg, Some(&mount), &mut out).unwrap();
+        read(&msg, Some(&mount), &mut out).unwrap();
         let p = out[0];
         assert!(
             (p[0] - 0.2).abs() < 1e-6 && (p[1] - 1.0).abs() < 1e-6 && (p[2] - 0.5).abs() < 1e-6
@@ -645,7 +787,7 @@ mod tests {
         msg.fields[2].datatype = PointField::FLOAT64;
         let mut out = Vec::new();
         assert!(matches!(
-            cloud_points(&msg, None, &mut out),
+            read(&msg, None, &mut out),
             Err(ConvertError::FieldType {
                 name: "x",
                 datatype: 8,
@@ -654,7 +796,7 @@ mod tests {
         ));
         msg.fields.remove(2);
         assert_eq!(
-            cloud_points(&msg, None, &mut out),
+            read(&msg, None, &mut out),
             Err(ConvertError::MissingField("x"))
         );
     }
@@ -666,26 +808,113 @@ mod tests {
         let mut short = good.clone();
         short.data.truncate(short.data.len() - 1);
         assert!(matches!(
-            cloud_points(&short, None, &mut out),
+            read(&short, None, &mut out),
             Err(ConvertError::CloudLayout(_))
         ));
         let mut narrow = good.clone();
         narrow.row_step = 10;
         assert!(matches!(
-            cloud_points(&narrow, None, &mut out),
+            read(&narrow, None, &mut out),
             Err(ConvertError::CloudLayout(_))
         ));
         let mut outside = good.clone();
         outside.fields[1].offset = 20; // z's 4 bytes run past the 22-byte step
         assert!(matches!(
-            cloud_points(&outside, None, &mut out),
+            read(&outside, None, &mut out),
             Err(ConvertError::CloudLayout(_))
         ));
         let mut huge = good;
         huge.width = u32::MAX;
         huge.height = u32::MAX;
         huge.row_step = u32::MAX;
-        assert!(cloud_points(&huge, None, &mut out).is_err());
+        assert!(read(&huge, None, &mut out).is_err());
+    }
+
+    #[test]
+    fn an_empty_cloud_is_refused_not_read_as_a_clear_view() {
+        let mut out = Vec::new();
+        for (h, w) in [(0, 0), (0, 360), (16, 0)] {
+            let msg = PointCloud2 {
+                height: h,
+                width: w,
+                ..cloud(&sample(), 3, 22, [0, 4, 8], 0, false)
+            };
+            assert_eq!(
+                read(&msg, None, &mut out),
+                Err(ConvertError::EmptyCloud {
+                    height: h,
+                    width: w
+                })
+            );
+        }
+    }
+
+    #[test]
+    fn a_cloud_of_too_few_finite_points_is_refused() {
+        let limits = |min_points| CloudLimits {
+            min_points,
+            max_points: usize::MAX,
+        };
+        let mut pts = sample();
+        pts[0] = [f32::NAN; 3];
+        pts[1][2] = f32::INFINITY;
+        let msg = cloud(&pts, 3, 22, [0, 4, 8], 0, false);
+        let mut out = Vec::new();
+        let r = cloud_points(&msg, None, limits(4), &mut out).unwrap();
+        assert_eq!((r.finite, out.len()), (4, 6));
+        assert_eq!(
+            cloud_points(&msg, None, limits(5), &mut out),
+            Err(ConvertError::TooFewPoints { finite: 4, min: 5 })
+        );
+        assert!(out.is_empty());
+        let nan = cloud(&[[f32::NAN; 3]; 6], 3, 22, [0, 4, 8], 0, false);
+        assert!(matches!(
+            cloud_points(&nan, None, limits(1), &mut out),
+            Err(ConvertError::TooFewPoints { finite: 0, .. })
+        ));
+    }
+
+    /// A peer's sizes cannot make the node reserve memory its data does not hold: a billion
+    /// points of zero bytes each are refused before anything is reserved.
+    #[test]
+    fn sizes_beyond_the_data_reserve_nothing() {
+        let mut out = Vec::new();
+        let mut zero_step = cloud(&sample(), 3, 22, [0, 4, 8], 0, false);
+        zero_step.width = 1_000_000_000;
+        zero_step.point_step = 0;
+        zero_step.row_step = 0;
+        assert!(matches!(
+            read(&zero_step, None, &mut out),
+            Err(ConvertError::CloudLayout(_))
+        ));
+        assert_eq!(out.capacity(), 0);
+        let capped = CloudLimits {
+            min_points: 0,
+            max_points: 5,
+        };
+        let six = cloud(&sample(), 3, 22, [0, 4, 8], 0, false);
+        assert_eq!(
+            cloud_points(&six, None, capped, &mut out),
+            Err(ConvertError::TooManyPoints {
+                height: 2,
+                width: 3,
+                max: 5
+            })
+        );
+        assert_eq!(out.capacity(), 0);
+    }
+
+    #[test]
+    fn text_from_a_peer_is_cut() {
+        let mut out = RgbFrame::default();
+        let long = "x".repeat(10_000);
+        let e = image_rgb(&image(&long, 2, 2, 6), &mut out).unwrap_err();
+        assert!(e.to_string().len() < 200, "{e}");
+        assert_eq!(e.kind(), "encoding");
+        let mut msg = PoseStamped::default();
+        msg.header.frame_id = "é".repeat(1000);
+        let e = goal(&msg, "odom").unwrap_err();
+        assert!(e.to_string().chars().count() < 200, "{e}");
     }
 
     fn image(encoding: &str, w: u32, h: u32, step: u32) -> Image {

@@ -9,8 +9,10 @@
 //! - [`params`]: the parameters file (topics, frames, rates, mounts, the classifier, the
 //!   navigator's and the planner's configs);
 //! - [`controller`]: the node's logic without the middleware (inputs in, a command a cycle out,
-//!   stale and bad inputs stop the robot);
-//! - [`node`]: the DDS topics, their QoS and the control loop.
+//!   stale and bad inputs stop the robot, goals that end);
+//! - [`gate`]: the one way a command leaves, which sends zero on every way out, and its
+//!   watchdog;
+//! - [`node`]: the DDS topics, their QoS, the discovery range and the control loop.
 //!
 //! The binary `vern-ros2` runs it: `cargo run --release -p vern-ros2 -- --help`.
 //!
@@ -18,19 +20,28 @@
 //! The controller, driven by hand-built messages, as the node drives it from DDS:
 //! ```
 //! use vern_ros2::controller::Controller;
-//! use vern_ros2::msg::{Odometry, PointCloud2, PoseStamped};
+//! use vern_ros2::convert::point_cloud;
+//! use vern_ros2::msg::{Odometry, PoseStamped, Time};
 //! use vern_ros2::params::Params;
 //!
 //! let params = Params::from_yaml("classifier: {weights: null}")?;
 //! let mut c = Controller::new(params)?;
 //! assert_eq!(c.tick(0.0).status, "idle: no goal");
+//! c.on_odom(&Odometry::default(), 0.0);
 //! let mut goal = PoseStamped::default();
 //! goal.pose.position.x = 5.0;
-//! c.on_goal(&goal);
-//! c.on_odom(&Odometry::default(), 0.0);
-//! c.on_cloud(&PointCloud2::default(), 0.0); // a cloud with no point: an empty field of view
+//! c.on_goal(&goal, 0.0);
+//! // The ground 2 m around, from a lidar in the body frame: an open field of view.
+//! let ground: Vec<[f32; 3]> = (0..360)
+//!     .map(|a| (a as f32).to_radians())
+//!     .map(|a| [2.0 * a.cos(), 2.0 * a.sin(), 0.0])
+//!     .collect();
+//! c.on_cloud(&point_cloud(&ground, 1, "base_link", Time::default())?, 0.0);
 //! let tick = c.tick(0.1);
 //! assert!(tick.command.vx > 0.0, "{}", tick.status);
+//! // A cloud of no point is no lidar: the robot stops.
+//! c.on_cloud(&point_cloud(&[], 1, "base_link", Time::default())?, 0.2);
+//! assert!(c.tick(0.2).command.is_zero());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
@@ -38,6 +49,7 @@
 
 pub mod controller;
 pub mod convert;
+pub mod gate;
 pub mod msg;
 pub mod node;
 pub mod params;

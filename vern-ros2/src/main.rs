@@ -61,12 +61,14 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     log(LogLine {
         level: Level::Info,
         text: format!(
-            "domain {domain}; in {} {} {} {} {}; out {} {} {}; {} Hz",
+            "domain {domain}; in {} {} {} {} {} {} {}; out {} {} {}; {} Hz",
             p.topics.points,
             p.topics.image,
             p.topics.camera_info,
             p.topics.odom,
             p.topics.goal,
+            p.topics.cancel,
+            p.topics.stop,
             p.topics.cmd_vel,
             p.topics.costmap,
             p.topics.status,
@@ -75,7 +77,13 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     });
     let stop = Arc::new(AtomicBool::new(false));
     let flag = Arc::clone(&stop);
-    ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))?;
+    // Ctrl-C and SIGTERM send zero at once, from the handler's thread, whatever the loop is
+    // doing; the loop then ends and sends zero again.
+    let gate = node.gate();
+    ctrlc::set_handler(move || {
+        flag.store(true, Ordering::Relaxed);
+        let _ = gate.close();
+    })?;
     node.run(&stop, duration, &mut log)?;
     log(LogLine {
         level: Level::Info,

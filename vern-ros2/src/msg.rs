@@ -45,6 +45,16 @@ impl Time {
             nanosec,
         }
     }
+
+    /// Seconds since the epoch.
+    pub fn as_secs_f64(&self) -> f64 {
+        f64::from(self.sec) + f64::from(self.nanosec.min(999_999_999)) * 1e-9
+    }
+
+    /// `true` for the zero stamp, which a driver that does not date its messages leaves.
+    pub fn is_zero(&self) -> bool {
+        self.sec == 0 && self.nanosec == 0
+    }
 }
 
 /// `std_msgs/Header`.
@@ -362,6 +372,23 @@ pub struct StringMsg {
 }
 ros_message!(StringMsg, "std_msgs", "String");
 
+/// `std_msgs/Empty`. An IDL struct cannot be empty, so ROS 2 puts one placeholder byte on the
+/// wire.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Empty {
+    /// The placeholder, `0`.
+    pub structure_needs_at_least_one_member: u8,
+}
+ros_message!(Empty, "std_msgs", "Empty");
+
+/// `std_msgs/Bool`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Bool {
+    /// The value.
+    pub data: bool,
+}
+ros_message!(Bool, "std_msgs", "Bool");
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,6 +404,8 @@ mod tests {
         );
         assert_eq!(Time::from_secs_f64(f64::NAN), Time::default());
         assert_eq!(Time::from_secs_f64(1e12).sec, i32::MAX);
+        assert_eq!(Time::from_secs_f64(12.25).as_secs_f64(), 12.25);
+        assert!(Time::default().is_zero() && !Time::from_secs_f64(0.5).is_zero());
     }
 
     #[test]

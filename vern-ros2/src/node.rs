@@ -1,6 +1,8 @@
 //! The node on DDS: topics, QoS, and the loop that feeds a [`Controller`] and publishes what
 //! it decides.
 
+use std::collections::HashMap;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -14,10 +16,13 @@ use ros2_client::{
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::controller::{Controller, Level, LogLine, NodeError};
+use vern_nav::vern_core::Twist2;
+
+use crate::controller::{Controller, Input, Level, LogLine, NodeError};
+use crate::gate::{CloseOnDrop, CommandGate, Watchdog, close_on_panic};
 use crate::msg::{
-    CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage, StringMsg,
-    Time, Twist,
+    Bool, CameraInfo, Empty, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage,
+    StringMsg, Time, Twist,
 };
 use crate::params::Params;
 
@@ -108,29 +113,91 @@ pub fn advertise<M: RosMessage + Serialize>(
         .map_err(|e| mw(&format!("publisher {name}"), e))
 }
 
-/// Takes every waiting message of `sub` and keeps the last one; a message that does not
-/// decode is reported through `log`.
+/// Takes every waiting message of `sub` (at most 64, so a flood cannot hold the cycle) and
+/// keeps the last one; a sample that does not decode is handed to `bad` and skipped, and the
+/// reading goes on.
 fn latest<M: DeserializeOwned + 'static>(
     sub: &Subscription<M>,
-    topic: &str,
-    log: &mut dyn FnMut(LogLine),
+    mut bad: impl FnMut(String),
 ) -> Option<M> {
     let mut last = None;
-    // Bounded: a flood of messages cannot hold the cycle.
     for _ in 0..64 {
         match sub.take() {
             Ok(Some((m, _info))) => last = Some(m),
             Ok(None) => break,
-            Err(e) => {
-                log(LogLine {
-                    level: Level::Warn,
-                    text: format!("{topic}: a message did not decode: {e:?}"),
-                });
-                break;
-            }
+            Err(e) => bad(format!("{e:?}")),
         }
     }
     last
+}
+
+/// How far DDS discovery reaches, as ROS 2 reads it from `ROS_AUTOMATIC_DISCOVERY_RANGE`
+/// (Iron and later) or the older `ROS_LOCALHOST_ONLY`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// Every interface (`SUBNET`, `SYSTEM_DEFAULT`, or nothing set): ROS 2's default.
+    Subnet,
+    /// This machine only (`LOCALHOST`, or `ROS_LOCALHOST_ONLY=1`).
+    Localhost,
+}
+
+/// The discovery range of `ROS_AUTOMATIC_DISCOVERY_RANGE` and `ROS_LOCALHOST_ONLY` (as `get`
+/// reads the environment), the newer variable winning as in ROS 2.
+///
+/// # Errors
+/// [`NodeError::Middleware`] for a value ROS 2 does not define, and for `OFF`: ROS 2 then
+/// discovers only `ROS_STATIC_PEERS`, which this DDS client cannot restrict itself to, so the
+/// node refuses to start rather than discover more widely than asked.
+pub fn discovery_range(get: impl Fn(&str) -> Option<String>) -> Result<DiscoveryRange, NodeError> {
+    let range = get("ROS_AUTOMATIC_DISCOVERY_RANGE").map(|v| v.trim().to_ascii_uppercase());
+    match range.as_deref() {
+        Some("SUBNET" | "SYSTEM_DEFAULT") => return Ok(DiscoveryRange::Subnet),
+        Some("LOCALHOST") => return Ok(DiscoveryRange::Localhost),
+        Some("OFF") => {
+            return Err(NodeError::Middleware(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE=OFF: this node's DDS client cannot limit itself \
+                 to ROS_STATIC_PEERS; use LOCALHOST, or dds.only_networks, and a firewall"
+                    .into(),
+            ));
+        }
+        Some("") | None => {}
+        Some(other) => {
+            return Err(NodeError::Middleware(format!(
+                "ROS_AUTOMATIC_DISCOVERY_RANGE={other:?} is not SUBNET, LOCALHOST, OFF or \
+                 SYSTEM_DEFAULT"
+            )));
+        }
+    }
+    match get("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
+        Some("1") => Ok(DiscoveryRange::Localhost),
+        Some("0" | "") | None => Ok(DiscoveryRange::Subnet),
+        Some(other) => Err(NodeError::Middleware(format!(
+            "ROS_LOCALHOST_ONLY={other:?} is not 0 or 1"
+        ))),
+    }
+}
+
+/// The interfaces DDS may use: `only_networks` (empty: all) within `range`.
+///
+/// # Errors
+/// [`NodeError::Middleware`] when `range` is [`DiscoveryRange::Localhost`] and
+/// `only_networks` names an interface that is not loopback.
+pub fn interfaces(
+    range: DiscoveryRange,
+    only_networks: &[std::net::IpAddr],
+) -> Result<Vec<std::net::IpAddr>, NodeError> {
+    match range {
+        DiscoveryRange::Subnet => Ok(only_networks.to_vec()),
+        DiscoveryRange::Localhost => {
+            if let Some(a) = only_networks.iter().find(|a| !a.is_loopback()) {
+                return Err(NodeError::Middleware(format!(
+                    "discovery is limited to this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST \
+                     or ROS_LOCALHOST_ONLY=1) but dds.only_networks names {a}"
+                )));
+            }
+            Ok(vec![std::net::Ipv4Addr::LOCALHOST.into()])
+        }
+    }
 }
 
 /// A DDS participant on `domain` (on the interfaces `only_networks`, or all when empty) and a
@@ -178,9 +245,25 @@ pub fn now_stamp() -> Time {
     Time::from_secs_f64(t.as_secs_f64())
 }
 
-/// The node: a DDS participant with the controller's readers and writers.
+/// The node's clock, s since the epoch: ROS time, against which stamps are judged.
+pub fn now_secs() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .unwrap_or_default()
+        .as_secs_f64()
+}
+
+/// Zeros sent after the loop ends, `ZERO_SPACING` apart, so that a lossy link still carries
+/// one; then DDS is given `FLUSH` to put them on the wire before the process goes.
+const ZERO_REPEATS: usize = 3;
+const ZERO_SPACING: Duration = Duration::from_millis(50);
+const FLUSH: Duration = Duration::from_millis(150);
+
+/// The node: a DDS participant with the controller's readers and writers, and the gate every
+/// command leaves by.
 pub struct VernNode {
     controller: Controller,
+    gate: Arc<CommandGate>,
     // Kept alive: dropping the node ends its readers and writers.
     _node: Node,
     _context: Context,
@@ -189,7 +272,8 @@ pub struct VernNode {
     camera_info: Subscription<CameraInfo>,
     odom: Subscription<Odometry>,
     goal: Subscription<PoseStamped>,
-    cmd_vel: Publisher<Twist>,
+    cancel: Subscription<Empty>,
+    stop: Subscription<Bool>,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
 }
@@ -198,30 +282,47 @@ impl core::fmt::Debug for VernNode {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("VernNode")
             .field("controller", &self.controller)
+            .field("gate", &self.gate)
             .finish_non_exhaustive()
     }
 }
 
+impl Drop for VernNode {
+    fn drop(&mut self) {
+        let _ = self.gate.close();
+    }
+}
+
 impl VernNode {
-    /// Joins DDS domain `domain` and sets up the parameters' topics around a controller.
+    /// Joins DDS domain `domain` on the interfaces `ROS_AUTOMATIC_DISCOVERY_RANGE` (or
+    /// `ROS_LOCALHOST_ONLY`) and `dds.only_networks` allow, and sets up the parameters'
+    /// topics around a controller. From here on a panic anywhere sends zero on `cmd_vel`.
     ///
     /// # Errors
-    /// As [`Controller::new`]; [`NodeError::Middleware`] when a participant, topic, reader or
-    /// writer cannot be made (a topic name ROS 2 does not allow, no network interface).
+    /// As [`Controller::new`] and [`discovery_range`]; [`NodeError::Middleware`] when a
+    /// participant, topic, reader or writer cannot be made (a topic name ROS 2 does not allow,
+    /// no network interface).
     pub fn new(params: Params, domain: u16) -> Result<Self, NodeError> {
         let controller = Controller::new(params)?;
         let p = controller.params().clone();
-        let (context, mut node) = open(&p.node_name, domain, &p.dds.only_networks)?;
+        let range = discovery_range(|k| std::env::var(k).ok())?;
+        let networks = interfaces(range, &p.dds.only_networks)?;
+        let (context, mut node) = open(&p.node_name, domain, &networks)?;
         let t = &p.topics;
+        let cmd_vel: Publisher<Twist> = advertise(&mut node, &t.cmd_vel, RELIABLE_QOS)?;
+        let gate = CommandGate::new(Box::new(cmd_vel));
+        close_on_panic(&gate);
         Ok(Self {
             points: subscribe(&mut node, &t.points, SENSOR_QOS)?,
             image: subscribe(&mut node, &t.image, SENSOR_QOS)?,
             camera_info: subscribe(&mut node, &t.camera_info, SENSOR_QOS)?,
             odom: subscribe(&mut node, &t.odom, SENSOR_QOS)?,
             goal: subscribe(&mut node, &t.goal, RELIABLE_QOS)?,
-            cmd_vel: advertise(&mut node, &t.cmd_vel, RELIABLE_QOS)?,
+            cancel: subscribe(&mut node, &t.cancel, RELIABLE_QOS)?,
+            stop: subscribe(&mut node, &t.stop, RELIABLE_QOS)?,
             costmap: advertise(&mut node, &t.costmap, MAP_QOS)?,
             status: advertise(&mut node, &t.status, RELIABLE_QOS)?,
+            gate,
             controller,
             _node: node,
             _context: context,
@@ -233,81 +334,131 @@ impl VernNode {
         &self.controller
     }
 
-    /// Runs the control loop until `stop` is set or `duration` has passed, then publishes a
-    /// zero command. Every log line goes to `log`; a publish that fails (a reliable
-    /// subscriber too slow to take it, say) is logged, at most once a second a topic, and the
-    /// loop goes on.
+    /// The gate `cmd_vel` leaves by: close it (from a signal handler, say) and only zero goes
+    /// out from then on.
+    pub fn gate(&self) -> Arc<CommandGate> {
+        Arc::clone(&self.gate)
+    }
+
+    /// Takes what arrived on every input and hands it to the controller.
+    fn read_inputs(&mut self, now: f64) {
+        let c = &mut self.controller;
+        macro_rules! take {
+            ($sub:expr, $input:expr) => {
+                latest(&$sub, |e| c.on_undecodable($input, &e, now))
+            };
+        }
+        if let Some(m) = take!(self.stop, Input::Stop) {
+            c.on_stop(&m, now);
+        }
+        if take!(self.cancel, Input::Cancel).is_some() {
+            c.on_cancel(now);
+        }
+        if let Some(m) = take!(self.odom, Input::Odom) {
+            c.on_odom(&m, now);
+        }
+        if let Some(m) = take!(self.goal, Input::Goal) {
+            c.on_goal(&m, now);
+        }
+        if let Some(m) = take!(self.points, Input::Points) {
+            c.on_cloud(&m, now);
+        }
+        if let Some(m) = take!(self.image, Input::Image) {
+            c.on_image(&m, now);
+        }
+        if let Some(m) = take!(self.camera_info, Input::CameraInfo) {
+            c.on_camera_info(&m, now);
+        }
+    }
+
+    /// Runs the control loop until `stop` is set, the gate is closed or `duration` has
+    /// passed; every way out (those, an error, a panic) leaves zero as the last command.
+    ///
+    /// Each cycle reads the inputs, ticks the controller and sends its command, except that a
+    /// cycle that took longer than `rates.stale_after_s` sends zero instead (its command was
+    /// planned on data that has aged). A [`Watchdog`] sends zero while the loop is silent for
+    /// that long. A publish that fails is logged (at most once a second a topic) and the loop
+    /// goes on; the next cycle sends again. Every log line goes to `log`.
     ///
     /// # Errors
-    /// None today; the `Result` keeps room for a middleware failure the loop cannot outlive.
+    /// [`NodeError::Middleware`] when the watchdog thread cannot be started.
     pub fn run(
         &mut self,
         stop: &AtomicBool,
         duration: Option<Duration>,
         log: &mut dyn FnMut(LogLine),
     ) -> Result<(), NodeError> {
+        let _zero_on_exit = CloseOnDrop(Arc::clone(&self.gate));
+        let rates = self.controller.params().rates;
+        let period = Duration::from_secs_f64(1.0 / rates.control_hz);
+        let deadline = Duration::from_secs_f64(rates.stale_after_s);
+        let _watchdog = Watchdog::spawn(Arc::clone(&self.gate), deadline, period)
+            .map_err(|e| mw("watchdog thread", e))?;
         let start = Instant::now();
-        let period = Duration::from_secs_f64(1.0 / self.controller.params().rates.control_hz);
-        let map_period = 1.0 / self.controller.params().rates.costmap_hz;
+        let map_period = 1.0 / rates.costmap_hz;
         let mut next = start;
-        let mut next_map = 0.0;
+        let mut next_map = f64::NEG_INFINITY;
         let mut last_status = String::new();
         let mut last_status_at = f64::NEG_INFINITY;
+        let mut overruns = 0usize;
         let topics = self.controller.params().topics.clone();
-        let mut failed_at: std::collections::HashMap<String, f64> = Default::default();
-        let mut sent = |r: Result<(), NodeError>, now: f64, log: &mut dyn FnMut(LogLine)| {
+        let mut failed_at: HashMap<&'static str, f64> = HashMap::new();
+        let mut sent = |r: Result<(), String>,
+                        what: &'static str,
+                        topic: &str,
+                        log: &mut dyn FnMut(LogLine)| {
             if let Err(e) = r {
-                let key = e
-                    .to_string()
-                    .split(':')
-                    .next()
-                    .unwrap_or_default()
-                    .to_string();
-                if failed_at.get(&key).is_none_or(|t| now - t >= 1.0) {
-                    failed_at.insert(key, now);
+                let t = start.elapsed().as_secs_f64();
+                if failed_at.get(what).is_none_or(|last| t - last >= 1.0) {
+                    failed_at.insert(what, t);
                     log(LogLine {
                         level: Level::Warn,
-                        text: e.to_string(),
+                        text: format!("publish {topic}: {e} (sent again next cycle)"),
                     });
                 }
             }
         };
-        while !stop.load(Ordering::Relaxed) && duration.is_none_or(|d| start.elapsed() < d) {
-            let now = start.elapsed().as_secs_f64();
-            if let Some(m) = latest(&self.goal, &topics.goal, log) {
-                self.controller.on_goal(&m);
-            }
-            if let Some(m) = latest(&self.odom, &topics.odom, log) {
-                self.controller.on_odom(&m, now);
-            }
-            if let Some(m) = latest(&self.points, &topics.points, log) {
-                self.controller.on_cloud(&m, now);
-            }
-            if let Some(m) = latest(&self.camera_info, &topics.camera_info, log) {
-                self.controller.on_camera_info(&m);
-            }
-            if let Some(m) = latest(&self.image, &topics.image, log) {
-                self.controller.on_image(&m, now);
-            }
+        while !stop.load(Ordering::Relaxed)
+            && !self.gate.is_closed()
+            && duration.is_none_or(|d| start.elapsed() < d)
+        {
+            let cycle = Instant::now();
+            let now = now_secs();
+            self.read_inputs(now);
             let tick = self.controller.tick(now);
-            send(
-                &self.cmd_vel,
-                crate::convert::twist(tick.command),
-                &topics.cmd_vel,
-            )?;
+            let command = if cycle.elapsed() > deadline {
+                overruns += 1;
+                self.controller.command_withheld();
+                log(LogLine {
+                    level: Level::Warn,
+                    text: format!(
+                        "cycle took {:.2} s, longer than rates.stale_after_s = {} s: zero sent",
+                        cycle.elapsed().as_secs_f64(),
+                        rates.stale_after_s
+                    ),
+                });
+                Twist2::ZERO
+            } else {
+                tick.command
+            };
+            sent(self.gate.send(command), "cmd_vel", &topics.cmd_vel, log);
+            let status = format!("{}{}", tick.status, self.node_suffix(overruns));
             // The status on every change, and once a second while it holds.
-            if tick.status != last_status || now - last_status_at >= 1.0 {
-                let status = StringMsg {
-                    data: tick.status.clone(),
+            let t = start.elapsed().as_secs_f64();
+            if status != last_status || t - last_status_at >= 1.0 {
+                let msg = StringMsg {
+                    data: status.clone(),
                 };
-                sent(send(&self.status, status, &topics.status), now, log);
-                last_status = tick.status;
-                last_status_at = now;
+                let r = self.status.publish(msg).map_err(|e| e.to_string());
+                sent(r, "status", &topics.status, log);
+                last_status = status;
+                last_status_at = t;
             }
-            if now >= next_map {
+            if t >= next_map {
                 let map = self.controller.costmap(now_stamp());
-                sent(send(&self.costmap, map, &topics.costmap), now, log);
-                next_map = now + map_period;
+                let r = self.costmap.publish(map).map_err(|e| e.to_string());
+                sent(r, "costmap", &topics.costmap, log);
+                next_map = t + map_period;
             }
             for line in self.controller.take_logs() {
                 log(line);
@@ -321,13 +472,103 @@ impl VernNode {
                 std::thread::sleep(wait);
             }
         }
-        let now = start.elapsed().as_secs_f64();
-        let zero = crate::convert::twist(vern_nav::vern_core::Twist2::ZERO);
-        sent(send(&self.cmd_vel, zero, &topics.cmd_vel), now, log);
+        let closed = self.gate.close();
+        sent(closed, "cmd_vel", &topics.cmd_vel, log);
+        for _ in 1..ZERO_REPEATS {
+            std::thread::sleep(ZERO_SPACING);
+            sent(
+                self.gate.send(Twist2::ZERO),
+                "cmd_vel",
+                &topics.cmd_vel,
+                log,
+            );
+        }
         let status = StringMsg {
             data: "stopped: node shutting down".into(),
         };
-        sent(send(&self.status, status, &topics.status), now, log);
+        let r = self.status.publish(status).map_err(|e| e.to_string());
+        sent(r, "status", &topics.status, log);
+        std::thread::sleep(FLUSH);
         Ok(())
+    }
+
+    /// The node's own counts for the status: cycles that overran, the watchdog's zeros and
+    /// failed commands.
+    fn node_suffix(&self, overruns: usize) -> String {
+        let mut s = String::new();
+        for (label, n) in [
+            ("overruns", overruns),
+            ("watchdog zeros", self.gate.watchdog_zeros()),
+            ("command sends failed", self.gate.failures()),
+        ] {
+            if n > 0 {
+                s.push_str(&format!(" [{label}: {n}]"));
+            }
+        }
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn env(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let pairs: Vec<(String, String)> = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |k| pairs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone())
+    }
+
+    #[test]
+    fn discovery_range_reads_ros_2s_variables() {
+        use DiscoveryRange::*;
+        assert_eq!(discovery_range(env(&[])).unwrap(), Subnet);
+        assert_eq!(
+            discovery_range(env(&[("ROS_AUTOMATIC_DISCOVERY_RANGE", "localhost")])).unwrap(),
+            Localhost
+        );
+        assert_eq!(
+            discovery_range(env(&[("ROS_LOCALHOST_ONLY", "1")])).unwrap(),
+            Localhost
+        );
+        // The newer variable wins.
+        assert_eq!(
+            discovery_range(env(&[
+                ("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET"),
+                ("ROS_LOCALHOST_ONLY", "1")
+            ]))
+            .unwrap(),
+            Subnet
+        );
+        for bad in [
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF"),
+            ("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN"),
+            ("ROS_LOCALHOST_ONLY", "yes"),
+        ] {
+            let e = discovery_range(env(&[bad])).unwrap_err();
+            assert!(e.to_string().contains(bad.0), "{e}");
+        }
+    }
+
+    #[test]
+    fn localhost_discovery_keeps_dds_on_loopback() {
+        let lan: std::net::IpAddr = "192.168.1.5".parse().unwrap();
+        let lo: std::net::IpAddr = "127.0.0.1".parse().unwrap();
+        assert_eq!(
+            interfaces(DiscoveryRange::Subnet, &[lan]).unwrap(),
+            vec![lan]
+        );
+        assert!(interfaces(DiscoveryRange::Subnet, &[]).unwrap().is_empty());
+        assert_eq!(
+            interfaces(DiscoveryRange::Localhost, &[]).unwrap(),
+            vec![lo]
+        );
+        assert_eq!(
+            interfaces(DiscoveryRange::Localhost, &[lo]).unwrap(),
+            vec![lo]
+        );
+        assert!(interfaces(DiscoveryRange::Localhost, &[lan]).is_err());
     }
 }

@@ -50,6 +50,10 @@ pub struct Topics {
     pub odom: String,
     /// `geometry_msgs/PoseStamped` in: the goal, in the odom frame.
     pub goal: String,
+    /// `std_msgs/Empty` in (reliable): cancels the goal; the robot stops.
+    pub cancel: String,
+    /// `std_msgs/Bool` in (reliable): `true` holds the robot at zero until `false`.
+    pub stop: String,
     /// `geometry_msgs/Twist` out: the command.
     pub cmd_vel: String,
     /// `nav_msgs/OccupancyGrid` out: `C_VA`.
@@ -66,6 +70,8 @@ impl Default for Topics {
             camera_info: "/camera_info".into(),
             odom: "/odom".into(),
             goal: "/goal_pose".into(),
+            cancel: "/vern/cancel".into(),
+            stop: "/vern/stop".into(),
             cmd_vel: "/cmd_vel".into(),
             costmap: "/vern/costmap".into(),
             status: "/vern/status".into(),
@@ -93,6 +99,21 @@ impl Default for Frames {
     }
 }
 
+/// How a message's age is judged.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Freshness {
+    /// Each topic by its first message: by the stamps when that message has one within
+    /// `rates.max_clock_offset_s` of the node's clock, else by the arrival time (a driver that
+    /// leaves stamps zero, or stamps on another clock).
+    #[default]
+    Auto,
+    /// By `header.stamp` against the node's clock (a zero stamp is as old as the epoch).
+    Stamp,
+    /// By the time the node took the message.
+    Arrival,
+}
+
 /// Rates and timeouts.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -101,10 +122,19 @@ pub struct Rates {
     pub control_hz: f64,
     /// Cost maps published a second, Hz.
     pub costmap_hz: f64,
-    /// A lidar or odometry message older than this stops the robot, s.
+    /// A lidar or odometry message older than this stops the robot, s; also the loop's
+    /// deadline: a cycle that takes longer sends zero, and so does the watchdog when no
+    /// command has gone out for this long.
     pub stale_after_s: f64,
     /// An image older than this is not classified (the cycle runs on the lidar), s.
     pub image_stale_after_s: f64,
+    /// How a message's age is judged. A message never counts as newer than its arrival, so a
+    /// stamp from a clock that runs ahead cannot keep old data fresh.
+    pub freshness: Freshness,
+    /// With `freshness: auto`, stamps farther than this from the node's clock are on another
+    /// clock (simulation time, a computer that never synchronised), s. Nearer ones are judged
+    /// by the stamp, so a lagging pipeline stops the robot.
+    pub max_clock_offset_s: f64,
 }
 
 impl Default for Rates {
@@ -114,7 +144,69 @@ impl Default for Rates {
             costmap_hz: 2.0,
             stale_after_s: 0.5,
             image_stale_after_s: 1.0,
+            freshness: Freshness::Auto,
+            max_clock_offset_s: 3600.0,
         }
+    }
+}
+
+/// The goal's limits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalParams {
+    /// A goal farther than this from the robot is refused, m: the node drives to local goals,
+    /// within a few cost maps of the robot.
+    pub max_distance_m: f64,
+    /// A goal that has come no nearer by `progress_m` for this long is aborted, s; the robot
+    /// stays at zero until a new goal arrives. Stale periods count; a hold on `topics.stop`
+    /// does not.
+    pub timeout_s: f64,
+    /// What counts as progress towards the goal, m.
+    pub progress_m: f64,
+}
+
+impl Default for GoalParams {
+    fn default() -> Self {
+        Self {
+            max_distance_m: 30.0,
+            timeout_s: 30.0,
+            progress_m: 0.25,
+        }
+    }
+}
+
+/// When odometry is taken to have jumped (reset, relocalised) rather than moved.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OdomParams {
+    /// A position change between two odometry messages beyond this is a jump, m: a walking
+    /// robot covers a few centimetres between messages.
+    pub max_jump_m: f64,
+    /// A heading change between two odometry messages beyond this is a jump, rad.
+    pub max_jump_rad: f64,
+}
+
+impl Default for OdomParams {
+    fn default() -> Self {
+        Self {
+            max_jump_m: 1.0,
+            max_jump_rad: 0.5,
+        }
+    }
+}
+
+/// How often a repeated warning is logged.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogParams {
+    /// A warning of one kind on one topic is logged the first time, then at most once in
+    /// this long with the count since, s.
+    pub repeat_s: f64,
+}
+
+impl Default for LogParams {
+    fn default() -> Self {
+        Self { repeat_s: 10.0 }
     }
 }
 
@@ -149,27 +241,54 @@ impl Mount {
 }
 
 /// The lidar.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Lidar {
     /// The cloud's frame in the body frame (default: the identity, a driver that publishes in
     /// the body frame). The navigator needs the cloud levelled with z from the ground.
     pub mount: Mount,
+    /// A cloud with fewer points of finite coordinates is refused and counts as no cloud: a
+    /// covered, restarting or filtered-out lidar. A levelled 16-ring lidar sees the ground in
+    /// every direction on its lower rings, thousands of points a scan.
+    pub min_points: usize,
+    /// A cloud with more points is refused before it is read (a 128-ring lidar at 4096
+    /// columns has 524288).
+    pub max_points: usize,
+}
+
+impl Default for Lidar {
+    fn default() -> Self {
+        Self {
+            mount: Mount::default(),
+            min_points: 100,
+            max_points: 524_288,
+        }
+    }
 }
 
 /// The camera; its mount and the intrinsics it starts with are `navigator.camera`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraParams {
-    /// Take the intrinsics from `camera_info` when it arrives (and rebuild the cost map's tile
-    /// footprints for them); `false` keeps `navigator.camera.intrinsics`.
+    /// Take the intrinsics from `camera_info`: the first valid ones are latched and the tile
+    /// footprints computed for them; `false` keeps `navigator.camera.intrinsics`.
     pub use_camera_info: bool,
+    /// Intrinsics whose focal lengths and principal point differ from the latched ones by
+    /// less than this share of the latched focal length are the same (a tile's footprint
+    /// moves by less than that share of its distance).
+    pub info_tolerance: f64,
+    /// Different intrinsics replace the latched ones once every `camera_info` for this long
+    /// has agreed with them and the images arriving have their size, s; intrinsics that come
+    /// and go (two publishers, jitter) never do.
+    pub info_settle_s: f64,
 }
 
 impl Default for CameraParams {
     fn default() -> Self {
         Self {
             use_camera_info: true,
+            info_tolerance: 0.005,
+            info_settle_s: 2.0,
         }
     }
 }
@@ -215,7 +334,13 @@ pub struct Params {
     pub frames: Frames,
     /// Rates and timeouts.
     pub rates: Rates,
-    /// The lidar's mount.
+    /// The goal's limits.
+    pub goal: GoalParams,
+    /// Odometry jumps.
+    pub odom: OdomParams,
+    /// Repeated warnings.
+    pub logs: LogParams,
+    /// The lidar's mount and point limits.
     pub lidar: Lidar,
     /// The camera's intrinsics source.
     pub camera: CameraParams,
@@ -236,6 +361,9 @@ impl Default for Params {
             topics: Topics::default(),
             frames: Frames::default(),
             rates: Rates::default(),
+            goal: GoalParams::default(),
+            odom: OdomParams::default(),
+            logs: LogParams::default(),
             lidar: Lidar::default(),
             camera: CameraParams::default(),
             classifier: Classifier::default(),
@@ -336,8 +464,9 @@ impl Params {
     /// Checks the node's own fields (the navigator and planner check theirs when built).
     ///
     /// # Errors
-    /// [`ParamsError::Invalid`] naming the field: a rate or timeout that is not finite and
-    /// positive, a mount that is not finite, an empty topic or frame name.
+    /// [`ParamsError::Invalid`] naming the field: a rate, timeout, distance or tolerance that
+    /// is not finite and positive, point limits that admit no cloud, a mount that is not
+    /// finite, an empty topic or frame name.
     pub fn validate(&self) -> Result<(), ParamsError> {
         let positive = |field: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -354,6 +483,22 @@ impl Params {
         positive("rates.costmap_hz", self.rates.costmap_hz)?;
         positive("rates.stale_after_s", self.rates.stale_after_s)?;
         positive("rates.image_stale_after_s", self.rates.image_stale_after_s)?;
+        positive("rates.max_clock_offset_s", self.rates.max_clock_offset_s)?;
+        positive("goal.max_distance_m", self.goal.max_distance_m)?;
+        positive("goal.timeout_s", self.goal.timeout_s)?;
+        positive("goal.progress_m", self.goal.progress_m)?;
+        positive("odom.max_jump_m", self.odom.max_jump_m)?;
+        positive("odom.max_jump_rad", self.odom.max_jump_rad)?;
+        positive("logs.repeat_s", self.logs.repeat_s)?;
+        positive("camera.info_tolerance", self.camera.info_tolerance)?;
+        positive("camera.info_settle_s", self.camera.info_settle_s)?;
+        if self.lidar.max_points == 0 || self.lidar.min_points > self.lidar.max_points {
+            return Err(ParamsError::Invalid {
+                field: "lidar.max_points",
+                value: self.lidar.max_points.to_string(),
+                why: "must be at least 1 and at least lidar.min_points",
+            });
+        }
         let m = &self.lidar.mount;
         if !m
             .position
@@ -374,6 +519,8 @@ impl Params {
             ("topics.camera_info", &t.camera_info),
             ("topics.odom", &t.odom),
             ("topics.goal", &t.goal),
+            ("topics.cancel", &t.cancel),
+            ("topics.stop", &t.stop),
             ("topics.cmd_vel", &t.cmd_vel),
             ("topics.costmap", &t.costmap),
             ("topics.status", &t.status),
@@ -470,12 +617,12 @@ mod tests {
         assert!(Mount::default().is_identity());
     }
 
-    /// The workspace README's section "On a robot with ROS 2" lists every parameter: it must
-    /// be what `--print-params` prints, and its example file must load.
+    /// The crate README's section "Parameters" lists every parameter: it must be what
+    /// `--print-params` prints, and its example file must load.
     #[test]
     fn readme_lists_the_defaults_and_its_example_loads() {
-        let readme = include_str!("../../README.md");
-        let section = &readme[readme.find("## On a robot with ROS 2").unwrap()..];
+        let readme = include_str!("../README.md");
+        let section = &readme[readme.find("## Parameters").unwrap()..];
         let start = section
             .find("--print-params</code>)</summary>\n\n```yaml\n")
             .unwrap();
@@ -487,7 +634,7 @@ mod tests {
             Params::default().to_yaml(),
             "rerun vern-ros2 --print-params"
         );
-        let example = &section[section.find("For example:\n\n```yaml\n").unwrap() + 21..];
+        let example = &section[section.find("example:\n\n```yaml\n").unwrap() + 17..];
         let example = &example[..example.find("```").unwrap()];
         let p = Params::from_yaml(example).unwrap();
         assert_eq!(p.topics.points, "/velodyne_points");

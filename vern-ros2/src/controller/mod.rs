@@ -1,17 +1,34 @@
 //! The node's logic without the middleware: messages in, one command a control cycle out.
-//! [`crate::node`] moves messages between DDS and a [`Controller`]; tests drive one directly.
+//! [`crate::node`] moves messages between DDS and a [`Controller`]; tests and the fuzz target
+//! drive one directly.
+//!
+//! What it guarantees, whatever arrives: the command is zero without a goal, while held by
+//! the stop input, when the cloud or odometry is refused, missing or older than
+//! `rates.stale_after_s` (judged by its stamp, see [`Dating`]), when a cycle fails, and once
+//! a goal has ended (reached, canceled, aborted for a failed recovery, no progress or an
+//! odometry jump) until a new one arrives. Logs and counts stay bounded.
 
-use std::collections::BTreeMap;
+mod camera;
+mod freshness;
+mod logbook;
+
+pub use freshness::Dating;
+pub use logbook::{Level, LogLine, MAX_TEXT};
 
 use nalgebra::Isometry3;
-use vern_nav::vern_core::{Odom, Point2, Pose2, RgbImageView, Twist2};
+use vern_nav::vern_core::{Odom, Point2, Pose2, RgbImageView, Twist2, wrap_angle};
 use vern_nav::vern_costmap::{Camera, PinholeIntrinsics};
 use vern_nav::vern_planner::DwaPlanner;
 use vern_nav::{CameraInput, Navigator, NavigatorError, SensorFrame, Status};
 
-use crate::convert::{self, ConvertError, RgbFrame};
-use crate::msg::{CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, Time};
-use crate::params::Params;
+use crate::convert::{self, CloudLimits, ConvertError, RgbFrame};
+use crate::msg::{
+    Bool, CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, Time,
+};
+use crate::params::{Params, Topics};
+use camera::{CameraLatch, Offer};
+use freshness::Received;
+use logbook::LogBook;
 
 /// Why the node could not start.
 #[derive(Debug, thiserror::Error)]
@@ -37,22 +54,62 @@ pub enum NodeError {
     Middleware(String),
 }
 
-/// How loud a log line is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Level {
-    /// Something the operator wants to know (a goal taken, reached).
-    Info,
-    /// Input refused or a cycle that could not plan.
-    Warn,
+/// One of the node's inputs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Input {
+    /// The lidar cloud.
+    Points,
+    /// The camera image.
+    Image,
+    /// The camera's intrinsics.
+    CameraInfo,
+    /// Odometry.
+    Odom,
+    /// Goals.
+    Goal,
+    /// Goal cancels.
+    Cancel,
+    /// The stop hold.
+    Stop,
 }
 
-/// A line for the node's log. The library prints nothing; the binary writes these to stderr.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct LogLine {
-    /// Its level.
-    pub level: Level,
-    /// The text.
-    pub text: String,
+impl Input {
+    /// Every input, in the order the status lists them.
+    pub const ALL: [Input; 7] = [
+        Input::Points,
+        Input::Image,
+        Input::CameraInfo,
+        Input::Odom,
+        Input::Goal,
+        Input::Cancel,
+        Input::Stop,
+    ];
+
+    /// Its topic among `topics`.
+    pub fn topic<'a>(&self, topics: &'a Topics) -> &'a str {
+        match self {
+            Input::Points => &topics.points,
+            Input::Image => &topics.image,
+            Input::CameraInfo => &topics.camera_info,
+            Input::Odom => &topics.odom,
+            Input::Goal => &topics.goal,
+            Input::Cancel => &topics.cancel,
+            Input::Stop => &topics.stop,
+        }
+    }
+
+    /// A short name for counts in the status.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Input::Points => "points",
+            Input::Image => "image",
+            Input::CameraInfo => "camera_info",
+            Input::Odom => "odom",
+            Input::Goal => "goal",
+            Input::Cancel => "cancel",
+            Input::Stop => "stop",
+        }
+    }
 }
 
 /// One control cycle's result.
@@ -66,19 +123,54 @@ pub struct Tick {
     pub planned: bool,
 }
 
-/// Counts of the messages refused, by topic.
+/// Counts of the messages refused (they did not decode, or their content was refused), by
+/// input.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Refused {
-    /// Clouds.
-    pub points: usize,
-    /// Images.
-    pub image: usize,
-    /// Camera infos.
-    pub camera_info: usize,
-    /// Odometry messages.
-    pub odom: usize,
-    /// Goals.
-    pub goal: usize,
+    counts: [usize; Input::ALL.len()],
+}
+
+impl Refused {
+    /// Those of `input`.
+    pub fn of(&self, input: Input) -> usize {
+        self.counts[input as usize]
+    }
+
+    /// All together.
+    pub fn total(&self) -> usize {
+        self.counts.iter().sum()
+    }
+
+    fn add(&mut self, input: Input) {
+        self.counts[input as usize] = self.counts[input as usize].saturating_add(1);
+    }
+}
+
+/// What the controller has seen go wrong, over its life.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Health {
+    /// Times the cloud went stale or missing while a goal needed it (a missed deadline).
+    pub points_deadline_missed: usize,
+    /// Times odometry did.
+    pub odom_deadline_missed: usize,
+    /// Odometry jumps, each of which reset every memory held in odom.
+    pub odom_jumps: usize,
+    /// Goals aborted (failed recovery, no progress, odometry jump).
+    pub goals_aborted: usize,
+    /// `camera_info` messages whose intrinsics differed from the latched ones and were not
+    /// taken.
+    pub camera_info_kept_out: usize,
+    /// Times the latched intrinsics were replaced.
+    pub camera_info_replaced: usize,
+}
+
+/// A goal being driven to, and the progress made.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ActiveGoal {
+    at: Point2<Odom>,
+    /// The nearest the robot has come, m, and when.
+    best: f64,
+    best_at: f64,
 }
 
 /// The node's state: the navigator and the latest of each input.
@@ -86,21 +178,33 @@ pub struct Controller {
     params: Params,
     navigator: Navigator,
     lidar_mount: Option<Isometry3<f32>>,
+    limits: CloudLimits,
     cloud: Vec<[f32; 3]>,
-    /// The cloud's rows when it is organised (more than one).
+    /// The cloud's rings when it is organised.
     cloud_rings: Option<usize>,
-    cloud_at: Option<f64>,
+    points_rx: Received,
     image: RgbFrame,
-    image_at: Option<f64>,
+    image_rx: Received,
     image_new: bool,
     odom: Option<(Pose2<Odom>, Twist2)>,
-    odom_at: Option<f64>,
-    goal: Option<Point2<Odom>>,
-    last_time: Option<f64>,
+    odom_rx: Received,
+    camera: CameraLatch,
+    goal: Option<ActiveGoal>,
+    /// Why the last goal ended, for the idle status.
+    ended: Option<String>,
+    /// Held at zero by the stop input.
+    held: bool,
+    /// The navigator's last command was not sent (the controller or the node held the robot
+    /// at zero since): it is told before its next cycle.
+    withheld: bool,
+    /// The node's clock at the first cycle: the navigator's time is measured from it.
+    epoch: Option<f64>,
+    /// The node's clock at the last cycle.
+    last_now: Option<f64>,
+    nav_time: Option<f64>,
     refused: Refused,
-    /// Reasons already logged, with how often each recurred since.
-    seen: BTreeMap<String, usize>,
-    logs: Vec<LogLine>,
+    health: Health,
+    logs: LogBook,
 }
 
 impl core::fmt::Debug for Controller {
@@ -108,7 +212,9 @@ impl core::fmt::Debug for Controller {
         f.debug_struct("Controller")
             .field("navigator", &self.navigator)
             .field("goal", &self.goal)
+            .field("held", &self.held)
             .field("refused", &self.refused)
+            .field("health", &self.health)
             .finish_non_exhaustive()
     }
 }
@@ -125,6 +231,10 @@ fn build_navigator(params: &Params) -> Result<Navigator, NodeError> {
     Ok(nav)
 }
 
+/// How long an operator event (a goal taken, canceled) waits before the same kind is logged
+/// again, s: a peer that floods goals cannot flood the log.
+const EVENT_REPEAT_S: f64 = 1.0;
+
 impl Controller {
     /// A controller with these parameters: the navigator built, the classifier loaded.
     ///
@@ -135,25 +245,47 @@ impl Controller {
     pub fn new(params: Params) -> Result<Self, NodeError> {
         params.validate()?;
         let navigator = build_navigator(&params)?;
+        Self::with_navigator(params, navigator)
+    }
+
+    /// A controller around a navigator of the caller's (its own classifier, planner or
+    /// recovery); `params.navigator`, `params.planner` and `params.classifier` are not used
+    /// to build one.
+    ///
+    /// # Errors
+    /// [`NodeError::Params`] as [`Params::validate`].
+    pub fn with_navigator(params: Params, navigator: Navigator) -> Result<Self, NodeError> {
+        params.validate()?;
         let lidar_mount =
             (!params.lidar.mount.is_identity()).then(|| params.lidar.mount.isometry().cast());
+        let limits = CloudLimits {
+            min_points: params.lidar.min_points,
+            max_points: params.lidar.max_points,
+        };
         Ok(Self {
             params,
             navigator,
             lidar_mount,
+            limits,
             cloud: Vec::new(),
             cloud_rings: None,
-            cloud_at: None,
+            points_rx: Received::default(),
             image: RgbFrame::default(),
-            image_at: None,
+            image_rx: Received::default(),
             image_new: false,
             odom: None,
-            odom_at: None,
+            odom_rx: Received::default(),
+            camera: CameraLatch::default(),
             goal: None,
-            last_time: None,
+            ended: None,
+            held: false,
+            withheld: false,
+            epoch: None,
+            last_now: None,
+            nav_time: None,
             refused: Refused::default(),
-            seen: BTreeMap::new(),
-            logs: Vec::new(),
+            health: Health::default(),
+            logs: LogBook::default(),
         })
     }
 
@@ -169,7 +301,12 @@ impl Controller {
 
     /// The goal being driven to, if any.
     pub fn goal(&self) -> Option<Point2<Odom>> {
-        self.goal
+        self.goal.map(|g| g.at)
+    }
+
+    /// Held at zero by the stop input.
+    pub fn held(&self) -> bool {
+        self.held
     }
 
     /// Messages refused so far.
@@ -177,154 +314,366 @@ impl Controller {
         self.refused
     }
 
+    /// What went wrong so far.
+    pub fn health(&self) -> Health {
+        Health {
+            points_deadline_missed: self.points_rx.missed(),
+            odom_deadline_missed: self.odom_rx.missed(),
+            ..self.health
+        }
+    }
+
+    /// How `input`'s messages are dated, once the first has come (only the cloud, the image
+    /// and odometry are).
+    pub fn dating(&self, input: Input) -> Option<Dating> {
+        match input {
+            Input::Points => self.points_rx.dating(),
+            Input::Image => self.image_rx.dating(),
+            Input::Odom => self.odom_rx.dating(),
+            _ => None,
+        }
+    }
+
+    /// The intrinsics latched from `camera_info`, once some came.
+    pub fn latched_intrinsics(&self) -> Option<&PinholeIntrinsics> {
+        self.camera.latched()
+    }
+
     /// The log lines gathered since the last call.
     pub fn take_logs(&mut self) -> Vec<LogLine> {
-        std::mem::take(&mut self.logs)
+        self.logs.take()
     }
 
-    /// Logs a refusal the first time its reason appears; later ones are only counted.
-    fn refuse(&mut self, topic: &str, e: &ConvertError) {
-        let text = format!("{topic}: refused: {e}");
-        let n = self.seen.entry(text.clone()).or_insert(0);
-        *n += 1;
-        if *n == 1 {
-            self.logs.push(LogLine {
-                level: Level::Warn,
-                text: format!("{text} (logged once; later ones are counted in the status)"),
-            });
+    fn topic(&self, input: Input) -> &str {
+        input.topic(&self.params.topics)
+    }
+
+    /// A warning of `kind` on `input`, rate-limited by `logs.repeat_s`.
+    fn warn(&mut self, input: Option<Input>, kind: &'static str, now: f64, text: String) {
+        let repeat = self.params.logs.repeat_s;
+        self.logs
+            .note(Level::Warn, input, kind, now, repeat, move || text);
+    }
+
+    /// An operator event, rate-limited per kind.
+    fn event(&mut self, input: Input, kind: &'static str, now: f64, text: String) {
+        self.logs.note(
+            Level::Info,
+            Some(input),
+            kind,
+            now,
+            EVENT_REPEAT_S,
+            move || text,
+        );
+    }
+
+    /// Counts a refused message of `input` and logs why (rate-limited by kind).
+    fn refuse(&mut self, input: Input, kind: &'static str, now: f64, why: &dyn core::fmt::Display) {
+        self.refused.add(input);
+        let text = format!("{}: refused: {why}", self.topic(input));
+        self.warn(Some(input), kind, now, text);
+    }
+
+    /// A message of `input` that did not decode (`what`: the middleware's reason) at `now`:
+    /// counted and logged as a refusal; a cloud or odometry that does not decode counts as
+    /// none.
+    pub fn on_undecodable(&mut self, input: Input, what: &str, now: f64) {
+        match input {
+            Input::Points => self.points_rx.clear(),
+            Input::Odom => self.odom_rx.clear(),
+            _ => {}
         }
+        let what = convert::peer_text(what);
+        self.refuse(
+            input,
+            "undecodable",
+            now,
+            &format_args!("did not decode: {what}"),
+        );
     }
 
-    fn info(&mut self, text: String) {
-        self.logs.push(LogLine {
-            level: Level::Info,
-            text,
-        });
-    }
-
-    /// A lidar cloud arrived at `now` (the node's clock, s).
+    /// A lidar cloud arrived at `now` (the node's clock, s). A refused cloud counts as none:
+    /// the robot stops until the next good one.
     pub fn on_cloud(&mut self, msg: &PointCloud2, now: f64) {
-        match convert::cloud_points(msg, self.lidar_mount.as_ref(), &mut self.cloud) {
-            Ok(rows) => {
-                self.cloud_rings = (rows > 1).then_some(rows);
-                self.cloud_at = Some(now);
+        match convert::cloud_points(msg, self.lidar_mount.as_ref(), self.limits, &mut self.cloud) {
+            Ok(read) => {
+                self.cloud_rings = read.rings();
+                self.points_rx
+                    .take(msg.header.stamp, now, &self.params.rates);
             }
             Err(e) => {
-                self.refused.points += 1;
-                self.cloud_at = None;
-                self.refuse(&self.params.topics.points.clone(), &e);
+                self.points_rx.clear();
+                self.refuse(Input::Points, e.kind(), now, &e);
             }
         }
     }
 
-    /// A camera image arrived.
+    /// A camera image arrived at `now`.
     pub fn on_image(&mut self, msg: &Image, now: f64) {
         match convert::image_rgb(msg, &mut self.image) {
             Ok(()) => {
-                self.image_at = Some(now);
+                self.image_rx
+                    .take(msg.header.stamp, now, &self.params.rates);
                 self.image_new = true;
             }
-            Err(e) => {
-                self.refused.image += 1;
-                self.refuse(&self.params.topics.image.clone(), &e);
-            }
+            Err(e) => self.refuse(Input::Image, e.kind(), now, &e),
         }
     }
 
-    /// Camera intrinsics arrived: with `camera.use_camera_info`, a change of intrinsics
-    /// rebuilds the navigator's camera (its tile footprints) with the same mount.
-    pub fn on_camera_info(&mut self, msg: &CameraInfo) {
+    /// Camera intrinsics arrived at `now`. With `camera.use_camera_info`, the first valid
+    /// ones are latched and the tile footprints computed for them; others replace them only
+    /// once they have held for `camera.info_settle_s` and the images arriving are their size.
+    /// The classifier, every memory and the recovery state stay either way.
+    pub fn on_camera_info(&mut self, msg: &CameraInfo, now: f64) {
         if !self.params.camera.use_camera_info {
             return;
         }
-        let intrinsics = match convert::intrinsics(msg) {
-            Ok(i) => i,
-            Err(e) => {
-                self.refused.camera_info += 1;
-                self.refuse(&self.params.topics.camera_info.clone(), &e);
-                return;
-            }
+        let k = match convert::intrinsics(msg) {
+            Ok(k) => k,
+            Err(e) => return self.refuse(Input::CameraInfo, e.kind(), now, &e),
         };
-        if *self.params.navigator.camera.intrinsics() != intrinsics
-            && let Err(e) = self.set_intrinsics(intrinsics)
+        let image = (self.image.width > 0).then_some((self.image.width, self.image.height));
+        let c = self.params.camera;
+        match self
+            .camera
+            .offer(&k, now, c.info_tolerance, c.info_settle_s, image)
         {
-            self.refused.camera_info += 1;
-            self.refuse(
-                &self.params.topics.camera_info.clone(),
-                &ConvertError::Intrinsics(e.to_string()),
-            );
+            Offer::Same => {}
+            Offer::Kept => {
+                self.health.camera_info_kept_out += 1;
+                let latched = self.camera.latched().copied().unwrap_or(k);
+                let text = format!(
+                    "{}: intrinsics {} differ from the latched {}; kept the latched ones (others \
+                     replace them once they hold for camera.info_settle_s = {} s and match the \
+                     images)",
+                    self.topic(Input::CameraInfo),
+                    describe(&k),
+                    describe(&latched),
+                    c.info_settle_s
+                );
+                self.warn(Some(Input::CameraInfo), "kept out", now, text);
+            }
+            offer @ (Offer::First | Offer::Replace) => {
+                if let Err(e) = self.set_intrinsics(k) {
+                    let e = ConvertError::Intrinsics(e.to_string());
+                    return self.refuse(Input::CameraInfo, e.kind(), now, &e);
+                }
+                self.camera.latch(k);
+                let verb = if offer == Offer::First {
+                    "latched"
+                } else {
+                    self.health.camera_info_replaced += 1;
+                    "replaced the latched ones"
+                };
+                let text = format!(
+                    "camera intrinsics from {}: {}; {verb} (tile footprints computed, every \
+                     memory kept)",
+                    self.topic(Input::CameraInfo),
+                    describe(&k)
+                );
+                self.logs.push(Level::Info, text);
+            }
         }
     }
 
     fn set_intrinsics(&mut self, intrinsics: PinholeIntrinsics) -> Result<(), NodeError> {
-        let old = self.params.navigator.camera;
+        let old = self.navigator.config().camera;
+        if *old.intrinsics() == intrinsics {
+            return Ok(());
+        }
         let camera =
             Camera::new(intrinsics, *old.pose(), old.max_range()).map_err(NavigatorError::from)?;
-        let mut params = self.params.clone();
-        params.navigator.camera = camera;
-        self.navigator = build_navigator(&params)?;
-        self.params = params;
-        self.info(format!(
-            "camera intrinsics from {}: {}x{} px, fx {:.1}, fy {:.1}; navigator rebuilt",
-            self.params.topics.camera_info,
-            intrinsics.width,
-            intrinsics.height,
-            intrinsics.fx,
-            intrinsics.fy
-        ));
+        self.navigator.set_camera(camera)?;
+        self.params.navigator.camera = camera;
         Ok(())
     }
 
-    /// Odometry arrived.
+    /// Odometry arrived at `now`. A position or heading change from the last message beyond
+    /// `odom.max_jump_m` or `odom.max_jump_rad` is a jump (an odometry reset): every memory
+    /// held in odom is forgotten and a goal, which is in odom too, is aborted.
     pub fn on_odom(&mut self, msg: &Odometry, now: f64) {
-        match convert::odometry(msg, &self.params.frames.odom) {
-            Ok(state) => {
-                self.odom = Some(state);
-                self.odom_at = Some(now);
-            }
+        let (pose, twist) = match convert::odometry(msg, &self.params.frames.odom) {
+            Ok(state) => state,
             Err(e) => {
-                self.refused.odom += 1;
-                self.refuse(&self.params.topics.odom.clone(), &e);
+                self.odom_rx.clear();
+                return self.refuse(Input::Odom, e.kind(), now, &e);
             }
+        };
+        if let Some((prev, _)) = self.odom {
+            let moved = prev.position().distance(pose.position());
+            let turned = wrap_angle(pose.yaw - prev.yaw).abs();
+            let o = self.params.odom;
+            if moved > o.max_jump_m || turned > o.max_jump_rad {
+                self.odometry_jumped(moved, turned, now);
+            }
+        }
+        self.odom = Some((pose, twist));
+        self.odom_rx.take(msg.header.stamp, now, &self.params.rates);
+    }
+
+    fn odometry_jumped(&mut self, moved: f64, turned: f64, now: f64) {
+        self.navigator.reset_odom();
+        self.health.odom_jumps += 1;
+        let why = format!(
+            "odometry jumped {moved:.2} m and {turned:.2} rad between two messages; every memory \
+             held in odom was reset"
+        );
+        if self.goal.is_some() {
+            self.abort(why, now);
+        } else {
+            let text = format!("{}: {why}", self.topic(Input::Odom));
+            self.warn(Some(Input::Odom), "jump", now, text);
         }
     }
 
-    /// A goal arrived: the navigator drives to it from the next cycle on.
-    pub fn on_goal(&mut self, msg: &PoseStamped) {
-        match convert::goal(msg, &self.params.frames.odom) {
-            Ok(g) => {
-                self.goal = Some(g);
-                self.info(format!(
-                    "goal ({:.2}, {:.2}) in {}",
-                    g.x, g.y, self.params.frames.odom
-                ));
-            }
-            Err(e) => {
-                self.refused.goal += 1;
-                self.refuse(&self.params.topics.goal.clone(), &e);
-            }
+    /// A goal arrived at `now`: the navigator drives to it from the next cycle on. It is
+    /// refused, and a goal being driven to kept, when it is in another frame or not finite,
+    /// when no odometry has come to measure its distance, or when it lies farther than
+    /// `goal.max_distance_m`.
+    pub fn on_goal(&mut self, msg: &PoseStamped, now: f64) {
+        let g = match convert::goal(msg, &self.params.frames.odom) {
+            Ok(g) => g,
+            Err(e) => return self.refuse_goal(e.kind(), now, e.to_string()),
+        };
+        let Some((pose, _)) = self.odom else {
+            let why = "no odometry yet to measure the goal's distance".to_string();
+            return self.refuse_goal("no odometry", now, why);
+        };
+        let d = pose.position().distance(g);
+        let max = self.params.goal.max_distance_m;
+        if d > max {
+            let why = format!(
+                "goal is {d:.1} m from the robot, farther than goal.max_distance_m = {max}"
+            );
+            return self.refuse_goal("too far", now, why);
+        }
+        // The same goal again (RViz clicked twice, a peer that repeats it) goes on as it was.
+        let tolerance = self.params.navigator.goal_tolerance;
+        if let Some(old) = &mut self.goal
+            && old.at.distance(g) <= tolerance
+        {
+            old.at = g;
+            return;
+        }
+        if self.goal.is_some() {
+            self.navigator.end_goal();
+        }
+        self.goal = Some(ActiveGoal {
+            at: g,
+            best: d,
+            best_at: now,
+        });
+        self.ended = None;
+        let text = format!(
+            "goal ({:.2}, {:.2}) in {}, {d:.1} m away",
+            g.x, g.y, self.params.frames.odom
+        );
+        self.event(Input::Goal, "accepted", now, text);
+    }
+
+    fn refuse_goal(&mut self, kind: &'static str, now: f64, why: String) {
+        self.refuse(Input::Goal, kind, now, &why);
+        if self.goal.is_none() {
+            self.ended = Some(format!("goal refused: {why}"));
+        }
+    }
+
+    /// A cancel arrived at `now`: the goal is dropped and the robot stops.
+    pub fn on_cancel(&mut self, now: f64) {
+        if self.goal.take().is_some() {
+            self.navigator.end_goal();
+            self.ended = Some("goal canceled".into());
+            let text = format!("goal canceled by {}", self.topic(Input::Cancel));
+            self.event(Input::Cancel, "canceled", now, text);
+        }
+    }
+
+    /// A stop input arrived at `now`: `true` holds the robot at zero, `false` lets it go on.
+    pub fn on_stop(&mut self, msg: &Bool, now: f64) {
+        if msg.data != self.held {
+            self.held = msg.data;
+            let text = if msg.data {
+                format!("held at zero by {}", self.topic(Input::Stop))
+            } else {
+                format!("released by {}", self.topic(Input::Stop))
+            };
+            self.event(Input::Stop, "changed", now, text);
         }
     }
 
     /// Drops the goal: the robot stops.
     pub fn cancel(&mut self) {
-        self.goal = None;
-    }
-
-    fn suffix(&self) -> String {
-        let r = self.refused;
-        let total = r.points + r.image + r.camera_info + r.odom + r.goal;
-        if total == 0 {
-            String::new()
-        } else {
-            format!(
-                " [refused: {} points, {} image, {} camera_info, {} odom, {} goal]",
-                r.points, r.image, r.camera_info, r.odom, r.goal
-            )
+        if self.goal.take().is_some() {
+            self.navigator.end_goal();
+            self.ended = Some("goal canceled".into());
         }
     }
 
-    fn stop(&self, why: String) -> Tick {
+    fn abort(&mut self, why: String, now: f64) -> Tick {
+        self.goal = None;
+        self.navigator.end_goal();
+        self.health.goals_aborted += 1;
+        self.ended = Some(format!("goal aborted: {why}"));
+        self.event(Input::Goal, "aborted", now, format!("goal aborted: {why}"));
+        self.stop(format!("aborted: {why}"))
+    }
+
+    fn suffix(&self) -> String {
+        use core::fmt::Write;
+        let mut s = String::new();
+        let list = |s: &mut String, label: &str, items: &mut dyn Iterator<Item = String>| {
+            let items: Vec<String> = items.collect();
+            if !items.is_empty() {
+                let _ = write!(s, " [{label}: {}]", items.join(", "));
+            }
+        };
+        let r = self.refused;
+        list(
+            &mut s,
+            "refused",
+            &mut Input::ALL
+                .iter()
+                .filter(|i| r.of(**i) > 0)
+                .map(|i| format!("{} {}", r.of(*i), i.name())),
+        );
+        let h = self.health();
+        list(
+            &mut s,
+            "deadline missed",
+            &mut [
+                (h.points_deadline_missed, Input::Points),
+                (h.odom_deadline_missed, Input::Odom),
+            ]
+            .into_iter()
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, i)| format!("{n} {}", i.name())),
+        );
+        list(
+            &mut s,
+            "dated by arrival",
+            &mut [Input::Points, Input::Image, Input::Odom]
+                .into_iter()
+                .filter(|i| self.dating(*i) == Some(Dating::Arrival))
+                .map(|i| i.name().to_string()),
+        );
+        if h.odom_jumps > 0 {
+            let _ = write!(s, " [odometry jumps: {}]", h.odom_jumps);
+        }
+        let dropped = self.navigator.stats().dropped_frames;
+        if dropped > 0 {
+            let _ = write!(s, " [frames dropped: {dropped}]");
+        }
+        s
+    }
+
+    /// The node sent zero instead of the last tick's command (the cycle overran its deadline):
+    /// the navigator is told before its next cycle, as when the controller holds the robot.
+    pub fn command_withheld(&mut self) {
+        self.withheld = true;
+    }
+
+    fn stop(&mut self, why: String) -> Tick {
+        self.withheld = true;
         Tick {
             command: Twist2::ZERO,
             status: format!("{why}{}", self.suffix()),
@@ -332,37 +681,82 @@ impl Controller {
         }
     }
 
-    /// One control cycle at `now` (the node's monotonic clock, s): the command and the status.
-    /// The robot stops without a goal, at the goal, and while the lidar or odometry is older
-    /// than `rates.stale_after_s`; an image older than `rates.image_stale_after_s`, or none,
-    /// gives a lidar-only cycle.
+    /// One control cycle at `now` (the node's clock, s: ROS time, against which stamps are
+    /// judged): the command and the status. The robot stops without a goal, while held, and
+    /// while the lidar or odometry is older than `rates.stale_after_s`; an image older than
+    /// `rates.image_stale_after_s`, or none, gives a lidar-only cycle. A goal ends when it is
+    /// reached, and is aborted when its recovery fails or it has come no nearer by
+    /// `goal.progress_m` in `goal.timeout_s`.
     pub fn tick(&mut self, now: f64) -> Tick {
-        let stale = self.params.rates.stale_after_s;
-        let age = |at: Option<f64>| at.map(|t| now - t);
-        let Some(goal) = self.goal else {
-            return self.stop("idle: no goal".into());
+        // A clock that went back (a wall clock stepped by NTP) makes every age a guess: what
+        // came before is taken as stale, and the robot waits for new data.
+        if self.last_now.is_some_and(|t| now < t) {
+            self.points_rx.clear();
+            self.odom_rx.clear();
+            self.image_new = false;
+            let text = format!(
+                "the node's clock went back by {:.3} s: every input waits for its next message",
+                self.last_now.unwrap_or(now) - now
+            );
+            self.warn(None, "clock went back", now, text);
+        }
+        self.last_now = Some(now);
+        let Some(goal) = &mut self.goal else {
+            let why = self.ended.as_deref().unwrap_or("no goal");
+            return self.stop(format!("idle: {why}"));
         };
-        let (pose, velocity) = match (self.odom, age(self.odom_at)) {
-            (Some(o), Some(a)) if a <= stale => o,
-            (_, a) => {
-                return self.stop(stale_reason(&self.params.topics.odom, a));
+        if self.held {
+            // An operator's hold is not a lack of progress.
+            goal.best_at = now;
+            let why = format!("stopped: held by {}", self.topic(Input::Stop));
+            return self.stop(why);
+        }
+        let g = *goal;
+        let limits = self.params.goal;
+        if now - g.best_at > limits.timeout_s {
+            let why = format!(
+                "no progress: came no nearer the goal by goal.progress_m = {} m in \
+                 goal.timeout_s = {} s",
+                limits.progress_m, limits.timeout_s
+            );
+            return self.abort(why, now);
+        }
+        let stale = self.params.rates.stale_after_s;
+        let (pose, velocity) = match (self.odom, self.odom_rx.check(now, stale)) {
+            (Some(o), Ok(())) => o,
+            (_, age) => {
+                let why = stale_reason(self.topic(Input::Odom), age.err().flatten());
+                return self.stop(why);
             }
         };
-        match age(self.cloud_at) {
-            Some(a) if a <= stale => {}
-            a => return self.stop(stale_reason(&self.params.topics.points, a)),
+        if let Err(age) = self.points_rx.check(now, stale) {
+            return self.stop(stale_reason(self.topic(Input::Points), age));
         }
-        // The navigator's clock must not go back; a stalled one it reports itself.
-        let time = self.last_time.map_or(now, |t| now.max(t));
-        self.last_time = Some(time);
+        let d = pose.position().distance(g.at);
+        if d < g.best - limits.progress_m
+            && let Some(goal) = &mut self.goal
+        {
+            goal.best = d;
+            goal.best_at = now;
+        }
+        // The navigator's clock starts at the first cycle and never goes back.
+        let epoch = *self.epoch.get_or_insert(now);
+        let time = self.nav_time.map_or(now - epoch, |t| (now - epoch).max(t));
+        self.nav_time = Some(time);
         let fresh_image = self.image_new
-            && age(self.image_at).is_some_and(|a| a <= self.params.rates.image_stale_after_s);
+            && self
+                .image_rx
+                .age(now)
+                .is_some_and(|a| a <= self.params.rates.image_stale_after_s);
         self.image_new = false;
         let view = if fresh_image {
             RgbImageView::new(self.image.width, self.image.height, &self.image.data).ok()
         } else {
             None
         };
+        if std::mem::take(&mut self.withheld) {
+            self.navigator.hold();
+        }
         let frame = SensorFrame {
             cloud: &self.cloud,
             rings: self.cloud_rings,
@@ -372,7 +766,7 @@ impl Controller {
             time,
             collided: false,
         };
-        match self.navigator.step(&frame, goal) {
+        match self.navigator.step(&frame, g.at) {
             Ok(out) => {
                 if let Some(drop) = out.dropped {
                     let why = match self.navigator.dropped_frame_error() {
@@ -381,20 +775,22 @@ impl Controller {
                     };
                     let text = format!(
                         "{}: frame dropped, lidar-only cycle: {why}",
-                        self.params.topics.image
+                        self.topic(Input::Image)
                     );
-                    let n = self.seen.entry(text.clone()).or_insert(0);
-                    *n += 1;
-                    if *n == 1 {
-                        self.logs.push(LogLine {
-                            level: Level::Warn,
-                            text,
-                        });
-                    }
+                    self.warn(Some(Input::Image), "frame dropped", now, text);
                 }
-                if out.status == Status::Reached {
-                    self.goal = None;
-                    self.info(format!("goal ({:.2}, {:.2}) reached", goal.x, goal.y));
+                match out.status {
+                    Status::Reached => {
+                        self.goal = None;
+                        self.navigator.end_goal();
+                        self.ended = Some("goal reached".into());
+                        let text = format!("goal ({:.2}, {:.2}) reached", g.at.x, g.at.y);
+                        self.event(Input::Goal, "reached", now, text);
+                    }
+                    Status::Failed(f) => {
+                        return self.abort(format!("recovery failed: {f:?}"), now);
+                    }
+                    _ => {}
                 }
                 Tick {
                     command: out.command,
@@ -404,10 +800,7 @@ impl Controller {
             }
             Err(e) => {
                 let text = format!("cycle failed, stopped: {e}");
-                self.logs.push(LogLine {
-                    level: Level::Warn,
-                    text: text.clone(),
-                });
+                self.warn(None, "cycle failed", now, text);
                 self.stop(format!("error: {e}"))
             }
         }
@@ -422,6 +815,13 @@ impl Controller {
             stamp,
         )
     }
+}
+
+fn describe(k: &PinholeIntrinsics) -> String {
+    format!(
+        "{}x{} px, fx {:.1}, fy {:.1}, cx {:.1}, cy {:.1}",
+        k.width, k.height, k.fx, k.fy, k.cx, k.cy
+    )
 }
 
 fn stale_reason(topic: &str, age: Option<f64>) -> String {
@@ -448,35 +848,49 @@ mod tests {
     use super::*;
     use crate::msg::{Header, PointField, Quaternion};
 
+    /// The node's clock in these tests: a wall-clock time.
+    const T0: f64 = 1.8e9;
+
     fn params() -> Params {
         let mut p = Params::default();
         p.classifier.weights = None;
         p
     }
 
-    fn empty_cloud() -> PointCloud2 {
-        let field = |n: &str, o| PointField {
-            name: n.into(),
-            offset: o,
-            datatype: PointField::FLOAT32,
-            count: 1,
-        };
-        PointCloud2 {
-            height: 1,
-            width: 1,
-            fields: vec![field("x", 0), field("y", 4), field("z", 8)],
-            point_step: 12,
-            row_step: 12,
-            data: [f32::NAN; 3].iter().flat_map(|v| v.to_le_bytes()).collect(),
-            ..Default::default()
-        }
+    fn cloud_msg(points: &[[f32; 3]], rows: u32, stamp: Time) -> PointCloud2 {
+        let mut msg = convert::point_cloud(points, rows as usize, "base_link", stamp).unwrap();
+        msg.header.stamp = stamp;
+        msg
     }
 
-    fn odom_at(x: f64) -> Odometry {
+    /// A levelled 16-ring lidar 0.9 m up over flat, empty ground: its lower rings return the
+    /// ground (z = 0 in the body frame) within 30 m, the others nothing.
+    fn ground_points() -> Vec<[f32; 3]> {
+        let mut v = Vec::with_capacity(16 * 360);
+        for ring in 0..16 {
+            let el = (-15.0f32 + 2.0 * ring as f32).to_radians();
+            for a in 0..360 {
+                let az = (a as f32).to_radians();
+                let r = if el < 0.0 { 0.9 / -el.tan() } else { f32::NAN };
+                v.push(if r <= 30.0 {
+                    [r * az.cos(), r * az.sin(), 0.0]
+                } else {
+                    [f32::NAN; 3]
+                });
+            }
+        }
+        v
+    }
+
+    fn ground(stamp: Time) -> PointCloud2 {
+        cloud_msg(&ground_points(), 16, stamp)
+    }
+
+    fn odom_at(x: f64, stamp: Time) -> Odometry {
         let mut o = Odometry {
             header: Header {
                 frame_id: "odom".into(),
-                ..Default::default()
+                stamp,
             },
             ..Default::default()
         };
@@ -492,51 +906,145 @@ mod tests {
         g
     }
 
+    fn stamp(t: f64) -> Time {
+        Time::from_secs_f64(t)
+    }
+
+    /// A controller driving to a goal 5 m ahead on fresh inputs at `T0`.
+    fn driving() -> Controller {
+        let mut c = Controller::new(params()).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_goal(&goal(5.0), T0);
+        c.on_cloud(&ground(stamp(T0)), T0);
+        let t = c.tick(T0);
+        assert!(t.planned && t.command.vx > 0.0, "{t:?}");
+        c
+    }
+
+    /// Fresh odometry and `cloud` at `t`, then a cycle.
+    fn cycle(c: &mut Controller, cloud: &PointCloud2, t: f64) -> Tick {
+        c.on_odom(&odom_at(0.0, stamp(t)), t);
+        c.on_cloud(cloud, t);
+        c.tick(t)
+    }
+
     #[test]
     fn no_goal_means_zero() {
         let mut c = Controller::new(params()).unwrap();
-        c.on_cloud(&empty_cloud(), 0.0);
-        c.on_odom(&odom_at(0.0), 0.0);
+        c.on_cloud(&ground(Time::default()), 0.0);
+        c.on_odom(&odom_at(0.0, Time::default()), 0.0);
         let t = c.tick(0.1);
         assert_eq!(t.command, Twist2::ZERO);
-        assert!(t.status.starts_with("idle"), "{}", t.status);
+        assert!(t.status.starts_with("idle: no goal"), "{}", t.status);
     }
 
     #[test]
     fn fresh_inputs_drive_and_stale_ones_stop() {
         let mut c = Controller::new(params()).unwrap();
-        c.on_goal(&goal(5.0));
+        c.on_odom(&odom_at(0.0, Time::default()), 0.0);
+        c.on_goal(&goal(5.0), 0.0);
         let t = c.tick(0.0);
         assert_eq!(t.command, Twist2::ZERO);
-        assert!(t.status.contains("no /odom yet"), "{}", t.status);
-        c.on_odom(&odom_at(0.0), 0.0);
-        c.on_cloud(&empty_cloud(), 0.0);
+        assert!(t.status.contains("no /points yet"), "{}", t.status);
+        c.on_cloud(&ground(Time::default()), 0.0);
         let t = c.tick(0.1);
         assert!(t.planned && t.command.vx > 0.0, "{t:?}");
         // Odometry keeps coming, the lidar stops.
-        c.on_odom(&odom_at(0.0), 0.9);
+        c.on_odom(&odom_at(0.0, Time::default()), 0.9);
         let t = c.tick(1.0);
         assert_eq!(t.command, Twist2::ZERO);
         assert!(t.status.contains("/points is 1.00 s old"), "{}", t.status);
+        assert_eq!(c.health().points_deadline_missed, 1);
+        assert!(
+            t.status.contains("[deadline missed: 1 points]"),
+            "{}",
+            t.status
+        );
+    }
+
+    /// An empty cloud (a restarting driver, a filter whose transform failed) and one whose
+    /// every point is NaN (mud on the lens) were taken as a clear view: the robot walked on.
+    #[test]
+    fn an_empty_or_all_nan_cloud_stops_the_robot_at_once() {
+        let nan = cloud_msg(&[[f32::NAN; 3]; 16 * 360], 16, stamp(T0));
+        let mut empty = ground(stamp(T0));
+        empty.width = 0;
+        empty.data.clear();
+        for bad in [empty, nan] {
+            let mut c = driving();
+            // Three seconds of them, from the next cycle on.
+            for k in 1..=30 {
+                let now = T0 + f64::from(k) * 0.1;
+                let mut msg = bad.clone();
+                msg.header.stamp = stamp(now);
+                let t = cycle(&mut c, &msg, now);
+                assert_eq!(t.command, Twist2::ZERO);
+                assert!(t.status.starts_with("stale: no /points"), "{}", t.status);
+                assert!(
+                    t.status.contains(&format!("[refused: {k} points]")),
+                    "{}",
+                    t.status
+                );
+            }
+            // A good cloud again: on it goes, and standing through the gap started no
+            // recovery.
+            let t = cycle(&mut c, &ground(stamp(T0 + 3.1)), T0 + 3.1);
+            assert!(
+                t.command.vx > 0.0 && t.status.starts_with("moving"),
+                "{t:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn clouds_stamped_2_s_behind_the_clock_are_stale() {
+        let mut c = driving();
+        assert_eq!(c.dating(Input::Points), Some(Dating::Stamp));
+        let t = cycle(&mut c, &ground(stamp(T0 + 0.1 - 2.0)), T0 + 0.1);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(t.status.contains("/points is 2.00 s old"), "{}", t.status);
+        // Stamped ahead of the clock: no fresher than its arrival.
+        let t = cycle(&mut c, &ground(stamp(T0 + 60.0)), T0 + 0.2);
+        assert!(t.command.vx > 0.0, "{t:?}");
+        c.on_odom(&odom_at(0.0, stamp(T0 + 0.8)), T0 + 0.8);
+        let t = c.tick(T0 + 0.8);
+        assert_eq!(t.command, Twist2::ZERO, "{}", t.status);
+    }
+
+    #[test]
+    fn zero_stamps_are_dated_by_arrival_and_the_status_says_so() {
+        let mut c = Controller::new(params()).unwrap();
+        c.on_odom(&odom_at(0.0, Time::default()), T0);
+        c.on_goal(&goal(5.0), T0);
+        c.on_cloud(&ground(Time::default()), T0);
+        let t = c.tick(T0 + 0.1);
+        assert!(t.command.vx > 0.0, "{t:?}");
+        assert_eq!(c.dating(Input::Points), Some(Dating::Arrival));
+        assert!(
+            t.status.contains("[dated by arrival: points, odom]"),
+            "{}",
+            t.status
+        );
     }
 
     #[test]
     fn at_the_goal_stops_and_forgets_it() {
         let mut c = Controller::new(params()).unwrap();
-        c.on_goal(&goal(0.2));
-        c.on_odom(&odom_at(0.0), 0.0);
-        c.on_cloud(&empty_cloud(), 0.0);
-        let t = c.tick(0.05);
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_goal(&goal(0.2), T0);
+        c.on_cloud(&ground(stamp(T0)), T0);
+        let t = c.tick(T0 + 0.05);
         assert_eq!(t.status, "reached");
         assert_eq!(t.command, Twist2::ZERO);
         assert!(c.goal().is_none());
         assert!(c.take_logs().iter().any(|l| l.text.contains("reached")));
+        assert_eq!(c.tick(T0 + 0.1).status, "idle: goal reached");
     }
 
     #[test]
-    fn a_refused_message_is_logged_once_and_counted() {
+    fn a_refused_message_is_logged_once_an_interval_and_counted() {
         let mut c = Controller::new(params()).unwrap();
-        let mut bad = empty_cloud();
+        let mut bad = ground(Time::default());
         bad.fields[0].datatype = PointField::FLOAT64;
         for i in 0..3 {
             c.on_cloud(&bad, f64::from(i));
@@ -544,16 +1052,242 @@ mod tests {
         let logs = c.take_logs();
         assert_eq!(logs.len(), 1, "{logs:?}");
         assert!(logs[0].text.contains("datatype 8"), "{}", logs[0].text);
-        assert_eq!(c.refused().points, 3);
-        c.on_goal(&goal(5.0));
-        c.on_odom(&odom_at(0.0), 3.0);
-        let t = c.tick(3.0);
-        assert!(t.status.contains("refused: 3 points"), "{}", t.status);
-        // A goal in another frame is refused, the old one kept.
+        assert_eq!(c.refused().of(Input::Points), 3);
+        // Once `logs.repeat_s` has passed, again, with the count held back.
+        c.on_cloud(&bad, 12.0);
+        let logs = c.take_logs();
+        assert_eq!(logs.len(), 1, "{logs:?}");
+        assert!(logs[0].text.contains("2 more"), "{}", logs[0].text);
+        c.on_odom(&odom_at(0.0, Time::default()), 12.0);
+        c.on_goal(&goal(5.0), 12.0);
+        let t = c.tick(12.0);
+        assert!(t.status.contains("refused: 4 points"), "{}", t.status);
+    }
+
+    #[test]
+    fn a_goal_in_another_frame_is_refused_and_the_old_one_kept() {
+        let mut c = driving();
         let mut map_goal = goal(1.0);
         map_goal.header.frame_id = "map".into();
-        c.on_goal(&map_goal);
+        c.on_goal(&map_goal, T0);
         assert_eq!(c.goal(), Some(Point2::new(5.0, 0.0)));
+        assert_eq!(c.refused().of(Input::Goal), 1);
+    }
+
+    #[test]
+    fn a_goal_1_km_away_is_refused_and_the_robot_never_moves() {
+        let mut c = Controller::new(params()).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_cloud(&ground(stamp(T0)), T0);
+        c.on_goal(&goal(1000.0), T0);
+        assert!(c.goal().is_none());
+        let t = c.tick(T0);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(
+            t.status
+                .starts_with("idle: goal refused: goal is 1000.0 m from the robot"),
+            "{}",
+            t.status
+        );
+        // Without odometry a goal's distance is unknown: refused too.
+        let mut c = Controller::new(params()).unwrap();
+        c.on_goal(&goal(5.0), T0);
+        assert!(c.goal().is_none());
+        assert!(c.tick(T0).status.contains("no odometry yet"));
+    }
+
+    #[test]
+    fn a_cancel_stops_the_robot_on_the_next_cycle() {
+        let mut c = driving();
+        c.on_cancel(T0 + 0.05);
+        let t = cycle(&mut c, &ground(stamp(T0 + 0.1)), T0 + 0.1);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert_eq!(t.status, "idle: goal canceled");
+        assert!(c.goal().is_none());
+    }
+
+    #[test]
+    fn the_stop_input_holds_the_robot_and_pauses_the_progress_clock() {
+        let mut c = driving();
+        c.on_stop(&Bool { data: true }, T0);
+        // Held for longer than goal.timeout_s: not aborted, zero all along.
+        for k in 1..=40 {
+            let t = cycle(&mut c, &ground(stamp(T0 + f64::from(k))), T0 + f64::from(k));
+            assert_eq!(t.command, Twist2::ZERO);
+            assert!(
+                t.status.starts_with("stopped: held by /vern/stop"),
+                "{}",
+                t.status
+            );
+        }
+        c.on_stop(&Bool { data: false }, T0 + 40.5);
+        let t = cycle(&mut c, &ground(stamp(T0 + 41.0)), T0 + 41.0);
+        // Standing while held is not an entrapment: it drives on, no recovery.
+        assert!(t.command.vx > 0.0 && t.status == "moving", "{t:?}");
+        let logs = c.take_logs();
+        assert!(
+            logs.iter().any(|l| l.text.contains("held at zero")),
+            "{logs:?}"
+        );
+        assert!(logs.iter().any(|l| l.text.contains("released")), "{logs:?}");
+    }
+
+    #[test]
+    fn a_goal_that_makes_no_progress_is_aborted_and_the_robot_stays_at_zero() {
+        let mut c = driving();
+        // The odometry never moves (a robot held by something the sensors do not see).
+        let mut t = c.tick(T0);
+        for k in 1..=320 {
+            let now = T0 + f64::from(k) * 0.1;
+            t = cycle(&mut c, &ground(stamp(now)), now);
+            if t.status.starts_with("aborted") {
+                break;
+            }
+        }
+        assert!(t.status.starts_with("aborted: no progress"), "{}", t.status);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert_eq!(c.health().goals_aborted, 1);
+        let t = cycle(&mut c, &ground(stamp(T0 + 33.0)), T0 + 33.0);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(
+            t.status.starts_with("idle: goal aborted: no progress"),
+            "{}",
+            t.status
+        );
+        // A new goal drives again.
+        c.on_goal(&goal(-5.0), T0 + 33.0);
+        let t = cycle(&mut c, &ground(stamp(T0 + 33.1)), T0 + 33.1);
+        assert!(t.planned, "{t:?}");
+    }
+
+    /// A recovery that starts at once and fails at once.
+    struct Failing;
+
+    impl vern_nav::vern_core::RecoveryBehavior for Failing {
+        fn step(
+            &mut self,
+            _request: &vern_nav::vern_core::RecoveryRequest<'_>,
+        ) -> vern_nav::vern_core::Result<vern_nav::vern_core::RecoveryStep> {
+            Ok(vern_nav::vern_core::RecoveryStep::Failed(
+                vern_nav::vern_core::RecoveryFailure::NoReachableSafePoint,
+            ))
+        }
+
+        fn observe(
+            &mut self,
+            _obs: &vern_nav::vern_core::Observation,
+        ) -> Option<vern_nav::vern_core::Phenomenon> {
+            Some(vern_nav::vern_core::Phenomenon::Freezing)
+        }
+    }
+
+    #[test]
+    fn a_failed_recovery_aborts_the_goal() {
+        let p = params();
+        let nav = Navigator::standard(p.navigator)
+            .unwrap()
+            .with_recovery(Box::new(Failing));
+        let mut c = Controller::with_navigator(p, nav).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_goal(&goal(5.0), T0);
+        c.on_cloud(&ground(stamp(T0)), T0);
+        let t = c.tick(T0);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(
+            t.status.starts_with("aborted: recovery failed"),
+            "{}",
+            t.status
+        );
+        assert!(c.goal().is_none());
+        let t = cycle(&mut c, &ground(stamp(T0 + 0.1)), T0 + 0.1);
+        assert_eq!(t.command, Twist2::ZERO);
+    }
+
+    #[test]
+    fn an_odometry_jump_resets_the_memories_and_aborts_the_goal() {
+        let mut c = driving();
+        c.on_odom(&odom_at(4.0, stamp(T0 + 0.1)), T0 + 0.1);
+        assert!(c.goal().is_none());
+        c.on_cloud(&ground(stamp(T0 + 0.2)), T0 + 0.2);
+        let t = c.tick(T0 + 0.2);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(
+            t.status
+                .starts_with("idle: goal aborted: odometry jumped 4.00 m"),
+            "{}",
+            t.status
+        );
+        assert!(t.status.contains("[odometry jumps: 1]"), "{}", t.status);
+        // A step of a few centimetres is walking, not a jump.
+        c.on_odom(&odom_at(4.05, stamp(T0 + 0.3)), T0 + 0.3);
+        assert_eq!(c.health().odom_jumps, 1);
+    }
+
+    fn info(fx: f64) -> CameraInfo {
+        CameraInfo {
+            width: 160,
+            height: 120,
+            k: [fx, 0.0, 80.0, 0.0, fx, 60.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn camera_info_is_latched_and_alternating_intrinsics_change_nothing() {
+        let mut c = driving();
+        let pose = *c.navigator().config().camera.pose();
+        c.on_camera_info(&info(80.0), T0);
+        assert_eq!(c.navigator().config().camera.intrinsics().width, 160);
+        assert_eq!(*c.navigator().config().camera.pose(), pose);
+        let logs = c.take_logs();
+        assert!(logs.iter().any(|l| l.text.contains("latched")), "{logs:?}");
+        let image = Image {
+            width: 160,
+            height: 120,
+            encoding: "rgb8".into(),
+            step: 480,
+            data: vec![90; 480 * 120],
+            ..Default::default()
+        };
+        for k in 1..40 {
+            let now = T0 + f64::from(k) * 0.5;
+            c.on_image(&image, now);
+            c.on_camera_info(&info(if k % 2 == 0 { 80.0 } else { 84.0 }), now);
+        }
+        assert_eq!(c.navigator().config().camera.intrinsics().fx, 80.0);
+        assert_eq!(c.health().camera_info_replaced, 0);
+        assert_eq!(c.health().camera_info_kept_out, 20);
+        // Warned of, at most once a `logs.repeat_s`.
+        let warned = c
+            .take_logs()
+            .iter()
+            .filter(|l| l.level == Level::Warn)
+            .count();
+        assert!((1..=2).contains(&warned), "{warned}");
+        // Steady new intrinsics matching the images replace the latched ones.
+        for k in 0..6 {
+            c.on_camera_info(&info(84.0), T0 + 30.0 + f64::from(k) * 0.5);
+        }
+        assert_eq!(c.navigator().config().camera.intrinsics().fx, 84.0);
+        assert_eq!(c.health().camera_info_replaced, 1);
+        // The goal and the navigator's state went on through all of it.
+        assert_eq!(c.goal(), Some(Point2::new(5.0, 0.0)));
+        assert!(c.navigator().stats().cycles >= 1);
+    }
+
+    #[test]
+    fn a_clock_that_goes_back_stops_the_robot_until_new_data_comes() {
+        let mut c = driving();
+        let t = c.tick(T0 - 5.0);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(t.status.starts_with("stale"), "{}", t.status);
+        assert!(
+            c.take_logs()
+                .iter()
+                .any(|l| l.text.contains("clock went back"))
+        );
+        let t = cycle(&mut c, &ground(stamp(T0 - 4.9)), T0 - 4.9);
+        assert!(t.command.vx > 0.0, "{t:?}");
     }
 
     #[test]
@@ -570,31 +1304,14 @@ mod tests {
     }
 
     #[test]
-    fn camera_info_rebuilds_the_camera_with_its_mount() {
-        let mut c = Controller::new(params()).unwrap();
-        let pose = *c.params().navigator.camera.pose();
-        let info = CameraInfo {
-            width: 320,
-            height: 240,
-            k: [160.0, 0.0, 160.0, 0.0, 160.0, 120.0, 0.0, 0.0, 1.0],
-            ..Default::default()
-        };
-        c.on_camera_info(&info);
-        let cam = c.params().navigator.camera;
-        assert_eq!(cam.intrinsics().width, 320);
-        assert_eq!(*cam.pose(), pose);
-        assert_eq!(c.navigator().config().camera.intrinsics().width, 320);
-    }
-
-    #[test]
     fn a_wrong_sized_image_gives_a_lidar_only_cycle() {
         let mut p = params();
         p.classifier.weights =
             Some(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/vern-small"));
         let mut c = Controller::new(p).unwrap();
-        c.on_goal(&goal(5.0));
-        c.on_odom(&odom_at(0.0), 0.0);
-        c.on_cloud(&empty_cloud(), 0.0);
+        c.on_odom(&odom_at(0.0, Time::default()), 0.0);
+        c.on_goal(&goal(5.0), 0.0);
+        c.on_cloud(&ground(Time::default()), 0.0);
         let portrait = Image {
             width: 48,
             height: 64,
@@ -606,10 +1323,32 @@ mod tests {
         c.on_image(&portrait, 0.0);
         let t = c.tick(0.05);
         assert!(t.planned && t.command.vx > 0.0, "{t:?}");
+        assert!(t.status.contains("[frames dropped: 1]"), "{}", t.status);
         let logs = c.take_logs();
         assert!(
             logs.iter().any(|l| l.text.contains("frame dropped")),
             "{logs:?}"
         );
+    }
+
+    #[test]
+    fn a_flood_of_bad_messages_keeps_the_log_and_the_counts_bounded() {
+        let mut c = Controller::new(params()).unwrap();
+        for k in 0..10_000u32 {
+            let mut bad = Image {
+                width: 2,
+                height: 2,
+                step: 6,
+                data: vec![0; 12],
+                ..Default::default()
+            };
+            bad.encoding = format!("encoding-{k}-{}", "x".repeat(1000));
+            c.on_image(&bad, f64::from(k) * 0.001);
+            c.on_undecodable(Input::Goal, &"y".repeat(10_000), f64::from(k) * 0.001);
+        }
+        let logs = c.take_logs();
+        assert!(logs.len() <= 4, "{}", logs.len());
+        assert!(logs.iter().all(|l| l.text.chars().count() <= MAX_TEXT + 3));
+        assert_eq!(c.refused().of(Input::Image), 10_000);
     }
 }
