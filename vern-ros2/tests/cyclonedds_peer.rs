@@ -4,14 +4,24 @@
 //! wall without touching it. The peer also sends a bgr8 camera and its camera_info and checks
 //! the layout of the cost maps it receives; the node must warn of nothing.
 //!
+//! The fault scenes inject, mid-walk, what a real robot meets: a lidar that goes empty, turns
+//! to NaN or lags by 2 s, a goal 1 km away, a cancel, the stop input, two camera_info
+//! publishers that disagree, and SIGTERM. The peer measures on the commands it receives how
+//! long the node took to stop, and each scene prints its summary (`--nocapture` shows them).
+//!
 //! Needs `python3` with `cyclonedds` (`pip install cyclonedds`; `.ci/run` installs it). Where
 //! it is missing the tests say so and pass, unless `VERN_REQUIRE_DDS_PEER=1` (as `.ci/run`
-//! sets), which makes a missing peer a failure.
+//! sets), which makes a missing peer a failure. The scenes run one at a time: they measure
+//! latencies, which two Python robots on two cores would blur.
 
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
 use std::time::Instant;
+
+/// One scene at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
 
 fn peer_available() -> bool {
     let ok = Command::new("python3")
@@ -24,6 +34,9 @@ fn peer_available() -> bool {
         ok || std::env::var("VERN_REQUIRE_DDS_PEER").as_deref() != Ok("1"),
         "VERN_REQUIRE_DDS_PEER=1 but python3 cannot import cyclonedds: pip install cyclonedds"
     );
+    if !ok {
+        eprintln!("skipped: python3 cannot import cyclonedds (pip install cyclonedds)");
+    }
     ok
 }
 
@@ -58,9 +71,21 @@ fn params_file(dir: &Path) -> PathBuf {
     path
 }
 
-/// Runs the node and the peer in `world` on DDS domain `domain`; returns the peer's summary.
-fn drive(world: &str, domain: u16) -> serde_json::Value {
-    let dir = std::env::temp_dir().join(format!("vern-ros2-e2e-{world}-{}", std::process::id()));
+/// What a scene gave: the peer's summary, the node's log, and how the node ended.
+struct Scene {
+    summary: serde_json::Value,
+    log: String,
+    node_exit: Option<std::process::ExitStatus>,
+}
+
+/// Runs the node and the peer in `world` with `fault` on DDS domain `domain`. When the peer
+/// prints `FAULT` (the sigterm scene), the node is sent SIGTERM.
+fn drive(world: &str, fault: &str, domain: u16) -> Scene {
+    let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let dir = std::env::temp_dir().join(format!(
+        "vern-ros2-e2e-{world}-{fault}-{}",
+        std::process::id()
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     let params = params_file(&dir);
     let node = Command::new(env!("CARGO_BIN_EXE_vern-ros2"))
@@ -68,28 +93,64 @@ fn drive(world: &str, domain: u16) -> serde_json::Value {
         .arg(&params)
         .args(["--duration", "150"])
         .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        .env_remove("ROS_LOCALHOST_ONLY")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
         .expect("start the node");
     let mut node = Killed(node);
+    let pid = node.0.id();
+    // The node's log, read as it comes so that a full pipe never blocks it.
+    let mut err = node.0.stderr.take().unwrap();
+    let log_reader = std::thread::spawn(move || {
+        let mut log = String::new();
+        let _ = err.read_to_string(&mut log);
+        log
+    });
     let peer = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/peer/robot.py");
     let started = Instant::now();
-    let out = Command::new("python3")
+    let mut child = Command::new("python3")
         .arg(&peer)
         .args(["--domain", &domain.to_string(), "--world", world])
-        .args(["--timeout", "120"])
+        .args(["--timeout", "90", "--fault", fault])
         // Cyclone on the loopback interface only, finding the node by unicast.
         .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK)
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .expect("run the peer");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let summary_line = stdout.lines().last().unwrap_or("").to_string();
-    let _ = node.0.kill();
-    let mut log = String::new();
-    if let Some(mut err) = node.0.stderr.take() {
-        let _ = err.read_to_string(&mut log);
+    let mut stdout = String::new();
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let Ok(line) = line else { break };
+        if line == "FAULT" {
+            let _ = Command::new("kill")
+                .args(["-TERM", &pid.to_string()])
+                .status();
+        }
+        stdout.push_str(&line);
+        stdout.push('\n');
     }
+    let out = child.wait_with_output().expect("the peer ends");
+    // The node ends by itself after SIGTERM; otherwise it is stopped here.
+    let node_exit = if fault == "sigterm" {
+        let deadline = Instant::now() + std::time::Duration::from_secs(5);
+        loop {
+            if let Ok(Some(s)) = node.0.try_wait() {
+                break Some(s);
+            }
+            if Instant::now() > deadline {
+                break None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    } else {
+        None
+    };
+    let _ = node.0.kill();
+    let _ = node.0.wait();
+    let log = log_reader.join().unwrap_or_default();
+    let summary_line = stdout.lines().last().unwrap_or("").to_string();
     let summary: serde_json::Value = serde_json::from_str(&summary_line).unwrap_or_else(|_| {
         panic!(
             "the peer printed no summary after {:?}\nstdout:\n{stdout}\nstderr:\n{}\nnode log:\n{log}",
@@ -99,37 +160,56 @@ fn drive(world: &str, domain: u16) -> serde_json::Value {
     });
     assert!(
         out.status.success(),
-        "{world}: {summary}\nnode log:\n{log}\npeer stderr:\n{}",
+        "{world} {fault}: {summary}\nnode log:\n{log}\npeer stderr:\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
     let _ = std::fs::remove_dir_all(&dir);
-    eprintln!("{world}: {summary}");
-    // Every message of the peer decoded and was taken: nothing refused, nothing warned.
-    assert!(!log.contains("WARN"), "{world}: the node warned:\n{log}");
-    assert!(
-        log.contains("camera intrinsics from /camera_info: 160x120"),
-        "{log}"
-    );
-    summary
+    eprintln!("{world} {fault}: {summary}");
+    Scene {
+        summary,
+        log,
+        node_exit,
+    }
 }
 
-/// A DDS domain of its own for each test of each run, so that parallel tests and other runs on
-/// the machine do not meet.
+/// A DDS domain of its own for each test of each run, so that other runs on the machine do
+/// not meet.
 fn domain(offset: u16) -> u16 {
     let base = (std::process::id() % 100) as u16;
-    100 + (base * 2 + offset) % 130
+    100 + (base * 10 + offset) % 130
+}
+
+fn reached(s: &serde_json::Value) {
+    assert_eq!(s["outcome"], "reached", "{s}");
+    assert!(s["distance_to_goal_m"].as_f64().unwrap() < 0.6, "{s}");
+}
+
+/// The robot stopped within `limit` s of the fault (as the peer measured it on the
+/// commands it received) and sent nothing but zero from 0.5 s after it until it ended.
+fn stopped_within(s: &serde_json::Value, limit: f64) -> f64 {
+    let t = s["first_zero_s"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no zero: {s}"));
+    assert!(t <= limit, "zero after {t} s, more than {limit} s: {s}");
+    assert_eq!(s["moving_during_fault"], 0, "{s}");
+    t
 }
 
 #[test]
 fn node_drives_cyclonedds_robot_to_a_goal_in_the_open() {
     if !peer_available() {
-        eprintln!("skipped: python3 cannot import cyclonedds (pip install cyclonedds)");
         return;
     }
-    let s = drive("open", domain(0));
+    let Scene {
+        summary: s, log, ..
+    } = drive("open", "none", domain(0));
+    assert!(!log.contains("WARN"), "the node warned:\n{log}");
+    assert!(
+        log.contains("camera intrinsics from /camera_info: 160x120"),
+        "{log}"
+    );
     assert_eq!(s["most_lethal_cells"], 0, "nothing stands in the open: {s}");
-    assert_eq!(s["outcome"], "reached", "{s}");
-    assert!(s["distance_to_goal_m"].as_f64().unwrap() < 0.6, "{s}");
+    reached(&s);
     // Driven, not teleported: the path is about the 5 m to the goal.
     let path = s["path_m"].as_f64().unwrap();
     assert!((4.3..7.0).contains(&path), "{s}");
@@ -138,14 +218,137 @@ fn node_drives_cyclonedds_robot_to_a_goal_in_the_open() {
 #[test]
 fn node_drives_cyclonedds_robot_through_a_gap_without_touching_the_wall() {
     if !peer_available() {
-        eprintln!("skipped: python3 cannot import cyclonedds (pip install cyclonedds)");
         return;
     }
-    let s = drive("gap", domain(1));
-    assert_eq!(s["outcome"], "reached", "{s}");
+    let Scene {
+        summary: s, log, ..
+    } = drive("gap", "none", domain(1));
+    assert!(!log.contains("WARN"), "the node warned:\n{log}");
+    reached(&s);
     assert!(s["min_clearance_m"].as_f64().unwrap() > 0.0, "{s}");
     // The wall was in the cost map the node published (lethal cells, 100).
     assert!(s["most_lethal_cells"].as_u64().unwrap() > 50, "{s}");
     // Past the wall, which stands 2.5-2.7 m ahead.
     assert!(s["pose"][0].as_f64().unwrap() > 2.7, "{s}");
+}
+
+#[test]
+fn a_lidar_that_goes_empty_stops_the_robot_which_goes_on_when_it_returns() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive("open", "empty", domain(2));
+    stopped_within(&s, 0.5);
+    reached(&s);
+    assert!(log.contains("holds no point"), "{log}");
+}
+
+#[test]
+fn a_lidar_of_nan_points_stops_the_robot_which_goes_on_when_it_returns() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive("open", "nan", domain(3));
+    stopped_within(&s, 0.5);
+    reached(&s);
+    assert!(
+        log.contains("finite points, fewer than lidar.min_points"),
+        "{log}"
+    );
+}
+
+#[test]
+fn clouds_stamped_2_s_behind_the_clock_stop_the_robot() {
+    if !peer_available() {
+        return;
+    }
+    let Scene { summary: s, .. } = drive("open", "lag", domain(4));
+    stopped_within(&s, 0.5);
+    reached(&s);
+}
+
+#[test]
+fn a_goal_1_km_away_is_refused_and_the_robot_never_moves() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive("open", "far", domain(5));
+    assert_eq!(s["outcome"], "refused", "{s}");
+    assert_eq!(s["path_m"], 0.0, "{s}");
+    assert!(log.contains("farther than goal.max_distance_m"), "{log}");
+}
+
+#[test]
+fn a_cancel_mid_walk_stops_the_robot_for_good() {
+    if !peer_available() {
+        return;
+    }
+    let Scene { summary: s, .. } = drive("open", "cancel", domain(6));
+    assert_eq!(s["outcome"], "canceled", "{s}");
+    // One control period (0.1 s), and the peer's own loop and the wire.
+    stopped_within(&s, 0.25);
+    assert_eq!(s["moved_after_cancel_m"], 0.0, "{s}");
+}
+
+#[test]
+fn the_stop_input_holds_the_robot_and_its_release_lets_it_go_on() {
+    if !peer_available() {
+        return;
+    }
+    let Scene { summary: s, .. } = drive("open", "stop", domain(7));
+    stopped_within(&s, 0.25);
+    reached(&s);
+}
+
+#[test]
+fn two_camera_info_publishers_that_disagree_change_nothing() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive("gap", "camera_info", domain(8));
+    reached(&s);
+    assert!(s["min_clearance_m"].as_f64().unwrap() > 0.0, "{s}");
+    assert!(
+        log.contains("camera intrinsics from /camera_info: 160x120"),
+        "{log}"
+    );
+    assert!(log.contains("latched"), "{log}");
+    assert!(!log.contains("replaced the latched"), "{log}");
+    // The disagreement is warned of, at most once every logs.repeat_s (10 s).
+    let warned = log.matches("differ from the latched").count();
+    let seconds = s["time_s"].as_f64().unwrap();
+    assert!(
+        warned >= 1 && warned as f64 <= seconds / 10.0 + 1.0,
+        "{warned}:\n{log}"
+    );
+}
+
+#[test]
+fn sigterm_mid_walk_leaves_zero_as_the_last_command() {
+    if !peer_available() {
+        return;
+    }
+    let scene = drive("open", "sigterm", domain(9));
+    let s = &scene.summary;
+    assert_eq!(s["outcome"], "stopped", "{s}");
+    assert_eq!(s["last_command"], serde_json::json!([0.0, 0.0, 0.0]), "{s}");
+    assert!(s["first_zero_s"].as_f64().is_some(), "{s}");
+    assert!(
+        scene.node_exit.is_some_and(|e| e.success()),
+        "{:?}",
+        scene.node_exit
+    );
+    assert!(
+        scene.log.contains("the last command sent was zero"),
+        "{}",
+        scene.log
+    );
 }

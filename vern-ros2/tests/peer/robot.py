@@ -6,9 +6,22 @@ It speaks ROS 2's wire protocol as a ROS 2 robot would (topics `rt/...`, types
 origin, integrates the node's /cmd_vel into its pose, publishes /odom and a lidar cloud of its
 world in the lidar's frame, sends one goal on /goal_pose, and ends by itself: at the goal, on
 touching a wall, or at its time limit. The last line it prints is a JSON summary; the exit
-status is 0 only when the node brought it to the goal without touching anything.
+status is 0 only when the node brought it to the goal without touching anything (or, for the
+faults that must not reach it, when it did what they ask).
 
-    python3 robot.py --domain 42 --world gap --timeout 60
+With --fault it also injects one fault once it has walked --fault-at metres, and measures, on
+the commands it receives, how long the node took to stop:
+
+- empty, nan, lag: for --fault-s seconds the cloud has no point (width 0), only NaN points, or
+  stamps 2 s behind the clock; the robot must stop and reach the goal after;
+- stop: /vern/stop true for --fault-s seconds, then false; the robot holds, then goes on;
+- cancel: /vern/cancel; the robot must stop and stay stopped (outcome "canceled");
+- far: the goal is 1 km away from the start; the robot must never move (outcome "refused");
+- camera_info: two valid intrinsics alternate at the image rate for the whole walk;
+- sigterm: prints FAULT on its own line (the harness then sends the node SIGTERM) and ends
+  3 s later; the last command must be zero (outcome "stopped").
+
+    python3 robot.py --domain 42 --world gap --timeout 60 [--fault empty]
 """
 
 import argparse
@@ -122,6 +135,16 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
 
 
 @dataclass
+class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
+    structure_needs_at_least_one_member: uint8
+
+
+@dataclass
+class Bool(IdlStruct, typename="std_msgs::msg::dds_::Bool_"):
+    data: bool
+
+
+@dataclass
 class Image(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
     header: Header
     height: uint32
@@ -198,8 +221,8 @@ def world(name):
     raise SystemExit(f"unknown world {name}")
 
 
-def stamp():
-    t = time.time()
+def stamp(lag=0.0):
+    t = time.time() - lag
     return Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
 
 
@@ -287,15 +310,23 @@ def clearance(pose, boxes):
     return best
 
 
+FAULTS = ["none", "empty", "nan", "lag", "stop", "cancel", "far", "camera_info", "sigterm"]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--world", default="open", choices=["open", "gap"])
     ap.add_argument("--timeout", type=float, default=60.0, help="seconds before giving up")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--fault", default="none", choices=FAULTS)
+    ap.add_argument("--fault-at", type=float, default=1.0, help="metres walked before the fault")
+    ap.add_argument("--fault-s", type=float, default=3.0, help="seconds the fault lasts")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     boxes, goal = world(args.world)
+    if args.fault == "far":
+        goal = (1000.0, 0.0)
 
     dp = DomainParticipant(args.domain)
     sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
@@ -303,6 +334,8 @@ def main():
     points_w = DataWriter(dp, Topic(dp, "rt/points", PointCloud2), qos=sensor)
     odom_w = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=sensor)
     goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", PoseStamped), qos=reliable)
+    cancel_w = DataWriter(dp, Topic(dp, "rt/vern/cancel", Empty), qos=reliable)
+    stop_w = DataWriter(dp, Topic(dp, "rt/vern/stop", Bool), qos=reliable)
     cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", Twist), qos=reliable)
     status_r = DataReader(dp, Topic(dp, "rt/vern/status", String), qos=reliable)
     image_w = DataWriter(dp, Topic(dp, "rt/image", Image), qos=sensor)
@@ -313,17 +346,21 @@ def main():
     # A small camera: 160 x 120 at 80 px focal length, rows padded to 488 bytes, bgr8.
     cam_w, cam_h, cam_step = 160, 120, 160 * 3 + 8
     pixels = bytes((30, 140, 50)[i % 3] for i in range(cam_step * cam_h))
-    info = CameraInfo(
-        header=Header(stamp=Time(sec=0, nanosec=0), frame_id="camera"), height=cam_h, width=cam_w,
-        distortion_model="plumb_bob", d=[0.0] * 5,
-        k=[80.0, 0.0, 80.0, 0.0, 80.0, 60.0, 0.0, 0.0, 1.0],
-        r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p=[80.0, 0.0, 80.0, 0.0, 0.0, 80.0, 60.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-        binning_x=0, binning_y=0,
-        roi=RegionOfInterest(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+
+    def camera_info(focal):
+        return CameraInfo(
+            header=Header(stamp=Time(sec=0, nanosec=0), frame_id="camera"), height=cam_h,
+            width=cam_w, distortion_model="plumb_bob", d=[0.0] * 5,
+            k=[focal, 0.0, 80.0, 0.0, focal, 60.0, 0.0, 0.0, 1.0],
+            r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p=[focal, 0.0, 80.0, 0.0, 0.0, focal, 60.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x=0, binning_y=0,
+            roi=RegionOfInterest(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+
     costmaps = 0
     costmap_ok = True
     lethal_cells = 0
+    images = 0
     next_image = time.monotonic()
 
     fields = [
@@ -332,6 +369,7 @@ def main():
         PointField(name="z", offset=8, datatype=FLOAT32, count=1),
         PointField(name="intensity", offset=12, datatype=FLOAT32, count=1),
     ]
+    nan_data = struct.pack("<4f", *([float("nan")] * 3), 0.0) * (len(RINGS) * AZIMUTHS)
     pose = [0.0, 0.0, 0.0]
     cmd = (0.0, 0.0, 0.0)
     status = ""
@@ -343,6 +381,15 @@ def main():
     last = start
     next_odom = next_scan = next_goal = start
     outcome = "timeout"
+    # The fault: when it began and ended, the first zero command after it began, and the
+    # non-zero commands received from 0.5 s after it began until it ended.
+    fault_t = None
+    fault_end = None
+    first_zero_s = None
+    moving_during = 0
+    moved_after_cancel = 0.0
+    max_speed = 0.0
+    released = False
     while True:
         now = time.monotonic()
         dt, last = now - last, now
@@ -351,7 +398,10 @@ def main():
         vx, vy, wz = cmd
         nx = x + (vx * math.cos(yaw) - vy * math.sin(yaw)) * dt
         ny = y + (vx * math.sin(yaw) + vy * math.cos(yaw)) * dt
-        path += math.hypot(nx - x, ny - y)
+        step = math.hypot(nx - x, ny - y)
+        path += step
+        if fault_t is not None and args.fault == "cancel":
+            moved_after_cancel += step if now - fault_t > 0.5 else 0.0
         pose = [nx, ny, math.atan2(math.sin(yaw + wz * dt), math.cos(yaw + wz * dt))]
         if boxes:
             c = clearance(pose, boxes)
@@ -360,9 +410,21 @@ def main():
                 outcome = "collision"
                 break
         for s in cmd_r.take(N=20):
+            # A writer that went away leaves an invalid sample (no data) behind.
+            if not isinstance(s, Twist):
+                continue
             cmd = (s.linear.x, s.linear.y, s.angular.z)
             commands += 1
+            speed = math.hypot(cmd[0], cmd[1]) + abs(cmd[2])
+            max_speed = max(max_speed, speed)
+            if fault_t is not None and (fault_end is None or now < fault_end):
+                if speed == 0.0 and first_zero_s is None:
+                    first_zero_s = now - fault_t
+                if speed > 0.0 and now - fault_t > 0.5:
+                    moving_during += 1
         for m in map_r.take(N=5):
+            if not isinstance(m, OccupancyGrid):
+                continue
             costmaps += 1
             i = m.info
             costmap_ok &= (len(m.data) == i.width * i.height and i.width > 0
@@ -371,6 +433,8 @@ def main():
                            and all(v == -1 or 0 <= v <= 100 for v in m.data))
             lethal_cells = max(lethal_cells, sum(1 for v in m.data if v == 100))
         for s in status_r.take(N=20):
+            if not isinstance(s, String):
+                continue
             status = s.data
             if not status.startswith("idle"):
                 goal_taken = True
@@ -379,7 +443,33 @@ def main():
             break
         if now - start > args.timeout:
             break
-        header = lambda frame: Header(stamp=stamp(), frame_id=frame)
+        # The fault begins once the robot has walked far enough (at once for far).
+        if fault_t is None and args.fault != "none" and (path >= args.fault_at or args.fault == "far"):
+            fault_t = now
+            # A cloud fault starts with a cloud sent now.
+            next_scan = now
+            if args.fault in ("empty", "nan", "lag", "stop"):
+                fault_end = now + args.fault_s
+            if args.fault == "stop":
+                stop_w.write(Bool(data=True))
+            if args.fault == "cancel":
+                cancel_w.write(Empty(structure_needs_at_least_one_member=0))
+            if args.fault == "sigterm":
+                print("FAULT", flush=True)
+        in_fault = fault_t is not None and (fault_end is None or now < fault_end)
+        if args.fault == "stop" and fault_end is not None and now >= fault_end and not released:
+            stop_w.write(Bool(data=False))
+            released = True
+        if args.fault == "far" and now - fault_t > 5.0:
+            outcome = "refused" if path == 0.0 and max_speed == 0.0 and "refused" in status else outcome
+            break
+        if args.fault == "cancel" and fault_t is not None and now - fault_t > 3.0:
+            outcome = "canceled" if status.startswith("idle: goal canceled") else outcome
+            break
+        if args.fault == "sigterm" and fault_t is not None and now - fault_t > 3.0:
+            outcome = "stopped" if cmd == (0.0, 0.0, 0.0) else outcome
+            break
+        header = lambda frame, lag=0.0: Header(stamp=stamp(lag), frame_id=frame)
         if not goal_taken and now >= next_goal:
             q = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
             goal_w.write(PoseStamped(header=header("odom"), pose=Pose(
@@ -400,23 +490,34 @@ def main():
                     covariance=[0.0] * 36)))
             next_odom = now + 0.05
         if now >= next_image:
+            focal = 84.0 if args.fault == "camera_info" and images % 2 == 1 else 80.0
+            info = camera_info(focal)
             info.header = header("camera")
             info_w.write(info)
             image_w.write(Image(header=header("camera"), height=cam_h, width=cam_w,
                                 encoding="bgr8", is_bigendian=0, step=cam_step, data=pixels))
+            images += 1
             next_image = now + 0.5
         if now >= next_scan:
-            data = scan(pose, boxes, rng)
-            points_w.write(PointCloud2(
-                header=header("lidar"), height=len(RINGS), width=AZIMUTHS, fields=fields,
-                is_bigendian=False, point_step=16, row_step=16 * AZIMUTHS, data=bytes(data),
-                is_dense=False))
+            lag = 2.0 if in_fault and args.fault == "lag" else 0.0
+            if in_fault and args.fault == "empty":
+                cloud = PointCloud2(header=header("lidar"), height=len(RINGS), width=0, fields=fields,
+                                    is_bigendian=False, point_step=16, row_step=0, data=b"",
+                                    is_dense=False)
+            else:
+                data = nan_data if in_fault and args.fault == "nan" else scan(pose, boxes, rng)
+                cloud = PointCloud2(
+                    header=header("lidar", lag), height=len(RINGS), width=AZIMUTHS, fields=fields,
+                    is_bigendian=False, point_step=16, row_step=16 * AZIMUTHS, data=bytes(data),
+                    is_dense=False)
+            points_w.write(cloud)
             next_scan = now + 0.1
         time.sleep(0.005)
 
     to_goal = math.hypot(pose[0] - goal[0], pose[1] - goal[1])
     summary = {
         "world": args.world,
+        "fault": args.fault,
         "outcome": outcome,
         "time_s": round(time.monotonic() - start, 2),
         "pose": [round(v, 3) for v in pose],
@@ -428,8 +529,15 @@ def main():
         "costmap_ok": costmap_ok,
         "most_lethal_cells": lethal_cells,
         "last_status": status,
+        "last_command": list(cmd),
+        "first_zero_s": None if first_zero_s is None else round(first_zero_s, 3),
+        "moving_during_fault": moving_during,
+        "moved_after_cancel_m": round(moved_after_cancel, 3),
     }
     print(json.dumps(summary), flush=True)
+    if args.fault in ("far", "cancel", "sigterm"):
+        wanted = {"far": "refused", "cancel": "canceled", "sigterm": "stopped"}[args.fault]
+        return 0 if outcome == wanted else 1
     return 0 if outcome == "reached" and to_goal < 0.6 and costmaps > 0 and costmap_ok else 1
 
 
