@@ -1,7 +1,7 @@
 //! Writes the seed inputs of the fuzz targets in `fuzz/` (one folder a target under
 //! `fuzz/corpus/`), in the byte layouts `vern_eval::fuzzing` reads: a tiny classifier folder,
 //! PointCloud2 buffers of both endiannesses with padding, three LaserScans, the repository's
-//! world files, camera images of a few sizes.
+//! world files, camera images of a few sizes, and the node controller's message sequences.
 
 use std::path::{Path, PathBuf};
 
@@ -104,6 +104,59 @@ fn image(width: u16, height: u16, tiles: (u8, u8)) -> Vec<u8> {
     out
 }
 
+/// Records of `vern_eval::fuzzing::controller`.
+mod controller {
+    /// A cloud of 16 x 360 points 0.1 s on: the ground 2 m around (`fill` 0), NaN (1), or
+    /// none (`width` 0).
+    pub fn cloud(width: u16, fill: u8) -> Vec<u8> {
+        let mut r = vec![0, 10, 16];
+        r.extend(width.to_le_bytes());
+        r.extend([12, 0, 4, 8, 0, fill, 0]);
+        r
+    }
+
+    pub fn odom(x: f32) -> Vec<u8> {
+        let mut r = vec![3, 0];
+        for v in [x, 0.0, 0.0, 0.0, 0.0] {
+            r.extend(v.to_le_bytes());
+        }
+        r.push(0);
+        r
+    }
+
+    pub fn goal(x: f32) -> Vec<u8> {
+        let mut r = vec![4, 0];
+        r.extend(x.to_le_bytes());
+        r.extend(0f32.to_le_bytes());
+        r.push(0);
+        r
+    }
+
+    pub fn camera_info(f: f32) -> Vec<u8> {
+        let mut r = vec![2, 0];
+        for v in [f, f, 80.0, 60.0] {
+            r.extend(v.to_le_bytes());
+        }
+        r.extend(160u16.to_le_bytes());
+        r.extend(120u16.to_le_bytes());
+        r
+    }
+
+    pub const TICK: [u8; 2] = [8, 0];
+    pub const CANCEL: [u8; 2] = [5, 0];
+
+    pub fn stop(hold: bool) -> Vec<u8> {
+        vec![6, 0, u8::from(hold)]
+    }
+
+    /// The ground seen, odometry and a cycle, `n` times.
+    pub fn walk(n: usize) -> Vec<u8> {
+        (0..n)
+            .flat_map(|_| [cloud(360, 0), odom(0.0), TICK.to_vec()].concat())
+            .collect()
+    }
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
     let dir = |t: &str| args.out.join(t);
@@ -136,5 +189,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     write(&dir("camera_image"), "64x48", &image(64, 48, (1, 1)))?;
     write(&dir("camera_image"), "192x144", &image(192, 144, (1, 2)))?;
     write(&dir("camera_image"), "refused-1x1", &image(1, 1, (0, 0)))?;
+    use controller as k;
+    let start = [k::odom(0.0), k::goal(5.0)].concat();
+    write(
+        &dir("controller"),
+        "drive",
+        &[start.clone(), k::walk(5)].concat(),
+    )?;
+    let blind = [
+        k::cloud(0, 0),
+        k::odom(0.0),
+        k::TICK.to_vec(),
+        k::cloud(360, 1),
+    ]
+    .concat();
+    let blind = [
+        start.clone(),
+        k::walk(2),
+        blind,
+        k::TICK.to_vec(),
+        k::walk(2),
+    ]
+    .concat();
+    write(&dir("controller"), "drive-blind-drive", &blind)?;
+    let hold = [k::stop(true), k::walk(2), k::stop(false), k::walk(2)].concat();
+    let held = [start.clone(), hold, k::CANCEL.to_vec(), k::walk(1)].concat();
+    write(&dir("controller"), "hold-release-cancel", &held)?;
+    let infos = [
+        k::camera_info(80.0),
+        k::walk(1),
+        k::camera_info(84.0),
+        k::walk(1),
+    ]
+    .concat();
+    write(&dir("controller"), "camera-infos", &[start, infos].concat())?;
+    let far = [k::odom(0.0), k::goal(1000.0), k::walk(3)].concat();
+    write(&dir("controller"), "refused-far-goal", &far)?;
     Ok(())
 }

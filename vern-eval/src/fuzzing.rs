@@ -289,3 +289,232 @@ pub fn camera_image(mut data: &[u8]) -> bool {
         accepted
     })
 }
+
+/// The node's controller fed a sequence of messages and cycles, as DDS would hand them in.
+/// Records, at most 64, each `[op u8][dt i8: the clock moves by dt x 10 ms first]` and then:
+/// - `0` cloud: `[height u8 % 20][width u16 % 600][point_step u8][x, y, z offsets u8]
+///   [big endian u8][fill u8: 0 the ground 2 m around, 1 NaN, else the record's bytes]
+///   [short by u8 bytes]`;
+/// - `1` image: `[width u8][height u8][encoding u8: rgb8, bgr8, mono8][short by u8]`;
+/// - `2` camera info: `[fx, fy, cx, cy f32][width, height u16]`;
+/// - `3` odometry: `[x, y, yaw, vx, wz f32][frame u8: odom, unnamed, map]`;
+/// - `4` goal: `[x, y f32][frame u8]`;
+/// - `5` cancel; `6` stop: `[hold u8]`; `7` a message that did not decode: `[input u8]`;
+/// - `8` a control cycle.
+///
+/// Stamps are zero, so every input is dated by its arrival. After every record: the log
+/// taken holds at most its bound of lines, each of bounded length; after every cycle: the
+/// command is finite, within the planner's limits, and zero whenever there is no goal, the
+/// stop input holds, or the last cloud or odometry the controller accepted is older than
+/// `rates.stale_after_s` (or there is none). Returns whether any cycle planned.
+pub fn controller(mut data: &[u8]) -> bool {
+    use vern_ros2::controller::{Controller, Input, MAX_TEXT};
+    use vern_ros2::msg::{
+        Bool, CameraInfo, Header, Image, Odometry, PointCloud2, PointField, PoseStamped, Quaternion,
+    };
+    use vern_ros2::params::Params;
+
+    // A small grid keeps an execution fast; the code paths are those of the full one.
+    let Ok(params) = Params::from_yaml(
+        "classifier: {weights: null}\n\
+         navigator: {grid: {width: 60, height: 60, resolution: 0.1, origin: [-3.0, -3.0]}}\n",
+    ) else {
+        return false;
+    };
+    let stale = params.rates.stale_after_s;
+    let limits = params.planner.clone();
+    let Ok(mut c) = Controller::new(params) else {
+        return false;
+    };
+    let mut now = 1000.0f64;
+    let (mut cloud_at, mut odom_at) = (None::<f64>, None::<f64>);
+    let mut planned = false;
+    let frame = |k: u8| match k % 3 {
+        0 => "odom".to_string(),
+        1 => String::new(),
+        _ => "map".to_string(),
+    };
+    for _ in 0..64 {
+        let Some([op, dt]) = take::<2>(&mut data) else {
+            break;
+        };
+        let back = now;
+        now += f64::from(dt as i8) * 0.01;
+        if now < back {
+            // The controller takes what came before as stale.
+            cloud_at = None;
+            odom_at = None;
+        }
+        match op % 9 {
+            0 => {
+                let Some([h, w0, w1, step, ox, oy, oz, big, fill, short]) = take::<10>(&mut data)
+                else {
+                    break;
+                };
+                let (height, width) = (
+                    u32::from(h % 20),
+                    u32::from(u16::from_le_bytes([w0, w1]) % 600),
+                );
+                let step = u32::from(step);
+                let n = (height * width * step) as usize;
+                let mut bytes = vec![0u8; n];
+                for i in 0..(height * width) as usize {
+                    let a = i as f32 * 0.1;
+                    let p = match fill {
+                        0 => [2.0 * a.cos(), 2.0 * a.sin(), 0.0],
+                        1 => [f32::NAN; 3],
+                        _ => [
+                            a,
+                            -a,
+                            data.get(i % data.len().max(1))
+                                .map_or(0.0, |&b| f32::from(b) * 0.01),
+                        ],
+                    };
+                    for (v, o) in p.iter().zip([ox, oy, oz]) {
+                        let o = i * step as usize + o as usize;
+                        let b = if big % 2 == 1 {
+                            v.to_be_bytes()
+                        } else {
+                            v.to_le_bytes()
+                        };
+                        if let Some(dst) = bytes.get_mut(o..o + 4) {
+                            dst.copy_from_slice(&b);
+                        }
+                    }
+                }
+                bytes.truncate(n.saturating_sub(usize::from(short)));
+                let field = |name: &str, offset: u8| PointField {
+                    name: name.into(),
+                    offset: u32::from(offset),
+                    datatype: PointField::FLOAT32,
+                    count: 1,
+                };
+                let msg = PointCloud2 {
+                    header: Header::default(),
+                    height,
+                    width,
+                    fields: vec![field("x", ox), field("y", oy), field("z", oz)],
+                    is_bigendian: big % 2 == 1,
+                    point_step: step,
+                    row_step: width * step,
+                    data: bytes,
+                    is_dense: false,
+                };
+                let before = c.refused().of(Input::Points);
+                c.on_cloud(&msg, now);
+                cloud_at = (c.refused().of(Input::Points) == before).then_some(now);
+            }
+            1 => {
+                let Some([w, h, enc, short]) = take::<4>(&mut data) else {
+                    break;
+                };
+                let encoding = ["rgb8", "bgr8", "mono8"][usize::from(enc % 3)];
+                let step = u32::from(w) * 3;
+                let n = (step * u32::from(h)) as usize;
+                let msg = Image {
+                    width: u32::from(w),
+                    height: u32::from(h),
+                    encoding: encoding.into(),
+                    step,
+                    data: vec![90; n.saturating_sub(usize::from(short))],
+                    ..Default::default()
+                };
+                c.on_image(&msg, now);
+            }
+            2 => {
+                let Some(b) = take::<20>(&mut data) else {
+                    break;
+                };
+                let f =
+                    |i: usize| f64::from(f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]));
+                let msg = CameraInfo {
+                    width: u32::from(u16::from_le_bytes([b[16], b[17]])),
+                    height: u32::from(u16::from_le_bytes([b[18], b[19]])),
+                    k: [f(0), 0.0, f(8), 0.0, f(4), f(12), 0.0, 0.0, 1.0],
+                    ..Default::default()
+                };
+                c.on_camera_info(&msg, now);
+            }
+            3 => {
+                let Some(b) = take::<21>(&mut data) else {
+                    break;
+                };
+                let f =
+                    |i: usize| f64::from(f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]));
+                let mut msg = Odometry {
+                    header: Header {
+                        frame_id: frame(b[20]),
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                };
+                msg.pose.pose.position.x = f(0);
+                msg.pose.pose.position.y = f(4);
+                msg.pose.pose.orientation = Quaternion::from_yaw(f(8));
+                msg.twist.twist.linear.x = f(12);
+                msg.twist.twist.angular.z = f(16);
+                let before = c.refused().of(Input::Odom);
+                c.on_odom(&msg, now);
+                odom_at = (c.refused().of(Input::Odom) == before).then_some(now);
+            }
+            4 => {
+                let Some(b) = take::<9>(&mut data) else {
+                    break;
+                };
+                let mut msg = PoseStamped::default();
+                msg.header.frame_id = frame(b[8]);
+                msg.pose.position.x = f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+                msg.pose.position.y = f64::from(f32::from_le_bytes([b[4], b[5], b[6], b[7]]));
+                c.on_goal(&msg, now);
+            }
+            5 => c.on_cancel(now),
+            6 => {
+                let Some([hold]) = take::<1>(&mut data) else {
+                    break;
+                };
+                c.on_stop(
+                    &Bool {
+                        data: hold % 2 == 1,
+                    },
+                    now,
+                );
+            }
+            7 => {
+                let Some([i]) = take::<1>(&mut data) else {
+                    break;
+                };
+                let input = Input::ALL[usize::from(i) % Input::ALL.len()];
+                c.on_undecodable(input, &"bad bytes ".repeat(usize::from(i)), now);
+                match input {
+                    Input::Points => cloud_at = None,
+                    Input::Odom => odom_at = None,
+                    _ => {}
+                }
+            }
+            _ => {
+                let driving = c.goal().is_some() && !c.held();
+                let fresh = |at: Option<f64>| at.is_some_and(|t| now - t <= stale);
+                let may_move = driving && fresh(cloud_at) && fresh(odom_at);
+                let tick = c.tick(now);
+                let cmd = tick.command;
+                assert!(cmd.is_finite(), "{tick:?}");
+                assert!(
+                    cmd.vx.abs() <= limits.v_max + 1e-9
+                        && cmd.vy.abs() <= limits.vy_max.max(limits.v_max) + 1e-9
+                        && cmd.wz.abs() <= limits.w_max + 1e-9,
+                    "{tick:?}"
+                );
+                assert!(
+                    may_move || cmd.is_zero(),
+                    "moved without fresh inputs: {tick:?}"
+                );
+                assert!(tick.status.len() < 2000, "{}", tick.status.len());
+                planned |= tick.planned;
+            }
+        }
+        let logs = c.take_logs();
+        assert!(logs.len() <= 257, "{} log lines", logs.len());
+        assert!(logs.iter().all(|l| l.text.chars().count() <= MAX_TEXT + 3));
+    }
+    planned
+}

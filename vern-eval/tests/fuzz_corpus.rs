@@ -69,3 +69,8 @@ fn world_file_corpus_and_regressions_replay() {
 fn camera_image_corpus_and_regressions_replay() {
     replay("camera_image", fuzzing::camera_image);
 }
+
+#[test]
+fn controller_corpus_and_regressions_replay() {
+    replay("controller", fuzzing::controller);
+}
