@@ -378,6 +378,7 @@ impl Controller {
     /// counted and logged as a refusal; a cloud or odometry that does not decode counts as
     /// none.
     pub fn on_undecodable(&mut self, input: Input, what: &str, now: f64) {
+        self.clock(now);
         match input {
             Input::Points => self.points_rx.clear(),
             Input::Odom => self.odom_rx.clear(),
@@ -395,6 +396,7 @@ impl Controller {
     /// A lidar cloud arrived at `now` (the node's clock, s). A refused cloud counts as none:
     /// the robot stops until the next good one.
     pub fn on_cloud(&mut self, msg: &PointCloud2, now: f64) {
+        self.clock(now);
         match convert::cloud_points(msg, self.lidar_mount.as_ref(), self.limits, &mut self.cloud) {
             Ok(read) => {
                 self.cloud_rings = read.rings();
@@ -410,6 +412,7 @@ impl Controller {
 
     /// A camera image arrived at `now`.
     pub fn on_image(&mut self, msg: &Image, now: f64) {
+        self.clock(now);
         match convert::image_rgb(msg, &mut self.image) {
             Ok(()) => {
                 self.image_rx
@@ -425,6 +428,7 @@ impl Controller {
     /// once they have held for `camera.info_settle_s` and the images arriving are their size.
     /// The classifier, every memory and the recovery state stay either way.
     pub fn on_camera_info(&mut self, msg: &CameraInfo, now: f64) {
+        self.clock(now);
         if !self.params.camera.use_camera_info {
             return;
         }
@@ -492,6 +496,7 @@ impl Controller {
     /// `odom.max_jump_m` or `odom.max_jump_rad` is a jump (an odometry reset): every memory
     /// held in odom is forgotten and a goal, which is in odom too, is aborted.
     pub fn on_odom(&mut self, msg: &Odometry, now: f64) {
+        self.clock(now);
         let (pose, twist) = match convert::odometry(msg, &self.params.frames.odom) {
             Ok(state) => state,
             Err(e) => {
@@ -531,6 +536,7 @@ impl Controller {
     /// when no odometry has come to measure its distance, or when it lies farther than
     /// `goal.max_distance_m`.
     pub fn on_goal(&mut self, msg: &PoseStamped, now: f64) {
+        self.clock(now);
         let g = match convert::goal(msg, &self.params.frames.odom) {
             Ok(g) => g,
             Err(e) => return self.refuse_goal(e.kind(), now, e.to_string()),
@@ -580,6 +586,7 @@ impl Controller {
 
     /// A cancel arrived at `now`: the goal is dropped and the robot stops.
     pub fn on_cancel(&mut self, now: f64) {
+        self.clock(now);
         if self.goal.take().is_some() {
             self.navigator.end_goal();
             self.ended = Some("goal canceled".into());
@@ -590,6 +597,7 @@ impl Controller {
 
     /// A stop input arrived at `now`: `true` holds the robot at zero, `false` lets it go on.
     pub fn on_stop(&mut self, msg: &Bool, now: f64) {
+        self.clock(now);
         if msg.data != self.held {
             self.held = msg.data;
             let text = if msg.data {
@@ -666,6 +674,25 @@ impl Controller {
         s
     }
 
+    /// Every call brings the node's clock. One that went back (a wall clock stepped by NTP)
+    /// makes every age a guess: what came before is taken as stale, and the robot waits for
+    /// new data.
+    fn clock(&mut self, now: f64) {
+        if let Some(last) = self.last_now
+            && now < last
+        {
+            self.points_rx.clear();
+            self.odom_rx.clear();
+            self.image_new = false;
+            let text = format!(
+                "the node's clock went back by {:.3} s: every input waits for its next message",
+                last - now
+            );
+            self.warn(None, "clock went back", now, text);
+        }
+        self.last_now = Some(now);
+    }
+
     /// The node sent zero instead of the last tick's command (the cycle overran its deadline):
     /// the navigator is told before its next cycle, as when the controller holds the robot.
     pub fn command_withheld(&mut self) {
@@ -688,19 +715,7 @@ impl Controller {
     /// reached, and is aborted when its recovery fails or it has come no nearer by
     /// `goal.progress_m` in `goal.timeout_s`.
     pub fn tick(&mut self, now: f64) -> Tick {
-        // A clock that went back (a wall clock stepped by NTP) makes every age a guess: what
-        // came before is taken as stale, and the robot waits for new data.
-        if self.last_now.is_some_and(|t| now < t) {
-            self.points_rx.clear();
-            self.odom_rx.clear();
-            self.image_new = false;
-            let text = format!(
-                "the node's clock went back by {:.3} s: every input waits for its next message",
-                self.last_now.unwrap_or(now) - now
-            );
-            self.warn(None, "clock went back", now, text);
-        }
-        self.last_now = Some(now);
+        self.clock(now);
         let Some(goal) = &mut self.goal else {
             let why = self.ended.as_deref().unwrap_or("no goal");
             return self.stop(format!("idle: {why}"));
