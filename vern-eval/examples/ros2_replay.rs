@@ -32,7 +32,8 @@ use vern_ros2::msg::{
 mod trial_args;
 use trial_args::TrialArgs;
 use vern_ros2::node::{
-    MAP_QOS, Publisher, RELIABLE_QOS, SENSOR_QOS, advertise, domain_id, now_stamp, open, send,
+    MAP_QOS, Publisher, RELIABLE_QOS, SENSOR_QOS, Security, advertise, domain_id, now_stamp, open,
+    send,
 };
 
 /// Publishes one simulated trial over ROS 2 on the vern-ros2 node's topics.
@@ -81,7 +82,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         None
     };
     let domain = domain_id()?;
-    let (_context, mut node) = open("vern_replay", domain, &[])?;
+    let (_context, mut node) = open("vern_replay", domain, &[], &Security::Off)?;
     let t = Topics {
         points: advertise(&mut node, "/points", SENSOR_QOS)?,
         image: advertise(&mut node, "/image", SENSOR_QOS)?,

@@ -56,7 +56,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         None => None,
     };
     let domain = domain_id()?;
-    let mut node = VernNode::new(params, domain)?;
+    let mut node = VernNode::new_with_log(params, domain, &mut log)?;
     let p = node.controller().params();
     log(LogLine {
         level: Level::Info,

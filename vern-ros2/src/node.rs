@@ -36,6 +36,15 @@ pub const RELIABLE_QOS: QosProfile = QosProfile::publisher_default()
     .reliability_reliable(WhenFull::DEFAULT)
     .history(History::KeepLast { depth: 10 });
 
+/// `cmd_vel`: reliable, keep the last 10, and it offers a deadline: a command at least every
+/// `deadline` (the loop sends one a control period, the watchdog one a period while the loop
+/// is stalled past `rates.stale_after_s`). A base that requests a deadline of at least that
+/// matches and learns from its middleware when commands stop; one that requests none matches
+/// as before.
+pub fn command_qos(deadline: Duration) -> QosProfile {
+    RELIABLE_QOS.deadline(Some(deadline))
+}
+
 /// The map: reliable and transient local, so a late subscriber gets the last one.
 pub const MAP_QOS: QosProfile = QosProfile::publisher_default()
     .reliability_reliable(WhenFull::DEFAULT)
@@ -200,19 +209,116 @@ pub fn interfaces(
     }
 }
 
-/// A DDS participant on `domain` (on the interfaces `only_networks`, or all when empty) and a
-/// ROS 2 node named `name` in it.
+/// DDS Security as SROS2 sets it up.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Security {
+    /// Off: `ROS_SECURITY_ENABLE` is not `true`.
+    Off,
+    /// On, with the enclave folder that holds the participant's certificates, key,
+    /// governance and permissions under SROS2's names (`cert.pem`, `key.pem`,
+    /// `identity_ca.cert.pem`, `permissions_ca.cert.pem`, `governance.p7s`,
+    /// `permissions.p7s`).
+    On {
+        /// `ROS_SECURITY_KEYSTORE/enclaves/<enclave>`.
+        enclave: std::path::PathBuf,
+    },
+}
+
+/// The files of an SROS2 enclave.
+const ENCLAVE_FILES: [&str; 6] = [
+    "identity_ca.cert.pem",
+    "cert.pem",
+    "key.pem",
+    "permissions_ca.cert.pem",
+    "governance.p7s",
+    "permissions.p7s",
+];
+
+/// DDS Security from ROS 2's variables (as `get` reads the environment):
+/// `ROS_SECURITY_ENABLE=true` turns it on, with the enclave
+/// `ROS_SECURITY_ENCLAVE_OVERRIDE` (default `/`) of the keystore `ROS_SECURITY_KEYSTORE`.
+/// As in ROS 2, `ROS_SECURITY_STRATEGY=Enforce` refuses to start when the enclave's files are
+/// missing; otherwise (`Permissive`, the default) the node runs without security and the
+/// second value says why, for the log.
 ///
 /// # Errors
-/// [`NodeError::Middleware`] when DDS cannot open its sockets or the name is not a ROS name.
+/// [`NodeError::Middleware`] under `Enforce` for a keystore that is not set or an enclave
+/// file that is missing, and for a strategy ROS 2 does not define.
+pub fn security(
+    get: impl Fn(&str) -> Option<String>,
+) -> Result<(Security, Option<String>), NodeError> {
+    if get("ROS_SECURITY_ENABLE").as_deref().map(str::trim) != Some("true") {
+        return Ok((Security::Off, None));
+    }
+    let enforce = match get("ROS_SECURITY_STRATEGY").as_deref().map(str::trim) {
+        Some("Enforce") => true,
+        Some("Permissive" | "") | None => false,
+        Some(other) => {
+            return Err(NodeError::Middleware(format!(
+                "ROS_SECURITY_STRATEGY={other:?} is not Enforce or Permissive"
+            )));
+        }
+    };
+    let missing = |why: String| {
+        if enforce {
+            Err(NodeError::Middleware(format!(
+                "DDS Security (ROS_SECURITY_STRATEGY=Enforce): {why}"
+            )))
+        } else {
+            Ok((
+                Security::Off,
+                Some(format!(
+                    "DDS Security is off (ROS_SECURITY_STRATEGY is Permissive): {why}"
+                )),
+            ))
+        }
+    };
+    let Some(keystore) = get("ROS_SECURITY_KEYSTORE").filter(|k| !k.trim().is_empty()) else {
+        return missing("ROS_SECURITY_KEYSTORE is not set".into());
+    };
+    let enclave_name = get("ROS_SECURITY_ENCLAVE_OVERRIDE").unwrap_or_else(|| "/".into());
+    let enclave = std::path::Path::new(&keystore)
+        .join("enclaves")
+        .join(enclave_name.trim_start_matches('/'));
+    if let Some(f) = ENCLAVE_FILES.iter().find(|f| !enclave.join(f).is_file()) {
+        return missing(format!("{} has no {f}", enclave.display()));
+    }
+    Ok((Security::On { enclave }, None))
+}
+
+/// A DDS participant on `domain` (on the interfaces `only_networks`, or all when empty) with
+/// `security`, and a ROS 2 node named `name` in it.
+///
+/// # Errors
+/// [`NodeError::Middleware`] when DDS cannot open its sockets, the name is not a ROS name, or
+/// security is on in a build without the `security` feature.
 pub fn open(
     name: &str,
     domain: u16,
     only_networks: &[std::net::IpAddr],
+    security: &Security,
 ) -> Result<(Context, Node), NodeError> {
     let mut participant = DomainParticipantBuilder::new(domain);
     if !only_networks.is_empty() {
         participant = participant.with_only_networks(only_networks.iter().copied());
+    }
+    if let Security::On { enclave } = security {
+        #[cfg(feature = "security")]
+        {
+            // SROS2's keys are not encrypted: no password.
+            let files =
+                ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                    enclave,
+                    String::new(),
+                );
+            participant = participant.builtin_security(files);
+        }
+        #[cfg(not(feature = "security"))]
+        return Err(NodeError::Middleware(format!(
+            "ROS_SECURITY_ENABLE=true (enclave {}), but this build has no DDS Security: build \
+             vern-ros2 with --features security",
+            enclave.display()
+        )));
     }
     let context = Context::from_domain_participant(
         participant.build().map_err(|e| mw("DDS participant", e))?,
@@ -303,13 +409,54 @@ impl VernNode {
     /// participant, topic, reader or writer cannot be made (a topic name ROS 2 does not allow,
     /// no network interface).
     pub fn new(params: Params, domain: u16) -> Result<Self, NodeError> {
+        Self::new_with_log(params, domain, &mut |_| {})
+    }
+
+    /// [`VernNode::new`], with what it decided at start (the discovery range, DDS Security)
+    /// handed to `log`.
+    ///
+    /// # Errors
+    /// As [`VernNode::new`].
+    pub fn new_with_log(
+        params: Params,
+        domain: u16,
+        log: &mut dyn FnMut(LogLine),
+    ) -> Result<Self, NodeError> {
         let controller = Controller::new(params)?;
         let p = controller.params().clone();
         let range = discovery_range(|k| std::env::var(k).ok())?;
         let networks = interfaces(range, &p.dds.only_networks)?;
-        let (context, mut node) = open(&p.node_name, domain, &networks)?;
+        let (secure, why) = security(|k| std::env::var(k).ok())?;
+        let (context, mut node) = open(&p.node_name, domain, &networks, &secure)?;
         let t = &p.topics;
-        let cmd_vel: Publisher<Twist> = advertise(&mut node, &t.cmd_vel, RELIABLE_QOS)?;
+        let range_text = match range {
+            DiscoveryRange::Subnet => "every interface",
+            DiscoveryRange::Localhost => "this machine only",
+        };
+        log(LogLine {
+            level: Level::Info,
+            text: format!(
+                "DDS discovery on {range_text}{}; DDS Security {}",
+                if networks.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({networks:?})")
+                },
+                match &secure {
+                    Security::On { enclave } => format!("on, enclave {}", enclave.display()),
+                    Security::Off => "off".into(),
+                }
+            ),
+        });
+        if let Some(why) = why {
+            log(LogLine {
+                level: Level::Warn,
+                text: why,
+            });
+        }
+        let r = p.rates;
+        let offered = Duration::from_secs_f64(r.stale_after_s + 2.0 / r.control_hz);
+        let cmd_vel: Publisher<Twist> = advertise(&mut node, &t.cmd_vel, command_qos(offered))?;
         let gate = CommandGate::new(Box::new(cmd_vel));
         close_on_panic(&gate);
         Ok(Self {
@@ -401,6 +548,9 @@ impl VernNode {
         let mut last_status = String::new();
         let mut last_status_at = f64::NEG_INFINITY;
         let mut overruns = 0usize;
+        // When an overrun was last logged: at most once a `logs.repeat_s`.
+        let mut overrun_logged: Option<f64> = None;
+        let repeat = self.controller.params().logs.repeat_s;
         let topics = self.controller.params().topics.clone();
         let mut failed_at: HashMap<&'static str, f64> = HashMap::new();
         let mut sent = |r: Result<(), String>,
@@ -429,14 +579,20 @@ impl VernNode {
             let command = if cycle.elapsed() > deadline {
                 overruns += 1;
                 self.controller.command_withheld();
-                log(LogLine {
-                    level: Level::Warn,
-                    text: format!(
-                        "cycle took {:.2} s, longer than rates.stale_after_s = {} s: zero sent",
-                        cycle.elapsed().as_secs_f64(),
-                        rates.stale_after_s
-                    ),
-                });
+                let t = start.elapsed().as_secs_f64();
+                if overrun_logged.is_none_or(|at| t - at >= repeat) {
+                    log(LogLine {
+                        level: Level::Warn,
+                        text: format!(
+                            "cycle took {:.2} s, longer than rates.stale_after_s = {} s: zero \
+                             sent ({} overruns in all)",
+                            cycle.elapsed().as_secs_f64(),
+                            rates.stale_after_s,
+                            overruns
+                        ),
+                    });
+                    overrun_logged = Some(t);
+                }
                 Twist2::ZERO
             } else {
                 tick.command
@@ -550,6 +706,81 @@ mod tests {
             let e = discovery_range(env(&[bad])).unwrap_err();
             assert!(e.to_string().contains(bad.0), "{e}");
         }
+    }
+
+    #[test]
+    fn security_follows_sros2s_variables() {
+        assert_eq!(security(env(&[])).unwrap(), (Security::Off, None));
+        let dir = std::env::temp_dir().join(format!("vern-keystore-{}", std::process::id()));
+        let enclave = dir.join("enclaves/robot1/vern");
+        std::fs::create_dir_all(&enclave).unwrap();
+        let keystore = dir.to_str().unwrap();
+        let on = [
+            ("ROS_SECURITY_ENABLE", "true"),
+            ("ROS_SECURITY_KEYSTORE", keystore),
+            ("ROS_SECURITY_ENCLAVE_OVERRIDE", "/robot1/vern"),
+        ];
+        // Files missing: Permissive runs without, and says why; Enforce refuses.
+        let (s, why) = security(env(&on)).unwrap();
+        assert_eq!(s, Security::Off);
+        assert!(why.unwrap().contains("has no identity_ca.cert.pem"));
+        let enforce = [on.as_slice(), &[("ROS_SECURITY_STRATEGY", "Enforce")]].concat();
+        let e = security(env(&enforce)).unwrap_err();
+        assert!(e.to_string().contains("has no identity_ca.cert.pem"), "{e}");
+        for f in ENCLAVE_FILES {
+            std::fs::write(enclave.join(f), "x").unwrap();
+        }
+        assert_eq!(
+            security(env(&enforce)).unwrap(),
+            (
+                Security::On {
+                    enclave: enclave.clone()
+                },
+                None
+            )
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(
+            security(env(&[
+                ("ROS_SECURITY_ENABLE", "true"),
+                ("ROS_SECURITY_STRATEGY", "Strict")
+            ]))
+            .is_err()
+        );
+    }
+
+    /// Without the feature, a node asked for security must not start without it.
+    #[cfg(not(feature = "security"))]
+    #[test]
+    fn security_asked_of_a_build_without_it_is_refused() {
+        let on = Security::On {
+            enclave: "/no/such/enclave".into(),
+        };
+        let Err(e) = open("vern", 0, &[], &on) else {
+            panic!("a node without DDS Security started with it asked for");
+        };
+        assert!(e.to_string().contains("--features security"), "{e}");
+    }
+
+    /// With the feature, an enclave whose files are not certificates and signed documents
+    /// stops the start: the node never falls back to an open participant.
+    #[cfg(feature = "security")]
+    #[test]
+    fn an_enclave_of_bad_files_refuses_to_start() {
+        let dir = std::env::temp_dir().join(format!("vern-bad-enclave-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ENCLAVE_FILES {
+            std::fs::write(dir.join(f), "not a certificate").unwrap();
+        }
+        let on = Security::On {
+            enclave: dir.clone(),
+        };
+        let r = open("vern", 231, &[std::net::Ipv4Addr::LOCALHOST.into()], &on);
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(
+            r.is_err(),
+            "a participant started on files that are not an enclave"
+        );
     }
 
     #[test]
