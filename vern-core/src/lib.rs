@@ -7,6 +7,8 @@
 //! - Frames and poses: [`Odom`], the egocentric cost-map frame [`Costmap`], [`Point2`],
 //!   [`Pose2`], [`Transform2`] (REP-103 axes, SI units).
 //! - Velocities: [`Twist2`] `(vx, vy, wz)`.
+//! - The robot's [`Body`] (its [`Footprint`], height and clearance), the one description every
+//!   part of the stack reads.
 //! - Vegetation: [`VegetationClass`] with [`VegetationClass::is_pliable`].
 //! - Tiles: [`TileGrid`] (default 2 x 2, the paper's Q1..Q4), [`TileClassification`]
 //!   (class, distance, confidence kappa), [`TileRegion`].
@@ -38,6 +40,7 @@
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
+mod body;
 mod check;
 mod class;
 mod error;
@@ -50,6 +53,7 @@ mod serde_impls;
 mod tile;
 mod velocity;
 
+pub use body::{Body, Footprint};
 pub use check::{ConfigViolation, require_finite, require_non_negative, require_positive};
 pub use class::{ParseClassError, VegetationClass};
 pub use error::{BoxError, Error, Result};

@@ -7,6 +7,7 @@
 //! pulling in VERN's dependencies. Outcomes are values, not errors: a planner that finds no
 //! admissible velocity returns `Ok(Plan::Frozen(..))`; `Err` is kept for malformed input.
 
+use crate::body::Body;
 use crate::error::Result;
 use crate::frame::{Costmap, Odom, Point2, Pose2};
 use crate::grid::Grid;
@@ -166,6 +167,8 @@ pub struct RecoveryRequest<'a> {
     pub goal: Point2<Odom>,
     /// The vegetation-aware cost map `C_VA`, egocentric, for this pose.
     pub costmap: &'a Grid<f32>,
+    /// The robot's body: what a motion sweeps, and how near a spot may lie to where it stands.
+    pub body: Body,
     /// `costmap` without the unsafe spots this behaviour keeps
     /// ([`RecoveryBehavior::unsafe_spots_into`]), where the caller has it. Those spots mark
     /// grass the robot froze or was caught in, not solids: a caught robot with no other way

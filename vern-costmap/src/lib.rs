@@ -31,7 +31,7 @@
 //! use vern_costmap::*;
 //!
 //! let geometry = GridGeometry::centered(200, 200, 0.05)?; // 10 m x 10 m at 5 cm
-//! let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+//! let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot())?;
 //! let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry)?;
 //! let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
 //! let mut slices = Slices::new(geometry);
@@ -96,7 +96,8 @@ pub use permeability::{Permeability, PermeabilityConfig};
 pub use persist::{ObstacleMemory, ObstacleMemoryConfig, PersistStats};
 pub use render::{ColorScale, Picture};
 pub use slices::{
-    Band, LaserScan, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats, Slices,
+    Band, LaserScan, LidarMount, LidarSlicer, PointCloud2View, SelfFilter, SliceConfig, SliceStats,
+    Slices,
 };
 pub use solids::{SolidLayer, SolidLayerConfig};
 pub use vegetation::{

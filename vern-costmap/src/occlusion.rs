@@ -30,7 +30,7 @@
 //! misclassified grass walks on slowly rather than freeze, and a solid that was there after
 //! all is a bump.
 
-use vern_core::{Grid, GridGeometry, Twist2};
+use vern_core::{Body, Grid, GridGeometry, Twist2};
 
 use crate::error::Result;
 
@@ -51,16 +51,9 @@ pub struct OcclusionConfig {
     /// below the 0.3 m/s at which a legged robot's contact with a trunk or bush stops it
     /// instead of knocking it over, with a margin for its velocity tracking).
     pub speed: f64,
-    /// The deceleration the robot brakes at, m/s^2 (default: `1.5`, a Spot's).
-    pub brake_accel: f64,
     /// From a new command to the body slowing: one control period and the legs' response, s
     /// (default: `0.2`).
     pub latency: f64,
-    /// Half the body's length, m (default: `0.55`, a Spot-sized body; a `vern-nav` navigator
-    /// takes it from its self filter).
-    pub half_length: f64,
-    /// Half the body's width, m (default: `0.25`).
-    pub half_width: f64,
     /// Clearance around the swept body within which hidden ground counts as ahead, m
     /// (default: `0.1`).
     pub margin: f64,
@@ -88,10 +81,7 @@ impl Default for OcclusionConfig {
         Self {
             cost: 10.0,
             speed: 0.25,
-            brake_accel: 1.5,
             latency: 0.2,
-            half_length: 0.55,
-            half_width: 0.25,
             margin: 0.1,
             solid_margin: Some(0.3),
             doubt_tall_solids: true,
@@ -104,33 +94,16 @@ impl OcclusionConfig {
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a negative or
-    /// non-finite cost, latency, body size or margin, or a speed or deceleration that is not
-    /// finite and positive.
+    /// non-finite cost, latency or margin, or a speed that is not finite and positive.
     pub fn validate(&self) -> Result<()> {
         vern_core::require_non_negative("cost", self.cost as f64)?;
         vern_core::require_positive("speed", self.speed)?;
-        vern_core::require_positive("brake_accel", self.brake_accel)?;
         vern_core::require_non_negative("latency", self.latency)?;
-        vern_core::require_non_negative("half_length", self.half_length)?;
-        vern_core::require_non_negative("half_width", self.half_width)?;
         vern_core::require_non_negative("margin", self.margin)?;
         if let Some(m) = self.solid_margin {
             vern_core::require_non_negative("solid_margin", m)?;
         }
         Ok(())
-    }
-
-    /// How far ahead of the body a robot walking at `speed` (m/s) looks for hidden ground: the
-    /// distance it covers while it slows to [`OcclusionConfig::speed`], its latency included,
-    /// plus the margin; just the margin at or below that speed.
-    pub fn lookahead(&self, speed: f64) -> f64 {
-        let v = speed.abs();
-        if v <= self.speed {
-            return self.margin;
-        }
-        (v * v - self.speed * self.speed) / (2.0 * self.brake_accel)
-            + v * self.latency
-            + self.margin
     }
 }
 
@@ -151,7 +124,7 @@ impl OcclusionConfig {
 ///     low.data_mut()[i] = 100.0;
 ///     va.data_mut()[i] = 20.0;
 /// }
-/// let mut hidden = HiddenGround::new(OcclusionConfig::default(), g)?;
+/// let mut hidden = HiddenGround::new(OcclusionConfig::default(), g, &Body::spot(), 1.5)?;
 /// let mid = Grid::new(g, 0.0f32);
 /// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
 /// assert_eq!(n, 20);
@@ -164,6 +137,10 @@ impl OcclusionConfig {
 pub struct HiddenGround {
     config: OcclusionConfig,
     geometry: GridGeometry,
+    /// The body's half length and half width, m.
+    body_half: (f64, f64),
+    /// The deceleration the robot brakes at, m/s^2.
+    brake_accel: f64,
     /// The hidden cells of the last frame, row-major indices.
     cells: Vec<u32>,
     /// The lethal cells of low solids of the last frame, row-major indices.
@@ -173,15 +150,26 @@ pub struct HiddenGround {
 }
 
 impl HiddenGround {
-    /// A layer for cost maps of `geometry`.
+    /// A layer for cost maps of `geometry`, for a robot of `body` that brakes at
+    /// `brake_accel` (m/s^2, the planner's).
     ///
     /// # Errors
-    /// As [`OcclusionConfig::validate`].
-    pub fn new(config: OcclusionConfig, geometry: GridGeometry) -> Result<Self> {
+    /// As [`OcclusionConfig::validate`] and [`Body::validate`]; a `brake_accel` that is not
+    /// finite and positive.
+    pub fn new(
+        config: OcclusionConfig,
+        geometry: GridGeometry,
+        body: &Body,
+        brake_accel: f64,
+    ) -> Result<Self> {
         config.validate()?;
+        body.validate()?;
+        vern_core::require_positive("brake_accel", brake_accel)?;
         Ok(Self {
             config,
             geometry,
+            body_half: body.half_extents(),
+            brake_accel,
             cells: Vec::new(),
             low_solids: Vec::new(),
             doubted: Vec::new(),
@@ -191,6 +179,18 @@ impl HiddenGround {
     /// The configuration.
     pub fn config(&self) -> &OcclusionConfig {
         &self.config
+    }
+
+    /// How far ahead of the body a robot walking at `speed` (m/s) looks for hidden ground: the
+    /// distance it covers while it slows to [`OcclusionConfig::speed`], its latency included,
+    /// plus the margin; just the margin at or below that speed.
+    pub fn lookahead(&self, speed: f64) -> f64 {
+        let c = &self.config;
+        let v = speed.abs();
+        if v <= c.speed {
+            return c.margin;
+        }
+        (v * v - c.speed * c.speed) / (2.0 * self.brake_accel) + v * c.latency + c.margin
     }
 
     /// Finds the hidden cells of one frame (`C_low > 0` and a finite `C_VA` below
@@ -273,7 +273,7 @@ impl HiddenGround {
 
     /// The speed limit for `command` (robot frame, the grid's centre): `Some(speed)` when the
     /// command is faster than [`OcclusionConfig::speed`] and, along its direction of motion
-    /// within [`OcclusionConfig::lookahead`], hidden ground lies in the body's sweep grown by
+    /// within [`HiddenGround::lookahead`], hidden ground lies in the body's sweep grown by
     /// [`OcclusionConfig::margin`], or a low solid's lethal cell in the sweep grown by
     /// [`OcclusionConfig::solid_margin`], or a doubted cell in the sweep grown by
     /// `solid_margin` (`margin` without it); else `None`.
@@ -285,9 +285,10 @@ impl HiddenGround {
         }
         let (ux, uy) = (command.vx / v, command.vy / v);
         // The body's extent along and across the direction of motion.
-        let along = c.half_length * ux.abs() + c.half_width * uy.abs();
-        let across = c.half_length * uy.abs() + c.half_width * ux.abs();
-        let reach = along + c.lookahead(v);
+        let (hl, hw) = self.body_half;
+        let along = hl * ux.abs() + hw * uy.abs();
+        let across = hl * uy.abs() + hw * ux.abs();
+        let reach = along + self.lookahead(v);
         let w = self.geometry.width();
         let (res, origin) = (self.geometry.resolution(), self.geometry.origin());
         let in_sweep = |cells: &[u32], margin: f64| {
@@ -338,7 +339,8 @@ mod tests {
 
     #[test]
     fn only_cleared_obstacle_cells_are_hidden_and_stay_pliable() {
-        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        let mut h =
+            HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
         // Lethal (a bush) and unclassified (C_low kept) cells are not hidden.
         let (low, mut va) = grass_at(1.0, 60.0);
         assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
@@ -381,10 +383,10 @@ mod tests {
     #[test]
     fn the_limit_holds_within_braking_distance_and_along_the_motion() {
         let cfg = OcclusionConfig::default();
-        let mut h = HiddenGround::new(cfg, grid()).unwrap();
+        let mut h = HiddenGround::new(cfg, grid(), &Body::spot(), 1.5).unwrap();
         // At 1 m/s the robot looks (1 - 0.0625) / 3 + 0.2 + 0.1 = 0.61 m past its front
         // (0.55 m): grass 1.1 m ahead is in reach, grass 1.3 m ahead is not.
-        assert!((cfg.lookahead(1.0) - 0.6125).abs() < 1e-9);
+        assert!((h.lookahead(1.0) - 0.6125).abs() < 1e-9);
         let (low, mut va) = grass_at(1.1, 10.0);
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
@@ -416,7 +418,8 @@ mod tests {
             low.data_mut()[i] = 100.0;
             va.data_mut()[i] = f32::INFINITY;
         }
-        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        let mut h =
+            HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
         assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
         assert_eq!(h.low_solids().len(), 2);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
@@ -433,7 +436,7 @@ mod tests {
             solid_margin: None,
             ..OcclusionConfig::default()
         };
-        let mut h = HiddenGround::new(off, grid()).unwrap();
+        let mut h = HiddenGround::new(off, grid(), &Body::spot(), 1.5).unwrap();
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
     }
@@ -449,7 +452,8 @@ mod tests {
         }
         let detected = grid().index_of(Point2::new(1.0, 0.025)).unwrap();
         va.data_mut()[detected] = f32::INFINITY;
-        let mut h = HiddenGround::new(OcclusionConfig::default(), grid()).unwrap();
+        let mut h =
+            HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
         assert_eq!(h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]), 0);
         assert_eq!(h.doubted().len(), 19);
         assert!(!h.doubted().contains(&(detected as u32)));
@@ -476,7 +480,7 @@ mod tests {
             doubt_tall_solids: false,
             ..OcclusionConfig::default()
         };
-        let mut h = HiddenGround::new(off, grid()).unwrap();
+        let mut h = HiddenGround::new(off, grid(), &Body::spot(), 1.5).unwrap();
         let (low, mut va) = grass_at(1.0, 60.0);
         h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
         assert!(h.doubted().is_empty());
@@ -494,12 +498,13 @@ mod tests {
                 cost: f32::NAN,
                 ..OcclusionConfig::default()
             },
-            OcclusionConfig {
-                brake_accel: -1.0,
-                ..OcclusionConfig::default()
-            },
         ] {
-            assert!(HiddenGround::new(bad, grid()).is_err(), "{bad:?}");
+            assert!(
+                HiddenGround::new(bad, grid(), &Body::spot(), 1.5).is_err(),
+                "{bad:?}"
+            );
         }
+        let c = OcclusionConfig::default();
+        assert!(HiddenGround::new(c, grid(), &Body::spot(), -1.0).is_err());
     }
 }

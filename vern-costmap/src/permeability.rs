@@ -46,9 +46,6 @@ pub struct PermeabilityConfig {
     /// Rays are followed this far from the sensor, horizontally, m; returns beyond it are no
     /// hits (default: `3.0`).
     pub max_range: f32,
-    /// The robot's body and the lidar's blind zone: their points are skipped, and the rays
-    /// start at its `sensor` (default: [`SelfFilter::default`], as the slicer's).
-    pub self_filter: SelfFilter,
     /// Factor each cell's hits and passes fade by every scan (default: `0.95`: evidence of
     /// about the last 20 scans, 2 s at 10 Hz).
     pub decay: f32,
@@ -72,7 +69,6 @@ impl Default for PermeabilityConfig {
             band: Band::new(0.06, 1.2),
             cell: 0.1,
             max_range: 3.0,
-            self_filter: SelfFilter::default(),
             decay: 0.95,
             min_hits: 30.0,
             min_share: 0.9,
@@ -86,15 +82,12 @@ impl PermeabilityConfig {
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`] for an empty or non-finite band, a cell, range or
-    /// `min_hits` that is not finite and positive, a sensor position that is not finite, or
-    /// a `decay` or `min_share` outside (0, 1].
+    /// `min_hits` that is not finite and positive, or a `decay` or `min_share` outside
+    /// (0, 1].
     pub fn validate(&self) -> Result<()> {
         valid_band(self.band)?;
         positive("cell", self.cell)?;
         positive("max_range", self.max_range as f64)?;
-        for v in self.self_filter.sensor {
-            finite("sensor", v as f64)?;
-        }
         in_unit_interval("decay", self.decay as f64)?;
         positive("min_hits", self.min_hits as f64)?;
         in_unit_interval("min_share", self.min_share as f64)?;
@@ -115,9 +108,10 @@ impl PermeabilityConfig {
 /// A wall 2 m ahead ends every ray that reaches it; grass in front of it on the left lets
 /// most rays through:
 /// ```
-/// use vern_core::{Odom, Pose2};
-/// use vern_costmap::{Permeability, PermeabilityConfig};
-/// let mut p = Permeability::new(PermeabilityConfig::default())?;
+/// use vern_core::{Body, Odom, Pose2};
+/// use vern_costmap::{LidarMount, Permeability, PermeabilityConfig, SelfFilter};
+/// let filter = SelfFilter::new(&Body::spot(), &LidarMount::default());
+/// let mut p = Permeability::new(PermeabilityConfig::default(), filter)?;
 /// let mut cloud = Vec::new();
 /// for k in 0..40 {
 ///     let y = -1.0 + k as f32 * 0.05;
@@ -135,6 +129,7 @@ impl PermeabilityConfig {
 #[derive(Clone, Debug)]
 pub struct Permeability {
     config: PermeabilityConfig,
+    filter: SelfFilter,
     /// Cells along one side of the square window.
     side: i64,
     /// Odom cell index of the window's first cell, once a scan has placed it.
@@ -145,18 +140,25 @@ pub struct Permeability {
 }
 
 impl Permeability {
-    /// A detector with `config`; its window holds `2 * max_range` and a margin.
+    /// A detector with `config` on a robot whose own points and blind zone `filter` drops;
+    /// its rays start at the filter's sensor, and its window holds `2 * max_range` and a
+    /// margin.
     ///
     /// # Errors
-    /// As [`PermeabilityConfig::validate`].
-    pub fn new(config: PermeabilityConfig) -> Result<Self> {
+    /// As [`PermeabilityConfig::validate`]; [`CostmapError::InvalidConfig`] for a sensor
+    /// position that is not finite.
+    pub fn new(config: PermeabilityConfig, filter: SelfFilter) -> Result<Self> {
         config.validate()?;
-        let o = config.self_filter.sensor;
+        for v in filter.sensor {
+            finite("sensor", v as f64)?;
+        }
+        let o = filter.sensor;
         let reach = config.max_range as f64 + (o[0] as f64).hypot(o[1] as f64);
         let side = 2 * (reach / config.cell).ceil() as i64 + 4;
         let n = (side * side) as usize;
         Ok(Self {
             config,
+            filter,
             side,
             origin: None,
             hits: vec![0.0; n],
@@ -265,12 +267,13 @@ impl Permeability {
             let q = to_odom.apply(Point2::new(x as f64, y as f64));
             (q.x, q.y)
         };
-        let o = c.self_filter.sensor;
+        let filter = self.filter;
+        let o = filter.sensor;
         let (ox, oy) = to_odom(o[0], o[1]);
         let max_range = c.max_range as f64;
         for p in points {
             let finite = p[0].is_finite() && p[1].is_finite() && p[2].is_finite();
-            if !finite || c.self_filter.drops(p[0], p[1], p[2]) {
+            if !finite || filter.drops(p[0], p[1], p[2]) {
                 continue;
             }
             let (lo, hi) = band_interval(o[2], p[2], c.band);
@@ -421,6 +424,11 @@ fn band_interval(z0: f32, z1: f32, band: Band) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A Spot's self filter, as the slicer's.
+    fn spot() -> SelfFilter {
+        SelfFilter::new(&vern_core::Body::spot(), &crate::LidarMount::default())
+    }
     use proptest::prelude::*;
 
     fn origin() -> Pose2<Odom> {
@@ -441,7 +449,7 @@ mod tests {
 
     #[test]
     fn a_wall_is_impermeable_and_grass_in_front_of_it_is_not() {
-        let mut p = Permeability::new(PermeabilityConfig::default()).unwrap();
+        let mut p = Permeability::new(PermeabilityConfig::default(), spot()).unwrap();
         let mut found = Vec::new();
         // Each scan, a third of the rays end in the grass between 1.0 and 1.3 m, the rest at
         // the wall at 2 m.
@@ -470,7 +478,7 @@ mod tests {
 
     #[test]
     fn few_hits_are_no_evidence() {
-        let mut p = Permeability::new(PermeabilityConfig::default()).unwrap();
+        let mut p = Permeability::new(PermeabilityConfig::default(), spot()).unwrap();
         let mut found = Vec::new();
         let cloud = fan(3, 0.01, 0.4, |_| 2.0);
         for _ in 0..3 {
@@ -480,7 +488,7 @@ mod tests {
 
     #[test]
     fn returns_outside_the_band_or_range_are_no_hits() {
-        let mut p = Permeability::new(PermeabilityConfig::default()).unwrap();
+        let mut p = Permeability::new(PermeabilityConfig::default(), spot()).unwrap();
         let mut found = Vec::new();
         let ground = fan(100, 0.2, 0.0, |_| 2.0);
         let canopy = fan(100, 0.2, 2.0, |_| 2.0);
@@ -497,7 +505,7 @@ mod tests {
 
     #[test]
     fn evidence_stays_where_it_was_seen_as_the_robot_moves() {
-        let mut p = Permeability::new(PermeabilityConfig::default()).unwrap();
+        let mut p = Permeability::new(PermeabilityConfig::default(), spot()).unwrap();
         let mut found = Vec::new();
         // A wall at odom x = 2 m, seen from 0 m, then from 1.5 m and turned by 90 degrees.
         let wall = fan(120, 0.3, 0.4, |_| 2.0);
@@ -539,20 +547,18 @@ mod tests {
                 ..Default::default()
             },
             PermeabilityConfig {
-                self_filter: SelfFilter {
-                    sensor: [f32::NAN, 0.0, 0.6],
-                    ..Default::default()
-                },
-                ..Default::default()
-            },
-            PermeabilityConfig {
                 max_range: 1e6,
                 ..Default::default()
             },
         ] {
-            assert!(Permeability::new(bad).is_err(), "{bad:?}");
+            assert!(Permeability::new(bad, spot()).is_err(), "{bad:?}");
         }
-        let mut p = Permeability::new(PermeabilityConfig::default()).unwrap();
+        let nan_sensor = SelfFilter {
+            sensor: [f32::NAN, 0.0, 0.6],
+            ..spot()
+        };
+        assert!(Permeability::new(PermeabilityConfig::default(), nan_sensor).is_err());
+        let mut p = Permeability::new(PermeabilityConfig::default(), spot()).unwrap();
         let mut found = Vec::new();
         assert!(
             p.update(&[], Pose2::new(f64::NAN, 0.0, 0.0), &mut found)
@@ -580,7 +586,7 @@ mod tests {
             let mut p = Permeability::new(PermeabilityConfig {
                 decay: 1.0,
                 ..Default::default()
-            }).unwrap();
+            }, spot()).unwrap();
             let mut found = Vec::new();
             p.update(&[[x, y, z]], origin(), &mut found).unwrap();
             let hits: f32 = p.hits.iter().sum();

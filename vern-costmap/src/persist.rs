@@ -15,7 +15,7 @@
 
 use std::collections::HashMap;
 
-use vern_core::{Odom, Pose2};
+use vern_core::{Body, Odom, Pose2};
 
 use crate::error::{Result, positive};
 use crate::slices::Slices;
@@ -35,9 +35,6 @@ pub struct ObstacleMemoryConfig {
     pub record_radius: f64,
     /// A mark fades this long after it was last seen, s (default: `30`).
     pub fade_s: f64,
-    /// The robot body's half length and half width, m, around the grid's centre: cells inside
-    /// are never drawn back (default: `0.55` x `0.25`, a Spot-sized body).
-    pub body_half: [f64; 2],
 }
 
 impl Default for ObstacleMemoryConfig {
@@ -46,7 +43,6 @@ impl Default for ObstacleMemoryConfig {
             blind_radius: 3.2,
             record_radius: 4.0,
             fade_s: 30.0,
-            body_half: [0.55, 0.25],
         }
     }
 }
@@ -56,14 +52,11 @@ impl ObstacleMemoryConfig {
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`](crate::CostmapError::InvalidConfig) for a value that is
-    /// NaN, not positive (body halves may be 0), or a `record_radius` below `blind_radius`.
+    /// NaN or not positive, or a `record_radius` below `blind_radius`.
     pub fn validate(&self) -> Result<()> {
         positive("blind_radius", self.blind_radius)?;
         positive("record_radius", self.record_radius)?;
         positive("fade_s", self.fade_s)?;
-        for v in self.body_half {
-            vern_core::require_non_negative("body_half", v)?;
-        }
         if self.record_radius < self.blind_radius {
             return Err(crate::CostmapError::from(vern_core::ConfigViolation::new(
                 "record_radius",
@@ -102,9 +95,9 @@ pub struct PersistStats {
 /// use vern_core::*;
 /// use vern_costmap::*;
 /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
-/// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+/// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &Body::spot())?;
 /// let mut slices = Slices::new(geometry);
-/// let mut memory = ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05)?;
+/// let mut memory = ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05, &Body::spot())?;
 /// slicer.slice(&[[1.5, 0.0, 0.2]], &mut slices)?;
 /// memory.apply(&mut slices, Pose2::default(), 0.0);
 /// slicer.slice(&[], &mut slices)?; // 0.5 m further on: the bush is under every ring
@@ -115,21 +108,27 @@ pub struct PersistStats {
 #[derive(Clone, Debug)]
 pub struct ObstacleMemory {
     config: ObstacleMemoryConfig,
+    /// The body's half length and half width: cells under it are never drawn back.
+    body_half: (f64, f64),
     resolution: f64,
     marks: HashMap<(i64, i64), Mark>,
     scratch: Vec<(i64, i64)>,
 }
 
 impl ObstacleMemory {
-    /// An empty memory keyed by odom cells of `resolution` m (the slices' resolution).
+    /// An empty memory keyed by odom cells of `resolution` m (the slices' resolution), for a
+    /// robot of `body`: the cells under its footprint are never drawn back.
     ///
     /// # Errors
-    /// As [`ObstacleMemoryConfig::validate`]; a `resolution` that is not finite and positive.
-    pub fn new(config: ObstacleMemoryConfig, resolution: f64) -> Result<Self> {
+    /// As [`ObstacleMemoryConfig::validate`] and [`Body::validate`]; a `resolution` that is
+    /// not finite and positive.
+    pub fn new(config: ObstacleMemoryConfig, resolution: f64, body: &Body) -> Result<Self> {
         config.validate()?;
+        body.validate()?;
         positive("resolution", resolution)?;
         Ok(Self {
             config,
+            body_half: body.half_extents(),
             resolution,
             marks: HashMap::new(),
             scratch: Vec::new(),
@@ -222,7 +221,7 @@ impl ObstacleMemory {
                 }
                 continue;
             }
-            if x.abs() <= cfg.body_half[0] && y.abs() <= cfg.body_half[1] {
+            if x.abs() <= self.body_half.0 && y.abs() <= self.body_half.1 {
                 continue;
             }
             let col = ((x - o.x) / res).floor();
@@ -264,9 +263,9 @@ mod tests {
     fn setup() -> (LidarSlicer, Slices, ObstacleMemory) {
         let g = GridGeometry::centered(200, 200, 0.05).unwrap();
         (
-            LidarSlicer::new(SliceConfig::default(), g).unwrap(),
+            LidarSlicer::new(SliceConfig::default(), g, &Body::spot()).unwrap(),
             Slices::new(g),
-            ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05).unwrap(),
+            ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05, &Body::spot()).unwrap(),
         )
     }
 
@@ -340,8 +339,10 @@ mod tests {
             record_radius: 1.0,
             ..ObstacleMemoryConfig::default()
         };
-        assert!(ObstacleMemory::new(bad, 0.05).is_err());
-        assert!(ObstacleMemory::new(ObstacleMemoryConfig::default(), f64::NAN).is_err());
+        assert!(ObstacleMemory::new(bad, 0.05, &Body::spot()).is_err());
+        assert!(
+            ObstacleMemory::new(ObstacleMemoryConfig::default(), f64::NAN, &Body::spot()).is_err()
+        );
         let (_, mut slices, mut mem) = setup();
         let st = mem.apply(&mut slices, Pose2::new(f64::NAN, 0.0, 0.0), 0.0);
         assert_eq!(st, PersistStats::default());

@@ -91,8 +91,8 @@ mod tests {
 
     #[test]
     fn an_occlusion_config_written_before_the_doubt_loads_with_it_on() {
-        let old = r#"{"cost": 10.0, "speed": 0.25, "brake_accel": 1.5, "latency": 0.2,
-            "half_length": 0.55, "half_width": 0.25, "margin": 0.1, "solid_margin": 0.3}"#;
+        let old = r#"{"cost": 10.0, "speed": 0.25, "latency": 0.2, "margin": 0.1,
+            "solid_margin": 0.3}"#;
         let c: crate::OcclusionConfig = serde_json::from_str(old).unwrap();
         assert_eq!(c, crate::OcclusionConfig::default());
         let off: crate::OcclusionConfig =

@@ -10,7 +10,7 @@
 //! ray-traced clearing, so rings that share azimuths never erase each other's returns.
 
 use nalgebra::Point2;
-use vern_core::{Grid, GridGeometry};
+use vern_core::{Body, Grid, GridGeometry};
 
 use crate::error::{CostmapError, Result, finite};
 
@@ -41,21 +41,14 @@ impl Band {
     }
 }
 
-/// The robot's own body and the lidar's blind zone, whose points are dropped before slicing
-/// (as Nav2 clears the footprint).
+/// Where the lidar sits on the robot and how near it returns nothing.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
     serde(deny_unknown_fields)
 )]
-pub struct SelfFilter {
-    /// Half the body's length along x, m (default: `0.55`, a Spot-sized body).
-    pub half_length: f32,
-    /// Half the body's width along y, m (default: `0.25`).
-    pub half_width: f32,
-    /// The body's height: points over the footprint below it are the robot, m (default: `0.9`).
-    pub height: f32,
+pub struct LidarMount {
     /// The lidar's position in the robot frame, m (default: `[0.0, 0.0, 0.9]`, on a Spot's
     /// back).
     pub sensor: [f32; 3],
@@ -63,16 +56,50 @@ pub struct SelfFilter {
     pub min_range: f32,
 }
 
-impl Default for SelfFilter {
+impl Default for LidarMount {
     fn default() -> Self {
         Self {
-            half_length: 0.55,
-            half_width: 0.25,
-            height: 0.9,
             sensor: [0.0, 0.0, 0.9],
             min_range: 0.3,
         }
     }
+}
+
+impl LidarMount {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`CostmapError::InvalidConfig`] for a position that is not finite or a minimum range
+    /// that is negative or NaN.
+    pub fn validate(&self) -> Result<()> {
+        for v in self.sensor {
+            finite("lidar.sensor", v as f64)?;
+        }
+        if !self.min_range.is_finite() || self.min_range < 0.0 {
+            return Err(CostmapError::from(vern_core::ConfigViolation::new(
+                "lidar.min_range",
+                self.min_range as f64,
+                "must be finite and >= 0",
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The robot's own body and the lidar's blind zone, whose points are dropped before slicing
+/// (as Nav2 clears the footprint): built from the robot's [`Body`] and its [`LidarMount`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelfFilter {
+    /// Half the body's length along x, m.
+    pub half_length: f32,
+    /// Half the body's width along y, m.
+    pub half_width: f32,
+    /// The body's height: points over the footprint below it are the robot, m.
+    pub height: f32,
+    /// The lidar's position in the robot frame, m.
+    pub sensor: [f32; 3],
+    /// The lidar's minimum range: nearer points are dropped, m.
+    pub min_range: f32,
 }
 
 impl SelfFilter {
@@ -84,6 +111,28 @@ impl SelfFilter {
         sensor: [0.0, 0.0, 0.0],
         min_range: 0.0,
     };
+
+    /// The filter of a robot of `body` carrying `lidar`: the footprint's box up to the body's
+    /// height, and the lidar's minimum range.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::Body;
+    /// use vern_costmap::{LidarMount, SelfFilter};
+    /// let f = SelfFilter::new(&Body::spot(), &LidarMount::default());
+    /// assert!(f.drops(0.5, 0.2, 0.4)); // on the body
+    /// assert!(!f.drops(0.7, 0.0, 0.4)); // just ahead of it
+    /// ```
+    pub fn new(body: &Body, lidar: &LidarMount) -> Self {
+        let (half_length, half_width) = body.half_extents();
+        Self {
+            half_length: half_length as f32,
+            half_width: half_width as f32,
+            height: body.height as f32,
+            sensor: lidar.sensor,
+            min_range: lidar.min_range,
+        }
+    }
 
     /// `true` when the point is the robot itself or too close to the lidar.
     #[inline]
@@ -113,8 +162,9 @@ pub struct SliceConfig {
     pub high: Band,
     /// Points of a band in a cell that make it an obstacle (default: `1`).
     pub min_hits: u16,
-    /// The robot's body and the lidar's blind zone (default: [`SelfFilter::default`]).
-    pub self_filter: SelfFilter,
+    /// The lidar's mount and minimum range (default: [`LidarMount::default`]); with the
+    /// robot's [`Body`] it makes the [`SelfFilter`].
+    pub lidar: LidarMount,
 }
 
 impl Default for SliceConfig {
@@ -124,7 +174,7 @@ impl Default for SliceConfig {
             mid: Band::new(0.5, 1.0),
             high: Band::new(1.55, 3.0),
             min_hits: 1,
-            self_filter: SelfFilter::default(),
+            lidar: LidarMount::default(),
         }
     }
 }
@@ -134,7 +184,7 @@ impl SliceConfig {
     ///
     /// # Errors
     /// [`CostmapError::InvalidConfig`] naming the field: a band that is not finite or has
-    /// `z_min >= z_max`, `min_hits` of 0, a self filter with a negative or NaN size.
+    /// `z_min >= z_max`, `min_hits` of 0, a lidar mount as [`LidarMount::validate`].
     pub fn validate(&self) -> Result<()> {
         for (name, band) in [("low", self.low), ("mid", self.mid), ("high", self.high)] {
             finite(name, band.z_min as f64)?;
@@ -154,24 +204,7 @@ impl SliceConfig {
                 "must be at least 1",
             )));
         }
-        let f = &self.self_filter;
-        for (name, v) in [
-            ("self_filter.half_length", f.half_length),
-            ("self_filter.half_width", f.half_width),
-            ("self_filter.min_range", f.min_range),
-        ] {
-            if !v.is_finite() || v < 0.0 {
-                return Err(CostmapError::from(vern_core::ConfigViolation::new(
-                    name,
-                    v as f64,
-                    "must be finite and >= 0",
-                )));
-            }
-        }
-        finite("self_filter.height", f.height as f64)?;
-        for v in f.sensor {
-            finite("self_filter.sensor", v as f64)?;
-        }
+        self.lidar.validate()?;
         Ok(())
     }
 }
@@ -386,24 +419,33 @@ pub struct LaserScan<'a> {
 #[derive(Clone, Debug)]
 pub struct LidarSlicer {
     config: SliceConfig,
+    filter: SelfFilter,
     geometry: GridGeometry,
     /// Hits per band and cell, band-major.
     counts: Vec<u16>,
 }
 
 impl LidarSlicer {
-    /// A slicer for `geometry` (the egocentric grid, centred on the robot).
+    /// A slicer for `geometry` (the egocentric grid, centred on the robot) of a robot of
+    /// `body`, whose own points it drops.
     ///
     /// # Errors
-    /// As [`SliceConfig::validate`].
-    pub fn new(config: SliceConfig, geometry: GridGeometry) -> Result<Self> {
+    /// As [`SliceConfig::validate`] and [`Body::validate`].
+    pub fn new(config: SliceConfig, geometry: GridGeometry, body: &Body) -> Result<Self> {
         config.validate()?;
+        body.validate()?;
         let n = geometry.len();
         Ok(Self {
+            filter: SelfFilter::new(body, &config.lidar),
             config,
             geometry,
             counts: vec![0; 3 * n],
         })
+    }
+
+    /// The filter of the robot's own points and the lidar's blind zone.
+    pub fn self_filter(&self) -> &SelfFilter {
+        &self.filter
     }
 
     /// The configuration.
@@ -427,7 +469,7 @@ impl LidarSlicer {
     /// use vern_core::GridGeometry;
     /// use vern_costmap::{LidarSlicer, SliceConfig, Slices};
     /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
-    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot())?;
     /// let mut slices = Slices::new(geometry);
     /// // A bush 2 m ahead (0.3 m), a tree trunk 3 m ahead (seen at three heights), a NaN.
     /// let cloud = [[2.0, 0.0, 0.3], [3.0, 1.0, 0.3], [3.0, 1.0, 0.7], [3.0, 1.0, 2.0], [f32::NAN, 0.0, 0.3]];
@@ -465,6 +507,7 @@ impl LidarSlicer {
     ) -> Result<SliceStats> {
         self.check(out)?;
         let cfg = self.config;
+        let filter = self.filter;
         let g = self.geometry;
         let (ox, oy, inv) = (g.origin().x, g.origin().y, 1.0 / g.resolution());
         let (w, h, n) = (g.width() as f64, g.height() as f64, g.len());
@@ -482,7 +525,7 @@ impl LidarSlicer {
             } else {
                 if !(x.is_finite() && y.is_finite() && z.is_finite()) {
                     stats.non_finite += 1;
-                } else if cfg.self_filter.drops(x, y, z) {
+                } else if filter.drops(x, y, z) {
                     stats.self_filtered += 1;
                 } else {
                     stats.out_of_band += 1;
@@ -493,7 +536,7 @@ impl LidarSlicer {
                 stats.non_finite += 1;
                 continue;
             }
-            if cfg.self_filter.drops(x, y, z) {
+            if filter.drops(x, y, z) {
                 stats.self_filtered += 1;
                 continue;
             }
@@ -541,7 +584,7 @@ impl LidarSlicer {
             }
         }
         let mut stats = SliceStats::default();
-        let filter = self.config.self_filter;
+        let filter = self.filter;
         for (band, scan) in [low, mid, high].into_iter().enumerate() {
             for (k, &r) in scan.ranges.iter().enumerate() {
                 stats.points += 1;

@@ -5,6 +5,7 @@ use vern_core::{ConfigViolation, GridGeometry, Odom, Point2, Pose2};
 use crate::continuous::{ContinuousConfig, ContinuousSurfaces};
 use crate::error::Result;
 use crate::permeability::{Permeability, PermeabilityConfig};
+use crate::slices::SelfFilter;
 use crate::vegetation::UnsafeSpot;
 use crate::vertical::{SolidMemory, VerticalConfig, VerticalSurfaces};
 
@@ -119,14 +120,15 @@ impl SolidLayerConfig {
 /// lethal.
 /// ```
 /// use vern_core::*;
-/// use vern_costmap::{PermeabilityConfig, SolidLayer, SolidLayerConfig};
+/// use vern_costmap::{LidarMount, PermeabilityConfig, SelfFilter, SolidLayer, SolidLayerConfig};
 ///
 /// let grid = GridGeometry::centered(200, 200, 0.05)?;
 /// let config = SolidLayerConfig {
 ///     permeability: Some(PermeabilityConfig::default()),
 ///     ..SolidLayerConfig::default()
 /// };
-/// let mut solids = SolidLayer::new(config, grid)?;
+/// let filter = SelfFilter::new(&Body::spot(), &LidarMount::default());
+/// let mut solids = SolidLayer::new(config, grid, filter)?;
 /// let cloud: Vec<[f32; 3]> = (0..40)
 ///     .flat_map(|k| [[2.02, -0.2 + 0.01 * k as f32, 0.3], [2.02, -0.2 + 0.01 * k as f32, 0.8]])
 ///     .collect();
@@ -161,11 +163,12 @@ pub struct SolidLayer {
 
 impl SolidLayer {
     /// A layer for cost maps of `grid` (its resolution is the memories' cell size, its extent
-    /// sets how far from the robot remembered solids are drawn).
+    /// sets how far from the robot remembered solids are drawn), on a robot whose own points
+    /// `filter` drops (the permeability detector's rays start at its sensor).
     ///
     /// # Errors
     /// As [`SolidLayerConfig::validate`], and each detector's config check.
-    pub fn new(config: SolidLayerConfig, grid: GridGeometry) -> Result<Self> {
+    pub fn new(config: SolidLayerConfig, grid: GridGeometry, filter: SelfFilter) -> Result<Self> {
         config.validate()?;
         if config.rings == 0 {
             return Err(ConfigViolation::new("rings", 0.0, "must be at least 1").into());
@@ -174,7 +177,10 @@ impl SolidLayer {
         Ok(Self {
             vertical: config.vertical.map(VerticalSurfaces::new).transpose()?,
             continuous: config.continuous.map(ContinuousSurfaces::new).transpose()?,
-            permeability: config.permeability.map(Permeability::new).transpose()?,
+            permeability: config
+                .permeability
+                .map(|c| Permeability::new(c, filter))
+                .transpose()?,
             trunks: SolidMemory::new(grid.resolution(), config.fade, config.capacity)?,
             surfaces: SolidMemory::new(grid.resolution(), config.fade, config.capacity)?,
             reach_m: half_extent * config.reach,
@@ -295,6 +301,10 @@ impl SolidLayer {
 mod tests {
     use super::*;
 
+    fn spot() -> SelfFilter {
+        SelfFilter::new(&vern_core::Body::spot(), &crate::LidarMount::default())
+    }
+
     fn grid() -> GridGeometry {
         GridGeometry::centered(200, 200, 0.05).unwrap()
     }
@@ -327,7 +337,7 @@ mod tests {
             permeability: None,
             ..SolidLayerConfig::default()
         };
-        let mut layer = SolidLayer::new(continuous, grid()).unwrap();
+        let mut layer = SolidLayer::new(continuous, grid(), spot()).unwrap();
         for k in 0..10 {
             layer
                 .update(
@@ -374,7 +384,7 @@ mod tests {
             permeability: None,
             ..SolidLayerConfig::default()
         };
-        let mut layer = SolidLayer::new(off, grid()).unwrap();
+        let mut layer = SolidLayer::new(off, grid(), spot()).unwrap();
         for k in 0..10 {
             layer
                 .update(&cloud, None, Pose2::default(), k as f64 * 0.1)
@@ -385,7 +395,7 @@ mod tests {
             permeability: Some(PermeabilityConfig::default()),
             ..SolidLayerConfig::default()
         };
-        let mut layer = SolidLayer::new(on, grid()).unwrap();
+        let mut layer = SolidLayer::new(on, grid(), spot()).unwrap();
         for k in 0..10 {
             layer
                 .update(&cloud, None, Pose2::default(), k as f64 * 0.1)
@@ -404,7 +414,7 @@ mod tests {
             ..SolidLayerConfig::default()
         };
         for (rings, found) in [(None, false), (Some(8), false), (Some(16), true)] {
-            let mut layer = SolidLayer::new(off, grid()).unwrap();
+            let mut layer = SolidLayer::new(off, grid(), spot()).unwrap();
             for k in 0..10 {
                 layer
                     .update(&organised_wall(), rings, Pose2::default(), k as f64 * 0.1)
@@ -434,9 +444,9 @@ mod tests {
                 ..SolidLayerConfig::default()
             },
         ] {
-            assert!(SolidLayer::new(bad, grid()).is_err(), "{bad:?}");
+            assert!(SolidLayer::new(bad, grid(), spot()).is_err(), "{bad:?}");
         }
-        let mut layer = SolidLayer::new(SolidLayerConfig::default(), grid()).unwrap();
+        let mut layer = SolidLayer::new(SolidLayerConfig::default(), grid(), spot()).unwrap();
         let nan = Pose2::new(f64::NAN, 0.0, 0.0);
         assert!(layer.update(&wall(), None, nan, 0.0).is_err());
     }

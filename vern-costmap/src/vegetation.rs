@@ -136,7 +136,7 @@ impl VegetationCostmap {
     /// let geometry = GridGeometry::centered(200, 200, 0.05)?;
     /// let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry)?;
     /// let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
-    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    /// let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot())?;
     /// let mut slices = Slices::new(geometry);
     /// // Tall grass 3 m ahead, seen by the top tiles as dense grass with confidence 0.9.
     /// slicer.slice(&[[3.0, 0.2, 0.3], [3.0, 0.2, 0.7]], &mut slices)?;

@@ -8,7 +8,8 @@ use vern_costmap::*;
 
 fn setup() -> (GridGeometry, LidarSlicer, VegetationCostmap, Slices) {
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
-    let slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let footprints =
         TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     let config = VegetationConfig {
@@ -49,7 +50,7 @@ fn min_hits_thresholds_each_band() {
         min_hits: 3,
         ..SliceConfig::default()
     };
-    let mut slicer = LidarSlicer::new(cfg, geometry).unwrap();
+    let mut slicer = LidarSlicer::new(cfg, geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     let cloud = [
         [2.1, 0.1, 0.3],
@@ -196,7 +197,8 @@ fn unsafe_spot_is_lethal_where_the_pose_puts_it() {
 #[test]
 fn point_cloud2_layouts() {
     let geometry = GridGeometry::centered(100, 100, 0.1).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     // Big-endian, 20-byte points with z first.
     let mut data = Vec::new();
@@ -223,7 +225,8 @@ fn point_cloud2_layouts() {
 #[test]
 fn self_filter_and_bands_skip_and_count() {
     let geometry = GridGeometry::centered(100, 100, 0.1).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     let cloud = [
         [0.3, 0.1, 0.4],  // on the body
@@ -244,7 +247,8 @@ fn self_filter_and_bands_skip_and_count() {
 #[test]
 fn scans_mark_their_own_band() {
     let geometry = GridGeometry::centered(100, 100, 0.1).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     let ranges = [2.0f32, 2.0, 2.0];
     let scan = |z| LaserScan {

@@ -36,7 +36,8 @@ fn grass_cloud(pose: Pose2<Odom>, centre: (f64, f64), radius: f64, rng: &mut Lcg
 
 fn run(memory_fade_s: Option<f64>) -> Vec<(usize, usize)> {
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let footprints =
         TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     let config = VegetationConfig {
@@ -133,7 +134,8 @@ fn the_default_memory_outlasts_an_entrapment_and_its_return() {
 /// `fade`: the configuration's, or `None` for the default.
 fn grass_seen_once_is_remembered_then_fades(fade: Option<f64>, kept: f64, gone: f64) {
     let geometry = GridGeometry::centered(100, 100, 0.05).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let fp = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     let config = VegetationConfig {
         memory_fade_s: fade.or(VegetationConfig::default().memory_fade_s),
@@ -180,7 +182,8 @@ fn grass_seen_once_is_remembered_then_fades(fade: Option<f64>, kept: f64, gone: 
 #[test]
 fn a_trunk_judged_by_the_tile_that_shows_its_body_stays_lethal() {
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     // A trunk face 2.2 m ahead, a little to the left, returning from 0.1 to 0.7 m: its foot
     // shows in a bottom tile, the point 0.3 m up its body in the top tile above.
@@ -251,7 +254,8 @@ fn a_clock_of_1e9_s_works_as_one_of_0_s() {
 #[test]
 fn new_footprints_keep_the_class_memory() {
     let geometry = GridGeometry::centered(100, 100, 0.05).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let camera = Camera::default();
     let fp = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry).unwrap();
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), fp).unwrap();

@@ -32,7 +32,8 @@ fn class() -> impl Strategy<Value = VegetationClass> {
 
 fn small_setup(config: VegetationConfig) -> (GridGeometry, LidarSlicer, VegetationCostmap) {
     let geometry = GridGeometry::centered(80, 80, 0.1).unwrap();
-    let slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let fp = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     (
         geometry,
@@ -157,7 +158,7 @@ proptest! {
     #[test]
     fn slicing_never_panics(points in prop::collection::vec(any::<[f32; 3]>(), 0..200)) {
         let geometry = GridGeometry::centered(50, 50, 0.1).unwrap();
-        let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+        let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
         let mut slices = Slices::new(geometry);
         let s = slicer.slice(&points, &mut slices).unwrap();
         prop_assert_eq!(s.points, points.len());
@@ -175,7 +176,7 @@ proptest! {
         angle_min in any::<f32>(), inc in any::<f32>(),
     ) {
         let geometry = GridGeometry::centered(50, 50, 0.1).unwrap();
-        let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+        let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
         let mut slices = Slices::new(geometry);
         let scan = LaserScan { ranges: &ranges, angle_min, angle_increment: inc, range_min: 0.0, range_max: f32::INFINITY, origin: [0.0, 0.0, 0.3] };
         let _ = slicer.slice_scans(&scan, &scan, &scan, &mut slices);

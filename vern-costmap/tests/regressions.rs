@@ -7,12 +7,20 @@ use vern_core::*;
 use vern_costmap::*;
 
 fn slicer(geometry: GridGeometry) -> (LidarSlicer, Slices) {
+    // No self filter: a body of no size, a lidar of no minimum range.
     let cfg = SliceConfig {
-        self_filter: SelfFilter::NONE,
+        lidar: LidarMount {
+            sensor: [0.0; 3],
+            min_range: 0.0,
+        },
         ..SliceConfig::default()
     };
+    let body = Body {
+        margin: 0.0,
+        ..Body::circle(0.0)
+    };
     (
-        LidarSlicer::new(cfg, geometry).unwrap(),
+        LidarSlicer::new(cfg, geometry, &body).unwrap(),
         Slices::new(geometry),
     )
 }

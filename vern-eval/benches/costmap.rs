@@ -46,7 +46,8 @@ fn costmap_bench(c: &mut Criterion) {
     assert_eq!(cloud.len(), 16 * 1800);
     let camera = Camera::default();
     let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints).unwrap();
     let tiles = [
@@ -93,7 +94,14 @@ fn costmap_bench(c: &mut Criterion) {
     });
     // Ray tracing every return through the odom window (the pose alternates between two
     // cells, so that each scan also shifts the window).
-    let mut permeability = Permeability::new(PermeabilityConfig::default()).unwrap();
+    let mut permeability = Permeability::new(
+        PermeabilityConfig::default(),
+        vern_costmap::SelfFilter::new(
+            &vern_core::Body::spot(),
+            &vern_costmap::LidarMount::default(),
+        ),
+    )
+    .unwrap();
     let mut step = 0u32;
     g.bench_function("permeability_vlp16", |b| {
         b.iter(|| {
@@ -129,7 +137,13 @@ fn costmap_bench(c: &mut Criterion) {
     });
     // Hidden ground over that C_VA (its cells stay below lethal, so every pass finds the same
     // ones), and the speed limit of a command at full speed straight ahead.
-    let mut hidden = HiddenGround::new(OcclusionConfig::default(), geometry).unwrap();
+    let mut hidden = HiddenGround::new(
+        OcclusionConfig::default(),
+        geometry,
+        &vern_core::Body::spot(),
+        1.5,
+    )
+    .unwrap();
     let w = ClearWeights::default();
     let mut va = costmap.costmap().clone();
     g.bench_function("hidden_ground", |b| {

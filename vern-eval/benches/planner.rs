@@ -155,7 +155,8 @@ fn planner_bench(c: &mut Criterion) {
     });
 
     let (map, goal) = peer_map();
-    let mut peer = DwaPlanner::new(DwaConfig::pythonrobotics()).unwrap();
+    let mut peer =
+        DwaPlanner::new(DwaConfig::pythonrobotics(), vern_core::Body::circle(1.0)).unwrap();
     let req = PlanRequest {
         costmap: &map,
         // The peer's obstacle points are cells of 100 on free ground.
@@ -180,14 +181,14 @@ fn planner_bench(c: &mut Criterion) {
         regions: &regions,
         path: &[],
     };
-    let mut spot = DwaPlanner::new(DwaConfig::spot()).unwrap();
+    let mut spot = DwaPlanner::new(DwaConfig::spot(), vern_core::Body::spot()).unwrap();
     g.bench_function("spot_vegetation_200x200", |b| {
         b.iter(|| {
             spot.reset();
             spot.plan(black_box(&req)).unwrap()
         })
     });
-    let mut holo = DwaPlanner::new(DwaConfig::spot_holonomic()).unwrap();
+    let mut holo = DwaPlanner::new(DwaConfig::spot_holonomic(), vern_core::Body::spot()).unwrap();
     let req = PlanRequest {
         velocity: Twist2::new(0.5, 0.1, 0.1),
         ..req

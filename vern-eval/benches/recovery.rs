@@ -66,6 +66,7 @@ fn recovery_bench(c: &mut Criterion) {
         pose: Pose2::default(),
         goal: Point2::new(20.0, 3.0),
         costmap: &map,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(),
         phenomenon: Phenomenon::Entrapment,

@@ -47,7 +47,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let camera = Camera::default();
     let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry)?;
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry)?;
+    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot())?;
     let mut slices = Slices::new(geometry);
 
     // The robot stands at the world's origin facing +x, so robot frame and world frame agree.

@@ -44,7 +44,7 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
-    let mut planner = DwaPlanner::new(DwaConfig::pythonrobotics())?;
+    let mut planner = DwaPlanner::new(DwaConfig::pythonrobotics(), vern_core::Body::circle(1.0))?;
     let geometry = GridGeometry::centered(200, 200, 0.05)?;
     let mut costmap = Grid::new(geometry, 0.0f32);
     let goal: Point2<Odom> = Point2::new(10.0, 10.0);

@@ -839,10 +839,15 @@ pub fn navigator_for(
     } else {
         DwaConfig::spot()
     };
-    let planner = DwaPlanner::new(DwaConfig {
+    let planner_cfg = DwaConfig {
         control_period: cfg.dt,
         ..base
-    })?;
+    };
+    let nav_cfg = NavigatorConfig {
+        planner: planner_cfg.clone(),
+        ..nav_cfg
+    };
+    let planner = DwaPlanner::new(planner_cfg, nav_cfg.body)?;
     let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
         Method::Dwa | Method::VernNoRecovery => None,
         // The paper's recovery alone: its freezing tests, back to the safe point nearest the

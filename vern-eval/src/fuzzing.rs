@@ -78,7 +78,8 @@ fn costmap_state() -> CostmapState {
     let footprints = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &grid)
         .expect("the default camera's footprints");
     CostmapState {
-        slicer: LidarSlicer::new(SliceConfig::default(), grid).expect("the default slices"),
+        slicer: LidarSlicer::new(SliceConfig::default(), grid, &vern_core::Body::spot())
+            .expect("the default slices"),
         slices: Slices::new(grid),
         costmap: VegetationCostmap::new(VegetationConfig::default(), footprints)
             .expect("the default cost map"),
@@ -322,7 +323,7 @@ pub fn controller(mut data: &[u8]) -> bool {
         return false;
     };
     let stale = params.rates.stale_after_s;
-    let limits = params.planner.clone();
+    let limits = params.navigator.planner.clone();
     let Ok(mut c) = Controller::new(params) else {
         return false;
     };

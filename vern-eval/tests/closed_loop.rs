@@ -67,10 +67,23 @@ fn run(vern: bool) -> Run {
     let geometry = GridGeometry::centered(200, 200, 0.05).unwrap();
     let fp = TileFootprints::compute(&Camera::default(), TileGrid::QUADRANTS, &geometry).unwrap();
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), fp.clone()).unwrap();
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry).unwrap();
+    let mut slicer =
+        LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot()).unwrap();
     let mut slices = Slices::new(geometry);
-    let mut memory = ObstacleMemory::new(ObstacleMemoryConfig::default(), 0.05).unwrap();
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut memory = ObstacleMemory::new(
+        ObstacleMemoryConfig::default(),
+        0.05,
+        &vern_core::Body::spot(),
+    )
+    .unwrap();
+    let mut planner = DwaPlanner::new(
+        DwaConfig::default(),
+        vern_core::Body {
+            margin: 0.05,
+            ..vern_core::Body::circle(0.35)
+        },
+    )
+    .unwrap();
     let world = world();
     let mut lidar = Lidar::new(LidarConfig {
         azimuths: 720,

@@ -55,9 +55,12 @@ fn run_at(world: &World, poses: &[(f64, f64)], height: f64) -> Vec<Vec<[f64; 2]>
     .unwrap();
     let mut rng = SimRng::stream(17, 1);
     let mut scan = LidarScan::default();
-    let mut config = PermeabilityConfig::default();
-    config.self_filter.sensor[2] = height as f32;
-    let mut detector = Permeability::new(config).unwrap();
+    let mount = vern_costmap::LidarMount {
+        sensor: [0.0, 0.0, height as f32],
+        ..vern_costmap::LidarMount::default()
+    };
+    let filter = vern_costmap::SelfFilter::new(&vern_core::Body::spot(), &mount);
+    let mut detector = Permeability::new(PermeabilityConfig::default(), filter).unwrap();
     let mut found = Vec::new();
     poses
         .iter()

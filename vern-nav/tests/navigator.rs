@@ -355,7 +355,7 @@ fn the_classifier_runs_at_its_own_rate() {
 
 #[test]
 fn a_boxed_planner_and_no_recovery_swap_in() {
-    let planner = DwaPlanner::new(DwaConfig::spot_holonomic()).unwrap();
+    let planner = DwaPlanner::new(DwaConfig::spot_holonomic(), vern_core::Body::spot()).unwrap();
     let mut nav =
         Navigator::new(NavigatorConfig::default(), None, Box::new(planner), None).unwrap();
     assert!(nav.recovery().is_none());
@@ -379,7 +379,7 @@ fn walked_two_metres() -> (Navigator, f64) {
     let mut nav = Navigator::new(
         NavigatorConfig::default(),
         None,
-        Box::new(DwaPlanner::new(DwaConfig::spot()).unwrap()),
+        Box::new(DwaPlanner::new(DwaConfig::spot(), vern_core::Body::spot()).unwrap()),
         Some(Box::new(RecoveryChain::standard())),
     )
     .unwrap();
@@ -550,7 +550,7 @@ impl RecoveryBehavior for SpotWatcher {
 #[test]
 fn the_recovery_gets_the_cost_map_without_its_own_spots() {
     let seen = Arc::new(Mutex::new(None));
-    let planner = DwaPlanner::new(DwaConfig::spot()).unwrap();
+    let planner = DwaPlanner::new(DwaConfig::spot(), vern_core::Body::spot()).unwrap();
     let mut nav = Navigator::new(
         NavigatorConfig::default(),
         None,

@@ -46,80 +46,6 @@ pub enum Sampling {
     },
 }
 
-/// The robot's footprint, swept along each rollout.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(rename_all = "snake_case")
-)]
-pub enum Footprint {
-    /// A circle of `radius` metres around the robot's centre.
-    Circle {
-        /// Radius, m.
-        radius: f64,
-    },
-    /// A rectangle centred on the robot, `length` along x and `width` along y, m. It is checked
-    /// as the smallest row of equal circles along its axis that covers it and bulges beyond
-    /// its sides by at most a tenth of its half width (conservative: 5 circles of 0.273 m for
-    /// Spot's 1.1 x 0.5 m).
-    Rect {
-        /// Length along x, m.
-        length: f64,
-        /// Width along y, m.
-        width: f64,
-    },
-}
-
-impl Footprint {
-    /// A circle of `radius` metres.
-    pub fn circle(radius: f64) -> Self {
-        Footprint::Circle { radius }
-    }
-
-    /// A rectangle of `length x width` metres.
-    pub fn rect(length: f64, width: f64) -> Self {
-        Footprint::Rect { length, width }
-    }
-
-    /// The covering circles: `(offset along x, radius)`, m.
-    ///
-    /// # Examples
-    /// ```
-    /// let c = vern_planner::Footprint::rect(1.0, 0.5).circles();
-    /// assert_eq!(c.len(), 5);
-    /// // Every corner of the rectangle lies in a circle, and no circle bulges more than a
-    /// // tenth of the half width beyond the sides.
-    /// assert!(c.iter().any(|(x, r)| (0.5 - x).hypot(0.25) <= r + 1e-12));
-    /// assert!(c.iter().all(|&(_, r)| r <= 0.25 * 1.1));
-    /// ```
-    pub fn circles(&self) -> Vec<(f64, f64)> {
-        match *self {
-            Footprint::Circle { radius } => vec![(0.0, radius)],
-            Footprint::Rect { length, width } => {
-                // Circles bulge beyond the sides by at most a tenth of the half width.
-                let seg_max = width * (1.1f64 * 1.1 - 1.0).sqrt();
-                let n = (length / seg_max).ceil().max(1.0) as usize;
-                let seg = length / n as f64;
-                let r = (seg / 2.0).hypot(width / 2.0);
-                (0..n)
-                    .map(|k| (-length / 2.0 + seg * (k as f64 + 0.5), r))
-                    .collect()
-            }
-        }
-    }
-
-    fn validate(&self) -> Result<()> {
-        match *self {
-            Footprint::Circle { radius } => Ok(non_negative("footprint.radius", radius)?),
-            Footprint::Rect { length, width } => {
-                positive("footprint.length", length)?;
-                Ok(positive("footprint.width", width)?)
-            }
-        }
-    }
-}
-
 /// A term of the objective, minimised over the admissible samples.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(
@@ -222,12 +148,6 @@ pub struct DwaConfig {
     pub rollout_steps: Option<usize>,
     /// How the window is sampled (default: 11 x 21 x 5).
     pub sampling: Sampling,
-    /// The footprint (default: a circle of 0.35 m).
-    pub footprint: Footprint,
-    /// Extra clearance the footprint keeps from lethal cells along a rollout, m; the start
-    /// state needs none. It absorbs the cost map's discretisation, which moves an obstacle by
-    /// up to half a cell's diagonal from one cycle to the next (default: `0.05`).
-    pub safety_margin: f64,
     /// The objective's terms (default: the paper's three, heading 1.0, obstacle 0.5, velocity
     /// 1.0, and Fox's clearance 0.5. Normalised, the obstacle sum grows with the distance a
     /// rollout covers in grass, so its weight stays below the velocity's or the robot would
@@ -269,8 +189,6 @@ impl Default for DwaConfig {
                 w: 21,
                 vy: 5,
             },
-            footprint: Footprint::circle(0.35),
-            safety_margin: 0.05,
             critics: vec![
                 WeightedCritic::new(Critic::Heading, 1.0),
                 WeightedCritic::new(Critic::Obstacle, 0.5),
@@ -287,8 +205,8 @@ impl Default for DwaConfig {
 }
 
 impl DwaConfig {
-    /// A Spot-class legged robot driven in the paper's `(v, w)` form: 1.1 x 0.5 m body, up to
-    /// 1 m/s and 1 rad/s, 2.5 s rollouts at 0.1 s, 11 x 21 samples, and the default critics
+    /// A Spot-class legged robot ([`Body::spot`](vern_core::Body::spot)) driven in the paper's
+    /// `(v, w)` form: up to 1 m/s and 1 rad/s, 2.5 s rollouts at 0.1 s, 11 x 21 samples, and the default critics
     /// plus [`Critic::PathProgress`] at 1.0 (it acts only on requests that carry a guide path,
     /// and draws the robot round an obstacle that the goal lies behind).
     pub fn spot() -> Self {
@@ -299,7 +217,6 @@ impl DwaConfig {
             acc_w: 3.0,
             brake_accel: 1.5,
             sim_time: 2.5,
-            footprint: Footprint::rect(1.1, 0.5),
             critics: vec![
                 WeightedCritic::new(Critic::Heading, 1.0),
                 WeightedCritic::new(Critic::Obstacle, 0.5),
@@ -328,7 +245,8 @@ impl DwaConfig {
 
     /// PythonRobotics' DWA scenario in our terms: speeds in [-0.5, 1.0] m/s and yaw rates in
     /// +/-40 deg/s, accelerations 0.2 m/s^2 and 40 deg/s^2, samples every 0.01 m/s and 0.1 deg/s,
-    /// 31 states of 0.1 s, a 1 m circle with no margin, its three cost terms unnormalised
+    /// 31 states of 0.1 s (for its 1 m round robot, [`Body::circle`](vern_core::Body::circle)
+    /// of 1 m), its three cost terms unnormalised
     /// (0.15 heading, 1.0 speed, 1.0 / clearance), its stall rule and its tie rule (later samples
     /// win), and no braking rule. From rest it rolls out 400 samples.
     pub fn pythonrobotics() -> Self {
@@ -353,8 +271,6 @@ impl DwaConfig {
                 w: 0.1 * PI / 180.0,
                 vy: 0.01,
             },
-            footprint: Footprint::circle(1.0),
-            safety_margin: 0.0,
             critics: vec![
                 WeightedCritic::new(Critic::Heading, 0.15),
                 WeightedCritic::new(Critic::Velocity, 1.0),
@@ -450,8 +366,6 @@ impl DwaConfig {
                 }
             }
         }
-        self.footprint.validate()?;
-        non_negative("safety_margin", self.safety_margin)?;
         if self.critics.is_empty() {
             return bad("critics", 0.0, "needs at least one critic");
         }

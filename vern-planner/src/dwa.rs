@@ -10,8 +10,8 @@
 //! admissible sample is freezing, returned as [`Plan::Frozen`], never as a zero command.
 
 use vern_core::{
-    Cell, Command, Costmap, Frozen, Grid, LocalPlanner, Plan, PlanRequest, Pose2, TileRegion,
-    Twist2, wrap_angle,
+    Body, Cell, Command, Costmap, Footprint, Frozen, Grid, LocalPlanner, Plan, PlanRequest, Pose2,
+    TileRegion, Twist2, wrap_angle,
 };
 
 use crate::config::{Critic, DwaConfig, Form, Sampling};
@@ -41,12 +41,10 @@ const LEAVE: f64 = 0.01;
 /// leave by rollouts that end no deeper in and never come more than `PASS_SLACK` deeper on
 /// their way. The circles pass through the rectangle's corners, so a deeper shrink would let
 /// a corner swing into what lies ahead while turning.
-fn max_shrink(footprint: &crate::config::Footprint, circles: &[(f64, f64)]) -> f64 {
+fn max_shrink(footprint: &Footprint, circles: &[(f64, f64)]) -> f64 {
     match *footprint {
-        crate::config::Footprint::Circle { .. } => 0.0,
-        crate::config::Footprint::Rect { width, .. } => {
-            (smallest_radius(circles) - 0.5 * width).max(0.0)
-        }
+        Footprint::Circle { .. } => 0.0,
+        Footprint::Rect { width, .. } => (smallest_radius(circles) - 0.5 * width).max(0.0),
     }
 }
 
@@ -86,6 +84,7 @@ pub struct CycleStats {
 #[derive(Clone, Debug)]
 pub struct DwaPlanner {
     cfg: DwaConfig,
+    body: Body,
     circles: Vec<(f64, f64)>,
     weights: [f64; N_CRITICS],
     enabled: [bool; N_CRITICS],
@@ -105,16 +104,17 @@ pub struct DwaPlanner {
 }
 
 impl DwaPlanner {
-    /// A planner with `cfg`.
+    /// A planner with `cfg` for a robot of `body`: its footprint is swept along each rollout
+    /// and keeps its margin from lethal cells (the start state needs none).
     ///
     /// # Errors
-    /// As [`DwaConfig::validate`].
+    /// As [`DwaConfig::validate`] and [`Body::validate`].
     ///
     /// # Examples
     /// ```
     /// use vern_core::*;
     /// use vern_planner::{DwaConfig, DwaPlanner};
-    /// let mut planner = DwaPlanner::new(DwaConfig::default())?;
+    /// let mut planner = DwaPlanner::new(DwaConfig::default(), Body::spot())?;
     /// let costmap = Grid::new(GridGeometry::centered(100, 100, 0.05)?, 0.0f32);
     /// let plan = planner.plan(&PlanRequest {
     ///     costmap: &costmap,
@@ -128,8 +128,9 @@ impl DwaPlanner {
     /// assert!(cmd.twist.vx > 0.0 && cmd.twist.vx <= 0.1 + 1e-9); // one period of acceleration
     /// # Ok::<(), vern_core::Error>(())
     /// ```
-    pub fn new(cfg: DwaConfig) -> Result<Self> {
+    pub fn new(cfg: DwaConfig, body: Body) -> Result<Self> {
         cfg.validate()?;
+        body.validate().map_err(PlannerError::from)?;
         let mut weights = [0.0; N_CRITICS];
         let mut enabled = [false; N_CRITICS];
         for c in &cfg.critics {
@@ -140,7 +141,7 @@ impl DwaPlanner {
         let steps = cfg.steps();
         let max_samples = max_samples(&cfg);
         Ok(Self {
-            circles: cfg.footprint.circles(),
+            circles: body.footprint.circles(),
             weights,
             enabled,
             steps,
@@ -153,15 +154,21 @@ impl DwaPlanner {
             candidates: Vec::with_capacity(max_samples),
             field: ObstacleField::default(),
             path_along: Vec::new(),
-            probe: Probe::new(&cfg.footprint.circles(), cfg.safety_margin, steps),
+            probe: Probe::new(&body.footprint.circles(), body.margin, steps),
             stats: CycleStats::default(),
             cfg,
+            body,
         })
     }
 
     /// The configuration.
     pub fn config(&self) -> &DwaConfig {
         &self.cfg
+    }
+
+    /// The body it plans for.
+    pub fn body(&self) -> &Body {
+        &self.body
     }
 
     /// What the last cycle did.
@@ -225,14 +232,9 @@ impl DwaPlanner {
         // shrunk, by at most their bulge beyond the body's sides).
         let (margin, gap) = match start_d2 {
             Some(_) => {
-                let gap = start_gap(
-                    &self.circles,
-                    self.cfg.safety_margin,
-                    &self.field,
-                    req.costmap,
-                );
-                if gap >= self.cfg.safety_margin {
-                    (self.cfg.safety_margin, None)
+                let gap = start_gap(&self.circles, self.body.margin, &self.field, req.costmap);
+                if gap >= self.body.margin {
+                    (self.body.margin, None)
                 } else {
                     (
                         (gap - PASS_SLACK).max(-smallest_radius(&self.circles)),
@@ -242,7 +244,7 @@ impl DwaPlanner {
             }
             None => match start_overlap(
                 &self.circles,
-                max_shrink(&self.cfg.footprint, &self.circles),
+                max_shrink(&self.body.footprint, &self.circles),
                 &self.field,
                 req.costmap,
             ) {
@@ -268,7 +270,7 @@ impl DwaPlanner {
             // it is walking into, and braking is the answer.
             let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
             self.probe.keep_cells_near(
-                &self.cfg.footprint,
+                &self.body.footprint,
                 req.costmap,
                 req.lethal_threshold,
                 reach,
@@ -539,14 +541,14 @@ impl Probe {
     /// start, for the rectangle test of a held start.
     fn keep_cells_near(
         &mut self,
-        footprint: &crate::config::Footprint,
+        footprint: &Footprint,
         costmap: &Grid<f32>,
         lethal: f32,
         reach: f64,
     ) {
         (self.half, self.body_radius) = match *footprint {
-            crate::config::Footprint::Circle { radius } => ((radius, radius), Some(radius)),
-            crate::config::Footprint::Rect { length, width } => ((0.5 * length, 0.5 * width), None),
+            Footprint::Circle { radius } => ((radius, radius), Some(radius)),
+            Footprint::Rect { length, width } => ((0.5 * length, 0.5 * width), None),
         };
         let r = self.half.0.hypot(self.half.1) + reach;
         let g = costmap.geometry();

@@ -39,7 +39,9 @@
 //!         *costmap.get_mut(Cell::new(120, row)).unwrap() = 100.0;
 //!     }
 //! }
-//! let mut planner = DwaPlanner::new(DwaConfig::default())?;
+//! // A round robot of 0.35 m keeping 5 cm of clearance.
+//! let body = Body { margin: 0.05, ..Body::circle(0.35) };
+//! let mut planner = DwaPlanner::new(DwaConfig::default(), body)?;
 //! let mut velocity = Twist2::ZERO;
 //! for _ in 0..10 {
 //!     let req = PlanRequest {
@@ -74,9 +76,11 @@ mod rollout;
 mod window;
 
 pub use carrot::Carrot;
-pub use config::{Critic, DwaConfig, Footprint, Form, Sampling, StallRule, WeightedCritic};
+pub use config::{Critic, DwaConfig, Form, Sampling, StallRule, WeightedCritic};
 pub use dwa::{CycleStats, DwaPlanner};
 pub use error::{PlannerError, Result};
 pub use guide::{GuideConfig, GuidePath, HYSTERESIS_RADIUS};
 pub use rollout::roll_out;
+/// vern-core's [`Footprint`](vern_core::Footprint), the shape a [`DwaPlanner`] sweeps.
+pub use vern_core::Footprint;
 pub use window::{DynamicWindow, Interval};

@@ -35,7 +35,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
-    let mut planner = DwaPlanner::new(cfg).unwrap();
+    let mut planner = DwaPlanner::new(cfg, common::round_body()).unwrap();
     let mut velocity = Twist2::ZERO;
     let mut run = |planner: &mut DwaPlanner, n: usize| {
         for _ in 0..n {

@@ -30,6 +30,20 @@ fn cells() -> impl Strategy<Value = Vec<(usize, usize, f32)>> {
     )
 }
 
+/// The body a config of [`config`] plans for: Spot's for the holonomic form, the round one
+/// otherwise.
+fn body_of(cfg: &DwaConfig) -> Body {
+    if cfg.form == Form::Holonomic {
+        Body::spot()
+    } else {
+        common::round_body()
+    }
+}
+
+fn planner(cfg: &DwaConfig) -> DwaPlanner {
+    DwaPlanner::new(cfg.clone(), body_of(cfg)).unwrap()
+}
+
 fn config(holonomic: bool) -> DwaConfig {
     let base = if holonomic {
         DwaConfig::spot_holonomic()
@@ -45,7 +59,7 @@ fn config(holonomic: bool) -> DwaConfig {
 /// `true` when the footprint circles at `pose`, grown by `margin`, keep clear of every lethal
 /// cell centre and the pose is on the map: checked cell by cell, independently of the planner.
 fn clear_brute_force(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, margin: f64) -> bool {
-    let radii: Vec<f64> = cfg
+    let radii: Vec<f64> = body_of(cfg)
         .footprint
         .circles()
         .iter()
@@ -66,7 +80,7 @@ fn clear_radii(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, radii: &[
             continue;
         }
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
-        for ((off, _), r) in cfg.footprint.circles().into_iter().zip(radii) {
+        for ((off, _), r) in body_of(cfg).footprint.circles().into_iter().zip(radii) {
             let (x, y) = (pose.x + off * c, pose.y + off * s);
             // A small tolerance for the planner's f32 distances.
             if (p.x - x).hypot(p.y - y) <= r - 1e-4 {
@@ -86,11 +100,9 @@ fn clear_radii(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>, radii: &[
 /// the centre would be held while the robot walks (faster than 0.1 m/s).
 fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f64>, Vec<f64>)> {
     let g = map.geometry();
-    let in_body = |x: f64, y: f64| match cfg.footprint {
-        vern_planner::Footprint::Circle { radius } => x.hypot(y) <= radius,
-        vern_planner::Footprint::Rect { length, width } => {
-            x.abs() <= 0.5 * length && y.abs() <= 0.5 * width
-        }
+    let in_body = |x: f64, y: f64| match body_of(cfg).footprint {
+        Footprint::Circle { radius } => x.hypot(y) <= radius,
+        Footprint::Rect { length, width } => x.abs() <= 0.5 * length && y.abs() <= 0.5 * width,
     };
     let touches = map.data().iter().enumerate().any(|(i, v)| {
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
@@ -99,7 +111,7 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
     if touches {
         return None;
     }
-    let starts: Vec<f64> = cfg
+    let starts: Vec<f64> = body_of(cfg)
         .footprint
         .circles()
         .iter()
@@ -115,7 +127,7 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
                 .fold(f64::INFINITY, f64::min)
         })
         .collect();
-    let circles = cfg.footprint.circles();
+    let circles = body_of(cfg).footprint.circles();
     let radii: Vec<f64> = circles
         .iter()
         .zip(&starts)
@@ -129,7 +141,7 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
         .collect();
     // A lethal cell in a circle ahead of the centre is one a walking robot walks into: frozen.
     let front_held = !at_rest
-        && cfg
+        && body_of(cfg)
             .footprint
             .circles()
             .iter()
@@ -142,15 +154,15 @@ fn held_radii(cfg: &DwaConfig, map: &Grid<f32>, at_rest: bool) -> Option<(Vec<f6
 /// them: as far as they bulge beyond a rectangle's sides (none for a circle), and never below a
 /// circle's radius less the 2 cm slack.
 fn deepest_shrink(cfg: &DwaConfig) -> f64 {
-    let smallest = cfg
+    let smallest = body_of(cfg)
         .footprint
         .circles()
         .iter()
         .map(|&(_, r)| r)
         .fold(f64::INFINITY, f64::min);
-    let bulge = match cfg.footprint {
-        vern_planner::Footprint::Circle { .. } => 0.0,
-        vern_planner::Footprint::Rect { width, .. } => (smallest - 0.5 * width).max(0.0),
+    let bulge = match body_of(cfg).footprint {
+        Footprint::Circle { .. } => 0.0,
+        Footprint::Rect { width, .. } => (smallest - 0.5 * width).max(0.0),
     };
     -(bulge.min(smallest - 0.02).max(0.0))
 }
@@ -164,18 +176,19 @@ fn deepest_shrink(cfg: &DwaConfig) -> f64 {
 /// their end distances, and `None` when the body itself touches (every sample is condemned).
 fn start_radii(cfg: &DwaConfig, map: &Grid<f32>, velocity: Twist2) -> Option<(Vec<f64>, End)> {
     let grown = |m: f64| {
-        cfg.footprint
+        body_of(cfg)
+            .footprint
             .circles()
             .iter()
             .map(|&(_, r)| r + m)
             .collect()
     };
     let start = Pose2::default();
-    if clear_brute_force(cfg, map, start, cfg.safety_margin) {
-        return Some((grown(cfg.safety_margin), End::Free));
+    if clear_brute_force(cfg, map, start, body_of(cfg).margin) {
+        return Some((grown(body_of(cfg).margin), End::Free));
     }
     let (mut lo, mut hi) = if clear_brute_force(cfg, map, start, 0.0) {
-        (0.0, cfg.safety_margin)
+        (0.0, body_of(cfg).margin)
     } else if clear_brute_force(cfg, map, start, deepest_shrink(cfg)) {
         (deepest_shrink(cfg), 0.0)
     } else {
@@ -224,11 +237,9 @@ fn body_clear(cfg: &DwaConfig, map: &Grid<f32>, pose: Pose2<Costmap>) -> bool {
         let p = g.cell_center(g.cell(i).unwrap()).unwrap();
         let (dx, dy) = (p.x - pose.x, p.y - pose.y);
         let (bx, by) = (c * dx + s * dy, -s * dx + c * dy);
-        match cfg.footprint {
-            vern_planner::Footprint::Circle { radius } => bx.hypot(by) > radius,
-            vern_planner::Footprint::Rect { length, width } => {
-                bx.abs() > 0.5 * length || by.abs() > 0.5 * width
-            }
+        match body_of(cfg).footprint {
+            Footprint::Circle { radius } => bx.hypot(by) > radius,
+            Footprint::Rect { length, width } => bx.abs() > 0.5 * length || by.abs() > 0.5 * width,
         }
     })
 }
@@ -259,7 +270,7 @@ fn end_clear(cfg: &DwaConfig, map: &Grid<f32>, end: Pose2<Costmap>, rule: &End, 
                 .map(|&x| if x > 0.0 { x + 0.01 } else { 0.0 })
                 .collect();
             clear_radii(cfg, map, end, &plus(d, t))
-                && cfg
+                && body_of(cfg)
                     .footprint
                     .circles()
                     .iter()
@@ -297,8 +308,8 @@ proptest! {
         );
         let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
         let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(gx, gy), velocity, regions: &[], path: &[] };
-        let mut a = DwaPlanner::new(cfg.clone()).unwrap();
-        let mut b = DwaPlanner::new(cfg.clone()).unwrap();
+        let mut a = planner(&cfg);
+        let mut b = planner(&cfg);
         let pa = a.plan(&req).unwrap();
         let pb = b.plan(&req).unwrap();
         prop_assert_eq!(pa, pb);
@@ -340,7 +351,7 @@ proptest! {
         let cfg = DwaConfig { brake_accel: 1e9, ..config(holonomic) };
         let map = costmap(&map);
         let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[] };
-        let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
+        let mut planner = planner(&cfg);
         let plan = planner.plan(&req).unwrap();
         let w = planner.stats().window.unwrap();
         let mut samples = Vec::new();
@@ -393,7 +404,7 @@ proptest! {
     fn huge_velocities_never_panic(v in prop::array::uniform3(-1e300f64..1e300), holonomic in any::<bool>()) {
         let cells: Vec<_> = (0..SIDE * SIDE / 3).map(|i| (i * 7 % SIDE, i * 3 % SIDE, 100.0f32)).collect();
         let map = costmap(&cells);
-        let mut planner = DwaPlanner::new(config(holonomic)).unwrap();
+        let mut planner = planner(&config(holonomic));
         let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[] };
         prop_assert!(planner.plan(&req).is_ok());
     }
@@ -405,7 +416,7 @@ proptest! {
     ) {
         let mut map = costmap(&[]);
         if bad { map.data_mut()[17] = f32::NAN; }
-        let mut planner = DwaPlanner::new(config(true)).unwrap();
+        let mut planner = planner(&config(true));
         let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[] };
         let out = planner.plan(&req);
         let valid = goal.0.is_finite() && goal.1.is_finite() && vel.0.is_finite() && vel.1.is_finite() && vel.2.is_finite() && !bad;

@@ -41,7 +41,7 @@ fn wall_with_a_gap_is_crossed_through_the_gap() {
     // A 1.4 m gap for a robot of 0.7 m.
     let mut points = wall(2.5, -5.0, 0.4, 0.05);
     points.extend(wall(2.5, 1.8, 5.0, 0.05));
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default(), common::round_body()).unwrap();
     let mut costmap = grid(200, 0.05, 0.0);
     // The gap is ahead on the left: the straight line to the goal passes it with room to spare,
     // the robot facing +x must steer into it.
@@ -80,7 +80,7 @@ fn wall_with_a_gap_is_crossed_through_the_gap() {
 #[test]
 fn wall_without_a_gap_is_never_crossed() {
     let points = wall(2.0, -5.0, 5.0, 0.05);
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default(), common::round_body()).unwrap();
     let mut costmap = grid(200, 0.05, 0.0);
     let goal: Point2<Odom> = Point2::new(4.0, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
@@ -112,7 +112,7 @@ fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
         0.0,
         100.0,
     );
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default(), common::round_body()).unwrap();
     let req = PlanRequest {
         costmap: &costmap,
         lethal_threshold: common::lethal(),
@@ -141,7 +141,7 @@ fn robot_inside_an_unsafe_spot_is_frozen() {
             *v = f32::INFINITY;
         }
     }
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default(), common::round_body()).unwrap();
     let plan = planner
         .plan(&PlanRequest {
             costmap: &costmap,
@@ -170,7 +170,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
         cells,
     };
     let regions = [region];
-    let mut planner = DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::default(), common::round_body()).unwrap();
     let (mut pose, mut vel) = (Pose2::<Odom>::default(), Twist2::ZERO);
     let mut top: f64 = 0.0;
     let goal: Point2<Odom> = Point2::new(20.0, 0.0);
@@ -213,7 +213,7 @@ fn walk_beside_wall(
     cycles: usize,
     nearest: f64,
 ) -> Pose2<Odom> {
-    let mut planner = DwaPlanner::new(DwaConfig::spot()).unwrap();
+    let mut planner = DwaPlanner::new(DwaConfig::spot(), Body::spot()).unwrap();
     let goal: Point2<Odom> = Point2::new(1.5, 0.0);
     let (mut pose, mut vel) = (Pose2::<Odom>::new(0.0, 0.0, 0.0), Twist2::ZERO);
     for _ in 0..cycles {
@@ -237,7 +237,7 @@ fn a_robot_inside_its_safety_margin_is_not_frozen_and_never_touches() {
     // its right: clear of them, inside them grown by the 0.05 m margin; a post just ahead of
     // the robot's middle on that side, whose distance shrinks for the first centimetres of any
     // forward motion.
-    let radius = DwaConfig::spot().footprint.circles()[0].1;
+    let radius = Body::spot().footprint.circles()[0].1;
     let mut points: Vec<(f64, f64)> = (0..=80)
         .map(|k| (-2.0 + k as f64 * 0.05, -(radius + 0.015)))
         .collect();
@@ -252,7 +252,7 @@ fn a_robot_whose_circles_touch_a_wall_its_body_clears_is_not_frozen() {
     // a 2.5 cm grid): its footprint circles (0.273 m), which bulge beyond the body's sides,
     // overlap the wall by a centimetre. The robot must not freeze, and must never come more
     // than the 2 cm slack deeper in.
-    let radius = DwaConfig::spot().footprint.circles()[0].1;
+    let radius = Body::spot().footprint.circles()[0].1;
     let wall = -0.2625;
     assert!(
         radius > -wall && -wall > 0.25,
@@ -274,7 +274,7 @@ fn path_progress_follows_the_guide_path_round_to_either_side() {
             )],
             ..DwaConfig::spot()
         };
-        let mut planner = DwaPlanner::new(cfg).unwrap();
+        let mut planner = DwaPlanner::new(cfg, Body::spot()).unwrap();
         // The goal is straight ahead; the path there swings out to one side (round an obstacle
         // the map does not show, so that only the critic decides).
         let path: Vec<Point2<Costmap>> = (0..=40)
@@ -309,9 +309,10 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
     // Standing, the robot may move so that no circle comes nearer to it: on forward, away
     // from one behind; not forward into one in front. Walking into one in front it stays
     // frozen (braking), and with the cell under the body it stays frozen, standing or not.
-    let cfg = DwaConfig {
-        footprint: vern_planner::Footprint::rect(1.1, 0.5),
-        ..DwaConfig::default()
+    let cfg = DwaConfig::default();
+    let body = Body {
+        footprint: Footprint::rect(1.1, 0.5),
+        ..common::round_body()
     };
     let walking = Twist2::new(0.5, 0.0, 0.0);
     for (x, velocity, expect) in [
@@ -325,7 +326,7 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
         let g = *costmap.geometry();
         let cell = g.cell_of(nalgebra::Point2::new(x, -0.11)).unwrap();
         *costmap.get_mut(cell).unwrap() = f32::INFINITY;
-        let mut planner = DwaPlanner::new(cfg.clone()).unwrap();
+        let mut planner = DwaPlanner::new(cfg.clone(), body).unwrap();
         let plan = planner
             .plan(&PlanRequest {
                 costmap: &costmap,
@@ -341,7 +342,7 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
             (Plan::Move(cmd), "forward") => assert!(cmd.twist.vx > 0.0, "{case}: {cmd:?}"),
             (Plan::Move(cmd), "not forward") => {
                 // Its nose circle comes no nearer to the cell than it starts, less 2 cm.
-                let (off, _) = *cfg.footprint.circles().last().unwrap();
+                let (off, _) = *body.footprint.circles().last().unwrap();
                 let c = g.cell_center(cell).unwrap();
                 let d = |p: &Pose2<Costmap>| {
                     let (s, co) = p.yaw.sin_cos();

@@ -1,7 +1,7 @@
 //! Sample counts and limits of the dynamic window at several control rates, as Nav2's twist
 //! generator tests check them.
 
-use vern_core::{Grid, GridGeometry, PlanRequest, Point2, Twist2};
+use vern_core::{Body, Grid, GridGeometry, PlanRequest, Point2, Twist2};
 use vern_planner::{DwaConfig, DynamicWindow, Form, Sampling};
 
 #[test]
@@ -164,16 +164,17 @@ fn invalid_configs_name_their_field() {
             },
             "sampling",
         ),
-        (
-            DwaConfig {
-                footprint: vern_planner::Footprint::rect(0.0, 1.0),
-                ..DwaConfig::default()
-            },
-            "footprint.length",
-        ),
     ];
-    for (cfg, field) in cases {
-        let e = vern_planner::DwaPlanner::new(cfg).unwrap_err();
+    let flat = Body {
+        footprint: vern_core::Footprint::rect(0.0, 1.0),
+        ..Body::spot()
+    };
+    let bodies = [(DwaConfig::default(), flat, "footprint.length")];
+    let cases = cases
+        .into_iter()
+        .map(|(cfg, field)| (cfg, Body::spot(), field));
+    for (cfg, body, field) in cases.chain(bodies) {
+        let e = vern_planner::DwaPlanner::new(cfg, body).unwrap_err();
         assert!(
             matches!(e, vern_planner::PlannerError::InvalidConfig(vern_core::ConfigViolation { field: f, .. }) if f == field),
             "{e}"
@@ -184,7 +185,7 @@ fn invalid_configs_name_their_field() {
 #[test]
 fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
     let map = Grid::new(GridGeometry::centered(40, 40, 0.05).unwrap(), 0.0f32);
-    let mut planner = vern_planner::DwaPlanner::new(DwaConfig::default()).unwrap();
+    let mut planner = vern_planner::DwaPlanner::new(DwaConfig::default(), Body::spot()).unwrap();
     for bad in [f32::NAN, 0.0, -1.0] {
         let req = PlanRequest {
             costmap: &map,

@@ -38,10 +38,6 @@ pub struct ReturnConfig {
     /// Safe points nearer than this to the robot are not candidates (it is there already), m
     /// (default: `0.3`).
     pub min_distance: f64,
-    /// Safe points closer than this to the edge of an unsafe spot are not candidates: the
-    /// robot's body standing there would overlap the spot, which the cost map draws as lethal,
-    /// and it would freeze again at once (default: `0.6`, a Spot-sized half length).
-    pub unsafe_margin: f64,
     /// An entrapped robot first steps [`SIDESTEP`] plus the tolerance across its heading,
     /// to the side nearer the goal where the corridor allows, and is done there; only when
     /// neither side is clear does it return to a safe point (default: `true`; `false` is the
@@ -66,18 +62,6 @@ pub struct ReturnConfig {
     /// step off the line of the bump nets more than half a metre from every point of the
     /// slow approach, where the back-off along the path walked retraced it.
     pub step_aside_after_bump: bool,
-    /// Half the body's length, m (default: `0.55`, a Spot-sized body). A step aside sweeps
-    /// the whole body across its heading: its corridor is tested from points along the body
-    /// every `clearance` or nearer, nose to tail, not from the centre alone. Stepping aside
-    /// out of an entrapment, a robot tested by its centre's corridor put its tail on a trunk
-    /// 0.5 m behind and 0.6 m beside its centre.
-    pub half_length: f64,
-    /// Half the body's width, m (default: `0.25`). The points a step aside is tested from
-    /// reach so far towards nose and tail that the corridors' `clearance` covers the body's
-    /// corners too (with a clearance below the half width it cannot, and they reach the nose
-    /// and tail). Tested from points that stopped `clearance` short of nose and tail, a robot
-    /// stepping aside struck a trunk behind it with its rear corner.
-    pub half_width: f64,
 }
 
 impl Default for ReturnConfig {
@@ -90,12 +74,9 @@ impl Default for ReturnConfig {
             stall: 1.5,
             clearance: 0.3,
             min_distance: 0.3,
-            unsafe_margin: 0.6,
             release_first: true,
             step_aside_when_frozen: true,
             step_aside_after_bump: true,
-            half_length: 0.55,
-            half_width: 0.25,
         }
     }
 }
@@ -143,9 +124,6 @@ impl ReturnConfig {
         positive("stall", self.stall)?;
         non_negative("clearance", self.clearance)?;
         non_negative("min_distance", self.min_distance)?;
-        non_negative("unsafe_margin", self.unsafe_margin)?;
-        non_negative("half_length", self.half_length)?;
-        non_negative("half_width", self.half_width)?;
         Ok(())
     }
 }
@@ -225,7 +203,10 @@ impl ReturnToSafe {
 
     /// The recovery point for `req`: the safe point nearest the goal whose corridor from the
     /// robot is free or pliable on `req.costmap`, skipping points already tried and points
-    /// within `unsafe_margin` of an unsafe spot; `None` when there is none. Points off the cost map cannot be checked and are not candidates.
+    /// within the body's [`reach`](vern_core::Body::reach) of an unsafe spot's edge (the
+    /// body standing there would overlap the spot, which the cost map draws as lethal, and it
+    /// would freeze again at once); `None` when there is none. Points off the cost map cannot
+    /// be checked and are not candidates.
     ///
     /// # Examples
     /// ```
@@ -238,6 +219,7 @@ impl ReturnToSafe {
     /// let c_va = Grid::new(GridGeometry::centered(200, 200, 0.05)?, 10.0f32); // grass all over
     /// let req = RecoveryRequest {
     ///     time: 0.0, pose: Pose2::default(), goal: Point2::new(5.0, 0.0), costmap: &c_va,
+    ///     body: Body::spot(),
     ///     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment,
     /// };
     /// let mut back = ReturnToSafe::new(ReturnConfig::default())?;
@@ -253,7 +235,7 @@ impl ReturnToSafe {
         self.order.clear();
         for (i, p) in memory.safe_points().enumerate() {
             let tried = self.tried.iter().any(|t| t.distance(p) < 1e-9);
-            let margin = self.cfg.unsafe_margin;
+            let margin = req.body.reach();
             let near_unsafe = memory
                 .unsafe_spots()
                 .any(|(u, r)| u.distance(p) < r + margin);
@@ -345,15 +327,19 @@ impl ReturnToSafe {
 
     /// Builds the corridor test for a step that sweeps the body: the points along the body at
     /// most `clearance` apart, out to where the clearance covers the corners (see
-    /// [`ReturnConfig::half_width`]), into `offsets` (robot frame, along its heading),
+    /// below), into `offsets` (robot frame, along its heading),
     /// and a clearance no larger than what the nearest of them keeps at the start, less a
     /// cell (as [`Self::build_corridor`] does for the centre).
     fn build_swept_corridor(&mut self, req: &RecoveryRequest<'_>) {
         let c = self.cfg.clearance;
-        // A circle of radius c about (reach, 0) passes through the corner (half_length,
-        // half_width).
-        let w = self.cfg.half_width;
-        let reach = (self.cfg.half_length - (c * c - w * w).max(0.0).sqrt()).max(0.0);
+        // A step aside sweeps the whole body across its heading, so its corridor is tested
+        // from points along the body, nose to tail, at most `clearance` apart, out to where a
+        // circle of radius c about (reach, 0) passes through the corner (half_length,
+        // half_width): with a clearance below the half width it cannot, and they reach the
+        // nose and tail. Tested from the centre alone, a robot stepping out of an entrapment
+        // put its tail on a trunk behind it.
+        let (half_length, w) = req.body.half_extents();
+        let reach = (half_length - (c * c - w * w).max(0.0).sqrt()).max(0.0);
         let n = if c > 0.0 {
             (reach / c).ceil().min(64.0) as usize
         } else {

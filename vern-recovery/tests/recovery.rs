@@ -28,6 +28,7 @@ fn request<'a>(
         pose,
         goal,
         costmap,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon,
@@ -150,6 +151,7 @@ fn no_reachable_safe_point_is_a_typed_failure() {
         pose,
         goal: Point2::new(-1.0, -1.0),
         costmap: &map,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
@@ -194,6 +196,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
@@ -252,7 +255,11 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
         v_max: 0.5,
         ..DwaConfig::default()
     };
-    let mut planner = DwaPlanner::new(cfg).unwrap();
+    let body = Body {
+        margin: 0.05,
+        ..Body::circle(0.35)
+    };
+    let mut planner = DwaPlanner::new(cfg, body).unwrap();
     let goal: Point2<Odom> = Point2::new(6.0, 0.0);
     let mut vel = Twist2::ZERO;
     let r = chain.memory().config().unsafe_radius;
@@ -310,6 +317,7 @@ fn back_up_follows_the_path_rear_first() {
             pose,
             goal: Point2::new(10.0, 0.0),
             costmap: &map,
+            body: vern_core::Body::spot(),
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
@@ -342,6 +350,7 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &c_va,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
@@ -370,6 +379,7 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
         pose: Pose2::default(),
         goal: Point2::new(5.0, 0.0),
         costmap: &map,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
@@ -401,6 +411,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
             pose: Pose2::default(),
             goal,
             costmap: &map,
+            body: vern_core::Body::spot(),
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
@@ -444,6 +455,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
         pose: Pose2::new(0.0, 0.0, 0.0),
         goal: Point2::new(6.0, -2.0),
         costmap,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
@@ -468,6 +480,7 @@ fn step_right_until_done(
             pose,
             goal,
             costmap: &m,
+            body: vern_core::Body::spot(),
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon,
@@ -540,6 +553,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         pose,
         goal: Point2::new(8.0, 1.0),
         costmap: &m,
+        body: vern_core::Body::spot(),
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
@@ -586,13 +600,15 @@ fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
-    let req = entrapped_at_origin(&m);
     for (half_length, left) in [(0.55, true), (0.0, false)] {
-        let cfg = ReturnConfig {
-            half_length,
-            ..ReturnConfig::default()
+        let req = RecoveryRequest {
+            body: Body {
+                footprint: Footprint::rect(2.0 * half_length, 0.5),
+                ..Body::spot()
+            },
+            ..entrapped_at_origin(&m)
         };
-        let c = first_command(cfg, &req, &memory);
+        let c = first_command(ReturnConfig::default(), &req, &memory);
         assert_eq!(c.wz, 0.0);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
@@ -647,13 +663,15 @@ fn a_step_aside_keeps_the_bodys_rear_corner_off_a_trunk() {
     };
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let m = world.costmap(Pose2::<Odom>::new(0.0, 0.0, 0.0));
-    let req = entrapped_at_origin(&m);
     for (half_width, left) in [(0.25, true), (0.0, false)] {
-        let cfg = ReturnConfig {
-            half_width,
-            ..ReturnConfig::default()
+        let req = RecoveryRequest {
+            body: Body {
+                footprint: Footprint::rect(1.1, 2.0 * half_width),
+                ..Body::spot()
+            },
+            ..entrapped_at_origin(&m)
         };
-        let c = first_command(cfg, &req, &memory);
+        let c = first_command(ReturnConfig::default(), &req, &memory);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
             "half width {half_width}: {c:?}"

@@ -313,7 +313,9 @@ mod tests {
         assert!(gate.is_closed());
         let sent = rec.sent.lock().unwrap().clone();
         assert_eq!(sent[0], GO);
-        // The hook's zero, then the guard's.
-        assert_eq!(sent[1..], [Twist2::ZERO, Twist2::ZERO]);
+        // The hook's zero, then the guard's (and one more for each panic of another test that
+        // ran meanwhile: the hook answers a panic in any thread).
+        assert!(sent.len() >= 3, "{sent:?}");
+        assert!(sent[1..].iter().all(|c| *c == Twist2::ZERO), "{sent:?}");
     }
 }

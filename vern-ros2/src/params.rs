@@ -1,5 +1,6 @@
 //! The node's parameters: topic names, frames, rates, the sensors' mounts, the classifier's
-//! folder, and the navigator's and the planner's configs, read from a YAML file over the
+//! folder, and the navigator's config (its body, cost map, planner and recovery), read from a
+//! YAML file over the
 //! defaults.
 
 use std::path::PathBuf;
@@ -8,7 +9,6 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use serde_yaml_ng::Value;
 use vern_nav::NavigatorConfig;
-use vern_nav::vern_planner::DwaConfig;
 
 /// Why the parameters were refused.
 #[derive(Debug, thiserror::Error)]
@@ -346,11 +346,9 @@ pub struct Params {
     pub camera: CameraParams,
     /// The classifier's folder.
     pub classifier: Classifier,
-    /// The navigator (grid, slices, memories, solids, camera and its mount, tiles, `C_VA`,
-    /// guide path).
+    /// The navigator (the body, grid, slices, memories, solids, camera and its mount, tiles,
+    /// `C_VA`, guide path, the Dynamic Window planner).
     pub navigator: NavigatorConfig,
-    /// The Dynamic Window planner (default: the Spot preset).
-    pub planner: DwaConfig,
 }
 
 impl Default for Params {
@@ -368,13 +366,13 @@ impl Default for Params {
             camera: CameraParams::default(),
             classifier: Classifier::default(),
             navigator: NavigatorConfig::default(),
-            planner: DwaConfig::spot(),
         }
     }
 }
 
-/// Lays `user` over `base`: a mapping whose keys all name fields of `base`'s mapping is merged
-/// key by key; anything else (a value, a list, `null`, another enum variant) replaces.
+/// Lays `user` over `base`: a mapping over a mapping is merged key by key (a key `base` does not
+/// have is kept as it is, so that deserialising names it as an unknown field); anything else (a
+/// value, a list, `null`, another enum variant) replaces.
 fn overlay(base: &mut Value, user: Value) {
     // An enum variant with fields is a tagged value in the defaults (`!count {v: 11, ..}`); a
     // file may write it as a one-key mapping (`{count: {v: 11}}`) too.
@@ -395,10 +393,13 @@ fn overlay(base: &mut Value, user: Value) {
         (Value::Tagged(b), Value::Tagged(u)) if b.tag == u.tag => {
             overlay(&mut b.value, u.value);
         }
-        (Value::Mapping(b), Value::Mapping(u)) if u.keys().all(|k| b.contains_key(k)) => {
+        (Value::Mapping(b), Value::Mapping(u)) => {
             for (k, v) in u {
-                if let Some(slot) = b.get_mut(&k) {
-                    overlay(slot, v);
+                match b.get_mut(&k) {
+                    Some(slot) => overlay(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
                 }
             }
         }
@@ -560,30 +561,36 @@ mod tests {
     #[test]
     fn a_file_changes_only_what_it_names() {
         let p = Params::from_yaml(
-            "topics: {points: /velodyne_points}\nplanner: {v_max: 0.6}\nnavigator: {guide: null}\n",
+            "topics: {points: /velodyne_points}\nnavigator: {guide: null, planner: {v_max: 0.6}}\n",
         )
         .unwrap();
         assert_eq!(p.topics.points, "/velodyne_points");
         assert_eq!(p.topics.odom, "/odom");
-        assert_eq!(p.planner.v_max, 0.6);
-        assert_eq!(p.planner.footprint, DwaConfig::spot().footprint);
+        assert_eq!(p.navigator.planner.v_max, 0.6);
+        assert_eq!(p.navigator.planner.acc_v, 1.5);
+        assert_eq!(p.navigator.body, vern_nav::vern_core::Body::spot());
         assert!(p.navigator.guide.is_none());
     }
 
     #[test]
     fn another_enum_variant_replaces_the_default() {
         use vern_nav::vern_planner::Sampling;
-        let p = Params::from_yaml("planner: {sampling: {resolution: {v: 0.1, w: 0.1, vy: 0.1}}}")
-            .unwrap();
-        assert!(matches!(p.planner.sampling, Sampling::Resolution { .. }));
+        let p = Params::from_yaml(
+            "navigator: {planner: {sampling: {resolution: {v: 0.1, w: 0.1, vy: 0.1}}}}",
+        )
+        .unwrap();
+        assert!(matches!(
+            p.navigator.planner.sampling,
+            Sampling::Resolution { .. }
+        ));
         // The same variant as the default: merged field by field, the tag written or not.
         for text in [
-            "planner: {sampling: {count: {v: 7}}}",
-            "planner: {sampling: !count {v: 7}}",
+            "navigator: {planner: {sampling: {count: {v: 7}}}}",
+            "navigator: {planner: {sampling: !count {v: 7}}}",
         ] {
             let p = Params::from_yaml(text).unwrap();
             assert_eq!(
-                p.planner.sampling,
+                p.navigator.planner.sampling,
                 Sampling::Count { v: 7, w: 21, vy: 5 },
                 "{text}"
             );
@@ -594,6 +601,9 @@ mod tests {
     fn unknown_fields_bad_values_and_bad_configs_are_refused() {
         let e = Params::from_yaml("rates: {contrl_hz: 20}").unwrap_err();
         assert!(e.to_string().contains("contrl_hz"), "{e}");
+        // A field that moved is named as unknown where it was, not as another one missing.
+        let e = Params::from_yaml("planner: {v_max: 0.8}").unwrap_err();
+        assert!(e.to_string().contains("unknown field `planner`"), "{e}");
         let e = Params::from_yaml("rates: {control_hz: -1}").unwrap_err();
         assert!(e.to_string().contains("rates.control_hz"), "{e}");
         let e = Params::from_yaml("topics: {cmd_vel: ''}").unwrap_err();

@@ -1,10 +1,10 @@
 //! How a navigator is set up.
 
-use vern_core::{GridGeometry, TileGrid};
+use vern_core::{Body, GridGeometry, TileGrid};
 use vern_costmap::{
     Camera, ObstacleMemoryConfig, OcclusionConfig, SliceConfig, SolidLayerConfig, VegetationConfig,
 };
-use vern_planner::GuideConfig;
+use vern_planner::{DwaConfig, GuideConfig};
 
 use super::NavigatorError;
 
@@ -25,29 +25,29 @@ pub enum PlanOn {
 }
 
 /// How a [`Navigator`](crate::Navigator) is set up.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
     serde(deny_unknown_fields)
 )]
 pub struct NavigatorConfig {
+    /// The robot's body, the one description that the self filter, the blind zone's memory,
+    /// the permeability detector, the hidden ground, the planner's footprint and the recovery
+    /// all read (default: [`Body::spot`]).
+    pub body: Body,
     /// The egocentric cost-map grid (default: 200 x 200 cells of 5 cm, centred on the robot).
     pub grid: GridGeometry,
-    /// How the cloud is sliced (default: [`SliceConfig::default`]).
+    /// How the cloud is sliced, and where the lidar sits (default: [`SliceConfig::default`]).
     pub slices: SliceConfig,
     /// The lidar's blind-zone memory; `None` plans on each scan alone (default:
     /// [`ObstacleMemoryConfig::default`]).
     pub obstacle_memory: Option<ObstacleMemoryConfig>,
     /// The solids the tiles' grass would clear (vertical surfaces above the grass, continuous
     /// surfaces along a ring, impermeable cells), remembered in odom and drawn lethal whatever
-    /// the tiles say; the permeability detector's `self_filter` is replaced by
-    /// `slices.self_filter`. Turn each detector off with `None` in it (default:
+    /// the tiles say. Turn each detector off with `None` in it (default:
     /// [`SolidLayerConfig::default`]).
     pub solids: SolidLayerConfig,
-    /// Radius of a circle around the robot's body, m: the recovery's unsafe spots it overlaps
-    /// are not drawn (default: `0.6`, a Spot-sized half length).
-    pub body_radius: f64,
     /// The camera whose image the classifier sees (default: [`Camera::default`]); its tile
     /// footprints are computed once.
     pub camera: Camera,
@@ -83,13 +83,17 @@ pub struct NavigatorConfig {
     /// the command is held to [`OcclusionConfig::speed`] within braking distance of them, so
     /// that a solid the grass hides is bumped, not hit; cells lethal only by their tile's
     /// class that the lidar shows taller than a bush are doubted
-    /// ([`OcclusionConfig::doubt_tall_solids`]); `None` plans as the paper does. Its
-    /// body size is replaced by `slices.self_filter`'s (default: [`OcclusionConfig::default`]).
+    /// ([`OcclusionConfig::doubt_tall_solids`]); `None` plans as the paper does. It brakes at
+    /// the planner's `brake_accel` (default: [`OcclusionConfig::default`]).
     pub occlusion: Option<OcclusionConfig>,
     /// A bump (the frame's `collided`) marks a solid at the body's edge in the direction it
     /// was walking, remembered in odom and drawn lethal; `None` forgets bumps (default:
     /// [`BumpConfig::default`]).
     pub bumps: Option<BumpConfig>,
+    /// The standard planner, a Dynamic Window planner for [`NavigatorConfig::body`] that
+    /// [`Navigator::standard`](crate::Navigator::standard) builds; its `brake_accel` is the
+    /// robot's braking for the hidden ground too (default: [`DwaConfig::spot`]).
+    pub planner: DwaConfig,
 }
 
 /// How a bump becomes a solid in the cost map.
@@ -123,11 +127,11 @@ impl Default for BumpConfig {
 impl Default for NavigatorConfig {
     fn default() -> Self {
         Self {
+            body: Body::spot(),
             grid: GridGeometry::default(),
             slices: SliceConfig::default(),
             obstacle_memory: Some(ObstacleMemoryConfig::default()),
             solids: SolidLayerConfig::default(),
-            body_radius: 0.6,
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
             body_height: 0.3,
@@ -139,6 +143,7 @@ impl Default for NavigatorConfig {
             guide: Some(GuideConfig::default()),
             occlusion: Some(OcclusionConfig::default()),
             bumps: Some(BumpConfig::default()),
+            planner: DwaConfig::spot(),
         }
     }
 }
@@ -147,14 +152,14 @@ impl NavigatorConfig {
     /// Checks the navigator's own fields (the parts check theirs when they are built).
     ///
     /// # Errors
-    /// [`NavigatorError::InvalidConfig`] for a `classify_period` or `body_radius` that is
-    /// negative or not finite, a `goal_tolerance` that is not finite and positive, or bumps
-    /// with a radius that is negative or not finite, a fade that is not finite and positive or
-    /// no capacity.
+    /// [`NavigatorError::InvalidConfig`] for a body as [`Body::validate`], a
+    /// `classify_period` that is negative or not finite, a `goal_tolerance` that is not finite
+    /// and positive, or bumps with a radius that is negative or not finite, a fade that is not
+    /// finite and positive or no capacity.
     pub fn validate(&self) -> Result<(), NavigatorError> {
+        self.body.validate()?;
         vern_core::require_non_negative("classify_period", self.classify_period)?;
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
-        vern_core::require_non_negative("body_radius", self.body_radius)?;
         if let Some(b) = self.bumps {
             vern_core::require_non_negative("bumps.radius", b.radius)?;
             vern_core::require_positive("bumps.fade", b.fade)?;

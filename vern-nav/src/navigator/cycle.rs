@@ -221,7 +221,7 @@ impl Navigator {
         // is not drawn: drawn, it would make every motion lethal, and the robot could never
         // leave it. Once the robot is out, the spot is lethal again.
         let here = frame.pose.position();
-        let body = self.config.body_radius;
+        let body = self.config.body.reach();
         self.recovery_spots.clear();
         self.recovery_spots.extend(
             self.recovery_spots_odom
@@ -351,8 +351,8 @@ impl Navigator {
         } else {
             (1.0, 0.0)
         };
-        let body = self.config.slices.self_filter;
-        let along = body.half_length as f64 * ux.abs() + body.half_width as f64 * uy.abs();
+        let (half_length, half_width) = self.config.body.half_extents();
+        let along = half_length * ux.abs() + half_width * uy.abs();
         let d = along + radius;
         let at = frame
             .pose
@@ -383,6 +383,7 @@ impl Navigator {
             pose: frame.pose,
             goal,
             costmap: self.costmap.costmap(),
+            body: self.config.body,
             without_own_spots: (!self.recovery_spots.is_empty())
                 .then_some(&self.without_recovery_spots),
             traversable_below: lethal_threshold,

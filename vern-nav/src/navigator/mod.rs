@@ -14,11 +14,10 @@ use vern_core::{
     TileClassifier, Twist2,
 };
 use vern_costmap::{
-    Camera, HiddenGround, LidarSlicer, ObstacleMemory, OcclusionConfig, PermeabilityConfig,
-    SliceStats, Slices, SolidLayer, SolidLayerConfig, TileFootprints, UnsafeSpot,
-    VegetationCostmap,
+    Camera, HiddenGround, LidarSlicer, ObstacleMemory, SliceStats, Slices, SolidLayer,
+    TileFootprints, UnsafeSpot, VegetationCostmap,
 };
-use vern_planner::{Carrot, DwaConfig, DwaPlanner};
+use vern_planner::{Carrot, DwaPlanner};
 use vern_recovery::RecoveryChain;
 
 /// The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
@@ -162,36 +161,19 @@ impl Navigator {
             config.body_height,
         )?;
         let costmap = VegetationCostmap::new(config.vegetation, footprints)?;
-        let slicer = LidarSlicer::new(config.slices, config.grid)?;
+        let body = config.body;
+        let slicer = LidarSlicer::new(config.slices, config.grid, &body)?;
         let blind_zone = config
             .obstacle_memory
-            .map(|c| ObstacleMemory::new(c, config.grid.resolution()))
+            .map(|c| ObstacleMemory::new(c, config.grid.resolution(), &body))
             .transpose()?;
         let carrot = config.guide.map(Carrot::new).transpose()?;
-        // The hidden ground's body is the self filter's, as the permeability detector's is.
-        let body = config.slices.self_filter;
         let hidden = config
             .occlusion
-            .map(|c| {
-                let c = OcclusionConfig {
-                    half_length: body.half_length as f64,
-                    half_width: body.half_width as f64,
-                    ..c
-                };
-                HiddenGround::new(c, config.grid)
-            })
+            .map(|c| HiddenGround::new(c, config.grid, &body, config.planner.brake_accel))
             .transpose()?;
-        // The permeability detector drops the robot's own body as the slicer does.
-        let solids = SolidLayer::new(
-            SolidLayerConfig {
-                permeability: config.solids.permeability.map(|p| PermeabilityConfig {
-                    self_filter: config.slices.self_filter,
-                    ..p
-                }),
-                ..config.solids
-            },
-            config.grid,
-        )?;
+        // The permeability detector drops the robot's own points as the slicer does.
+        let solids = SolidLayer::new(config.solids, config.grid, *slicer.self_filter())?;
         Ok(Self {
             classifier,
             planner,
@@ -224,13 +206,15 @@ impl Navigator {
         })
     }
 
-    /// VERN's standard parts without a classifier: the Spot DWA preset and the standard
-    /// recovery chain.
+    /// VERN's standard parts without a classifier: the Dynamic Window planner of
+    /// [`NavigatorConfig::planner`] for [`NavigatorConfig::body`], and the standard recovery
+    /// chain.
     ///
     /// # Errors
-    /// As [`Navigator::new`].
+    /// As [`Navigator::new`]; [`NavigatorError::Planner`] for a planner config the planner
+    /// refuses.
     pub fn standard(config: NavigatorConfig) -> Result<Self, NavigatorError> {
-        let planner = DwaPlanner::new(DwaConfig::spot())?;
+        let planner = DwaPlanner::new(config.planner.clone(), config.body)?;
         Self::new(
             config,
             None,
@@ -271,8 +255,9 @@ impl Navigator {
     /// # Examples
     /// ```
     /// use vern_nav::{Navigator, NavigatorConfig};
+    /// use vern_nav::vern_core::Body;
     /// use vern_nav::vern_planner::{DwaConfig, DwaPlanner};
-    /// let holonomic = DwaPlanner::new(DwaConfig::spot_holonomic())?;
+    /// let holonomic = DwaPlanner::new(DwaConfig::spot_holonomic(), Body::spot())?;
     /// let nav = Navigator::standard(NavigatorConfig::default())?.with_planner(Box::new(holonomic));
     /// # let _ = nav;
     /// # Ok::<(), vern_nav::NavigatorError>(())

@@ -3,6 +3,14 @@
 
 use vern_core::*;
 
+/// The round robot the default planner config was written for: 0.35 m, 5 cm of clearance.
+pub fn round_body() -> Body {
+    Body {
+        margin: 0.05,
+        ..Body::circle(0.35)
+    }
+}
+
 /// An egocentric grid of `side x side` cells of `res` m, all `fill`.
 pub fn grid(side: usize, res: f64, fill: f32) -> Grid<f32> {
     Grid::new(GridGeometry::centered(side, side, res).unwrap(), fill)

@@ -18,7 +18,6 @@ pub use logbook::{Level, LogLine, MAX_TEXT};
 use nalgebra::Isometry3;
 use vern_nav::vern_core::{Odom, Point2, Pose2, RgbImageView, Twist2, wrap_angle};
 use vern_nav::vern_costmap::{Camera, PinholeIntrinsics};
-use vern_nav::vern_planner::DwaPlanner;
 use vern_nav::{CameraInput, Navigator, NavigatorError, SensorFrame, Status};
 
 use crate::convert::{self, CloudLimits, ConvertError, RgbFrame};
@@ -220,8 +219,7 @@ impl core::fmt::Debug for Controller {
 }
 
 fn build_navigator(params: &Params) -> Result<Navigator, NodeError> {
-    let planner = DwaPlanner::new(params.planner.clone()).map_err(NavigatorError::from)?;
-    let mut nav = Navigator::standard(params.navigator)?.with_planner(Box::new(planner));
+    let mut nav = Navigator::standard(params.navigator.clone())?;
     if let Some(dir) = &params.classifier.weights {
         nav = nav.with_weights(dir).map_err(|source| NodeError::Weights {
             path: dir.clone(),
@@ -1199,7 +1197,7 @@ mod tests {
     #[test]
     fn a_failed_recovery_aborts_the_goal() {
         let p = params();
-        let nav = Navigator::standard(p.navigator)
+        let nav = Navigator::standard(p.navigator.clone())
             .unwrap()
             .with_recovery(Box::new(Failing));
         let mut c = Controller::with_navigator(p, nav).unwrap();
