@@ -850,15 +850,32 @@ pub fn navigator_for(
     let planner = DwaPlanner::new(planner_cfg, nav_cfg.body)?;
     let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
         Method::Dwa | Method::VernNoRecovery => None,
-        // The paper's recovery alone: its freezing tests, back to the safe point nearest the
-        // goal, no side step first and no back-up or wait after it.
-        Method::VernPaper => Some(Box::new(RecoveryChain::new(
-            vern_recovery::MonitorConfig::paper(),
-            vern_recovery::MemoryConfig::default(),
-            vec![vern_recovery::Fallback::ReturnToSafe(
-                vern_recovery::ReturnToSafe::new(vern_recovery::ReturnConfig::paper())?,
-            )],
-        )?)),
+        // The paper's freezing tests and return to the safe point nearest the goal, from any
+        // phenomenon, with no step aside first and no back-up or wait after it; where no safe
+        // point can be reached, an entrapped robot steps aside, then steps over its own spots.
+        Method::VernPaper => {
+            use vern_recovery::{
+                Fallback, Phenomena, ReturnConfig, ReturnToSafe, StepAside, StepAsideConfig,
+            };
+            let trapped = StepAsideConfig {
+                phenomena: Phenomena::ENTRAPMENT,
+                straight_back: Phenomena::NONE,
+                last_resort: true,
+                ..StepAsideConfig::default()
+            };
+            Some(Box::new(RecoveryChain::new(
+                vern_recovery::MonitorConfig::paper(),
+                vern_recovery::MemoryConfig::default(),
+                vec![
+                    Fallback::ReturnToSafe(ReturnToSafe::new(ReturnConfig {
+                        phenomena: Phenomena::ALL,
+                        ..ReturnConfig::default()
+                    })?),
+                    Fallback::StepAside(StepAside::new(trapped)?),
+                    Fallback::StepAside(StepAside::new(StepAsideConfig::last_way_out())?),
+                ],
+            )?))
+        }
         _ => Some(Box::new(RecoveryChain::standard())),
     };
     let classifier: Option<Box<dyn TileClassifier>> = if method.uses_classifier() {

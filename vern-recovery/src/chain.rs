@@ -8,10 +8,68 @@ use vern_core::{
 };
 
 use crate::error::{RecoveryError, Result};
-use crate::fallback::{BackUp, BackUpConfig, Fallback, Wait};
+use crate::fallback::{BackUp, BackUpConfig, Fallback, FallbackConfig, Wait};
 use crate::monitor::{MonitorConfig, ProgressMonitor};
 use crate::return_to_safe::{ReturnConfig, ReturnToSafe};
 use crate::safe_points::{MemoryConfig, SafeMemory};
+use crate::step_aside::{StepAside, StepAsideConfig};
+
+/// A whole [`RecoveryChain`] as a parameter file writes it: the monitor, the memories and the
+/// fallbacks in the order they are tried. Each behaviour's config fills the fields a file
+/// leaves out with their defaults (with the `serde` feature), so a list of fallbacks names only
+/// what it changes.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(deny_unknown_fields)
+)]
+pub struct RecoveryConfig {
+    /// When a recovery starts (default: [`MonitorConfig::default`]).
+    pub monitor: MonitorConfig,
+    /// Where the safe points and unsafe spots are kept (default: [`MemoryConfig::default`]).
+    pub memory: MemoryConfig,
+    /// The fallbacks, tried in order (default: [`RecoveryConfig::standard`]'s).
+    pub fallbacks: Vec<FallbackConfig>,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        Self::standard()
+    }
+}
+
+impl RecoveryConfig {
+    /// VERN-rs's chain: step aside (from any phenomenon, straight back too after a bump);
+    /// return to the safe point nearest the goal (freezing and entrapment); the last way out
+    /// of a trap where no safe point can be reached ([`StepAsideConfig::last_way_out`]); after
+    /// a bump, back off ([`BackUpConfig::after_bump`]); back up; wait 2 s.
+    pub fn standard() -> Self {
+        Self {
+            monitor: MonitorConfig::default(),
+            memory: MemoryConfig::default(),
+            fallbacks: vec![
+                FallbackConfig::StepAside(StepAsideConfig::default()),
+                FallbackConfig::ReturnToSafe(ReturnConfig::default()),
+                FallbackConfig::StepAside(StepAsideConfig::last_way_out()),
+                FallbackConfig::BackOff(BackUpConfig::after_bump()),
+                FallbackConfig::BackUp(BackUpConfig::default()),
+                FallbackConfig::Wait { seconds: 2.0 },
+            ],
+        }
+    }
+
+    /// The paper's recovery alone: its tests for freezing and entrapment
+    /// ([`MonitorConfig::paper`]) and its return to the safe point nearest the goal
+    /// ([`ReturnConfig::paper`]).
+    pub fn paper() -> Self {
+        Self {
+            monitor: MonitorConfig::paper(),
+            memory: MemoryConfig::default(),
+            fallbacks: vec![FallbackConfig::ReturnToSafe(ReturnConfig::paper())],
+        }
+    }
+}
 
 /// Detects adverse phenomena while navigating, remembers safe and unsafe places, and recovers
 /// through a list of fallbacks: each runs until it is done, or says it does not apply or failed,
@@ -50,16 +108,34 @@ impl RecoveryChain {
         })
     }
 
-    /// The standard chain with default settings: return to safe (a bumped, frozen or
-    /// entrapped robot steps aside first, and a bumped one goes no further); after a bump
-    /// where no step aside is clear, back off ([`BackUpConfig::after_bump`]); otherwise, or
-    /// where no safe point lies behind, back up, then wait 2 s.
+    /// The chain a config describes.
+    ///
+    /// # Errors
+    /// As [`RecoveryChain::new`] and [`Fallback::from_config`].
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_recovery::{RecoveryChain, RecoveryConfig};
+    /// let paper = RecoveryChain::from_config(&RecoveryConfig::paper())?;
+    /// assert_eq!(vern_core::RecoveryBehavior::name(&paper), "return_to_safe");
+    /// # Ok::<(), vern_recovery::RecoveryError>(())
+    /// ```
+    pub fn from_config(config: &RecoveryConfig) -> Result<Self> {
+        let fallbacks = config
+            .fallbacks
+            .iter()
+            .map(Fallback::from_config)
+            .collect::<Result<Vec<_>>>()?;
+        Self::new(config.monitor, config.memory, fallbacks)
+    }
+
+    /// The standard chain, [`RecoveryConfig::standard`].
     ///
     /// # Examples
     /// ```
     /// use vern_core::RecoveryBehavior;
     /// let chain = vern_recovery::RecoveryChain::standard();
-    /// assert_eq!(chain.name(), "return_to_safe");
+    /// assert_eq!(chain.name(), "step_aside");
     /// let _boxed: Box<dyn RecoveryBehavior> = Box::new(chain);
     /// ```
     pub fn standard() -> Self {
@@ -68,7 +144,9 @@ impl RecoveryChain {
             monitor: ProgressMonitor::from_valid(MonitorConfig::default()),
             memory: SafeMemory::from_valid(MemoryConfig::default()),
             fallbacks: vec![
+                Fallback::StepAside(StepAside::from_valid(StepAsideConfig::default())),
                 Fallback::ReturnToSafe(ReturnToSafe::from_valid(ReturnConfig::default())),
+                Fallback::StepAside(StepAside::from_valid(StepAsideConfig::last_way_out())),
                 Fallback::BackOff(BackUp::from_valid(BackUpConfig::after_bump())),
                 Fallback::BackUp(BackUp::from_valid(BackUpConfig::default())),
                 Fallback::Wait(Wait::from_valid(2.0)),
@@ -152,7 +230,7 @@ impl RecoveryBehavior for RecoveryChain {
             self.last_failure = None;
         }
         while self.current < self.fallbacks.len() {
-            match self.fallbacks[self.current].step(req, &self.memory)? {
+            match self.fallbacks[self.current].step(req, &self.memory, self.last_failure)? {
                 RecoveryStep::Command(t) => return Ok(RecoveryStep::Command(t)),
                 RecoveryStep::Done => {
                     self.finish();
@@ -208,12 +286,12 @@ mod tests {
 
     #[test]
     fn standard_defaults_pass_validation() {
-        assert!(MonitorConfig::default().validate().is_ok());
-        assert!(MemoryConfig::default().validate().is_ok());
-        assert!(ReturnConfig::default().validate().is_ok());
-        assert!(BackUp::new(BackUpConfig::default()).is_ok());
-        assert!(BackUp::new(BackUpConfig::after_bump()).is_ok());
-        assert!(Wait::new(2.0).is_ok());
+        let built = RecoveryChain::from_config(&RecoveryConfig::standard()).unwrap();
+        let standard = RecoveryChain::standard();
+        let names = |c: &RecoveryChain| c.fallbacks.iter().map(Fallback::name).collect::<Vec<_>>();
+        assert_eq!(names(&built), names(&standard));
+        assert_eq!(built.monitor().config(), standard.monitor().config());
+        assert!(RecoveryChain::from_config(&RecoveryConfig::paper()).is_ok());
     }
 
     #[test]

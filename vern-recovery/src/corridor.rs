@@ -36,6 +36,25 @@ impl Corridor {
         }
     }
 
+    /// [`Corridor::build`] with `clearance`, or, for a robot whose body already keeps less
+    /// (`start`, m: it slid there, or a trunk turned up beside it, and every corridor would be
+    /// blocked at its own feet), with what it keeps less a cell: the segment is tested cell by
+    /// cell, and the robot's cell centre may lie nearer than the robot.
+    pub(crate) fn build_leaving(
+        &mut self,
+        costmap: &Grid<f32>,
+        traversable_below: f32,
+        clearance: f64,
+        start: f64,
+    ) {
+        let clearance = if start < clearance {
+            (start - costmap.resolution()).max(0.0)
+        } else {
+            clearance
+        };
+        self.build(costmap, traversable_below, clearance);
+    }
+
     /// The distance from the robot (the origin) to the centre of the nearest cell at or above
     /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
     pub(crate) fn start_clearance(costmap: &Grid<f32>, traversable_below: f32, up_to: f64) -> f64 {

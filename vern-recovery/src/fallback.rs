@@ -1,16 +1,22 @@
-//! The fallbacks beside return-to-safe: backing off a bump, backing up along the travelled
-//! path, for a base that cannot move sideways, and waiting; and [`Fallback`], the value a chain
-//! holds.
+//! The fallbacks beside the step aside and the return to safe: backing off a bump, backing up
+//! along the travelled path, for a base that cannot move sideways, and waiting; and
+//! [`Fallback`], the value a chain holds, with [`FallbackConfig`], the one a file holds.
 
 use vern_core::{Phenomenon, RecoveryFailure, RecoveryRequest, RecoveryStep, Twist2, wrap_angle};
 
 use crate::corridor::Corridor;
 use crate::error::{Result, positive};
-use crate::return_to_safe::ReturnToSafe;
+use crate::return_to_safe::{ReturnConfig, ReturnToSafe};
 use crate::safe_points::SafeMemory;
+use crate::step_aside::{StepAside, StepAsideConfig};
 
 /// How the robot backs up.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct BackUpConfig {
     /// Backward speed, m/s (default: `0.3`).
     pub speed: f64,
@@ -43,6 +49,22 @@ impl Default for BackUpConfig {
 }
 
 impl BackUpConfig {
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`RecoveryError::InvalidConfig`](crate::RecoveryError::InvalidConfig) for a field that
+    /// is NaN or not positive (the clearance may be 0).
+    pub fn validate(&self) -> Result<()> {
+        positive("speed", self.speed)?;
+        positive("distance", self.distance)?;
+        positive("tolerance", self.tolerance)?;
+        positive("timeout", self.timeout)?;
+        positive("k_turn", self.k_turn)?;
+        positive("w_max", self.w_max)?;
+        crate::error::non_negative("clearance", self.clearance)?;
+        Ok(())
+    }
+
     /// The back-off after a bump ([`Fallback::BackOff`]): to the newest safe point at least
     /// 0.5 m behind (the safe points' default spacing), at 0.5 m/s (the return's speed), within
     /// 4 s. From there a Spot-sized body, whose corners sweep 0.6 m from its centre, turns in
@@ -74,13 +96,7 @@ impl BackUp {
     /// [`RecoveryError::InvalidConfig`](crate::RecoveryError::InvalidConfig) for a field that is
     /// NaN or not positive.
     pub fn new(cfg: BackUpConfig) -> Result<Self> {
-        positive("speed", cfg.speed)?;
-        positive("distance", cfg.distance)?;
-        positive("tolerance", cfg.tolerance)?;
-        positive("timeout", cfg.timeout)?;
-        positive("k_turn", cfg.k_turn)?;
-        positive("w_max", cfg.w_max)?;
-        crate::error::non_negative("clearance", cfg.clearance)?;
+        cfg.validate()?;
         Ok(Self::from_valid(cfg))
     }
 
@@ -186,12 +202,15 @@ impl Wait {
 /// A recovery strategy as a value, for a [`RecoveryChain`](crate::RecoveryChain).
 #[derive(Clone, Debug)]
 pub enum Fallback {
+    /// Step across the heading, without turning, and hand back to the planner (our addition;
+    /// the standard chain tries it first, and once more after the return as the last way out
+    /// of a trap, [`StepAsideConfig::last_way_out`]).
+    StepAside(StepAside),
     /// After a collision only (a bump the robot's contact sensing felt), back up a short way
     /// along the travelled path and hand back to the planner: the navigator remembers the
     /// bumped solid as lethal, so the planner goes round it, and a walk back to a safe point
     /// would retrace ground for nothing. Not applicable to freezing or entrapment. The
-    /// standard chain tries it after the return's step aside
-    /// ([`ReturnConfig::step_aside_after_bump`](crate::ReturnConfig::step_aside_after_bump)).
+    /// standard chain tries it after the step aside.
     BackOff(BackUp),
     /// The paper's holonomic return to the safe point nearest the goal.
     ReturnToSafe(ReturnToSafe),
@@ -202,9 +221,24 @@ pub enum Fallback {
 }
 
 impl Fallback {
+    /// The fallback a config describes.
+    ///
+    /// # Errors
+    /// As the config's `validate`, and [`Wait::new`].
+    pub fn from_config(config: &FallbackConfig) -> Result<Self> {
+        Ok(match *config {
+            FallbackConfig::StepAside(c) => Fallback::StepAside(StepAside::new(c)?),
+            FallbackConfig::ReturnToSafe(c) => Fallback::ReturnToSafe(ReturnToSafe::new(c)?),
+            FallbackConfig::BackOff(c) => Fallback::BackOff(BackUp::new(c)?),
+            FallbackConfig::BackUp(c) => Fallback::BackUp(BackUp::new(c)?),
+            FallbackConfig::Wait { seconds } => Fallback::Wait(Wait::new(seconds)?),
+        })
+    }
+
     /// The name used in reports.
     pub fn name(&self) -> &'static str {
         match self {
+            Fallback::StepAside(_) => "step_aside",
             Fallback::BackOff(_) => "back_off",
             Fallback::ReturnToSafe(_) => "return_to_safe",
             Fallback::BackUp(_) => "back_up",
@@ -212,12 +246,15 @@ impl Fallback {
         }
     }
 
+    /// One step; `last_failure` is why the chain's earlier fallbacks gave up, if one did.
     pub(crate) fn step(
         &mut self,
         req: &RecoveryRequest<'_>,
         memory: &SafeMemory,
+        last_failure: Option<RecoveryFailure>,
     ) -> Result<RecoveryStep> {
         match self {
+            Fallback::StepAside(b) => b.step(req, last_failure),
             Fallback::BackOff(b) if req.phenomenon == Phenomenon::Collision => b.step(req, memory),
             Fallback::BackOff(_) => Ok(RecoveryStep::NotApplicable),
             Fallback::ReturnToSafe(b) => b.step(req, memory),
@@ -228,10 +265,34 @@ impl Fallback {
 
     pub(crate) fn reset(&mut self) {
         match self {
+            Fallback::StepAside(b) => b.reset(),
             Fallback::BackOff(b) => b.reset(),
             Fallback::ReturnToSafe(b) => b.reset(),
             Fallback::BackUp(b) => b.reset(),
             Fallback::Wait(b) => b.reset(),
         }
     }
+}
+
+/// A [`Fallback`] as a parameter file writes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case", deny_unknown_fields)
+)]
+pub enum FallbackConfig {
+    /// [`Fallback::StepAside`].
+    StepAside(StepAsideConfig),
+    /// [`Fallback::ReturnToSafe`].
+    ReturnToSafe(ReturnConfig),
+    /// [`Fallback::BackOff`].
+    BackOff(BackUpConfig),
+    /// [`Fallback::BackUp`].
+    BackUp(BackUpConfig),
+    /// [`Fallback::Wait`].
+    Wait {
+        /// How long, s.
+        seconds: f64,
+    },
 }

@@ -12,14 +12,19 @@
 //!
 //! - [`ProgressMonitor`]: freezing, entrapment and collision from the history it keeps.
 //! - [`SafeMemory`]: bounded safe points and unsafe spots in odom, drawn into `C_VA`.
-//! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`, with a step
-//!   aside when a robot is entrapped, frozen or bumped (before any return) or a return stalls.
+//! - [`StepAside`]: a step across the heading, without turning, the goal's side first (our
+//!   addition; [`StepAsideConfig`] says for which phenomena, and whether as the last way out
+//!   of a trap).
+//! - [`ReturnToSafe`]: the paper's `p_rec` and `[vx, vy] = k_p (p_rec - p_rob)`; a return
+//!   that stalls steps aside once ([`ReturnConfig::stall`]) and a point given up is followed
+//!   by the next ([`ReturnConfig::retry`]), both off in [`ReturnConfig::paper`].
 //! - [`BackUp`], [`Wait`]: fallbacks for bases without sideways motion, and for the rest; a
 //!   [`BackUp`] as [`Fallback::BackOff`] is the standard chain's answer to a bump where no
 //!   step aside is clear (our addition: the navigator remembers the bumped solid, so half a
 //!   metre back is enough).
 //! - [`RecoveryChain`]: all of it, implementing vern-core's
-//!   [`RecoveryBehavior`](vern_core::RecoveryBehavior).
+//!   [`RecoveryBehavior`](vern_core::RecoveryBehavior), built from a [`RecoveryConfig`]
+//!   ([`RecoveryConfig::standard`], [`RecoveryConfig::paper`]) of [`FallbackConfig`]s.
 //!
 //! # Examples
 //! ```
@@ -48,7 +53,8 @@
 //! ```
 //!
 //! # Features
-//! None.
+//! - `serde`: `Serialize` and `Deserialize` on every config ([`RecoveryConfig`] and its
+//!   parts), so that a parameter file sets the whole chain.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
@@ -59,13 +65,17 @@ mod fallback;
 mod monitor;
 mod return_to_safe;
 mod safe_points;
+mod step_aside;
 
-pub use chain::RecoveryChain;
+pub use chain::{RecoveryChain, RecoveryConfig};
 pub use error::{RecoveryError, Result};
-pub use fallback::{BackUp, BackUpConfig, Fallback, Wait};
+pub use fallback::{BackUp, BackUpConfig, Fallback, FallbackConfig, Wait};
 pub use monitor::{MonitorConfig, ProgressMonitor};
-pub use return_to_safe::{RELEASE_BACK, ReturnConfig, ReturnToSafe, SIDESTEP, STALL_PROGRESS};
+pub use return_to_safe::{ReturnConfig, ReturnToSafe};
 pub use safe_points::{MemoryConfig, SafeMemory};
+pub use step_aside::{
+    Phenomena, RELEASE_BACK, SIDESTEP, STALL_PROGRESS, StepAside, StepAsideConfig,
+};
 /// vern-core's [`Observation`], re-exported: one control cycle, as the
 /// monitor sees it.
 pub use vern_core::Observation;

@@ -27,6 +27,11 @@ use crate::error::{RecoveryError, Result, non_negative, positive};
 
 /// The monitor's windows and thresholds.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct MonitorConfig {
     /// Window of the no-progress test, s (default: `5.0`, the paper's).
     pub freeze_window: f64,

@@ -12,6 +12,11 @@ use crate::error::{RecoveryError, Result, positive};
 
 /// Spacing, bounds and radii of the two memories.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(default, deny_unknown_fields)
+)]
 pub struct MemoryConfig {
     /// Distance between stored safe points, m (default: `0.5`).
     pub safe_spacing: f64,

@@ -64,7 +64,7 @@ fn walk_and_get_caught(chain: &mut RecoveryChain) -> (f64, Pose2<Odom>) {
     (t, caught)
 }
 
-/// The standard chain with the paper's return and freezing tests.
+/// The standard chain's back-up and wait after the paper's return and freezing tests.
 fn paper_chain() -> RecoveryChain {
     RecoveryChain::new(
         MonitorConfig::paper(),
@@ -183,7 +183,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
     };
     let cfg = ReturnConfig {
         timeout: 1.0,
-        ..ReturnConfig::paper()
+        ..ReturnConfig::default()
     };
     let mut back = ReturnToSafe::new(cfg).unwrap();
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
@@ -402,7 +402,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
     let mut memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     memory.observe_safe(Pose2::new(-1.0, 0.0, 0.0));
     memory.observe_safe(Pose2::new(0.0, 1.2, 0.0));
-    let mut back = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
+    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     let goal = Point2::new(-5.0, 0.0);
     let mut phases = Vec::new();
     for k in 0..70 {
@@ -448,6 +448,31 @@ fn first_command(cfg: ReturnConfig, req: &RecoveryRequest<'_>, memory: &SafeMemo
     }
 }
 
+/// The standard chain's step aside, return and last way out of a trap, over the safe points of
+/// `memory`: what VERN-rs does before any back-up.
+fn steps_then_return(memory: &SafeMemory) -> RecoveryChain {
+    let mut chain = RecoveryChain::new(
+        MonitorConfig::default(),
+        *memory.config(),
+        vec![
+            Fallback::StepAside(StepAside::new(StepAsideConfig::default()).unwrap()),
+            Fallback::ReturnToSafe(ReturnToSafe::new(ReturnConfig::default()).unwrap()),
+            Fallback::StepAside(StepAside::new(StepAsideConfig::last_way_out()).unwrap()),
+        ],
+    )
+    .unwrap();
+    *chain.memory_mut() = memory.clone();
+    chain
+}
+
+/// The first command [`steps_then_return`] gives for `req` (panics on any other step).
+fn first_release(req: &RecoveryRequest<'_>, memory: &SafeMemory) -> Twist2 {
+    match steps_then_return(memory).step(req).unwrap() {
+        RecoveryStep::Command(c) => c,
+        other => panic!("no command: {other:?}"),
+    }
+}
+
 /// The request of a robot entrapped at the origin, facing east, with the goal at (6, -2).
 fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
     RecoveryRequest {
@@ -466,8 +491,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
 /// each command for 0.1 s, until it is done (at most 4 s); every command must step to the
 /// robot's right without turning. Returns where it is done.
 fn step_right_until_done(
-    back: &mut ReturnToSafe,
-    memory: &SafeMemory,
+    back: &mut RecoveryChain,
     world: &World,
     mut pose: Pose2<Odom>,
     goal: Point2<Odom>,
@@ -485,7 +509,7 @@ fn step_right_until_done(
             traversable_below: lethal(),
             phenomenon,
         };
-        match back.step(&req, memory).unwrap() {
+        match back.step(&req).unwrap() {
             RecoveryStep::Command(c) => {
                 assert_eq!(c.wz, 0.0);
                 assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "cycle {k}: {c:?}");
@@ -507,18 +531,17 @@ fn safe_points_behind() -> SafeMemory {
     memory
 }
 
-/// A default return for a robot at the origin facing east, goal at (6, -2), in `phenomenon`:
-/// it steps 0.5 m to its right without turning and is done there, with no safe point chosen.
+/// VERN-rs's recovery of a robot at the origin facing east, goal at (6, -2), in `phenomenon`:
+/// it steps 0.5 m to its right without turning and is done there, no safe point sought.
 fn steps_right_from_origin(world: &World, memory: &SafeMemory, phenomenon: Phenomenon) {
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let mut back = steps_then_return(memory);
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let goal = Point2::new(6.0, -2.0);
-    let pose = step_right_until_done(&mut back, memory, world, start, goal, phenomenon);
+    let pose = step_right_until_done(&mut back, world, start, goal, phenomenon);
     assert!(
         (pose.y + 0.5).abs() < 0.1 && pose.x.abs() < 1e-6,
         "{pose:?}"
     );
-    assert_eq!(back.target(), None);
 }
 
 #[test]
@@ -532,17 +555,10 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         discs: vec![(2.0, 1.6, 0.2, f32::INFINITY)],
     };
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
+    let mut back = steps_then_return(&memory);
     let start = Pose2::<Odom>::new(2.0, 1.0, 0.0);
     let goal = Point2::new(8.0, 1.0);
-    let pose = step_right_until_done(
-        &mut back,
-        &memory,
-        &world,
-        start,
-        goal,
-        Phenomenon::Entrapment,
-    );
+    let pose = step_right_until_done(&mut back, &world, start, goal, Phenomenon::Entrapment);
     assert!(
         (pose.y - 0.5).abs() < 0.1 && (pose.x - 2.0).abs() < 1e-6,
         "{pose:?}"
@@ -608,7 +624,7 @@ fn a_step_aside_keeps_the_whole_body_off_a_trunk_behind_its_centre() {
             },
             ..entrapped_at_origin(&m)
         };
-        let c = first_command(ReturnConfig::default(), &req, &memory);
+        let c = first_release(&req, &memory);
         assert_eq!(c.wz, 0.0);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
@@ -633,9 +649,9 @@ fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
     let start = Pose2::<Odom>::new(0.0, 0.0, 0.0);
     let m = world.costmap(start);
     let req = entrapped_at_origin(&m);
-    let c = first_command(ReturnConfig::default(), &req, &memory);
+    let c = first_release(&req, &memory);
     assert_eq!(c.wz, 0.0);
-    let side = SIDESTEP + ReturnConfig::default().tolerance;
+    let side = SIDESTEP + StepAsideConfig::default().tolerance;
     assert!(c.vy < 0.0 && c.vx < 0.0, "{c:?}");
     assert!(
         (c.vx / c.vy - RELEASE_BACK / side).abs() < 1e-6,
@@ -646,7 +662,7 @@ fn an_entrapped_robot_boxed_in_at_the_nose_steps_aside_and_back() {
         discs: vec![],
     };
     let m = open.costmap(start);
-    let c = first_command(ReturnConfig::default(), &entrapped_at_origin(&m), &memory);
+    let c = first_release(&entrapped_at_origin(&m), &memory);
     assert!(c.vy < 0.0 && c.vx.abs() < 1e-9, "{c:?}");
 }
 
@@ -671,7 +687,7 @@ fn a_step_aside_keeps_the_bodys_rear_corner_off_a_trunk() {
             },
             ..entrapped_at_origin(&m)
         };
-        let c = first_command(ReturnConfig::default(), &req, &memory);
+        let c = first_release(&req, &memory);
         assert!(
             c.vx.abs() < 1e-9 && (c.vy > 0.0) == left,
             "half width {half_width}: {c:?}"
@@ -704,16 +720,15 @@ fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
     .costmap(start);
     let memory = SafeMemory::new(MemoryConfig::default()).unwrap();
     let req = entrapped_at_origin(&costmap);
-    let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(
-        back.step(&req, &memory).unwrap(),
+        steps_then_return(&memory).step(&req).unwrap(),
         RecoveryStep::Failed(RecoveryFailure::NoReachableSafePoint)
     );
     let req = RecoveryRequest {
         without_own_spots: Some(&spot_free),
         ..req
     };
-    let c = first_command(ReturnConfig::default(), &req, &memory);
+    let c = first_release(&req, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
 }
 
@@ -771,7 +786,7 @@ fn after_a_bump_the_standard_chain_steps_aside_and_hands_back() {
     let mut chain = RecoveryChain::standard();
     let start = walk_and_bump(&mut chain);
     let end = recover_from_bump(&mut chain, &world, start, |chain, cmd| {
-        assert_eq!(chain.name(), "return_to_safe");
+        assert_eq!(chain.name(), "step_aside");
         assert!(cmd.vx <= 1e-9 && cmd.vy != 0.0 && cmd.wz == 0.0, "{cmd:?}");
     });
     assert!(end.x > 2.5 && end.x <= 3.0 + 1e-9, "{end:?}");
@@ -799,7 +814,7 @@ fn after_a_bump_with_both_sides_closed_the_robot_steps_straight_back() {
     let mut chain = RecoveryChain::standard();
     let start = walk_and_bump(&mut chain);
     let end = recover_from_bump(&mut chain, &world, start, |chain, cmd| {
-        assert_eq!(chain.name(), "return_to_safe");
+        assert_eq!(chain.name(), "step_aside");
         assert!(
             cmd.vx < 0.0 && cmd.vy.abs() < 1e-9 && cmd.wz == 0.0,
             "{cmd:?}"
@@ -829,7 +844,7 @@ fn the_back_off_does_not_apply_to_freezing_or_entrapment() {
         chain.step(&req).unwrap(),
         RecoveryStep::Command(_)
     ));
-    assert_eq!(chain.name(), "return_to_safe");
+    assert_eq!(chain.name(), "step_aside");
 }
 
 #[test]
@@ -865,6 +880,6 @@ fn a_frozen_robot_steps_aside_toward_the_goal_instead_of_walking_back() {
     };
     let m = boxed.costmap(start);
     let frozen = request(0.0, start, goal, &m, Phenomenon::Freezing);
-    let c = first_command(ReturnConfig::default(), &frozen, &memory);
+    let c = first_release(&frozen, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9, "{c:?}");
 }

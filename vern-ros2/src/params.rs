@@ -573,6 +573,34 @@ mod tests {
     }
 
     #[test]
+    fn the_recovery_chain_is_set_from_the_file() {
+        let p = Params::from_yaml(
+            "navigator: {recovery: {fallbacks: [!return_to_safe {timeout: 5.0}, !wait {seconds: 1.0}]}}",
+        )
+        .unwrap();
+        use vern_nav::vern_recovery::{FallbackConfig, ReturnConfig};
+        let r = p.navigator.recovery.unwrap();
+        assert_eq!(
+            r.fallbacks,
+            [
+                FallbackConfig::ReturnToSafe(ReturnConfig {
+                    timeout: 5.0,
+                    ..ReturnConfig::default()
+                }),
+                FallbackConfig::Wait { seconds: 1.0 }
+            ]
+        );
+        assert!(
+            Params::from_yaml("navigator: {recovery: null}")
+                .unwrap()
+                .navigator
+                .recovery
+                .is_none()
+        );
+        assert!(Params::from_yaml("navigator: {recovery: {fallbacks: [!jump {}]}}").is_err());
+    }
+
+    #[test]
     fn another_enum_variant_replaces_the_default() {
         use vern_nav::vern_planner::Sampling;
         let p = Params::from_yaml(

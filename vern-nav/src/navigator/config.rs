@@ -5,6 +5,7 @@ use vern_costmap::{
     Camera, ObstacleMemoryConfig, OcclusionConfig, SliceConfig, SolidLayerConfig, VegetationConfig,
 };
 use vern_planner::{DwaConfig, GuideConfig};
+use vern_recovery::RecoveryConfig;
 
 use super::NavigatorError;
 
@@ -94,6 +95,10 @@ pub struct NavigatorConfig {
     /// [`Navigator::standard`](crate::Navigator::standard) builds; its `brake_accel` is the
     /// robot's braking for the hidden ground too (default: [`DwaConfig::spot`]).
     pub planner: DwaConfig,
+    /// The standard recovery, a chain that [`Navigator::standard`](crate::Navigator::standard)
+    /// builds; `None` runs without one (the paper's "without recovery" ablation: a frozen
+    /// robot stays frozen) (default: [`RecoveryConfig::standard`]).
+    pub recovery: Option<RecoveryConfig>,
 }
 
 /// How a bump becomes a solid in the cost map.
@@ -144,6 +149,7 @@ impl Default for NavigatorConfig {
             occlusion: Some(OcclusionConfig::default()),
             bumps: Some(BumpConfig::default()),
             planner: DwaConfig::spot(),
+            recovery: Some(RecoveryConfig::standard()),
         }
     }
 }

@@ -18,6 +18,9 @@ pub enum NavigatorError {
     /// The standard planner's or the guide path's configuration is invalid.
     #[error(transparent)]
     Planner(#[from] vern_planner::PlannerError),
+    /// The standard recovery chain's configuration is invalid.
+    #[error(transparent)]
+    Recovery(#[from] vern_recovery::RecoveryError),
     /// The classifier, planner or recovery behaviour refused its input.
     #[error(transparent)]
     Component(#[from] vern_core::Error),

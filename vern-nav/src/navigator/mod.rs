@@ -207,20 +207,21 @@ impl Navigator {
     }
 
     /// VERN's standard parts without a classifier: the Dynamic Window planner of
-    /// [`NavigatorConfig::planner`] for [`NavigatorConfig::body`], and the standard recovery
-    /// chain.
+    /// [`NavigatorConfig::planner`] for [`NavigatorConfig::body`], and the recovery chain of
+    /// [`NavigatorConfig::recovery`].
     ///
     /// # Errors
     /// As [`Navigator::new`]; [`NavigatorError::Planner`] for a planner config the planner
-    /// refuses.
+    /// refuses, [`NavigatorError::Recovery`] for a recovery config the chain refuses.
     pub fn standard(config: NavigatorConfig) -> Result<Self, NavigatorError> {
         let planner = DwaPlanner::new(config.planner.clone(), config.body)?;
-        Self::new(
-            config,
-            None,
-            Box::new(planner),
-            Some(Box::new(RecoveryChain::standard())),
-        )
+        let recovery = config
+            .recovery
+            .as_ref()
+            .map(RecoveryChain::from_config)
+            .transpose()?
+            .map(|c| Box::new(c) as Box<dyn RecoveryBehavior>);
+        Self::new(config, None, Box::new(planner), recovery)
     }
 
     /// Replaces the classifier (builder style).
