@@ -1,4 +1,4 @@
-//! Inference: cached reference embeddings, and the per-tile classification of DESIGN.md
+//! Inference: cached reference embeddings, and the per-tile classification of the paper
 //! (`V[i][j]`, the class, `d_i`, `kappa_i = exp(-alpha d_i)`), behind vern-core's
 //! [`TileClassifier`] seam.
 

@@ -37,6 +37,9 @@
 //! # Features
 //! - `ndarray`: `Grid::view` and `Grid::view_mut`, any grid (a cost-map layer, `C_VA`)
 //!   as a zero-copy `ndarray` view of rows and columns.
+//! - `serde`: `Serialize` and `Deserialize` on the config types ([`Body`],
+//!   [`GridGeometry`], [`TileGrid`]); a deserialized value passes the same checks as one built
+//!   by its constructor.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 

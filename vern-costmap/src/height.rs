@@ -1,4 +1,4 @@
-//! The obstacle height of a tile (VERN, Sec. V-B, Eq. 4, with DESIGN.md's reading):
+//! The obstacle height of a tile (VERN, Sec. V-B, Eq. 4, as `docs/design.md` reads it):
 //! `h_i = mean(C_crit over the obstacle cells of Q^C_i) / 300 * pi / 2`, in `[0, pi/2]`.
 //!
 //! The obstacle cells are those with `C_low > 0`: the paper's "height of the obstacles in each

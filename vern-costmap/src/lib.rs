@@ -60,7 +60,10 @@
 //! ```
 //!
 //! # Features
-//! None yet: PNG output (the `image` crate with only its `png` codec) is always built.
+//! - `serde`: `Serialize` and `Deserialize` on the config types; a deserialized value passes
+//!   the same checks as one built by its constructor.
+//!
+//! PNG output (the `image` crate with only its `png` codec) is always built.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 

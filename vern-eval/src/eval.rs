@@ -11,7 +11,7 @@
 //! meets the same worlds, robot seeds and sensor noise in the same trial, so their results
 //! compare pair by pair.
 //!
-//! The metrics, as `DESIGN.md` defines them, over the trials of one method and target:
+//! The metrics, as `docs/design.md` defines them, over the trials of one method and target:
 //! - success rate: trials that reached the goal without a collision;
 //! - freezing rate: trials in which the robot was stuck or oscillated for more than
 //!   [`EvalConfig::freeze_window`] seconds (its net displacement over that window stayed below
@@ -46,19 +46,14 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use vern_classify::VegetationClassifier;
-use vern_core::{
-    Odom, Pose2, TileClassification, TileClassifier, TileGrid, Twist2, VegetationClass,
-};
-use vern_planner::{DwaConfig, DwaPlanner, Sampling};
-use vern_recovery::RecoveryChain;
+use vern_core::{Odom, Pose2, TileClassification, TileGrid, Twist2, VegetationClass};
+use vern_planner::{DwaConfig, Sampling};
 use vern_sim::{
     Camera, CameraConfig, CameraFrame, Lidar, LidarConfig, LidarScan, Light, Robot, RobotConfig,
     Scenario, SimRng, TopView, Track, World, WorldFrame,
 };
 
-use vern_nav::{
-    CameraInput, Navigator, NavigatorConfig, NavigatorError, PlanOn, SensorFrame, Status,
-};
+use vern_nav::{CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status};
 
 /// What can go wrong in an evaluation.
 #[derive(Debug, thiserror::Error)]
@@ -97,19 +92,18 @@ pub enum EvalError {
 /// A navigation method of Table I.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Method {
-    /// DWA over `C_low`, every lidar return an obstacle, no recovery: the paper's baseline.
+    /// The paper's DWA baseline ([`NavigatorConfig::dwa_baseline`]): DWA over `C_low`, every
+    /// lidar return an obstacle, no recovery.
     Dwa,
-    /// The paper's method as written: classifier, slices, `clear()`, cautious DWA towards the
-    /// goal and the return to a safe point; none of this project's additions (no solid
-    /// detectors, guide path, side step, back-up, tile body height or occlusion layer).
+    /// The paper's method as written ([`NavigatorConfig::paper`]): none of this project's
+    /// additions ([`vern_nav::Addition`]).
     VernPaper,
     /// VERN with `h = 0` in clear().
     VernNoHeight,
     /// VERN without the recovery behaviours.
     VernNoRecovery,
-    /// VERN: the paper's method and everything this project adds to it (the solid detectors,
-    /// the guide path, the side step and back-up, the tiles' body height, the occlusion layer
-    /// and bumps remembered as solids).
+    /// VERN: the paper's method and everything this project adds to it
+    /// ([`NavigatorConfig::default`]).
     Vern,
     /// VERN with the true tile classes instead of the classifier's (the classifier's share of
     /// the gap to perfect perception).
@@ -787,112 +781,35 @@ pub fn navigator_for(
     classifier: Option<&VegetationClassifier>,
     cfg: &EvalConfig,
 ) -> Result<Navigator, EvalError> {
-    let vegetation = vern_costmap::VegetationConfig {
-        use_height: method != Method::VernNoHeight,
-        ..NavigatorConfig::default().vegetation
+    let mut nav = match method {
+        Method::Dwa => NavigatorConfig::dwa_baseline(),
+        Method::VernPaper => NavigatorConfig::paper(),
+        _ => NavigatorConfig::default(),
     };
-    let defaults = NavigatorConfig::default();
-    let paper = method == Method::VernPaper;
-    let nav_cfg = NavigatorConfig {
-        vegetation,
-        solids: if paper {
-            vern_costmap::SolidLayerConfig {
-                vertical: None,
-                continuous: None,
-                permeability: None,
-                ..defaults.solids
+    match method {
+        Method::VernNoHeight => nav.vegetation.use_height = false,
+        Method::VernNoRecovery => nav.recovery = None,
+        Method::VernHolonomic => {
+            nav.planner = DwaConfig {
+                // 7 x 15 x 7 samples: the holonomic window's extra axis at a planning cost
+                // near the unicycle form's.
+                sampling: Sampling::Count { v: 7, w: 15, vy: 7 },
+                ..DwaConfig::spot_holonomic()
             }
-        } else {
-            defaults.solids
-        },
-        // The paper's ground homography judges a cell by the tile that shows its foot.
-        body_height: if paper { 0.0 } else { defaults.body_height },
-        guide: if paper { None } else { defaults.guide },
-        // The occlusion layer and bump memory are this project's additions; the DWA baseline
-        // and the paper's method run without them.
-        occlusion: if paper || method == Method::Dwa {
-            None
-        } else {
-            defaults.occlusion
-        },
-        bumps: if paper || method == Method::Dwa {
-            None
-        } else {
-            defaults.bumps
-        },
-        plan_on: if method == Method::Dwa {
-            PlanOn::LidarLow
-        } else {
-            PlanOn::Vegetation
-        },
-        classify_period: cfg.classify_period,
-        tiles: cfg.tiles,
-        ..defaults
-    };
-    let base = if method == Method::VernHolonomic {
-        DwaConfig {
-            // 7 x 15 x 7 samples: the holonomic window's extra axis at a planning cost near
-            // the unicycle form's.
-            sampling: Sampling::Count { v: 7, w: 15, vy: 7 },
-            ..DwaConfig::spot_holonomic()
         }
+        _ => {}
+    }
+    // The evaluation's own clock and camera.
+    nav.planner.control_period = cfg.dt;
+    nav.classify_period = cfg.classify_period;
+    nav.tiles = cfg.tiles;
+    let navigator = Navigator::standard(nav)?;
+    Ok(if method.uses_classifier() {
+        let classifier = classifier.ok_or(EvalError::NoClassifier(method.id()))?;
+        navigator.with_classifier(Box::new(classifier.clone()))
     } else {
-        DwaConfig::spot()
-    };
-    let planner_cfg = DwaConfig {
-        control_period: cfg.dt,
-        ..base
-    };
-    let nav_cfg = NavigatorConfig {
-        planner: planner_cfg.clone(),
-        ..nav_cfg
-    };
-    let planner = DwaPlanner::new(planner_cfg, nav_cfg.body)?;
-    let recovery: Option<Box<dyn vern_core::RecoveryBehavior>> = match method {
-        Method::Dwa | Method::VernNoRecovery => None,
-        // The paper's freezing tests and return to the safe point nearest the goal, from any
-        // phenomenon, with no step aside first and no back-up or wait after it; where no safe
-        // point can be reached, an entrapped robot steps aside, then steps over its own spots.
-        Method::VernPaper => {
-            use vern_recovery::{
-                Fallback, Phenomena, ReturnConfig, ReturnToSafe, StepAside, StepAsideConfig,
-            };
-            let trapped = StepAsideConfig {
-                phenomena: Phenomena::ENTRAPMENT,
-                straight_back: Phenomena::NONE,
-                last_resort: true,
-                ..StepAsideConfig::default()
-            };
-            Some(Box::new(RecoveryChain::new(
-                vern_recovery::MonitorConfig::paper(),
-                vern_recovery::MemoryConfig::default(),
-                vec![
-                    Fallback::ReturnToSafe(ReturnToSafe::new(ReturnConfig {
-                        phenomena: Phenomena::ALL,
-                        ..ReturnConfig::default()
-                    })?),
-                    Fallback::StepAside(StepAside::new(trapped)?),
-                    Fallback::StepAside(StepAside::new(StepAsideConfig::last_way_out())?),
-                ],
-            )?))
-        }
-        _ => Some(Box::new(RecoveryChain::standard())),
-    };
-    let classifier: Option<Box<dyn TileClassifier>> = if method.uses_classifier() {
-        Some(Box::new(
-            classifier
-                .ok_or(EvalError::NoClassifier(method.id()))?
-                .clone(),
-        ))
-    } else {
-        None
-    };
-    Ok(Navigator::new(
-        nav_cfg,
-        classifier,
-        Box::new(planner),
-        recovery,
-    )?)
+        navigator
+    })
 }
 
 /// One control cycle of a trial, as [`run_trial_observed`] shows it.

@@ -23,6 +23,31 @@
 //! It depends on no simulator; the simulator and the closed-loop evaluation live in the
 //! workspace's `vern-sim` and `vern-eval`.
 //!
+//! # Presets
+//! - [`NavigatorConfig::default`]: VERN-rs, the paper's method with every addition below.
+//! - [`NavigatorConfig::paper`]: the paper's method as written, none of them.
+//! - [`NavigatorConfig::dwa_baseline`]: the paper's DWA baseline, on the lowest lidar slice.
+//!
+//! What VERN-rs adds to the paper ([`NavigatorConfig::additions`] reads them off any config):
+//! - [`Addition::ClassMemory`]: each cell keeps the class its tile last gave it;
+//! - [`Addition::BodyHeightTile`]: an obstacle judged by the tile that shows its body too;
+//! - [`Addition::VerticalSurfaces`], [`Addition::ContinuousSurfaces`],
+//!   [`Addition::ImpermeableCells`]: solids the tiles' grass would clear, found by the lidar
+//!   and kept lethal (the last off by default);
+//! - [`Addition::GuidePath`]: a guide path round lethal cells, and its carrot;
+//! - [`Addition::HiddenGround`]: grass the tiles cleared costs more, and the speed near it is a
+//!   bump's; [`Addition::DoubtTallSolids`]: tall cells lethal by class alone are doubted;
+//! - [`Addition::BumpMemory`]: a bump marks a solid;
+//! - [`Addition::WindowFromCommand`]: the dynamic window around the last command;
+//! - [`Addition::ClearanceCritic`], [`Addition::PathProgressCritic`]: two more critics;
+//! - [`Addition::CalibratedConfidence`]: a calibrated confidence, not `exp(-alpha d)`;
+//! - [`Addition::FreezeDebounce`], [`Addition::NoProgressTest`], [`Addition::StandingTest`],
+//!   [`Addition::TrapRatioTest`]: more tests of freezing and entrapment;
+//! - [`Addition::BumpRecovery`]: a bump starts a recovery;
+//! - [`Addition::StepAside`], [`Addition::StalledReturnStep`], [`Addition::ReturnRetry`],
+//!   [`Addition::OtherFallbacks`]: steps aside, a more persistent return, and the fallbacks
+//!   after it.
+//!
 //! # Examples
 //! A navigator with the standard parts and no camera, driving towards a goal 5 m ahead over
 //! empty ground:
@@ -61,8 +86,8 @@
 mod navigator;
 
 pub use navigator::{
-    BumpConfig, CameraInput, FrameDrop, Navigator, NavigatorConfig, NavigatorError, NavigatorStats,
-    PlanOn, SensorFrame, Status, StepOutput,
+    Addition, BumpConfig, CameraInput, Confidence, FrameDrop, Navigator, NavigatorConfig,
+    NavigatorError, NavigatorStats, PlanOn, SensorFrame, Status, StepOutput,
 };
 #[cfg(feature = "classifier")]
 pub use vern_classify;

@@ -62,7 +62,8 @@
 //! ```
 //!
 //! # Features
-//! None.
+//! - `serde`: `Serialize` and `Deserialize` on the config types ([`DwaConfig`],
+//!   [`GuideConfig`] and their parts).
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 

@@ -1,19 +1,21 @@
 //! The progress monitor: the paper's adverse phenomena (VERN, Sec. III-B) detected from the
 //! history it keeps.
 //!
-//! - Freezing: the planner reports `V_r` empty on every cycle for `frozen_for` seconds, or the
-//!   robot's net displacement over `freeze_window` stays below `min_progress` (stuck or
-//!   oscillating; the paper counts 5 s), or, sooner, the planner has asked for next to no
-//!   motion over `stand_window` seconds (it stands before a way it will not take, and a still
-//!   scene seen from a still robot gives it nothing new to choose).
+//! - Freezing: the planner reports `V_r` empty on every cycle for `frozen_for` seconds (the
+//!   paper's test), or, by our additions, the robot's net displacement over `freeze_window`
+//!   stays below `min_progress` (stuck or oscillating; the paper's metric counts 5 s), or,
+//!   sooner, the planner has asked for next to no motion over `stand_window` seconds (it stands
+//!   before a way it will not take, and a still scene seen from a still robot gives it nothing
+//!   new to choose).
 //! - Entrapment: every command over `trap_window` is non-zero while the odom pose moves less
 //!   than `trap_motion` and turns less than `trap_rotation`; when every command asked to walk
 //!   (fast enough to cover twice `trap_motion` over the window), turning does not count as
-//!   moving; and a robot told to walk at the window's start whose path covered less than
-//!   `trap_ratio` of the distance its commands asked for (at least twice `trap_motion`) is
-//!   caught too, whatever else it was told later in the window (held legs let the body creep
-//!   as it turns, and a frozen cycle asks for nothing).
-//! - Collision: reported by the robot or the simulator.
+//!   moving; and, by our addition, a robot told to walk at the window's start whose path
+//!   covered less than `trap_ratio` of the distance its commands asked for (at least twice
+//!   `trap_motion`) is caught too, whatever else it was told later in the window (held legs
+//!   let the body creep as it turns, and a frozen cycle asks for nothing).
+//! - Collision: reported by the robot or the simulator; with `collisions` (our addition; the
+//!   paper recovers from freezing and entrapment only) it starts a recovery.
 //!
 //! Observations with a NaN or infinite value, or going back in time, are skipped and counted;
 //! a pose that jumps further than `jump` in one step (an odometry reset) restarts the history.
@@ -33,10 +35,11 @@ use crate::error::{RecoveryError, Result, non_negative, positive};
     serde(default, deny_unknown_fields)
 )]
 pub struct MonitorConfig {
-    /// Window of the no-progress test, s (default: `5.0`, the paper's).
-    pub freeze_window: f64,
-    /// Net displacement below which the robot made no progress over `freeze_window`, m
-    /// (default: `0.3`).
+    /// Window of the no-progress test, s, or `None` for no such test (default: `Some(5.0)`,
+    /// the paper's freezing metric).
+    pub freeze_window: Option<f64>,
+    /// Net displacement below which the robot made no progress over `freeze_window` and
+    /// `stand_window`, m (default: `0.3`).
     pub min_progress: f64,
     /// Window of the entrapment test, s (default: `1.0`). Legs held by grass keep their pace
     /// while the body stands, and every second of pushing on is a second the robot must
@@ -53,11 +56,12 @@ pub struct MonitorConfig {
     /// shorter than this share of the distance its commands asked for (when they asked for at
     /// least twice `trap_motion`) is entrapped too, even when it moved more than
     /// `trap_motion`, and whatever it was told later in the window: stopped by a frozen
-    /// planner, or turned on the spot (default: `0.15`). Legs caught in grass while the body turns a little
-    /// let it creep sideways at a centimetre a cycle, which hid an entrapment from the motion
-    /// test until the robot froze there; dense grass 1.5 m tall, the densest the simulator
-    /// makes, still lets a third of the pace through.
-    pub trap_ratio: f64,
+    /// planner, or turned on the spot; `None` for no such test (default: `Some(0.15)`). Legs
+    /// caught in grass while the body turns a little let it creep sideways at a centimetre a
+    /// cycle, which hid an entrapment from the motion test until the robot froze there; dense
+    /// grass 1.5 m tall, the densest the simulator makes, still lets a third of the pace
+    /// through.
+    pub trap_ratio: Option<f64>,
     /// A command component above this is non-zero, m/s or rad/s (default: `0.05`).
     pub command_eps: f64,
     /// A pose step longer than this restarts the history (an odometry reset), m (default: `1.0`).
@@ -81,23 +85,27 @@ pub struct MonitorConfig {
     /// The body's reach from its centre, m, which turns a commanded yaw rate into the speed of
     /// its farthest point for the standing test (default: `0.6`, a Spot-sized half diagonal).
     pub reach: f64,
+    /// A collision the robot reports starts a recovery (default: `true`; the paper recovers
+    /// from freezing and entrapment only).
+    pub collisions: bool,
 }
 
 impl Default for MonitorConfig {
     fn default() -> Self {
         Self {
-            freeze_window: 5.0,
+            freeze_window: Some(5.0),
             min_progress: 0.3,
             trap_window: 1.0,
             trap_motion: 0.03,
             trap_rotation: 0.03,
-            trap_ratio: 0.15,
+            trap_ratio: Some(0.15),
             command_eps: 0.05,
             jump: 1.0,
             capacity: 4096,
             frozen_for: 0.25,
             stand_window: Some(2.5),
             reach: 0.6,
+            collisions: true,
         }
     }
 }
@@ -107,17 +115,23 @@ impl MonitorConfig {
     /// is allocated up front).
     pub const MAX_CAPACITY: usize = 1 << 20;
 
-    /// The paper's freezing tests alone: the defaults without the standing test.
+    /// The paper's tests alone: freezing as `V_r` empty (from the first such cycle) and
+    /// entrapment as a command without motion; no test of progress, of standing or of the
+    /// path against the distance asked for, and no recovery from a collision.
     ///
     /// # Examples
     /// ```
     /// let paper = vern_recovery::MonitorConfig::paper();
-    /// assert_eq!(paper.stand_window, None);
-    /// assert_eq!(paper.freeze_window, 5.0);
+    /// assert_eq!((paper.stand_window, paper.freeze_window, paper.trap_ratio), (None, None, None));
+    /// assert!(!paper.collisions && paper.frozen_for == 0.0);
     /// ```
     pub fn paper() -> Self {
         Self {
+            freeze_window: None,
+            trap_ratio: None,
+            frozen_for: 0.0,
             stand_window: None,
+            collisions: false,
             ..Self::default()
         }
     }
@@ -128,12 +142,16 @@ impl MonitorConfig {
     /// [`RecoveryError::InvalidConfig`] naming the first field that is NaN, not positive, or a
     /// capacity below 2 or above [`MonitorConfig::MAX_CAPACITY`].
     pub fn validate(&self) -> Result<()> {
-        positive("freeze_window", self.freeze_window)?;
+        if let Some(w) = self.freeze_window {
+            positive("freeze_window", w)?;
+        }
         positive("min_progress", self.min_progress)?;
         positive("trap_window", self.trap_window)?;
         positive("trap_motion", self.trap_motion)?;
         positive("trap_rotation", self.trap_rotation)?;
-        non_negative("trap_ratio", self.trap_ratio)?;
+        if let Some(r) = self.trap_ratio {
+            non_negative("trap_ratio", r)?;
+        }
         positive("command_eps", self.command_eps)?;
         positive("jump", self.jump)?;
         non_negative("frozen_for", self.frozen_for)?;
@@ -281,6 +299,7 @@ impl ProgressMonitor {
         let longest = self
             .cfg
             .freeze_window
+            .unwrap_or(0.0)
             .max(self.cfg.trap_window)
             .max(self.cfg.stand_window.unwrap_or(0.0));
         let horizon = obs.time - longest;
@@ -291,7 +310,7 @@ impl ProgressMonitor {
             self.history.pop_front();
         }
 
-        if obs.collided {
+        if obs.collided && self.cfg.collisions {
             return Some(Phenomenon::Collision);
         }
         if obs.frozen {
@@ -341,6 +360,9 @@ impl ProgressMonitor {
         // the distance asked for against the path walked. A frozen cycle or a turn on the spot
         // later in the window asks for nothing and does not excuse the rest: a robot caught
         // while it pushed on, then stopped by the planner, then told to turn, is still caught.
+        let Some(ratio) = self.cfg.trap_ratio else {
+            return still;
+        };
         if still || !self.history[start].walking_command {
             return still;
         }
@@ -353,7 +375,7 @@ impl ProgressMonitor {
                         made + a.pose.position().distance(b.pose.position()),
                     )
                 });
-        asked >= 2.0 * self.cfg.trap_motion && made < self.cfg.trap_ratio * asked
+        asked >= 2.0 * self.cfg.trap_motion && made < ratio * asked
     }
 
     /// Over the standing window the commands' sweep speeds average below `command_eps`
@@ -381,7 +403,10 @@ impl ProgressMonitor {
     }
 
     fn no_progress(&self, obs: &Observation) -> bool {
-        let Some(start) = self.start_of(obs.time - self.cfg.freeze_window) else {
+        let Some(window) = self.cfg.freeze_window else {
+            return false;
+        };
+        let Some(start) = self.start_of(obs.time - window) else {
             return false;
         };
         self.history[start]

@@ -320,10 +320,27 @@ pub struct Dds {
     pub only_networks: Vec<std::net::IpAddr>,
 }
 
+/// Which navigator the node runs: the rest of a parameter file is laid over the preset's
+/// defaults.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// VERN-rs: the paper's method and every addition ([`NavigatorConfig::default`]).
+    #[default]
+    Vern,
+    /// The paper's method as written ([`NavigatorConfig::paper`]).
+    Paper,
+    /// The paper's DWA baseline on the lowest lidar slice, without a classifier
+    /// ([`NavigatorConfig::dwa_baseline`]).
+    DwaBaseline,
+}
+
 /// Every parameter of the node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
+    /// The preset whose defaults the rest is laid over.
+    pub preset: Preset,
     /// The node's name.
     pub node_name: String,
     /// The DDS participant's interfaces.
@@ -353,7 +370,23 @@ pub struct Params {
 
 impl Default for Params {
     fn default() -> Self {
+        Self::preset(Preset::Vern)
+    }
+}
+
+impl Params {
+    /// The defaults of `preset`: its navigator, and no classifier for the DWA baseline.
+    pub fn preset(preset: Preset) -> Self {
+        let (navigator, classifier) = match preset {
+            Preset::Vern => (NavigatorConfig::default(), Classifier::default()),
+            Preset::Paper => (NavigatorConfig::paper(), Classifier::default()),
+            Preset::DwaBaseline => (
+                NavigatorConfig::dwa_baseline(),
+                Classifier { weights: None },
+            ),
+        };
         Self {
+            preset,
             node_name: "vern".into(),
             dds: Dds::default(),
             topics: Topics::default(),
@@ -364,8 +397,8 @@ impl Default for Params {
             logs: LogParams::default(),
             lidar: Lidar::default(),
             camera: CameraParams::default(),
-            classifier: Classifier::default(),
-            navigator: NavigatorConfig::default(),
+            classifier,
+            navigator,
         }
     }
 }
@@ -408,8 +441,9 @@ fn overlay(base: &mut Value, user: Value) {
 }
 
 impl Params {
-    /// The parameters of a YAML document laid over the defaults: a file names only what it
-    /// changes. An unknown field is an error naming it.
+    /// The parameters of a YAML document laid over the defaults of its `preset` (VERN-rs's
+    /// when it names none): a file names only what it changes. An unknown field is an error
+    /// naming it.
     ///
     /// # Errors
     /// [`ParamsError::Yaml`] for text that is not YAML or a field of the wrong name or type (a
@@ -427,8 +461,12 @@ impl Params {
     /// # Ok::<(), vern_ros2::params::ParamsError>(())
     /// ```
     pub fn from_yaml(text: &str) -> Result<Self, ParamsError> {
-        let mut merged = serde_yaml_ng::to_value(Self::default())?;
         let user: Value = serde_yaml_ng::from_str(text)?;
+        let preset = match user.get("preset") {
+            Some(p) => serde_yaml_ng::from_value(p.clone())?,
+            None => Preset::default(),
+        };
+        let mut merged = serde_yaml_ng::to_value(Self::preset(preset))?;
         if !user.is_null() {
             overlay(&mut merged, user);
         }
@@ -570,6 +608,22 @@ mod tests {
         assert_eq!(p.navigator.planner.acc_v, 1.5);
         assert_eq!(p.navigator.body, vern_nav::vern_core::Body::spot());
         assert!(p.navigator.guide.is_none());
+    }
+
+    #[test]
+    fn a_preset_sets_the_defaults_the_file_is_laid_over() {
+        let p = Params::from_yaml("preset: paper\nnavigator: {goal_tolerance: 0.3}").unwrap();
+        assert_eq!(p.preset, Preset::Paper);
+        assert_eq!(p.navigator.additions(), []);
+        assert_eq!(p.navigator.goal_tolerance, 0.3);
+        let d = Params::from_yaml("preset: dwa_baseline").unwrap();
+        assert_eq!(d.navigator, NavigatorConfig::dwa_baseline());
+        assert!(d.classifier.weights.is_none());
+        assert!(Params::from_yaml("preset: fastest").is_err());
+        // Printed and read back, a preset's parameters are the same.
+        let again = Params::from_yaml(&p.to_yaml()).unwrap();
+        assert_eq!(again.navigator.recovery, p.navigator.recovery);
+        assert_eq!(again.preset, Preset::Paper);
     }
 
     #[test]

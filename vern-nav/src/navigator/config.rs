@@ -25,6 +25,27 @@ pub enum PlanOn {
     LidarLow,
 }
 
+/// Where a tile's confidence `kappa` comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum Confidence {
+    /// The classifier's own (VERN-rs): for a classifier folder with a calibration, the share
+    /// of held-out tiles at that distance that were classified right, and chance for a tile
+    /// out of its training distribution.
+    #[default]
+    Classifier,
+    /// The paper's `kappa = exp(-alpha d)` of each tile's distance `d` to its nearest
+    /// reference (the paper gives no `alpha`; its preset takes 2).
+    Distance {
+        /// The sharpness `alpha`, > 0.
+        alpha: f32,
+    },
+}
+
 /// How a [`Navigator`](crate::Navigator) is set up.
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(
@@ -54,6 +75,8 @@ pub struct NavigatorConfig {
     pub camera: Camera,
     /// The tile grid the image is cut into (default: 2 x 2 quadrants).
     pub tiles: TileGrid,
+    /// Where the tiles' confidence comes from (default: [`Confidence::Classifier`]).
+    pub confidence: Confidence,
     /// An obstacle's cells are judged by the tile that shows its foot and by the tile that
     /// shows the point this far above it, the costlier verdict winning (see
     /// [`TileFootprints::compute_with_body`](vern_costmap::TileFootprints::compute_with_body)); `0` judges them by their foot alone, as the
@@ -139,6 +162,7 @@ impl Default for NavigatorConfig {
             solids: SolidLayerConfig::default(),
             camera: Camera::default(),
             tiles: TileGrid::QUADRANTS,
+            confidence: Confidence::Classifier,
             body_height: 0.3,
             vegetation: VegetationConfig::default(),
             plan_on: PlanOn::Vegetation,
@@ -158,12 +182,16 @@ impl NavigatorConfig {
     /// Checks the navigator's own fields (the parts check theirs when they are built).
     ///
     /// # Errors
-    /// [`NavigatorError::InvalidConfig`] for a body as [`Body::validate`], a
-    /// `classify_period` that is negative or not finite, a `goal_tolerance` that is not finite
+    /// [`NavigatorError::InvalidConfig`] for a body as [`Body::validate`], a confidence
+    /// `alpha` that is not finite and positive, a `classify_period` that is negative or not
+    /// finite, a `goal_tolerance` that is not finite
     /// and positive, or bumps with a radius that is negative or not finite, a fade that is not
     /// finite and positive or no capacity.
     pub fn validate(&self) -> Result<(), NavigatorError> {
         self.body.validate()?;
+        if let Confidence::Distance { alpha } = self.confidence {
+            vern_core::require_positive("confidence.alpha", f64::from(alpha))?;
+        }
         vern_core::require_non_negative("classify_period", self.classify_period)?;
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
         if let Some(b) = self.bumps {

@@ -2,12 +2,14 @@
 //! perceive, map, then recover or plan, and watch.
 
 use vern_core::{
-    Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep, Twist2,
+    Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep,
+    TileClassification, Twist2,
 };
 use vern_costmap::{FrameInput, UnsafeSpot, draw_unsafe_spots};
 
 use super::{
-    CameraInput, FrameDrop, Navigator, NavigatorError, PlanOn, SensorFrame, Status, StepOutput,
+    CameraInput, Confidence, FrameDrop, Navigator, NavigatorError, PlanOn, SensorFrame, Status,
+    StepOutput,
 };
 
 /// An image of `image` px shows what the intrinsics' `camera` px show, at some scale: its
@@ -205,6 +207,14 @@ impl Navigator {
     }
 
     fn mark_classified(&mut self, time: f64) {
+        // The paper's confidence is recomputed from each tile's distance, whoever classified it.
+        if let Confidence::Distance { alpha } = self.config.confidence {
+            for t in &mut self.tiles {
+                if let Ok(paper) = TileClassification::from_distance(t.class, t.distance, alpha) {
+                    *t = paper;
+                }
+            }
+        }
         self.have_tiles = true;
         self.last_classified = Some(time);
         self.stats.classifications += 1;

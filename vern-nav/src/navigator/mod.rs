@@ -4,10 +4,12 @@ mod config;
 mod cycle;
 mod error;
 mod frame;
+mod preset;
 
-pub use config::{BumpConfig, NavigatorConfig, PlanOn};
+pub use config::{BumpConfig, Confidence, NavigatorConfig, PlanOn};
 pub use error::NavigatorError;
 pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
+pub use preset::Addition;
 
 use vern_core::{
     Grid, LocalPlanner, Odom, Phenomenon, Point2, RecoveryBehavior, TileClassification,
