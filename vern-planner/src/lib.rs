@@ -82,6 +82,6 @@ pub use dwa::{CycleStats, DwaPlanner};
 pub use error::{PlannerError, Result};
 pub use guide::{GuideConfig, GuidePath, HYSTERESIS_RADIUS};
 pub use rollout::roll_out;
-/// vern-core's [`Footprint`](vern_core::Footprint), the shape a [`DwaPlanner`] sweeps.
+/// vern-core's [`Footprint`], the shape a [`DwaPlanner`] sweeps.
 pub use vern_core::Footprint;
 pub use window::{DynamicWindow, Interval};
