@@ -12,7 +12,8 @@
 //! markdown (each rate with its 95 % Wilson interval), per method the classifier's accuracy
 //! and macro F1 on the tiles it labelled, the grass tiles it called bush or tree, the
 //! collisions and contacts, `occluded` split by whether a free way exists, and a line for
-//! each trial that failed or froze; writes `results.json`, `<family>.png` (world 0 from above,
+//! each trial that failed or froze; writes `results.json`, `trials.json` (one record a trial,
+//! for pairing two runs world by world), `<family>.png` (world 0 from above,
 //! each method's path in its colour) and `trials/<family>_<k>.png` (every world) into
 //! `out/evaluate/`.
 //!
@@ -41,7 +42,7 @@ use vern_core::TileGrid;
 use vern_eval::cli;
 use vern_eval::eval::{
     EvalConfig, Method, Target, TrialResult, WorldFamily, draw_trial, markdown_table, run_all,
-    summaries_json, summarise, wilson,
+    summaries_json, summarise, trials_json, wilson,
 };
 use vern_eval::progress::ProgressBar;
 
@@ -288,6 +289,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let json = json.unwrap_or_else(|| out.join("results.json"));
     std::fs::write(&json, summaries_json(&summaries) + "\n")?;
+    let per_trial = out.join("trials.json");
+    std::fs::write(&per_trial, trials_json(&results) + "\n")?;
     for target in &targets {
         let name = target.name();
         let first = if families {
@@ -337,8 +340,9 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!(
-        "wrote {}, {} and {}",
+        "wrote {}, {}, {} and {}",
         json.display(),
+        per_trial.display(),
         out.join("*.png").display(),
         out.join("trials").display()
     );

@@ -539,6 +539,39 @@ impl TrialResult {
     pub fn obstacle_fpr(&self) -> Option<f64> {
         (self.solids_met > 0).then(|| self.solids_as_pv as f64 / self.solids_met as f64)
     }
+
+    /// The JSON record of one trial, for pairing two runs world by world: `{"method",
+    /// "target", "trial", "outcome", "froze", "froze_at", "time", "path_length", "closest",
+    /// "recoveries", "frozen_cycles", "entrapments", "bumps", "contact_speed",
+    /// "collision_with", "buried_collision", "free_way"}`; the optional ones are `null` when
+    /// undefined.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "method": self.method.id(),
+            "target": self.target,
+            "trial": self.trial,
+            "outcome": self.outcome.name(),
+            "froze": self.froze,
+            "froze_at": self.froze_at,
+            "time": self.time,
+            "path_length": self.path_length,
+            "closest": self.closest,
+            "recoveries": self.recoveries,
+            "frozen_cycles": self.frozen_cycles,
+            "entrapments": self.entrapments,
+            "bumps": self.bumps,
+            "contact_speed": self.contact_speed,
+            "collision_with": self.collision_with.map(|(s, _)| format!("{s:?}").to_lowercase()),
+            "buried_collision": self.collision_with.map(|(_, hidden)| hidden),
+            "free_way": self.free_way,
+        })
+    }
+}
+
+/// Every trial as one JSON array ([`TrialResult::to_json`]), pretty-printed.
+pub fn trials_json(results: &[TrialResult]) -> String {
+    let v: Vec<serde_json::Value> = results.iter().map(TrialResult::to_json).collect();
+    serde_json::to_string_pretty(&v).unwrap_or_else(|_| "[]".to_owned())
 }
 
 /// The Wilson score interval of `k` successes in `n` trials at 95 % (z = 1.96), as
