@@ -6,7 +6,8 @@
 //!
 //! - Frames and poses: [`Odom`], the egocentric cost-map frame [`Costmap`], [`Point2`],
 //!   [`Pose2`], [`Transform2`] (REP-103 axes, SI units).
-//! - Velocities: [`Twist2`] `(vx, vy, wz)`.
+//! - Velocities: [`Twist2`] `(vx, vy, wz)`, and the [`SpeedLimit`] a planner plans within (a
+//!   cap on every point of the body, by the direction it moves in).
 //! - The robot's [`Body`] (its [`Footprint`], height and clearance), the one description every
 //!   part of the stack reads.
 //! - Vegetation: [`VegetationClass`] with [`VegetationClass::is_pliable`].
@@ -53,6 +54,7 @@ mod image;
 mod seam;
 #[cfg(feature = "serde")]
 mod serde_impls;
+mod speed;
 mod tile;
 mod velocity;
 
@@ -67,5 +69,6 @@ pub use seam::{
     Command, Frozen, LocalPlanner, Observation, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
     RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier,
 };
+pub use speed::SpeedLimit;
 pub use tile::{PixelRect, TileClassification, TileGrid, TileRegion};
 pub use velocity::Twist2;

@@ -12,6 +12,7 @@ use crate::error::Result;
 use crate::frame::{Costmap, Odom, Point2, Pose2};
 use crate::grid::Grid;
 use crate::image::RgbImageView;
+use crate::speed::SpeedLimit;
 use crate::tile::{TileClassification, TileGrid, TileRegion};
 use crate::velocity::Twist2;
 
@@ -93,6 +94,11 @@ pub struct PlanRequest<'a> {
     /// A guide path from the robot towards the goal in the egocentric frame, nearest point
     /// first (may be empty: a planner then heads for `goal` alone).
     pub path: &'a [Point2<Costmap>],
+    /// A limit every sample is kept within before it is checked (`None`: only the planner's
+    /// own limits). A sample faster than it is slowed along its own path
+    /// ([`SpeedLimit::apply`] with the planner's footprint), so the command is the rollout
+    /// that was checked.
+    pub speed_limit: Option<&'a SpeedLimit>,
 }
 
 /// The velocity a planner chose.
@@ -179,6 +185,9 @@ pub struct RecoveryRequest<'a> {
     pub traversable_below: f32,
     /// The phenomenon that started the recovery.
     pub phenomenon: Phenomenon,
+    /// The limit the behaviour's commands keep within, as a planner's do (`None`: none).
+    /// vern-recovery's `RecoveryChain` applies it to every command its behaviours give.
+    pub speed_limit: Option<&'a SpeedLimit>,
 }
 
 /// Why a recovery behaviour gave up.

@@ -47,4 +47,15 @@ impl Twist2 {
     pub fn speed(&self) -> f64 {
         self.vx.hypot(self.vy)
     }
+
+    /// Every component multiplied by `k`: the same path at `k` times the pace.
+    ///
+    /// # Examples
+    /// ```
+    /// let t = vern_core::Twist2::new(0.4, 0.2, 0.1).scaled(0.5);
+    /// assert_eq!((t.vx, t.vy, t.wz), (0.2, 0.1, 0.05));
+    /// ```
+    pub fn scaled(&self, k: f64) -> Twist2 {
+        Twist2::new(self.vx * k, self.vy * k, self.wz * k)
+    }
 }

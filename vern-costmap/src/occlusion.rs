@@ -9,10 +9,11 @@
 //! - raises its cost by [`OcclusionConfig::cost`], never above
 //!   [`ClearWeights::pliable_max_cost`](crate::ClearWeights::pliable_max_cost), so that
 //!   hidden grass stays below every non-pliable cost while a free detour around it costs less;
-//! - gives a speed limit for a command ([`HiddenGround::speed_limit`]): a robot that would
-//!   reach hidden ground within its braking distance walks no faster than
-//!   [`OcclusionConfig::speed`], so whatever it meets there it touches slowly enough to stop
-//!   against (a bump, not a collision).
+//! - gives a speed limit for the planner to plan within ([`HiddenGround::speed_limit`]): in
+//!   each direction, the fastest speed from which the robot still slows to
+//!   [`OcclusionConfig::speed`] before it reaches hidden ground, so whatever it meets there it
+//!   touches slowly enough to stop against (a bump, not a collision). The limit bounds every
+//!   point of the body, a turning body's corners included.
 //!
 //! A solid lower than the lidar is partly hidden too: from above, the rings meet its top only
 //! along its near rim, and then pass over it, so its flanks are never seen. Lethal cells marked
@@ -30,7 +31,7 @@
 //! misclassified grass walks on slowly rather than freeze, and a solid that was there after
 //! all is a bump.
 
-use vern_core::{Body, Grid, GridGeometry, Twist2};
+use vern_core::{Body, Grid, GridGeometry, SpeedLimit};
 
 use crate::error::Result;
 
@@ -111,7 +112,8 @@ impl OcclusionConfig {
 ///
 /// # Examples
 /// Grass 1 m ahead that the tiles cleared to 20: it becomes hidden ground, costs 30, and a
-/// robot walking at 1 m/s towards it is held to 0.25 m/s; walking away, it is not.
+/// robot walking at 1 m/s towards it is slowed to the speed from which it still brakes to
+/// 0.25 m/s before the grass; walking away, it is not.
 /// ```
 /// use vern_core::*;
 /// use vern_costmap::{HiddenGround, OcclusionConfig};
@@ -129,8 +131,11 @@ impl OcclusionConfig {
 /// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
 /// assert_eq!(n, 20);
 /// assert_eq!(*va.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 30.0);
-/// assert_eq!(hidden.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
-/// assert_eq!(hidden.speed_limit(Twist2::unicycle(-1.0, 0.0)), None);
+/// let limit = hidden.speed_limit().expect("hidden ground ahead");
+/// let body = Body::spot().footprint;
+/// let ahead = limit.apply(&body, Twist2::unicycle(1.0, 0.0));
+/// assert!(ahead.vx > 0.25 && ahead.vx < 1.0);
+/// assert_eq!(limit.apply(&body, Twist2::unicycle(-1.0, 0.0)), Twist2::unicycle(-1.0, 0.0));
 /// # Ok::<(), vern_costmap::CostmapError>(())
 /// ```
 #[derive(Clone, Debug)]
@@ -271,42 +276,85 @@ impl HiddenGround {
         m
     }
 
-    /// The speed limit for `command` (robot frame, the grid's centre): `Some(speed)` when the
-    /// command is faster than [`OcclusionConfig::speed`] and, along its direction of motion
-    /// within [`HiddenGround::lookahead`], hidden ground lies in the body's sweep grown by
-    /// [`OcclusionConfig::margin`], or a low solid's lethal cell in the sweep grown by
-    /// [`OcclusionConfig::solid_margin`], or a doubted cell in the sweep grown by
-    /// `solid_margin` (`margin` without it); else `None`.
-    pub fn speed_limit(&self, command: Twist2) -> Option<f64> {
-        let v = command.vx.hypot(command.vy);
+    /// The speed the robot may walk at towards each direction (robot frame, the grid's
+    /// centre), as a [`SpeedLimit`] for the planner to plan within; `None` when nothing limits
+    /// it. Towards a direction whose sweep (the body's, grown by [`OcclusionConfig::margin`])
+    /// holds hidden ground, or a low solid's lethal cell within
+    /// [`OcclusionConfig::solid_margin`] of it, or a doubted cell within `solid_margin`
+    /// (`margin` without it), the cap is the fastest speed from which the robot still slows
+    /// to [`OcclusionConfig::speed`] before the nearest such cell ([`HiddenGround::lookahead`]
+    /// short of it), and never below that speed. Approaching, it brakes along that curve and
+    /// meets the cell no faster than `speed`.
+    pub fn speed_limit(&self) -> Option<SpeedLimit> {
         let c = &self.config;
-        if v.is_nan() || v <= c.speed {
-            return None;
-        }
-        let (ux, uy) = (command.vx / v, command.vy / v);
-        // The body's extent along and across the direction of motion.
         let (hl, hw) = self.body_half;
-        let along = hl * ux.abs() + hw * uy.abs();
-        let across = hl * uy.abs() + hw * ux.abs();
-        let reach = along + self.lookahead(v);
+        let (sin_d, half) = (SpeedLimit::half_sector().sin(), SpeedLimit::half_sector());
+        // Any direction within a sector: the body's extents grow by at most this.
+        let widen = (hl + hw) * sin_d;
+        let solid_margin = c.solid_margin.unwrap_or(c.margin);
+        // The widest half strip of any direction (hl |uy| + hw |ux| <= hypot(hl, hw)).
+        let widest = hl.hypot(hw) + widen + c.margin.max(solid_margin);
         let w = self.geometry.width();
         let (res, origin) = (self.geometry.resolution(), self.geometry.origin());
-        let in_sweep = |cells: &[u32], margin: f64| {
-            cells.iter().any(|&i| {
+        // Per sector: the nearest such cell's distance beyond the body's leading extent.
+        let mut gap = [f64::INFINITY; SpeedLimit::SECTORS];
+        let mut visit = |cells: &[u32], margin: f64| {
+            for &i in cells {
                 let (col, row) = ((i as usize % w) as f64, (i as usize / w) as f64);
                 let x = origin.x + (col + 0.5) * res;
                 let y = origin.y + (row + 0.5) * res;
-                let s = x * ux + y * uy;
-                let l = -x * uy + y * ux;
-                s >= -along && s <= reach && l.abs() <= across + margin
-            })
+                let r = x.hypot(y);
+                // Only the sectors whose strip can reach the cell: near its bearing (every
+                // sector for a cell that near the centre).
+                let reach = widest / r + sin_d;
+                let (first, count) = if reach < 1.0 {
+                    let spread = reach.asin() + half;
+                    let first = SpeedLimit::sector_of(y.atan2(x) - spread);
+                    let count = (2.0 * spread / (2.0 * half)).ceil() as usize + 1;
+                    (first, count.min(SpeedLimit::SECTORS))
+                } else {
+                    (0, SpeedLimit::SECTORS)
+                };
+                for k in (first..first + count).map(|k| k % SpeedLimit::SECTORS) {
+                    let (uy, ux) = SpeedLimit::sector_centre(k).sin_cos();
+                    let along = hl * ux.abs() + hw * uy.abs() + widen;
+                    let across = hl * uy.abs() + hw * ux.abs() + widen;
+                    let s = x * ux + y * uy;
+                    let l = -x * uy + y * ux;
+                    if s >= -along && l.abs() <= across + margin + s.abs() * sin_d {
+                        gap[k] = gap[k].min(s - along);
+                    }
+                }
+            }
         };
-        let solid_margin = c.solid_margin.unwrap_or(c.margin);
-        let ahead = in_sweep(&self.cells, c.margin)
-            || c.solid_margin
-                .is_some_and(|m| in_sweep(&self.low_solids, m))
-            || in_sweep(&self.doubted, solid_margin);
-        ahead.then_some(c.speed)
+        visit(&self.cells, c.margin);
+        if let Some(m) = c.solid_margin {
+            visit(&self.low_solids, m);
+        }
+        visit(&self.doubted, solid_margin);
+        if gap.iter().all(|g| g.is_infinite()) {
+            return None;
+        }
+        // Every cap is `speed` (validated > 0) or more: `from_directions` accepts them.
+        SpeedLimit::from_directions(|h| self.cap_for_gap(gap[SpeedLimit::sector_of(h)])).ok()
+    }
+
+    /// The fastest speed whose [`HiddenGround::lookahead`] stays short of `gap` (m beyond the
+    /// body's leading extent), never below [`OcclusionConfig::speed`]; `INFINITY` for an
+    /// infinite gap.
+    fn cap_for_gap(&self, gap: f64) -> f64 {
+        let c = &self.config;
+        if gap.is_infinite() {
+            return f64::INFINITY;
+        }
+        // (v^2 - speed^2) / 2a + v latency + margin = gap, solved for v > speed.
+        let d = gap - c.margin;
+        if d <= c.speed * c.latency {
+            return c.speed;
+        }
+        let a = self.brake_accel;
+        let b = a * c.latency;
+        (-b + (b * b + c.speed * c.speed + 2.0 * a * d).sqrt()).max(c.speed)
     }
 }
 
@@ -314,6 +362,7 @@ impl HiddenGround {
 mod tests {
     use super::*;
     use nalgebra::Point2;
+    use vern_core::Twist2;
 
     fn grid() -> GridGeometry {
         GridGeometry::centered(100, 100, 0.05).unwrap()
@@ -380,29 +429,70 @@ mod tests {
         );
     }
 
+    /// The speed `t` is slowed to by the layer's limit, when it is.
+    fn slowed(h: &HiddenGround, t: Twist2) -> Option<f64> {
+        let limit = h.speed_limit()?;
+        let held = limit.apply(&Body::spot().footprint, t);
+        (held != t).then(|| held.speed())
+    }
+
+    /// The distance from the body's front (grown by a sector's widening) to cells at `x`.
+    fn gap_ahead(x: f64) -> f64 {
+        let (hl, hw) = Body::spot().half_extents();
+        x - hl - (hl + hw) * SpeedLimit::half_sector().sin()
+    }
+
     #[test]
-    fn the_limit_holds_within_braking_distance_and_along_the_motion() {
+    fn the_limit_is_the_braking_curve_along_the_motion() {
         let cfg = OcclusionConfig::default();
         let mut h = HiddenGround::new(cfg, grid(), &Body::spot(), 1.5).unwrap();
         // At 1 m/s the robot looks (1 - 0.0625) / 3 + 0.2 + 0.1 = 0.61 m past its front
         // (0.55 m): grass 1.1 m ahead is in reach, grass 1.3 m ahead is not.
         assert!((h.lookahead(1.0) - 0.6125).abs() < 1e-9);
+        assert!(h.speed_limit().is_none());
         let (low, mut va) = grass_at(1.1, 10.0);
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        // Slowed to the speed whose lookahead ends at the grass's near edge of cells.
+        let v = slowed(&h, Twist2::unicycle(1.0, 0.0)).unwrap();
+        assert!(v > cfg.speed && v < 1.0);
+        assert!((h.lookahead(v) - gap_ahead(1.125)).abs() < 1e-9);
         // Already slow enough, turning in place, or walking away: no limit.
-        assert_eq!(h.speed_limit(Twist2::unicycle(0.2, 0.0)), None);
-        assert_eq!(h.speed_limit(Twist2::unicycle(0.0, 1.0)), None);
-        assert_eq!(h.speed_limit(Twist2::unicycle(-1.0, 0.0)), None);
+        assert_eq!(slowed(&h, Twist2::unicycle(0.2, 0.0)), None);
+        assert_eq!(slowed(&h, Twist2::unicycle(0.0, 1.0)), None);
+        assert_eq!(slowed(&h, Twist2::unicycle(-1.0, 0.0)), None);
         // Sideways, the body's width is what leads: grass ahead is beside that sweep.
-        assert_eq!(h.speed_limit(Twist2::new(0.0, 1.0, 0.0)), None);
+        assert_eq!(slowed(&h, Twist2::new(0.0, 1.0, 0.0)), None);
         let (low, mut va) = grass_at(1.3, 10.0);
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
-        // Under the body itself it holds too.
-        let (low, mut va) = grass_at(0.2, 10.0);
+        assert_eq!(slowed(&h, Twist2::unicycle(1.0, 0.0)), None);
+        // Nearer than the margin and the latency's travel, and under the body itself, it is
+        // the bump speed.
+        for x in [0.65, 0.2] {
+            let (low, mut va) = grass_at(x, 10.0);
+            h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
+            let v = slowed(&h, Twist2::unicycle(0.6, 0.0)).unwrap();
+            assert!((v - 0.25).abs() < 1e-12, "{x}: {v}");
+        }
+    }
+
+    #[test]
+    fn a_turning_body_is_held_at_its_fastest_corner() {
+        let mut h =
+            HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
+        let (low, mut va) = grass_at(0.65, 10.0);
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
-        assert_eq!(h.speed_limit(Twist2::unicycle(0.6, 0.0)), Some(0.25));
+        // At 0.25 m/s straight on it is at the limit; turning, the outer front corner moves
+        // faster than the centre, so the whole twist slows along its arc.
+        let limit = h.speed_limit().unwrap();
+        let fp = Body::spot().footprint;
+        let straight = Twist2::unicycle(0.25, 0.0);
+        assert_eq!(limit.apply(&fp, straight), straight);
+        let turning = limit.apply(&fp, Twist2::unicycle(0.25, 0.4));
+        assert!(turning.vx < 0.25);
+        assert!((turning.wz / turning.vx - 0.4 / 0.25).abs() < 1e-12);
+        let (cx, cy) = (turning.vx + turning.wz * 0.25, turning.wz * 0.55);
+        assert!(cx.hypot(cy) <= limit.cap(cy.atan2(cx)) + 1e-12);
+        assert!((limit.factor(&fp, turning) - 1.0).abs() < 1e-9);
     }
 
     #[test]
@@ -422,7 +512,8 @@ mod tests {
             HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
         assert_eq!(h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]), 0);
         assert_eq!(h.low_solids().len(), 2);
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        let v = slowed(&h, Twist2::unicycle(1.0, 0.0)).unwrap();
+        assert!((h.lookahead(v) - gap_ahead(1.025)).abs() < 1e-9);
         // Marked in the mid band too, it is taller than the rings pass over: seen, no limit.
         let mut mid = none();
         for &i in &patch {
@@ -430,7 +521,7 @@ mod tests {
         }
         h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
         assert!(h.low_solids().is_empty());
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+        assert!(h.speed_limit().is_none());
         // Without the solid margin, low solids are the planner's alone.
         let off = OcclusionConfig {
             solid_margin: None,
@@ -438,7 +529,7 @@ mod tests {
         };
         let mut h = HiddenGround::new(off, grid(), &Body::spot(), 1.5).unwrap();
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), None);
+        assert!(h.speed_limit().is_none());
     }
 
     #[test]
@@ -460,7 +551,8 @@ mod tests {
         // Halfway between the pliable maximum and the lethal threshold; the surface stays.
         assert_eq!(*va.value_at(Point2::new(1.0, -0.225)).unwrap(), 39.0);
         assert_eq!(va.data()[detected], f32::INFINITY);
-        assert_eq!(h.speed_limit(Twist2::unicycle(1.0, 0.0)), Some(0.25));
+        let v = slowed(&h, Twist2::unicycle(1.0, 0.0)).unwrap();
+        assert!((h.lookahead(v) - gap_ahead(1.025)).abs() < 1e-9);
         // A cell no tile classified is lethal by the lidar alone: it stays lethal.
         let (low, mut va) = grass_at(1.0, 60.0);
         let never = grid().index_of(Point2::new(1.0, -0.225)).unwrap() as u32;

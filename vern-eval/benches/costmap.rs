@@ -136,7 +136,7 @@ fn costmap_bench(c: &mut Criterion) {
         })
     });
     // Hidden ground over that C_VA (its cells stay below lethal, so every pass finds the same
-    // ones), and the speed limit of a command at full speed straight ahead.
+    // ones), and its speed limit in every direction.
     let mut hidden = HiddenGround::new(
         OcclusionConfig::default(),
         geometry,
@@ -160,7 +160,7 @@ fn costmap_bench(c: &mut Criterion) {
     });
     assert!(!hidden.cells().is_empty());
     g.bench_function("hidden_ground_speed_limit", |b| {
-        b.iter(|| hidden.speed_limit(black_box(vern_core::Twist2::unicycle(1.0, 0.0))))
+        b.iter(|| black_box(&hidden).speed_limit())
     });
     // One whole frame: cloud -> three slices -> C_crit -> C_VA (moving pose, memory on).
     let mut k = 0u32;

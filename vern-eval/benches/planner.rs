@@ -165,6 +165,7 @@ fn planner_bench(c: &mut Criterion) {
         velocity: Twist2::ZERO,
         regions: &[],
         path: &[],
+        speed_limit: None,
     };
     peer.plan(&req).unwrap();
     assert_eq!(peer.stats().samples, 400);
@@ -180,6 +181,7 @@ fn planner_bench(c: &mut Criterion) {
         velocity: Twist2::unicycle(0.5, 0.1),
         regions: &regions,
         path: &[],
+        speed_limit: None,
     };
     let mut spot = DwaPlanner::new(DwaConfig::spot(), vern_core::Body::spot()).unwrap();
     g.bench_function("spot_vegetation_200x200", |b| {

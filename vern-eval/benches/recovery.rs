@@ -70,6 +70,7 @@ fn recovery_bench(c: &mut Criterion) {
         without_own_spots: None,
         traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(),
         phenomenon: Phenomenon::Entrapment,
+        speed_limit: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert!(back.choose(&req, &memory).is_some());

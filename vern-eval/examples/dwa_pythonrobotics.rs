@@ -73,6 +73,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             velocity,
             regions: &[],
             path: &[],
+            speed_limit: None,
         };
         let t0 = Instant::now();
         let plan = planner.plan(&req)?;

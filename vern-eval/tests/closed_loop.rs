@@ -116,6 +116,7 @@ fn run(vern: bool) -> Run {
             velocity: vel,
             regions: if vern { costmap.regions() } else { &[] },
             path: &[],
+            speed_limit: None,
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,

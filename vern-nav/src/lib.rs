@@ -35,8 +35,9 @@
 //!   [`Addition::ImpermeableCells`]: solids the tiles' grass would clear, found by the lidar
 //!   and kept lethal (the last off by default);
 //! - [`Addition::GuidePath`]: a guide path round lethal cells, and its carrot;
-//! - [`Addition::HiddenGround`]: grass the tiles cleared costs more, and the speed near it is a
-//!   bump's; [`Addition::DoubtTallSolids`]: tall cells lethal by class alone are doubted;
+//! - [`Addition::HiddenGround`]: grass the tiles cleared costs more, and the planner brakes to
+//!   a bump's speed before it; [`Addition::DoubtTallSolids`]: tall cells lethal by class
+//!   alone are doubted;
 //! - [`Addition::BumpMemory`]: a bump marks a solid;
 //! - [`Addition::WindowFromCommand`]: the dynamic window around the last command;
 //! - [`Addition::ClearanceCritic`], [`Addition::PathProgressCritic`]: two more critics;

@@ -1,5 +1,6 @@
 //! Hidden ground and bumps through the Navigator's public API: grass the tiles cleared is
-//! approached no faster than a bump, and a bump becomes a lethal solid.
+//! approached no faster than the robot can brake to a bump's speed before it, and a bump
+//! becomes a lethal solid.
 
 use vern_core::*;
 use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame, Status};
@@ -47,20 +48,31 @@ fn commands(config: NavigatorConfig) -> (Vec<(Twist2, Status)>, Navigator) {
 }
 
 #[test]
-fn grass_within_braking_distance_holds_the_robot_to_bump_speed() {
-    let limit = vern_costmap::OcclusionConfig::default().speed;
+fn grass_within_braking_distance_is_approached_on_the_braking_curve() {
     let (with, nav) = commands(NavigatorConfig::default());
-    assert!(nav.hidden_ground().is_some_and(|h| !h.cells().is_empty()));
+    let hidden = nav.hidden_ground().unwrap();
+    assert!(!hidden.cells().is_empty());
     assert!(nav.stats().hidden_slowed > 0);
-    // Held commands walk at the limit, cautiously; none reaches a speed whose braking
-    // distance would carry the body's front (0.55 m) past the grass edge at 0.9 m.
-    let held: Vec<_> = with
-        .iter()
-        .filter(|(c, _)| (c.vx.hypot(c.vy) - limit).abs() < 1e-9)
-        .collect();
+    let limit = hidden.speed_limit().expect("hidden ground ahead");
+    let body = NavigatorConfig::default().body;
+    // Every command keeps within the limit; some run at it, cautiously.
+    let at_limit = |c: &Twist2| limit.factor(&body.footprint, c.scaled(1.001)) < 1.0;
+    assert!(
+        with.iter()
+            .all(|(c, _)| limit.factor(&body.footprint, *c) > 1.0 - 1e-9),
+        "{with:?}"
+    );
+    let held: Vec<_> = with.iter().filter(|(c, _)| at_limit(c)).collect();
     assert!(!held.is_empty(), "{with:?}");
     assert!(held.iter().all(|(_, s)| matches!(s, Status::Cautious(_))));
-    assert!(with.iter().all(|(c, _)| c.vx < 0.75), "{with:?}");
+    // None reaches a speed from which the body's front (0.55 m) would not slow to a bump's
+    // speed before the grass edge at 0.9 m.
+    let (front, _) = body.half_extents();
+    assert!(
+        with.iter()
+            .all(|(c, _)| hidden.lookahead(c.speed()) <= 0.9 - front + 1e-9),
+        "{with:?}"
+    );
     // The grass costs more than the tiles alone made it, and stays below lethal.
     let lethal = NavigatorConfig::default()
         .vegetation

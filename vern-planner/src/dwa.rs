@@ -73,6 +73,8 @@ pub struct CycleStats {
     pub braking: usize,
     /// Lethal cells in the cost map.
     pub lethal_cells: usize,
+    /// Samples slowed to the request's speed limit before they were checked.
+    pub limited: usize,
     /// The velocity-space scale used this cycle.
     pub scale: f64,
     /// The scale the next cycle will use (caution from this cycle's rollout).
@@ -123,6 +125,7 @@ impl DwaPlanner {
     ///     velocity: Twist2::ZERO,
     ///     regions: &[],
     ///     path: &[],
+    ///     speed_limit: None,
     /// })?;
     /// let Plan::Move(cmd) = plan else { panic!("free space: not frozen") };
     /// assert!(cmd.twist.vx > 0.0 && cmd.twist.vx <= 0.1 + 1e-9); // one period of acceleration
@@ -208,6 +211,18 @@ impl DwaPlanner {
         let scale = self.scale;
         let window = DynamicWindow::new(&self.cfg, v, scale);
         window.samples(&self.cfg, &mut self.samples);
+        // Samples beyond the request's limit are slowed along their own arcs before they are
+        // checked: the command is then a rollout that was checked.
+        let mut limited = 0;
+        if let Some(limit) = req.speed_limit {
+            for s in &mut self.samples {
+                let t = limit.apply(&self.body.footprint, *s);
+                if t != *s {
+                    *s = t;
+                    limited += 1;
+                }
+            }
+        }
         let queries = self.samples.len() * (self.steps + 1) * self.circles.len();
         let lethal_cells = self
             .field
@@ -314,6 +329,7 @@ impl DwaPlanner {
             lethal,
             braking,
             lethal_cells,
+            limited,
             scale,
             next_scale: scale,
         };
@@ -383,6 +399,9 @@ impl DwaPlanner {
             && v.vx.abs() < stall.speed_below
         {
             twist.wz = stall.yaw_rate;
+            if let Some(limit) = req.speed_limit {
+                twist = limit.apply(&self.body.footprint, twist);
+            }
         }
         Ok(Plan::Move(Command {
             twist,

@@ -51,6 +51,7 @@
 //!         velocity,
 //!         regions: &[],
 //!         path: &[],
+//!         speed_limit: None,
 //!     };
 //!     match planner.plan(&req)? {
 //!         Plan::Move(cmd) => velocity = cmd.twist,

@@ -2,6 +2,7 @@
 #![allow(unsafe_code)] // the counting allocator below
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell as Flag;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod common;
@@ -13,10 +14,21 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Only the measuring thread counts: the test harness's own threads allocate as they like.
+    static COUNTING: Flag<bool> = const { Flag::new(false) };
+}
+
+fn count() {
+    if COUNTING.try_with(Flag::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: the caller's contract is passed on.
         unsafe { System.alloc(layout) }
     }
@@ -25,7 +37,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: the caller's contract is passed on.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -46,6 +58,7 @@ fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
                 velocity,
                 regions,
                 path: &[],
+                speed_limit: None,
             };
             if let Plan::Move(cmd) = planner.plan(&req).unwrap() {
                 velocity = cmd.twist;
@@ -55,7 +68,9 @@ fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
     // Warm up: the first cycles size the buffers.
     run(&mut planner, 3);
     let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
     run(&mut planner, 20);
+    COUNTING.with(|c| c.set(false));
     ALLOCATIONS.load(Ordering::Relaxed) - before
 }
 

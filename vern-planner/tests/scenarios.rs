@@ -32,6 +32,7 @@ fn plan_among(
         velocity: vel,
         regions: &[],
         path: &[],
+        speed_limit: None,
     };
     planner.plan(&req).unwrap()
 }
@@ -120,6 +121,7 @@ fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
         velocity: Twist2::unicycle(1.0, 0.0),
         regions: &[],
         path: &[],
+        speed_limit: None,
     };
     match planner.plan(&req).unwrap() {
         Plan::Frozen(f) => {
@@ -150,6 +152,7 @@ fn robot_inside_an_unsafe_spot_is_frozen() {
             velocity: Twist2::ZERO,
             regions: &[],
             path: &[],
+            speed_limit: None,
         })
         .unwrap();
     assert!(matches!(plan, Plan::Frozen(f) if f.lethal == f.candidates));
@@ -183,6 +186,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
             velocity: vel,
             regions: &regions,
             path: &[],
+            speed_limit: None,
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen in grass");
@@ -290,6 +294,7 @@ fn path_progress_follows_the_guide_path_round_to_either_side() {
             velocity: Twist2::unicycle(0.5, 0.0),
             regions: &[],
             path: &path,
+            speed_limit: None,
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen on a free map");
@@ -335,6 +340,7 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
                 velocity,
                 regions: &[],
                 path: &[],
+                speed_limit: None,
             })
             .unwrap();
         let case = format!("cell at x = {x}, velocity {velocity:?}");
@@ -357,4 +363,57 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
             (plan, _) => panic!("{case}: expected {expect}, got {plan:?}"),
         }
     }
+}
+
+/// The speed of the fastest corner of `body` moving with `t`, and its heading.
+fn fastest_corner(body: &Body, t: Twist2) -> f64 {
+    let (hx, hy) = body.footprint.half_extents();
+    [(hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy)]
+        .iter()
+        .map(|&(x, y)| (t.vx - t.wz * y).hypot(t.vy + t.wz * x))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_speed_limit_is_planned_within_and_the_command_is_the_rollout_checked() {
+    // Free ground, a goal ahead and to the left, the robot already walking at 1 m/s: the
+    // window lies above 0.3 m/s, and the limit slows each sample along its own arc.
+    let body = Body::spot();
+    let costmap = grid(200, 0.05, 0.0);
+    let mut planner = DwaPlanner::new(DwaConfig::spot(), body).unwrap();
+    let limit = SpeedLimit::uniform(0.3).unwrap();
+    let req = PlanRequest {
+        costmap: &costmap,
+        lethal_threshold: common::lethal(),
+        goal: Point2::new(3.0, 2.0),
+        velocity: Twist2::new(1.0, 0.0, 0.3),
+        regions: &[],
+        path: &[],
+        speed_limit: Some(&limit),
+    };
+    let Plan::Move(cmd) = planner.plan_cycle(&req).unwrap() else {
+        panic!("free ground: not frozen");
+    };
+    assert!(planner.stats().limited > 0);
+    // No corner faster than the limit, the turning one included, and held at it.
+    let corner = fastest_corner(&body, cmd.twist);
+    assert!(corner <= 0.3 + 1e-9 && corner > 0.29, "{corner}");
+    assert!(cmd.twist.wz != 0.0, "a goal to the left is turned towards");
+    // The rollout the planner checked is the command's own.
+    let checked = LocalPlanner::rollout(&planner).to_vec();
+    let mut states = vec![Pose2::default(); checked.len()];
+    vern_planner::roll_out(cmd.twist, planner.config().dt, &mut states);
+    assert!(!checked.is_empty());
+    for (a, b) in checked.iter().zip(&states) {
+        assert!((a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12);
+    }
+    // Unlimited, the same window keeps its speed.
+    let free = PlanRequest {
+        speed_limit: None,
+        ..req
+    };
+    let Plan::Move(fast) = planner.plan_cycle(&free).unwrap() else {
+        panic!("free ground: not frozen");
+    };
+    assert!(fast.twist.speed() > 0.5);
 }

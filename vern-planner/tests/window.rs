@@ -194,6 +194,7 @@ fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
             velocity: Twist2::ZERO,
             regions: &[],
             path: &[],
+            speed_limit: None,
         };
         let e = planner.plan_cycle(&req).unwrap_err();
         assert!(
@@ -209,6 +210,7 @@ fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
         velocity: Twist2::ZERO,
         regions: &[],
         path: &[],
+        speed_limit: None,
     };
     assert!(planner.plan_cycle(&req).is_ok());
 }

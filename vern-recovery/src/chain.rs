@@ -73,7 +73,8 @@ impl RecoveryConfig {
 
 /// Detects adverse phenomena while navigating, remembers safe and unsafe places, and recovers
 /// through a list of fallbacks: each runs until it is done, or says it does not apply or failed,
-/// and then the next one runs.
+/// and then the next one runs. Every command a fallback gives keeps within the request's
+/// [`RecoveryRequest::speed_limit`], slowed along its own direction.
 #[derive(Clone, Debug)]
 pub struct RecoveryChain {
     monitor: ProgressMonitor,
@@ -231,7 +232,13 @@ impl RecoveryBehavior for RecoveryChain {
         }
         while self.current < self.fallbacks.len() {
             match self.fallbacks[self.current].step(req, &self.memory, self.last_failure)? {
-                RecoveryStep::Command(t) => return Ok(RecoveryStep::Command(t)),
+                RecoveryStep::Command(t) => {
+                    // The same limit as the planner's: slowed along its own direction.
+                    let t = req
+                        .speed_limit
+                        .map_or(t, |l| l.apply(&req.body.footprint, t));
+                    return Ok(RecoveryStep::Command(t));
+                }
                 RecoveryStep::Done => {
                     self.finish();
                     return Ok(RecoveryStep::Done);

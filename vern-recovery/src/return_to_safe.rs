@@ -179,6 +179,7 @@ impl ReturnToSafe {
     ///     time: 0.0, pose: Pose2::default(), goal: Point2::new(5.0, 0.0), costmap: &c_va,
     ///     body: Body::spot(),
     ///     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment,
+    ///     speed_limit: None,
     /// };
     /// let mut back = ReturnToSafe::new(ReturnConfig::default())?;
     /// assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));

@@ -32,6 +32,7 @@ fn request<'a>(
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon,
+        speed_limit: None,
     }
 }
 
@@ -124,6 +125,37 @@ fn entrapped_in_dense_grass_returns_through_grass_never_across_a_tree() {
 }
 
 #[test]
+fn a_return_keeps_within_the_requests_speed_limit() {
+    let world = World {
+        ground: GRASS,
+        discs: vec![(1.0, 1.0, 0.5, 100.0)],
+    };
+    let (mut free, mut held) = (paper_chain(), paper_chain());
+    let (t, pose) = walk_and_get_caught(&mut free);
+    walk_and_get_caught(&mut held);
+    let goal: Point2<Odom> = Point2::new(-1.0, -1.0);
+    let map = world.costmap(pose);
+    // Slow behind (where the return leads, back down the way it came), free ahead.
+    let limit =
+        SpeedLimit::from_directions(|h| if h.abs() > 2.0 { 0.1 } else { f64::INFINITY }).unwrap();
+    let req = request(t, pose, goal, &map, Phenomenon::Entrapment);
+    let RecoveryStep::Command(fast) = free.step(&req).unwrap() else {
+        panic!("expected a command");
+    };
+    let limited = RecoveryRequest {
+        speed_limit: Some(&limit),
+        ..req
+    };
+    let RecoveryStep::Command(slow) = held.step(&limited).unwrap() else {
+        panic!("expected a command");
+    };
+    assert!(fast.vx < 0.0 && fast.speed() > 0.1, "{fast:?}");
+    // The same direction, no faster than the limit.
+    assert!((slow.speed() - 0.1).abs() < 1e-9, "{slow:?}");
+    assert!((slow.vx * fast.vy - slow.vy * fast.vx).abs() < 1e-9);
+}
+
+#[test]
 fn no_reachable_safe_point_is_a_typed_failure() {
     // Trees all around the trap: no corridor leaves it.
     let mut discs = Vec::new();
@@ -155,6 +187,7 @@ fn no_reachable_safe_point_is_a_typed_failure() {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
+        speed_limit: None,
     };
     assert_eq!(
         chain.step(&req).unwrap(),
@@ -200,6 +233,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
+        speed_limit: None,
     };
     // The robot does not move (still caught): each candidate times out in turn.
     assert!(matches!(
@@ -274,6 +308,7 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
             velocity: vel,
             regions: &[],
             path: &[],
+            speed_limit: None,
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,
@@ -321,6 +356,7 @@ fn back_up_follows_the_path_rear_first() {
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
+            speed_limit: None,
         };
         match back.step(&req, &memory).unwrap() {
             RecoveryStep::Command(cmd) => {
@@ -354,6 +390,7 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
+        speed_limit: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -383,6 +420,7 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
+        speed_limit: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -415,6 +453,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
+            speed_limit: None,
         };
         let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
             panic!("cycle {k}: no command");
@@ -484,6 +523,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
+        speed_limit: None,
     }
 }
 
@@ -508,6 +548,7 @@ fn step_right_until_done(
             without_own_spots: None,
             traversable_below: lethal(),
             phenomenon,
+            speed_limit: None,
         };
         match back.step(&req).unwrap() {
             RecoveryStep::Command(c) => {
@@ -573,6 +614,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         without_own_spots: None,
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
+        speed_limit: None,
     };
     let mut paper = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
     assert!(matches!(

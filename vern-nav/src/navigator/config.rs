@@ -104,8 +104,9 @@ pub struct NavigatorConfig {
     /// the goal, as the paper does (default: [`GuideConfig::default`]).
     pub guide: Option<GuideConfig>,
     /// Hidden ground: cells of `C_VA` whose grass the tiles cleared cost a little more, and
-    /// the command is held to [`OcclusionConfig::speed`] within braking distance of them, so
-    /// that a solid the grass hides is bumped, not hit; cells lethal only by their tile's
+    /// the planner plans within a speed limit that brakes every point of the body to
+    /// [`OcclusionConfig::speed`] before it reaches them, so that a solid the grass hides is
+    /// bumped, not hit (the recovery's commands keep it too); cells lethal only by their tile's
     /// class that the lidar shows taller than a bush are doubted
     /// ([`OcclusionConfig::doubt_tall_solids`]); `None` plans as the paper does. It brakes at
     /// the planner's `brake_accel` (default: [`OcclusionConfig::default`]).

@@ -3,7 +3,7 @@
 
 use vern_core::{
     Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep,
-    TileClassification, Twist2,
+    SpeedLimit, TileClassification, Twist2,
 };
 use vern_costmap::{FrameInput, UnsafeSpot, draw_unsafe_spots};
 
@@ -20,9 +20,8 @@ fn same_aspect(image: (u32, u32), camera: (u32, u32)) -> bool {
     (w - h * cw / ch).abs() <= 1.0 && (h - w * ch / cw).abs() <= 1.0
 }
 
-/// The most a command may exceed the hidden-ground speed limit by, for grass that slows the
-/// body below its command.
-const MAX_LAG: f64 = 2.0;
+/// A command within this factor of the speed limit counts as held at it.
+const AT_LIMIT: f64 = 1.001;
 
 impl Navigator {
     /// Runs one control cycle towards `goal` (odom).
@@ -305,6 +304,7 @@ impl Navigator {
             Some(c) => c.target(costmap, lethal_threshold, frame.pose, goal, frame.time),
             None => goal,
         };
+        let limit = self.speed_limit();
         let plan = self.planner.plan(&PlanRequest {
             costmap,
             lethal_threshold,
@@ -316,39 +316,38 @@ impl Navigator {
             },
             regions,
             path: self.carrot.as_ref().map_or(&[], |c| c.path()),
+            speed_limit: limit.as_ref(),
         })?;
-        // Towards hidden ground within braking distance, no faster than a bump.
-        let limit = match (&plan, &self.hidden) {
-            (Plan::Move(cmd), Some(h)) => h.speed_limit(cmd.twist),
-            _ => None,
-        };
-        if let (Plan::Move(cmd), Some(limit)) = (&plan, limit) {
-            // The limit is on the body's speed, which grass holds below the command: the
-            // command may exceed it by what the grass took last cycle, up to twice (a body
-            // caught and released would otherwise lunge).
-            let asked = self.last_command.vx.hypot(self.last_command.vy);
-            let made = frame.velocity.vx.hypot(frame.velocity.vy);
-            let lag = if asked > 0.0 && made > 0.0 {
-                (asked / made).clamp(1.0, MAX_LAG)
-            } else {
-                1.0
-            };
-            let speed = cmd.twist.vx.hypot(cmd.twist.vy);
-            if speed > limit * lag {
-                self.stats.hidden_slowed += 1;
-                let k = limit * lag / speed;
-                let twist = Twist2::new(cmd.twist.vx * k, cmd.twist.vy * k, cmd.twist.wz);
-                return Ok((twist, Status::Cautious(cmd.scale.min(1.0) * k)));
-            }
-        }
         Ok(match plan {
-            Plan::Move(cmd) if cmd.scale < 1.0 => (cmd.twist, Status::Cautious(cmd.scale)),
-            Plan::Move(cmd) => (cmd.twist, Status::Moving),
+            Plan::Move(cmd) => {
+                // A command the limit would slow by a hair more runs at the limit.
+                let held = limit.is_some_and(|l| {
+                    l.factor(&self.config.body.footprint, cmd.twist.scaled(AT_LIMIT)) < 1.0
+                });
+                if held {
+                    self.stats.hidden_slowed += 1;
+                    let top = self.config.planner.v_max.max(self.config.planner.vy_max);
+                    let k = (cmd.twist.speed() / top).clamp(f64::MIN_POSITIVE, 1.0);
+                    (cmd.twist, Status::Cautious(cmd.scale.min(1.0) * k))
+                } else if cmd.scale < 1.0 {
+                    (cmd.twist, Status::Cautious(cmd.scale))
+                } else {
+                    (cmd.twist, Status::Moving)
+                }
+            }
             Plan::Frozen(_) => {
                 self.stats.frozen_cycles += 1;
                 (Twist2::ZERO, Status::Frozen)
             }
         })
+    }
+
+    /// The hidden ground's limit for this cycle (`None` without the layer or nothing hidden).
+    /// It bounds the command, not the speed the body makes: grass that holds the body below
+    /// its command may let go of it at any step, and a body told more than the limit then
+    /// meets what the grass hid faster than the limit.
+    pub(super) fn speed_limit(&self) -> Option<SpeedLimit> {
+        self.hidden.as_ref()?.speed_limit()
     }
 
     /// Remembers a solid just beyond the body's edge in the direction it was walking (the
@@ -384,6 +383,7 @@ impl Navigator {
         phenomenon: Phenomenon,
         lethal_threshold: f32,
     ) -> Result<Option<StepOutput>, NavigatorError> {
+        let limit = self.speed_limit();
         let Some(r) = &mut self.recovery else {
             self.recovering = None;
             return Ok(None);
@@ -398,6 +398,7 @@ impl Navigator {
                 .then_some(&self.without_recovery_spots),
             traversable_below: lethal_threshold,
             phenomenon,
+            speed_limit: limit.as_ref(),
         })?;
         Ok(match step {
             RecoveryStep::Command(twist) => Some(StepOutput {

@@ -45,7 +45,9 @@ pub enum Status {
     /// Driving with a planned command at full limits.
     Moving,
     /// Driving with a planned command, the velocity space scaled by this factor (in `(0, 1)`)
-    /// because the last rollout crossed a tile the classifier is unsure of.
+    /// because the last rollout crossed a tile the classifier is unsure of, or the command
+    /// held at the hidden ground's speed limit (the factor then also holds the command's
+    /// speed over the planner's top speed).
     Cautious(f64),
     /// No admissible velocity: stopped (freezing).
     Frozen,
@@ -155,7 +157,7 @@ pub struct NavigatorStats {
     pub dropped_frames: usize,
     /// Cycles whose time was the last cycle's ([`StepOutput::clock_stalled`]).
     pub stalled_cycles: usize,
-    /// Cycles whose command was slowed for hidden ground ahead
+    /// Cycles whose planned command ran at the speed limit of hidden ground ahead
     /// ([`NavigatorConfig::occlusion`](crate::NavigatorConfig::occlusion)).
     pub hidden_slowed: usize,
     /// Bumps remembered as solids ([`NavigatorConfig::bumps`](crate::NavigatorConfig::bumps)).

@@ -46,8 +46,8 @@ use vern_recovery::RecoveryChain;
 ///    plans over `C_VA` (or over `C_low` with [`PlanOn::LidarLow`], the paper's DWA baseline)
 ///    towards the carrot of a guide path ([`NavigatorConfig::guide`]): [`Status::Moving`],
 ///    [`Status::Cautious`] when the velocity space was scaled down by the tiles' confidence
-///    or the command slowed for hidden ground within braking distance, or [`Status::Frozen`]
-///    when no velocity is admissible;
+///    or the command runs at the hidden ground's speed limit, which the planner plans within
+///    and every recovery command keeps, or [`Status::Frozen`] when no velocity is admissible;
 /// 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
 ///    sees freezing, entrapment or a collision, takes over from the next command on.
 ///

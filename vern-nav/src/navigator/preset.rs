@@ -30,8 +30,8 @@ pub enum Addition {
     /// A guide path round lethal cells whose carrot the planner heads for
     /// ([`NavigatorConfig::guide`]).
     GuidePath,
-    /// Hidden ground: grass the tiles cleared costs a little more, and the speed near it is
-    /// held to a bump's ([`NavigatorConfig::occlusion`]).
+    /// Hidden ground: grass the tiles cleared costs a little more, and the planner plans
+    /// within a limit that brakes to a bump's speed before it ([`NavigatorConfig::occlusion`]).
     HiddenGround,
     /// Cells lethal only by their tile's class that the lidar shows taller than a bush are
     /// doubted ([`OcclusionConfig::doubt_tall_solids`](vern_costmap::OcclusionConfig::doubt_tall_solids)).
