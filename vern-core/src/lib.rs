@@ -67,7 +67,7 @@ pub use grid::{Cell, Grid, GridGeometry, OccupancyValue};
 pub use image::RgbImageView;
 pub use seam::{
     Command, Frozen, LocalPlanner, Observation, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
-    RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier,
+    RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier, UnsafeSpot,
 };
 pub use speed::SpeedLimit;
 pub use tile::{PixelRect, TileClassification, TileGrid, TileRegion};

@@ -176,7 +176,7 @@ pub struct RecoveryRequest<'a> {
     /// The robot's body: what a motion sweeps, and how near a spot may lie to where it stands.
     pub body: Body,
     /// `costmap` without the unsafe spots this behaviour keeps
-    /// ([`RecoveryBehavior::unsafe_spots_into`]), where the caller has it. Those spots mark
+    /// ([`RecoveryBehavior::unsafe_spots`]), where the caller has it. Those spots mark
     /// grass the robot froze or was caught in, not solids: a caught robot with no other way
     /// out may step over one. `None` when the caller draws no spots of the behaviour's, or
     /// keeps no such map.
@@ -188,6 +188,16 @@ pub struct RecoveryRequest<'a> {
     /// The limit the behaviour's commands keep within, as a planner's do (`None`: none).
     /// vern-recovery's `RecoveryChain` applies it to every command its behaviours give.
     pub speed_limit: Option<&'a SpeedLimit>,
+}
+
+/// A place the robot should keep out of: a disc in odom that a cost map draws lethal (a spot
+/// the robot froze, was caught or bumped at, or a remembered solid).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnsafeSpot {
+    /// Centre, odom, m.
+    pub at: Point2<Odom>,
+    /// Radius of the lethal disc, m.
+    pub radius: f64,
 }
 
 /// Why a recovery behaviour gave up.
@@ -233,7 +243,7 @@ pub struct Observation {
 ///
 /// A behaviour that watches the robot itself (as vern-recovery's chain does) overrides
 /// [`observe`](RecoveryBehavior::observe), which a navigator calls every cycle it is not
-/// recovering, and [`unsafe_spots_into`](RecoveryBehavior::unsafe_spots_into), whose spots the
+/// recovering, and [`unsafe_spots`](RecoveryBehavior::unsafe_spots), whose spots the
 /// navigator draws as lethal into the cost map. The provided methods detect nothing and
 /// remember nothing, so a behaviour that is only told when to run needs `step` alone.
 pub trait RecoveryBehavior: Send {
@@ -266,10 +276,9 @@ pub trait RecoveryBehavior: Send {
         None
     }
 
-    /// Writes the spots (odom centre, radius in m) the robot should keep out of into `out`,
-    /// cleared first (the provided method remembers none).
-    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
-        out.clear();
+    /// The spots the robot should keep out of (the provided method remembers none).
+    fn unsafe_spots(&self) -> &[UnsafeSpot] {
+        &[]
     }
 
     /// `true` while a recovery is in progress (the provided method: never).

@@ -11,7 +11,8 @@
 //! counts towards both tiles' heights, and the memory keeps the costlier verdict. Unsafe spots, kept in odom by the recovery behaviour, are drawn as
 //! `INFINITY` after transforming them into the egocentric frame.
 
-use vern_core::{Grid, Odom, Point2, Pose2, TileClassification, TileRegion};
+pub use vern_core::UnsafeSpot;
+use vern_core::{Grid, Odom, Pose2, TileClassification, TileRegion};
 
 use crate::clear::ClearWeights;
 use crate::error::{CostmapError, Result, positive};
@@ -47,15 +48,6 @@ impl Default for VegetationConfig {
             memory_fade_s: Some(60.0),
         }
     }
-}
-
-/// A spot the robot froze or was entrapped at, kept in odom and drawn as lethal.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct UnsafeSpot {
-    /// Centre, odom, m.
-    pub at: Point2<Odom>,
-    /// Radius of the lethal disc, m.
-    pub radius: f64,
 }
 
 /// What one frame of the cost map needs.

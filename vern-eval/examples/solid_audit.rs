@@ -351,7 +351,6 @@ fn audit_trial(
     // Distinct cells a source, by their odom cell.
     let mut seen: HashMap<(Source, i64, i64), Truth> = HashMap::new();
     let mut mask: Vec<Option<Source>> = Vec::new();
-    let mut recovery_spots = Vec::new();
     let mut spots: Vec<UnsafeSpot> = Vec::new();
     let mut scratch = Grid::new(vern_core::GridGeometry::default(), 0.0f32);
     let near = args.near;
@@ -371,17 +370,14 @@ fn audit_trial(
         spots.clear();
         spots.extend(nav.bumped().iter().map(|&(s, _)| s));
         mark(&mut mask, &mut scratch, pose, &spots, Source::Bump);
-        match nav.recovery() {
-            Some(r) => r.unsafe_spots_into(&mut recovery_spots),
-            None => recovery_spots.clear(),
-        }
-        spots.clear();
-        spots.extend(
-            recovery_spots
-                .iter()
-                .map(|&(at, radius)| UnsafeSpot { at, radius }),
+        let recovery_spots = nav.recovery().map_or(&[][..], |r| r.unsafe_spots());
+        mark(
+            &mut mask,
+            &mut scratch,
+            pose,
+            recovery_spots,
+            Source::Recovery,
         );
-        mark(&mut mask, &mut scratch, pose, &spots, Source::Recovery);
         let solids = nav.solids();
         mark(
             &mut mask,

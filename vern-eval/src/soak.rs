@@ -11,8 +11,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 
 use vern_classify::VegetationClassifier;
 use vern_core::{
-    Observation, Odom, Phenomenon, Point2, RecoveryBehavior, RecoveryRequest, RecoveryStep,
-    Transform2, Twist2,
+    Observation, Odom, Phenomenon, RecoveryBehavior, RecoveryRequest, RecoveryStep, Transform2,
+    Twist2, UnsafeSpot,
 };
 use vern_nav::{CameraInput, Navigator, SensorFrame, Status};
 use vern_recovery::{MemoryConfig, MonitorConfig, RecoveryChain};
@@ -21,31 +21,56 @@ use vern_sim::{Family, RobotConfig, Scenario, SimRng, WorldFrame};
 
 use crate::eval::{EvalConfig, EvalError, Method, Target, navigator_for, sensors};
 
-/// The recovery chain shared between the navigator and the soak, which reads its memories.
+/// The recovery chain shared between the navigator and the soak, which reads its memories,
+/// with a copy of its unsafe spots taken after every call that may change them (the trait
+/// lends them as a slice, which cannot outlive the lock).
 #[derive(Clone)]
-struct Shared(Arc<Mutex<RecoveryChain>>);
+struct Shared {
+    chain: Arc<Mutex<RecoveryChain>>,
+    spots: Vec<UnsafeSpot>,
+}
 
 impl Shared {
+    fn new(chain: RecoveryChain) -> Self {
+        Self {
+            chain: Arc::new(Mutex::new(chain)),
+            spots: Vec::new(),
+        }
+    }
+
     fn lock(&self) -> MutexGuard<'_, RecoveryChain> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
+        self.chain.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Runs `f` on the chain and copies its spots after.
+    fn with<T>(&mut self, f: impl FnOnce(&mut RecoveryChain) -> T) -> T {
+        let mut chain = self.chain.lock().unwrap_or_else(|e| e.into_inner());
+        let out = f(&mut chain);
+        self.spots.clear();
+        self.spots
+            .extend_from_slice(RecoveryBehavior::unsafe_spots(&*chain));
+        out
     }
 }
 
 impl RecoveryBehavior for Shared {
     fn step(&mut self, request: &RecoveryRequest<'_>) -> vern_core::Result<RecoveryStep> {
-        self.lock().step(request)
+        self.with(|c| c.step(request))
     }
     fn name(&self) -> &str {
         "shared recovery chain"
     }
     fn reset(&mut self) {
-        self.lock().reset();
+        self.with(|c| c.reset());
     }
     fn observe(&mut self, obs: &Observation) -> Option<Phenomenon> {
-        self.lock().observe(obs)
+        self.with(|c| c.observe(obs))
     }
-    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
-        self.lock().unsafe_spots_into(out);
+    fn forget_places(&mut self) {
+        self.with(|c| c.forget_places());
+    }
+    fn unsafe_spots(&self) -> &[UnsafeSpot] {
+        &self.spots
     }
     fn is_recovering(&self) -> bool {
         self.lock().is_recovering()
@@ -131,7 +156,7 @@ pub fn soak(
     sample: &mut dyn FnMut(&SoakSample),
 ) -> Result<SoakBounds, EvalError> {
     let cfg = EvalConfig::default();
-    let chain = Shared(Arc::new(Mutex::new(RecoveryChain::standard())));
+    let chain = Shared::new(RecoveryChain::standard());
     let mut nav =
         navigator_for(Method::Vern, Some(classifier), &cfg)?.with_recovery(Box::new(chain.clone()));
     let bounds = SoakBounds {
@@ -218,6 +243,6 @@ fn measure(nav: &Navigator, chain: &Shared, s: &mut SoakSample) {
     s.blind_zone = nav.blind_zone().map_or(0, |m| m.len());
     s.monitor = c.monitor().len();
     s.safe_points = c.memory().safe_points().len();
-    s.unsafe_spots = c.memory().unsafe_spots().count();
+    s.unsafe_spots = c.memory().unsafe_spots().len();
     s.resident_kib = resident_kib();
 }

@@ -541,9 +541,12 @@ impl RecoveryBehavior for SpotWatcher {
         Some(Phenomenon::Entrapment)
     }
 
-    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
-        out.clear();
-        out.push((Point2::new(-1.5, 0.0), 0.3));
+    fn unsafe_spots(&self) -> &[UnsafeSpot] {
+        const BEHIND: [UnsafeSpot; 1] = [UnsafeSpot {
+            at: Point2::new(-1.5, 0.0),
+            radius: 0.3,
+        }];
+        &BEHIND
     }
 }
 

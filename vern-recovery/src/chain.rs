@@ -3,8 +3,8 @@
 //! `Box<dyn RecoveryBehavior>` and another stack can swap it.
 
 use vern_core::{
-    Grid, Observation, Odom, Phenomenon, Point2, Pose2, RecoveryBehavior, RecoveryFailure,
-    RecoveryRequest, RecoveryStep,
+    Grid, Observation, Odom, Phenomenon, Pose2, RecoveryBehavior, RecoveryFailure, RecoveryRequest,
+    RecoveryStep, UnsafeSpot,
 };
 
 use crate::error::{RecoveryError, Result};
@@ -276,9 +276,8 @@ impl RecoveryBehavior for RecoveryChain {
         RecoveryChain::observe(self, obs)
     }
 
-    fn unsafe_spots_into(&self, out: &mut Vec<(Point2<Odom>, f64)>) {
-        out.clear();
-        out.extend(self.memory.unsafe_spots());
+    fn unsafe_spots(&self) -> &[UnsafeSpot] {
+        self.memory.unsafe_spots()
     }
 
     fn is_recovering(&self) -> bool {
@@ -315,13 +314,10 @@ mod tests {
                 collided: k == 30,
             });
         }
-        let mut spots = Vec::new();
-        RecoveryBehavior::unsafe_spots_into(&chain, &mut spots);
-        assert!(!spots.is_empty());
+        assert!(!RecoveryBehavior::unsafe_spots(&chain).is_empty());
         assert!(chain.memory().safe_point(0).is_some());
         chain.forget_places();
-        RecoveryBehavior::unsafe_spots_into(&chain, &mut spots);
-        assert!(spots.is_empty());
+        assert!(RecoveryBehavior::unsafe_spots(&chain).is_empty());
         assert!(chain.memory().safe_point(0).is_none());
         assert!(!chain.is_recovering());
     }

@@ -197,7 +197,8 @@ impl ReturnToSafe {
             let margin = req.body.reach();
             let near_unsafe = memory
                 .unsafe_spots()
-                .any(|(u, r)| u.distance(p) < r + margin);
+                .iter()
+                .any(|u| u.at.distance(p) < u.radius + margin);
             if !tried && !near_unsafe && p.distance(robot) >= self.cfg.min_distance {
                 self.order.push((p.distance(req.goal), i));
             }

@@ -6,7 +6,7 @@
 
 use std::collections::VecDeque;
 
-use vern_core::{Grid, Odom, Point2, Pose2};
+use vern_core::{Grid, Odom, Point2, Pose2, UnsafeSpot};
 
 use crate::error::{RecoveryError, Result, positive};
 
@@ -85,7 +85,7 @@ impl MemoryConfig {
 pub struct SafeMemory {
     cfg: MemoryConfig,
     safe: VecDeque<Point2<Odom>>,
-    unsafe_spots: VecDeque<Point2<Odom>>,
+    unsafe_spots: Vec<UnsafeSpot>,
 }
 
 impl SafeMemory {
@@ -115,7 +115,7 @@ impl SafeMemory {
     pub(crate) fn from_valid(cfg: MemoryConfig) -> Self {
         Self {
             safe: VecDeque::with_capacity(cfg.safe_capacity),
-            unsafe_spots: VecDeque::with_capacity(cfg.unsafe_capacity),
+            unsafe_spots: Vec::with_capacity(cfg.unsafe_capacity),
             cfg,
         }
     }
@@ -155,17 +155,18 @@ impl SafeMemory {
         if !p.is_finite() {
             return;
         }
+        let r = self.cfg.unsafe_radius;
         if !self
             .unsafe_spots
             .iter()
-            .any(|u| u.distance(p) < self.cfg.merge_radius)
+            .any(|u| u.at.distance(p) < self.cfg.merge_radius)
         {
+            // At most MAX_CAPACITY spots: shifting them down is cheaper than any deque.
             if self.unsafe_spots.len() == self.cfg.unsafe_capacity {
-                self.unsafe_spots.pop_front();
+                self.unsafe_spots.remove(0);
             }
-            self.unsafe_spots.push_back(p);
+            self.unsafe_spots.push(UnsafeSpot { at: p, radius: r });
         }
-        let r = self.cfg.unsafe_radius;
         self.safe.retain(|s| s.distance(p) > r);
     }
 
@@ -173,7 +174,7 @@ impl SafeMemory {
     pub fn in_unsafe(&self, p: Point2<Odom>) -> bool {
         self.unsafe_spots
             .iter()
-            .any(|u| u.distance(p) <= self.cfg.unsafe_radius)
+            .any(|u| u.at.distance(p) <= u.radius)
     }
 
     /// The safe points, oldest first.
@@ -188,11 +189,9 @@ impl SafeMemory {
         self.safe.get(i).copied()
     }
 
-    /// The unsafe spots and their radius, oldest first.
-    pub fn unsafe_spots(&self) -> impl Iterator<Item = (Point2<Odom>, f64)> + '_ {
-        self.unsafe_spots
-            .iter()
-            .map(|&p| (p, self.cfg.unsafe_radius))
+    /// The unsafe spots, oldest first, each of [`MemoryConfig::unsafe_radius`].
+    pub fn unsafe_spots(&self) -> &[UnsafeSpot] {
+        &self.unsafe_spots
     }
 
     /// Draws the unsafe spots as `INFINITY` into the egocentric cost map of a robot at `pose`
@@ -216,8 +215,8 @@ impl SafeMemory {
         let to_c = pose.frame_to_costmap();
         let r = self.cfg.unsafe_radius.max(0.5 * costmap.resolution());
         let mut n = 0;
-        for &u in &self.unsafe_spots {
-            n += costmap.for_each_in_disc(to_c.apply(u).coords(), r, |_, v| *v = f32::INFINITY);
+        for u in &self.unsafe_spots {
+            n += costmap.for_each_in_disc(to_c.apply(u.at).coords(), r, |_, v| *v = f32::INFINITY);
         }
         n
     }

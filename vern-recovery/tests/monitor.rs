@@ -156,10 +156,10 @@ fn memory_stays_bounded_over_a_million_updates() {
     }
     let cfg = *chain.memory().config();
     assert!(chain.memory().safe_points().count() <= cfg.safe_capacity);
-    assert!(chain.memory().unsafe_spots().count() <= cfg.unsafe_capacity);
+    assert!(chain.memory().unsafe_spots().len() <= cfg.unsafe_capacity);
     // 5 s of history at 10 Hz, plus the one before the window.
     assert!(max_monitor <= 52, "{max_monitor}");
-    assert!(chain.memory().unsafe_spots().count() > 0);
+    assert!(!chain.memory().unsafe_spots().is_empty());
 }
 
 /// A small deterministic generator in [0, 1).

@@ -113,7 +113,7 @@ proptest! {
         }
         let cfg = *chain.memory().config();
         prop_assert!(chain.memory().safe_points().count() <= cfg.safe_capacity);
-        prop_assert!(chain.memory().unsafe_spots().count() <= cfg.unsafe_capacity);
+        prop_assert!(chain.memory().unsafe_spots().len() <= cfg.unsafe_capacity);
         prop_assert!(chain.monitor().len() <= chain.monitor().config().capacity);
         prop_assert!(chain.memory().safe_points().all(|p| p.is_finite()));
     }

@@ -222,22 +222,19 @@ impl Navigator {
     /// `C_VA` with the solids and the recovery's unsafe spots (and `C_low` with them, for the
     /// DWA baseline).
     fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<(), NavigatorError> {
-        match &self.recovery {
-            Some(r) => r.unsafe_spots_into(&mut self.recovery_spots_odom),
-            None => self.recovery_spots_odom.clear(),
-        }
         // A spot the robot's body still overlaps (it froze or was caught there a moment ago)
         // is not drawn: drawn, it would make every motion lethal, and the robot could never
         // leave it. Once the robot is out, the spot is lethal again.
         let here = frame.pose.position();
         let body = self.config.body.reach();
         self.recovery_spots.clear();
-        self.recovery_spots.extend(
-            self.recovery_spots_odom
-                .iter()
-                .filter(|(at, radius)| at.distance(here) > radius + body)
-                .map(|&(at, radius)| UnsafeSpot { at, radius }),
-        );
+        if let Some(r) = &self.recovery {
+            self.recovery_spots.extend(
+                r.unsafe_spots()
+                    .iter()
+                    .filter(|s| s.at.distance(here) > s.radius + body),
+            );
+        }
         self.solids
             .update(frame.cloud, frame.rings, frame.pose, frame.time)?;
         if let Some(b) = self.config.bumps {

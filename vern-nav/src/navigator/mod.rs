@@ -12,8 +12,8 @@ pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, Ste
 pub use preset::Addition;
 
 use vern_core::{
-    Grid, LocalPlanner, Odom, Phenomenon, Point2, RecoveryBehavior, TileClassification,
-    TileClassifier, Twist2,
+    Grid, LocalPlanner, Phenomenon, Point2, RecoveryBehavior, TileClassification, TileClassifier,
+    Twist2,
 };
 use vern_costmap::{
     Camera, HiddenGround, LidarSlicer, ObstacleMemory, SliceStats, Slices, SolidLayer,
@@ -111,9 +111,8 @@ pub struct Navigator {
     last_command: Twist2,
     /// The guide path's carrot, when the config has a guide.
     carrot: Option<Carrot>,
-    /// The recovery's unsafe spots (odom centre, radius), as it reports them.
-    recovery_spots_odom: Vec<(Point2<Odom>, f64)>,
-    /// Those of them the robot's body is out of, drawn into `C_VA` after the solids.
+    /// The recovery's unsafe spots the robot's body is out of, drawn into `C_VA` after the
+    /// solids.
     recovery_spots: Vec<UnsafeSpot>,
     /// `C_VA` without `recovery_spots`, for the recovery.
     without_recovery_spots: Grid<f32>,
@@ -196,7 +195,6 @@ impl Navigator {
             recovering: None,
             last_command: Twist2::ZERO,
             carrot,
-            recovery_spots_odom: Vec::new(),
             recovery_spots: Vec::new(),
             without_recovery_spots: Grid::new(config.grid, 0.0),
             last_slice: SliceStats::default(),
