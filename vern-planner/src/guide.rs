@@ -16,7 +16,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use vern_core::{Costmap, Grid, Point2, require_non_negative, require_positive};
+use vern_core::{Costmap, Grid, GridGeometry, Point2, require_non_negative, require_positive};
 
 use crate::error::{PlannerError, Result};
 
@@ -228,16 +228,25 @@ impl GuidePath {
             return None;
         }
         let g = *costmap.geometry();
+        let start = g.index_of(nalgebra::Point2::new(0.0, 0.0))?;
+        self.inflate(costmap, lethal_threshold);
+        self.mark_previous(&g, previous);
+        self.search(costmap, start);
+        let end = self.end_cell(&g, goal, start);
+        self.trace(&g, start, end);
+        Some(self.carrot(&g, goal, start, end))
+    }
+
+    /// Marks the lethal cells (`closed`: NaN or at least `lethal`) and every cell within
+    /// [`GuideConfig::inflation`] of one (`inflated`).
+    fn inflate(&mut self, costmap: &Grid<f32>, lethal: f32) {
+        let g = costmap.geometry();
         let (w, h, res) = (g.width(), g.height(), g.resolution());
         let n = w * h;
-        let start = g.index_of(nalgebra::Point2::new(0.0, 0.0))?;
-        let data = costmap.data();
-        let lethal = lethal_threshold;
         // `closed` marks every lethal cell (for the inflation); only infinite ones are shut.
         self.closed.clear();
         self.closed
-            .extend(data.iter().map(|&c| c.is_nan() || c >= lethal));
-        // Inflation: every cell within `inflation` of a closed one.
+            .extend(costmap.data().iter().map(|&c| c.is_nan() || c >= lethal));
         if self.offsets_for != Some((self.config.inflation, res)) {
             let r = (self.config.inflation / res).ceil() as i64;
             let r2 = (self.config.inflation / res).powi(2);
@@ -277,36 +286,49 @@ impl GuidePath {
                 }
             }
         }
+    }
 
-        // The previous path's neighbourhood, discounted.
+    /// Marks the cells within [`HYSTERESIS_RADIUS`] of the previous path (`near_previous`),
+    /// which the search discounts; none without hysteresis.
+    fn mark_previous(&mut self, g: &GridGeometry, previous: &[Point2<Costmap>]) {
+        let (w, h, res) = (g.width(), g.height(), g.resolution());
         self.near_previous.clear();
-        self.near_previous.resize(n, false);
-        let keep = 1.0 - self.config.hysteresis;
-        if keep < 1.0 {
-            let r = (HYSTERESIS_RADIUS / res).ceil() as i64;
-            let r2 = (HYSTERESIS_RADIUS / res).powi(2);
-            for p in previous {
-                let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) else {
-                    continue;
-                };
-                let (cx, cy) = ((i % w) as i64, (i / w) as i64);
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        let (x, y) = (cx + dx, cy + dy);
-                        if (dx * dx + dy * dy) as f64 <= r2
-                            && x >= 0
-                            && y >= 0
-                            && x < w as i64
-                            && y < h as i64
-                        {
-                            self.near_previous[y as usize * w + x as usize] = true;
-                        }
+        self.near_previous.resize(w * h, false);
+        if self.config.hysteresis <= 0.0 {
+            return;
+        }
+        let r = (HYSTERESIS_RADIUS / res).ceil() as i64;
+        let r2 = (HYSTERESIS_RADIUS / res).powi(2);
+        for p in previous {
+            let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y)) else {
+                continue;
+            };
+            let (cx, cy) = ((i % w) as i64, (i / w) as i64);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (x, y) = (cx + dx, cy + dy);
+                    if (dx * dx + dy * dy) as f64 <= r2
+                        && x >= 0
+                        && y >= 0
+                        && x < w as i64
+                        && y < h as i64
+                    {
+                        self.near_previous[y as usize * w + x as usize] = true;
                     }
                 }
             }
         }
+    }
 
-        // Dijkstra from the robot's cell.
+    /// Dijkstra from the robot's cell over the finite cells: each step costs its length times
+    /// `1 + cost_weight C`, plus the lethal and inflation penalties, less the hysteresis near
+    /// the previous path. Fills `dist` and `prev`.
+    fn search(&mut self, costmap: &Grid<f32>, start: usize) {
+        let g = costmap.geometry();
+        let (w, h, res) = (g.width(), g.height(), g.resolution());
+        let n = w * h;
+        let data = costmap.data();
+        let keep = 1.0 - self.config.hysteresis;
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         self.prev.clear();
@@ -369,63 +391,72 @@ impl GuidePath {
                 }
             }
         }
+    }
 
-        // The end: the goal's cell when reached, else the best approach.
-        let o = g.origin();
-        let centre = |i: usize| {
-            (
-                o.x + ((i % w) as f64 + 0.5) * res,
-                o.y + ((i / w) as f64 + 0.5) * res,
-            )
-        };
-        let end = match g.index_of(nalgebra::Point2::new(goal.x, goal.y)) {
-            Some(gi) if self.dist[gi].is_finite() => gi,
-            _ => {
-                let mut best = (f64::INFINITY, start);
-                for (i, &d) in self.dist.iter().enumerate() {
-                    if d.is_finite() {
-                        let (x, y) = centre(i);
-                        // Remaining distance off the map counts twice: of cells on the way the
-                        // one nearest the goal wins unless reaching it costs a large detour.
-                        let f = d + 2.0 * (goal.x - x).hypot(goal.y - y);
-                        if f < best.0 {
-                            best = (f, i);
-                        }
-                    }
+    /// The path's last cell: the goal's when the search reached it, else the reached cell
+    /// with the least cost plus twice its straight distance to the goal (of cells on the way,
+    /// the one nearest the goal wins unless reaching it costs a large detour).
+    fn end_cell(&self, g: &GridGeometry, goal: Point2<Costmap>, start: usize) -> usize {
+        if let Some(gi) = g.index_of(nalgebra::Point2::new(goal.x, goal.y))
+            && self.dist[gi].is_finite()
+        {
+            return gi;
+        }
+        let mut best = (f64::INFINITY, start);
+        for (i, &d) in self.dist.iter().enumerate() {
+            if d.is_finite() {
+                let (x, y) = cell_centre(g, i);
+                let f = d + 2.0 * (goal.x - x).hypot(goal.y - y);
+                if f < best.0 {
+                    best = (f, i);
                 }
-                best.1
             }
-        };
+        }
+        best.1
+    }
+
+    /// The path from the robot's cell to `end` (cell centres, the robot's own position first).
+    fn trace(&mut self, g: &GridGeometry, start: usize, end: usize) {
         let mut i = end;
         while i != start && self.prev[i] != u32::MAX {
-            let (x, y) = centre(i);
+            let (x, y) = cell_centre(g, i);
             self.path.push(Point2::new(x, y));
             i = self.prev[i] as usize;
         }
         self.path.push(Point2::new(0.0, 0.0));
         self.path.reverse();
+    }
 
-        // The carrot: `lookahead` along the path, or its end.
+    /// The carrot: [`GuideConfig::lookahead`] along the path, or its end (the goal itself when
+    /// the path ends in the goal's cell, or reached nothing beyond the robot's).
+    fn carrot(
+        &self,
+        g: &GridGeometry,
+        goal: Point2<Costmap>,
+        start: usize,
+        end: usize,
+    ) -> Point2<Costmap> {
         let mut along = 0.0;
         for k in 1..self.path.len() {
             along += self.path[k].distance(self.path[k - 1]);
             if along >= self.config.lookahead {
-                return Some(self.path[k]);
+                return self.path[k];
             }
         }
-        if end == start {
-            // Nothing reached beyond the robot's cell: head for the goal itself.
-            return Some(goal);
+        if end == start || g.index_of(nalgebra::Point2::new(goal.x, goal.y)) == Some(end) {
+            return goal;
         }
-        self.path.last().copied().map(|p| {
-            // A path that ends at the goal ends at the goal, not its cell's centre.
-            if g.index_of(nalgebra::Point2::new(goal.x, goal.y)) == Some(end) {
-                goal
-            } else {
-                p
-            }
-        })
+        self.path.last().copied().unwrap_or(goal)
     }
+}
+
+/// The centre of row-major cell `i` of `g`, m.
+fn cell_centre(g: &GridGeometry, i: usize) -> (f64, f64) {
+    let (w, res, o) = (g.width(), g.resolution(), g.origin());
+    (
+        o.x + ((i % w) as f64 + 0.5) * res,
+        o.y + ((i / w) as f64 + 0.5) * res,
+    )
 }
 
 #[cfg(test)]
