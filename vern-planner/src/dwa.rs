@@ -11,16 +11,15 @@
 
 use vern_core::{
     Body, Cell, Command, Costmap, Footprint, Frozen, Grid, LocalPlanner, Plan, PlanRequest, Pose2,
-    TileRegion, Twist2, wrap_angle,
+    TileRegion, Twist2,
 };
 
-use crate::config::{Critic, DwaConfig, Form, Sampling};
+use crate::config::{DwaConfig, Form, Sampling};
+use crate::critics::{Critics, Rollout, Scores};
 use crate::error::{PlannerError, Result};
 use crate::obstacles::ObstacleField;
 use crate::rollout::roll_out;
 use crate::window::DynamicWindow;
-
-const N_CRITICS: usize = 5;
 
 /// How much nearer than the start pose a rollout may come to a lethal cell on its way, m, when
 /// the start is already inside the safety margin (it must still end no nearer than it began).
@@ -45,16 +44,6 @@ fn max_shrink(footprint: &Footprint, circles: &[(f64, f64)]) -> f64 {
     match *footprint {
         Footprint::Circle { .. } => 0.0,
         Footprint::Rect { width, .. } => (smallest_radius(circles) - 0.5 * width).max(0.0),
-    }
-}
-
-fn critic_index(c: Critic) -> usize {
-    match c {
-        Critic::Heading => 0,
-        Critic::Obstacle => 1,
-        Critic::Clearance => 2,
-        Critic::Velocity => 3,
-        Critic::PathProgress => 4,
     }
 }
 
@@ -88,20 +77,17 @@ pub struct DwaPlanner {
     cfg: DwaConfig,
     body: Body,
     circles: Vec<(f64, f64)>,
-    weights: [f64; N_CRITICS],
-    enabled: [bool; N_CRITICS],
+    critics: Critics,
     steps: usize,
     scale: f64,
     samples: Vec<Twist2>,
     states: Vec<Pose2<Costmap>>,
     best: Vec<Pose2<Costmap>>,
     best_len: usize,
-    raw: Vec<[f64; N_CRITICS]>,
+    raw: Vec<Scores>,
     candidates: Vec<usize>,
     field: ObstacleField,
     probe: Probe,
-    /// Arc lengths along the request's guide path, for [`Critic::PathProgress`].
-    path_along: Vec<f64>,
     stats: CycleStats,
 }
 
@@ -134,19 +120,11 @@ impl DwaPlanner {
     pub fn new(cfg: DwaConfig, body: Body) -> Result<Self> {
         cfg.validate()?;
         body.validate().map_err(PlannerError::from)?;
-        let mut weights = [0.0; N_CRITICS];
-        let mut enabled = [false; N_CRITICS];
-        for c in &cfg.critics {
-            let i = critic_index(c.critic);
-            weights[i] += c.weight;
-            enabled[i] = true;
-        }
         let steps = cfg.steps();
         let max_samples = max_samples(&cfg);
         Ok(Self {
             circles: body.footprint.circles(),
-            weights,
-            enabled,
+            critics: Critics::new(&cfg),
             steps,
             scale: 1.0,
             samples: Vec::with_capacity(max_samples),
@@ -156,7 +134,6 @@ impl DwaPlanner {
             raw: Vec::with_capacity(max_samples),
             candidates: Vec::with_capacity(max_samples),
             field: ObstacleField::default(),
-            path_along: Vec::new(),
             probe: Probe::new(&body.footprint.circles(), body.margin, steps),
             stats: CycleStats::default(),
             cfg,
@@ -191,137 +168,18 @@ impl DwaPlanner {
     /// [`PlannerError::InvalidGoal`], [`PlannerError::InvalidVelocity`] for non-finite input;
     /// [`PlannerError::InvalidCost`] for a cost map holding NaN or negative values.
     pub fn plan_cycle(&mut self, req: &PlanRequest<'_>) -> Result<Plan> {
-        if !req.goal.is_finite() {
-            return Err(PlannerError::InvalidGoal {
-                x: req.goal.x,
-                y: req.goal.y,
-            });
-        }
-        if req.lethal_threshold.is_nan() || req.lethal_threshold <= 0.0 {
-            return Err(PlannerError::InvalidLethalThreshold(req.lethal_threshold));
-        }
-        let v = req.velocity;
-        if !v.is_finite() {
-            return Err(PlannerError::InvalidVelocity {
-                vx: v.vx,
-                vy: v.vy,
-                wz: v.wz,
-            });
-        }
+        check_request(req)?;
         let scale = self.scale;
-        let window = DynamicWindow::new(&self.cfg, v, scale);
+        let window = DynamicWindow::new(&self.cfg, req.velocity, scale);
         window.samples(&self.cfg, &mut self.samples);
-        // Samples beyond the request's limit are slowed along their own arcs before they are
-        // checked: the command is then a rollout that was checked.
-        let mut limited = 0;
-        if let Some(limit) = req.speed_limit {
-            for s in &mut self.samples {
-                let t = limit.apply(&self.body.footprint, *s);
-                if t != *s {
-                    *s = t;
-                    limited += 1;
-                }
-            }
-        }
+        let limited = self.limit_samples(req);
         let queries = self.samples.len() * (self.steps + 1) * self.circles.len();
         let lethal_cells = self
             .field
             .build(req.costmap, req.lethal_threshold, queries)?;
-
-        self.raw.clear();
-        self.candidates.clear();
-        let (mut lethal, mut braking) = (0, 0);
-        let mut start_d2 = footprint_clear(
-            &self.circles,
-            0.0,
-            &self.field,
-            req.costmap,
-            Pose2::default(),
-        );
-        // A robot already nearer a lethal cell than the safety margin (it slid there, or the
-        // cell appeared beside it) would have every sample condemned, staying still included,
-        // and could never leave. For that cycle the margin is what the start keeps (`gap`) less
-        // `PASS_SLACK`, and a rollout must end at least `gap` from lethal cells: it may pass
-        // along an obstacle's edge, coming a little nearer for a moment, but not creep in. A
-        // start whose circles already touch is treated alike with a negative gap (the circles
-        // shrunk, by at most their bulge beyond the body's sides).
-        let (margin, gap) = match start_d2 {
-            Some(_) => {
-                let gap = start_gap(&self.circles, self.body.margin, &self.field, req.costmap);
-                if gap >= self.body.margin {
-                    (self.body.margin, None)
-                } else {
-                    (
-                        (gap - PASS_SLACK).max(-smallest_radius(&self.circles)),
-                        Some(gap),
-                    )
-                }
-            }
-            None => match start_overlap(
-                &self.circles,
-                max_shrink(&self.body.footprint, &self.circles),
-                &self.field,
-                req.costmap,
-            ) {
-                // The start touches with its circles but clears them shrunk by `-gap`.
-                Some((gap, d2)) => {
-                    start_d2 = Some(d2);
-                    (
-                        (gap - PASS_SLACK).max(-smallest_radius(&self.circles)),
-                        Some(gap),
-                    )
-                }
-                None => (0.0, None),
-            },
-        };
-        self.probe.set_margin(&self.circles, margin);
-        if start_d2.is_none() && start_on_map(req.costmap) {
-            // Deeper in than any shrink, yet only with the circles' bulge beyond the body (a
-            // lethal cell just off its tail, where grass the camera never saw stays lethal):
-            // each circle may not come nearer to a lethal cell than it starts (less
-            // `PASS_SLACK`), so the robot can still step away, and not turn a corner further
-            // in. A body that itself covers a lethal cell stays frozen, and so does one still
-            // walking (above `REST_SPEED`) with a lethal cell in a front circle: that is what
-            // it is walking into, and braking is the answer.
-            let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
-            self.probe.keep_cells_near(
-                &self.body.footprint,
-                req.costmap,
-                req.lethal_threshold,
-                reach,
-            );
-            if !self.probe.body_covers(&Pose2::default()) {
-                let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
-                start_d2 = self.probe.hold_start(&self.field, at_rest);
-            }
-        }
-        if self.enabled[4] {
-            arc_lengths(req.path, &mut self.path_along);
-        }
-        for (k, &twist) in self.samples.iter().enumerate() {
-            roll_out(twist, self.cfg.dt, &mut self.states);
-            match evaluate(
-                &self.cfg,
-                &self.circles,
-                &self.field,
-                &mut self.probe,
-                req,
-                twist,
-                &self.states,
-                start_d2,
-                margin,
-                gap,
-                &self.path_along,
-                &self.enabled,
-            ) {
-                Verdict::Lethal => lethal += 1,
-                Verdict::Braking => braking += 1,
-                Verdict::Admissible(raw) => {
-                    self.raw.push(raw);
-                    self.candidates.push(k);
-                }
-            }
-        }
+        let admissibility = self.admissibility(req);
+        self.critics.prepare(req);
+        let (lethal, braking) = self.evaluate_samples(req, &admissibility);
         self.stats = CycleStats {
             window: Some(window),
             samples: self.samples.len(),
@@ -343,78 +201,196 @@ impl DwaPlanner {
                 braking,
             }));
         }
+        let (best, cost) = self.critics.choose(&self.cfg, &self.raw);
+        let twist = self.commit(req, self.samples[self.candidates[best]]);
+        Ok(Plan::Move(Command { twist, cost, scale }))
+    }
 
-        // The objective, each term normalised over the candidates (the paper's sigma) or raw.
-        let mut lo = [f64::INFINITY; N_CRITICS];
-        let mut hi = [f64::NEG_INFINITY; N_CRITICS];
-        if self.cfg.normalize {
-            for r in &self.raw {
-                for i in 0..N_CRITICS {
-                    lo[i] = lo[i].min(r[i]);
-                    hi[i] = hi[i].max(r[i]);
-                }
+    /// Slows the samples beyond the request's limit along their own arcs, before they are
+    /// checked (the command is then a rollout that was checked); returns how many.
+    fn limit_samples(&mut self, req: &PlanRequest<'_>) -> usize {
+        let Some(limit) = req.speed_limit else {
+            return 0;
+        };
+        let mut limited = 0;
+        for s in &mut self.samples {
+            let t = limit.apply(&self.body.footprint, *s);
+            if t != *s {
+                *s = t;
+                limited += 1;
             }
         }
-        let (mut best_k, mut best_q) = (0usize, f64::INFINITY);
-        for (c, r) in self.raw.iter().enumerate() {
-            let mut q = 0.0;
-            for i in 0..N_CRITICS {
-                if !self.enabled[i] {
-                    continue;
-                }
-                let term = if self.cfg.normalize {
-                    let span = hi[i] - lo[i];
-                    if span > 0.0 {
-                        (r[i] - lo[i]) / span
-                    } else {
-                        0.0
-                    }
+        limited
+    }
+
+    /// What every rollout of this cycle is checked against: how near lethal cells the start
+    /// already is, and so the margin a rollout keeps.
+    fn admissibility(&mut self, req: &PlanRequest<'_>) -> Admissibility {
+        let (circles, field, costmap) = (&self.circles, &self.field, req.costmap);
+        let mut start_d2 = footprint_clear(circles, 0.0, field, costmap, Pose2::default());
+        // A robot already nearer a lethal cell than the safety margin (it slid there, or the
+        // cell appeared beside it) would have every sample condemned, staying still included,
+        // and could never leave. For that cycle the margin is what the start keeps (`gap`) less
+        // `PASS_SLACK`, and a rollout must end at least `gap` from lethal cells: it may pass
+        // along an obstacle's edge, coming a little nearer for a moment, but not creep in. A
+        // start whose circles already touch is treated alike with a negative gap (the circles
+        // shrunk, by at most their bulge beyond the body's sides).
+        let slack = |gap: f64| (gap - PASS_SLACK).max(-smallest_radius(circles));
+        let (margin, gap) = match start_d2 {
+            Some(_) => {
+                let gap = start_gap(circles, self.body.margin, field, costmap);
+                if gap >= self.body.margin {
+                    (self.body.margin, None)
                 } else {
-                    r[i]
-                };
-                q += self.weights[i] * term;
+                    (slack(gap), Some(gap))
+                }
             }
-            let better = if self.cfg.prefer_later_ties {
-                q <= best_q
-            } else {
-                q < best_q
-            };
-            if better || c == 0 {
-                best_k = c;
-                best_q = q;
+            None => {
+                let shrink = max_shrink(&self.body.footprint, circles);
+                match start_overlap(circles, shrink, field, costmap) {
+                    // The start touches with its circles but clears them shrunk by `-gap`.
+                    Some((gap, d2)) => {
+                        start_d2 = Some(d2);
+                        (slack(gap), Some(gap))
+                    }
+                    None => (0.0, None),
+                }
+            }
+        };
+        self.probe.set_margin(circles, margin);
+        if start_d2.is_none() && start_on_map(costmap) {
+            start_d2 = self.hold_start(req);
+        }
+        Admissibility {
+            start_d2,
+            margin,
+            gap,
+        }
+    }
+
+    /// For a start deeper in than any shrink, yet only with the circles' bulge beyond the body
+    /// (a lethal cell just off its tail, where grass the camera never saw stays lethal): each
+    /// circle may not come nearer to a lethal cell than it starts (less `PASS_SLACK`), so the
+    /// robot can still step away, and not turn a corner further in. A body that itself covers
+    /// a lethal cell stays frozen (`None`), and so does one still walking (above
+    /// `REST_SPEED`) with a lethal cell in a front circle: that is what it is walking into,
+    /// and braking is the answer.
+    fn hold_start(&mut self, req: &PlanRequest<'_>) -> Option<f32> {
+        let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
+        self.probe.keep_cells_near(
+            &self.body.footprint,
+            req.costmap,
+            req.lethal_threshold,
+            reach,
+        );
+        if self.probe.body_covers(&Pose2::default()) {
+            return None;
+        }
+        let v = req.velocity;
+        let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
+        self.probe.hold_start(&self.field, at_rest)
+    }
+
+    /// Rolls out and checks every sample; the admissible ones go to `candidates` with their
+    /// scores in `raw`. Returns how many were lethal and how many could not brake.
+    fn evaluate_samples(
+        &mut self,
+        req: &PlanRequest<'_>,
+        admissibility: &Admissibility,
+    ) -> (usize, usize) {
+        self.raw.clear();
+        self.candidates.clear();
+        let (mut lethal, mut braking) = (0, 0);
+        let check = Check {
+            cfg: &self.cfg,
+            circles: &self.circles,
+            field: &self.field,
+            req,
+            admissibility,
+        };
+        for (k, &twist) in self.samples.iter().enumerate() {
+            roll_out(twist, self.cfg.dt, &mut self.states);
+            match check.rollout(&mut self.probe, twist, &self.states) {
+                Err(Rejection::Lethal) => lethal += 1,
+                Err(Rejection::Braking) => braking += 1,
+                Ok(min_d2) => {
+                    let rollout = Rollout {
+                        twist,
+                        states: &self.states,
+                        min_d2,
+                    };
+                    self.raw.push(self.critics.score(&self.cfg, req, &rollout));
+                    self.candidates.push(k);
+                }
             }
         }
-        let chosen = self.samples[self.candidates[best_k]];
+        (lethal, braking)
+    }
+
+    /// Keeps the chosen sample's rollout, sets the next cycle's cautious scale from it, and
+    /// returns the command (with the stall rule's turn, kept within the request's limit).
+    fn commit(&mut self, req: &PlanRequest<'_>, chosen: Twist2) -> Twist2 {
         roll_out(chosen, self.cfg.dt, &mut self.best);
         self.best_len = self.steps;
-
-        // Cautious navigation for the next cycle.
         let next = cautious_scale(&self.cfg, req.costmap, req.regions, &self.best);
         self.scale = next;
         self.stats.next_scale = next;
-
         let mut twist = chosen;
         if let Some(stall) = self.cfg.stall
             && chosen.vx.abs() < stall.speed_below
-            && v.vx.abs() < stall.speed_below
+            && req.velocity.vx.abs() < stall.speed_below
         {
             twist.wz = stall.yaw_rate;
             if let Some(limit) = req.speed_limit {
                 twist = limit.apply(&self.body.footprint, twist);
             }
         }
-        Ok(Plan::Move(Command {
-            twist,
-            cost: best_q,
-            scale,
-        }))
+        twist
     }
 }
 
-enum Verdict {
+/// Refuses a request the planner cannot plan from.
+fn check_request(req: &PlanRequest<'_>) -> Result<()> {
+    if !req.goal.is_finite() {
+        return Err(PlannerError::InvalidGoal {
+            x: req.goal.x,
+            y: req.goal.y,
+        });
+    }
+    if req.lethal_threshold.is_nan() || req.lethal_threshold <= 0.0 {
+        return Err(PlannerError::InvalidLethalThreshold(req.lethal_threshold));
+    }
+    let v = req.velocity;
+    if !v.is_finite() {
+        return Err(PlannerError::InvalidVelocity {
+            vx: v.vx,
+            vy: v.vy,
+            wz: v.wz,
+        });
+    }
+    Ok(())
+}
+
+/// What every rollout of one cycle is checked against, built once a cycle from the start pose.
+#[derive(Clone, Copy, Debug)]
+struct Admissibility {
+    /// The centre's squared distance to the nearest lethal cell at the start; `None` when the
+    /// start itself is lethal, and every rollout with it.
+    start_d2: Option<f32>,
+    /// The margin the footprint's circles keep from lethal cells on the way, m (the body's,
+    /// or less for a start already nearer).
+    margin: f64,
+    /// For a start nearer than the body's margin: the margin a rollout's end must keep, m.
+    gap: Option<f64>,
+}
+
+/// Why a rollout is not admissible.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Rejection {
+    /// Its footprint touches a lethal cell, or leaves the map.
     Lethal,
+    /// It cannot stop before the first lethal cell along its curve.
     Braking,
-    Admissible([f64; N_CRITICS]),
 }
 
 /// The squared distance (m^2) from the robot's centre at `pose` to the nearest lethal cell, or
@@ -663,92 +639,116 @@ impl Probe {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn evaluate(
-    cfg: &DwaConfig,
-    circles: &[(f64, f64)],
-    field: &ObstacleField,
-    probe: &mut Probe,
-    req: &PlanRequest<'_>,
-    twist: Twist2,
-    states: &[Pose2<Costmap>],
-    start_d2: Option<f32>,
-    margin: f64,
-    gap: Option<f64>,
-    path_along: &[f64],
-    enabled: &[bool; N_CRITICS],
-) -> Verdict {
-    let Some(start_d2) = start_d2 else {
-        return Verdict::Lethal;
-    };
-    let g = req.costmap.geometry();
-    let data = req.costmap.data();
-    // Every circle of every state, then their distances in one batch.
-    let nc = probe.circles.len();
-    let n = states.len() * nc;
-    if nc == 1 {
-        // A circle footprint: the query points are the states.
-        for ((qx, qy), p) in probe.qx[..n].iter_mut().zip(&mut probe.qy[..n]).zip(states) {
-            *qx = p.x as f32;
-            *qy = p.y as f32;
+/// One cycle's checks of a rollout.
+struct Check<'a> {
+    cfg: &'a DwaConfig,
+    circles: &'a [(f64, f64)],
+    field: &'a ObstacleField,
+    req: &'a PlanRequest<'a>,
+    admissibility: &'a Admissibility,
+}
+
+impl Check<'_> {
+    /// Whether the rollout of `twist` (its `states`) is admissible; if so, the smallest
+    /// squared distance from the centre to a lethal cell on the way.
+    fn rollout(
+        &self,
+        probe: &mut Probe,
+        twist: Twist2,
+        states: &[Pose2<Costmap>],
+    ) -> std::result::Result<f32, Rejection> {
+        let start_d2 = self.admissibility.start_d2.ok_or(Rejection::Lethal)?;
+        let min_d2 = self.sweep(probe, states)?.min(start_d2);
+        self.brakes_in_time(twist, states)?;
+        if let Some(gap) = self.admissibility.gap
+            && footprint_clear(
+                self.circles,
+                gap,
+                self.field,
+                self.req.costmap,
+                last(states),
+            )
+            .is_none()
+        {
+            return Err(Rejection::Lethal);
         }
-    } else {
+        if !probe.hold_end.is_empty() {
+            leaves_held_start(probe, self.field, states)?;
+        }
+        Ok(min_d2)
+    }
+
+    /// The footprint's circles at every state, their distances in one batch: none may touch
+    /// a lethal cell nor leave the map. Returns the centre's smallest squared distance.
+    fn sweep(
+        &self,
+        probe: &mut Probe,
+        states: &[Pose2<Costmap>],
+    ) -> std::result::Result<f32, Rejection> {
+        let g = self.req.costmap.geometry();
+        let nc = probe.circles.len();
+        let n = states.len() * nc;
+        if nc == 1 {
+            // A circle footprint: the query points are the states.
+            for ((qx, qy), p) in probe.qx[..n].iter_mut().zip(&mut probe.qy[..n]).zip(states) {
+                *qx = p.x as f32;
+                *qy = p.y as f32;
+            }
+        } else {
+            for (k, p) in states.iter().enumerate() {
+                let (s, c) = p.yaw.sin_cos();
+                for (j, &(off, _)) in probe.circles.iter().enumerate() {
+                    probe.qx[k * nc + j] = (p.x + off * c) as f32;
+                    probe.qy[k * nc + j] = (p.y + off * s) as f32;
+                }
+            }
+        }
+        self.field
+            .dist2_batch(&probe.qx[..n], &probe.qy[..n], &mut probe.qd[..n]);
+        let mut min_d2 = f32::INFINITY;
+        let (x0, y0) = (g.origin().x, g.origin().y);
+        let (x1, y1) = (
+            x0 + g.width() as f64 * g.resolution(),
+            y0 + g.height() as f64 * g.resolution(),
+        );
         for (k, p) in states.iter().enumerate() {
-            let (s, c) = p.yaw.sin_cos();
-            for (j, &(off, _)) in probe.circles.iter().enumerate() {
-                probe.qx[k * nc + j] = (p.x + off * c) as f32;
-                probe.qy[k * nc + j] = (p.y + off * s) as f32;
+            // Leaving the map counts as touching a lethal cell.
+            if !(p.x >= x0 && p.x < x1 && p.y >= y0 && p.y < y1) {
+                return Err(Rejection::Lethal);
             }
-        }
-    }
-    field.dist2_batch(&probe.qx[..n], &probe.qy[..n], &mut probe.qd[..n]);
-    let mut min_d2 = start_d2;
-    let (x0, y0) = (g.origin().x, g.origin().y);
-    let (x1, y1) = (
-        x0 + g.width() as f64 * g.resolution(),
-        y0 + g.height() as f64 * g.resolution(),
-    );
-    for (k, p) in states.iter().enumerate() {
-        // Leaving the map counts as touching a lethal cell.
-        if !(p.x >= x0 && p.x < x1 && p.y >= y0 && p.y < y1) {
-            return Verdict::Lethal;
-        }
-        let base = k * nc;
-        for (j, &(_, r2)) in probe.circles.iter().enumerate() {
-            let i = base + j;
-            if probe.qd[i] <= r2 && field.confirm(probe.qx[i] as f64, probe.qy[i] as f64, r2) {
-                return Verdict::Lethal;
+            let base = k * nc;
+            for (j, &(_, r2)) in probe.circles.iter().enumerate() {
+                let i = base + j;
+                let (x, y) = (probe.qx[i] as f64, probe.qy[i] as f64);
+                if probe.qd[i] <= r2 && self.field.confirm(x, y, r2) {
+                    return Err(Rejection::Lethal);
+                }
             }
+            let d = probe.qd[base + probe.centre];
+            min_d2 = if d < min_d2 { d } else { min_d2 };
         }
-        let d = probe.qd[base + probe.centre];
-        min_d2 = if d < min_d2 { d } else { min_d2 };
+        Ok(min_d2)
     }
-    let mut obs = 0.0f64;
-    if enabled[1] {
-        let mut last_cell = usize::MAX;
-        for p in states {
-            if let Some(i) = g.index_of(nalgebra::Point2::new(p.x, p.y))
-                && i != last_cell
-            {
-                // A cell counts at most the lethal cost: a robot leaving a lethal cell it
-                // already stands on would sum an infinite one.
-                obs += data[i].min(req.lethal_threshold) as f64;
-                last_cell = i;
-            }
+
+    /// Fox's braking rule: the robot must be able to stop before the first lethal cell along
+    /// its curve. Within the horizon none was touched; this looks on for the stopping distance.
+    fn brakes_in_time(
+        &self,
+        twist: Twist2,
+        states: &[Pose2<Costmap>],
+    ) -> std::result::Result<(), Rejection> {
+        let cfg = self.cfg;
+        let speed = twist.vx.hypot(twist.vy);
+        let stop = speed * speed / (2.0 * cfg.brake_accel);
+        let travelled = speed * cfg.dt * states.len() as f64;
+        if !(stop > travelled && speed > 0.0) {
+            return Ok(());
         }
-    }
-    // Fox's braking rule: the robot must be able to stop before the first lethal cell along
-    // its curve. Within the horizon none was touched; look on for the stopping distance.
-    let speed = twist.vx.hypot(twist.vy);
-    let stop = speed * speed / (2.0 * cfg.brake_accel);
-    let travelled = speed * cfg.dt * states.len() as f64;
-    if stop > travelled && speed > 0.0 {
         let extra = ((stop - travelled) / (speed * cfg.dt)).ceil() as usize;
-        let last = states[states.len() - 1];
-        let (s0, c0) = last.yaw.sin_cos();
-        let mut pose = last;
-        let (mut s, mut c) = (s0, c0);
+        let mut pose = last(states);
+        let (mut s, mut c) = pose.yaw.sin_cos();
         let (sd, cd) = (twist.wz * cfg.dt).sin_cos();
+        let margin = self.admissibility.margin;
         for _ in 0..extra.min(10_000) {
             let (s2, c2) = (s * cd + c * sd, c * cd - s * sd);
             (s, c) = (s2, c2);
@@ -757,82 +757,51 @@ fn evaluate(
                 pose.y + (twist.vx * s + twist.vy * c) * cfg.dt,
                 pose.yaw + twist.wz * cfg.dt,
             );
-            if footprint_clear(circles, margin, field, req.costmap, pose).is_none() {
-                return Verdict::Braking;
+            if footprint_clear(self.circles, margin, self.field, self.req.costmap, pose).is_none() {
+                return Err(Rejection::Braking);
             }
         }
-    }
-    let end = states[states.len() - 1];
-    if let Some(gap) = gap
-        && footprint_clear(circles, gap, field, req.costmap, end).is_none()
-    {
-        return Verdict::Lethal;
-    }
-    // A held start: the body itself covers no lethal cell on the way (its held circles no
-    // longer cover its corners), each held circle ends no nearer to one than it began, and
-    // one ends `LEAVE` further: the robot leaves, rather than stand or turn where it is.
-    if !probe.hold_end.is_empty() {
-        if states.iter().any(|p| probe.body_covers(p)) {
-            return Verdict::Lethal;
-        }
-        let last = (states.len() - 1) * nc;
-        let mut leaves = false;
-        for (j, &d2) in probe.hold_end.iter().enumerate() {
-            let i = last + j;
-            if d2 < 0.0 {
-                continue;
-            }
-            let (x, y) = (probe.qx[i] as f64, probe.qy[i] as f64);
-            if probe.qd[i] < d2 && field.confirm(x, y, d2 * (1.0 - 1e-5)) {
-                return Verdict::Lethal;
-            }
-            let away = ((d2 as f64).sqrt() + LEAVE).powi(2) as f32;
-            // `qd` is exact without the transform and a lower bound with it.
-            leaves = leaves || probe.qd[i] > away || !field.confirm(x, y, away);
-        }
-        if !leaves {
-            return Verdict::Lethal;
-        }
-    }
-    let heading = wrap_angle((req.goal.y - end.y).atan2(req.goal.x - end.x) - end.yaw).abs();
-    let clearance = 1.0 / (min_d2 as f64).sqrt().max(1e-3);
-    let vel = cfg.v_max - twist.vx;
-    let progress = if enabled[4] {
-        path_progress(req.path, path_along, end)
-    } else {
-        0.0
-    };
-    Verdict::Admissible([heading, obs, clearance, vel, progress])
-}
-
-/// The arc length of `path` at each of its points, into `out`.
-fn arc_lengths(path: &[vern_core::Point2<Costmap>], out: &mut Vec<f64>) {
-    out.clear();
-    let mut along = 0.0;
-    for (i, &p) in path.iter().enumerate() {
-        if i > 0 {
-            along += p.distance(path[i - 1]);
-        }
-        out.push(along);
+        Ok(())
     }
 }
 
-/// [`Critic::PathProgress`] of a rollout ending at `end`: the distance to the nearest point of
-/// `path` minus the arc length at that point; 0 for an empty path.
-/// `along[i]` is the arc length at `path[i]` ([`arc_lengths`], once a cycle).
-fn path_progress(path: &[vern_core::Point2<Costmap>], along: &[f64], end: Pose2<Costmap>) -> f64 {
-    let mut best = (f64::INFINITY, 0.0);
-    for (&p, &s) in path.iter().zip(along) {
-        let d = (p.x - end.x).hypot(p.y - end.y);
-        if d < best.0 {
-            best = (d, s);
+/// A held start ([`Probe::hold_start`]): the body itself covers no lethal cell on the way (its
+/// held circles no longer cover its corners), each held circle ends no nearer to one than it
+/// began, and one ends `LEAVE` further: the robot leaves, rather than stand or turn where it
+/// is. Reads the distances [`Check::sweep`] left in `probe`.
+fn leaves_held_start(
+    probe: &Probe,
+    field: &ObstacleField,
+    states: &[Pose2<Costmap>],
+) -> std::result::Result<(), Rejection> {
+    if states.iter().any(|p| probe.body_covers(p)) {
+        return Err(Rejection::Lethal);
+    }
+    let last = (states.len() - 1) * probe.circles.len();
+    let mut leaves = false;
+    for (j, &d2) in probe.hold_end.iter().enumerate() {
+        let i = last + j;
+        if d2 < 0.0 {
+            continue;
         }
+        let (x, y) = (probe.qx[i] as f64, probe.qy[i] as f64);
+        if probe.qd[i] < d2 && field.confirm(x, y, d2 * (1.0 - 1e-5)) {
+            return Err(Rejection::Lethal);
+        }
+        let away = ((d2 as f64).sqrt() + LEAVE).powi(2) as f32;
+        // `qd` is exact without the transform and a lower bound with it.
+        leaves = leaves || probe.qd[i] > away || !field.confirm(x, y, away);
     }
-    if best.0.is_finite() {
-        best.0 - best.1
+    if leaves {
+        Ok(())
     } else {
-        0.0
+        Err(Rejection::Lethal)
     }
+}
+
+/// The last state of a rollout (rollouts have at least one).
+fn last(states: &[Pose2<Costmap>]) -> Pose2<Costmap> {
+    states[states.len() - 1]
 }
 
 /// The scale of `V_s` for the next cycle: the smallest confidence of the tile regions costlier

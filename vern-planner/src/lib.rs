@@ -70,6 +70,7 @@
 
 mod carrot;
 mod config;
+mod critics;
 mod dwa;
 mod error;
 mod guide;
