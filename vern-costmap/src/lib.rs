@@ -25,6 +25,11 @@
 //!    the lidar shows taller than a bush, doubted: crossable at a cost above any grass.
 //! 5. [`Picture`]: any layer to PNG with one [`ColorScale`].
 //!
+//! [`CostmapStack`] holds these layers of one robot in that order, with the bumps it touched
+//! and a recovery's keep-out spots, and gives the planner its map and the hidden ground's
+//! [`SpeedLimit`](vern_core::SpeedLimit) (the order and each layer's rule are on
+//! [`CostmapStack`]'s page).
+//!
 //! # Examples
 //! ```
 //! use vern_core::*;
@@ -83,6 +88,7 @@ mod render;
 mod serde_impls;
 mod slices;
 mod solids;
+mod stack;
 mod vegetation;
 mod vertical;
 
@@ -103,6 +109,7 @@ pub use slices::{
     Slices,
 };
 pub use solids::{SolidLayer, SolidLayerConfig};
+pub use stack::{BumpConfig, CostmapStack, PlanOn, StackConfig, StackInput};
 pub use vegetation::{
     CostmapStats, FrameInput, UnsafeSpot, VegetationConfig, VegetationCostmap, draw_unsafe_spots,
 };

@@ -2,28 +2,13 @@
 
 use vern_core::{Body, GridGeometry, TileGrid};
 use vern_costmap::{
-    Camera, ObstacleMemoryConfig, OcclusionConfig, SliceConfig, SolidLayerConfig, VegetationConfig,
+    BumpConfig, Camera, ObstacleMemoryConfig, OcclusionConfig, PlanOn, SliceConfig,
+    SolidLayerConfig, StackConfig, VegetationConfig,
 };
 use vern_planner::{DwaConfig, GuideConfig};
 use vern_recovery::RecoveryConfig;
 
 use super::NavigatorError;
-
-/// Which cost map the planner plans over.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(rename_all = "snake_case")
-)]
-pub enum PlanOn {
-    /// The vegetation-aware `C_VA` (VERN).
-    #[default]
-    Vegetation,
-    /// The lowest lidar slice `C_low`, every return an obstacle: the paper's DWA baseline
-    /// (solids and unsafe spots are still drawn into it).
-    LidarLow,
-}
 
 /// Where a tile's confidence `kappa` comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -125,34 +110,6 @@ pub struct NavigatorConfig {
     pub recovery: Option<RecoveryConfig>,
 }
 
-/// How a bump becomes a solid in the cost map.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(deny_unknown_fields)
-)]
-pub struct BumpConfig {
-    /// Radius of the lethal disc drawn just beyond the body's edge where it touched, m
-    /// (default: `0.2`: the size of a small bush; the disc starts at the body's edge, so the
-    /// robot can still step back from it).
-    pub radius: f64,
-    /// A remembered bump fades after this long, s (default: `60`, as the solid layer's).
-    pub fade: f64,
-    /// Most bumps remembered; the oldest go first (default: `64`).
-    pub capacity: usize,
-}
-
-impl Default for BumpConfig {
-    fn default() -> Self {
-        Self {
-            radius: 0.2,
-            fade: 60.0,
-            capacity: 64,
-        }
-    }
-}
-
 impl Default for NavigatorConfig {
     fn default() -> Self {
         Self {
@@ -180,6 +137,23 @@ impl Default for NavigatorConfig {
 }
 
 impl NavigatorConfig {
+    /// The cost-map stack's part of the config: every layer told of [`NavigatorConfig::body`],
+    /// the hidden ground braking at the planner's `brake_accel`.
+    pub fn stack(&self) -> StackConfig {
+        StackConfig {
+            body: self.body,
+            grid: self.grid,
+            slices: self.slices,
+            blind_zone: self.obstacle_memory,
+            solids: self.solids,
+            vegetation: self.vegetation,
+            occlusion: self.occlusion,
+            bumps: self.bumps,
+            plan_on: self.plan_on,
+            brake_accel: self.planner.brake_accel,
+        }
+    }
+
     /// Checks the navigator's own fields (the parts check theirs when they are built).
     ///
     /// # Errors
@@ -196,16 +170,7 @@ impl NavigatorConfig {
         vern_core::require_non_negative("classify_period", self.classify_period)?;
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
         if let Some(b) = self.bumps {
-            vern_core::require_non_negative("bumps.radius", b.radius)?;
-            vern_core::require_positive("bumps.fade", b.fade)?;
-            if b.capacity == 0 {
-                return Err(vern_core::ConfigViolation::new(
-                    "bumps.capacity",
-                    0.0,
-                    "must be at least 1",
-                )
-                .into());
-            }
+            b.validate()?;
         }
         Ok(())
     }

@@ -3,13 +3,12 @@
 
 use vern_core::{
     Observation, Odom, Phenomenon, Plan, PlanRequest, Point2, RecoveryRequest, RecoveryStep,
-    SpeedLimit, TileClassification, Twist2,
+    TileClassification, Twist2,
 };
-use vern_costmap::{FrameInput, UnsafeSpot, draw_unsafe_spots};
+use vern_costmap::StackInput;
 
 use super::{
-    CameraInput, Confidence, FrameDrop, Navigator, NavigatorError, PlanOn, SensorFrame, Status,
-    StepOutput,
+    CameraInput, Confidence, FrameDrop, Navigator, NavigatorError, SensorFrame, Status, StepOutput,
 };
 
 /// An image of `image` px shows what the intrinsics' `camera` px show, at some scale: its
@@ -134,11 +133,8 @@ impl Navigator {
 
     /// The cloud into the lidar slices, with the blind zone's memory.
     fn sense(&mut self, frame: &SensorFrame<'_>) -> Result<(), NavigatorError> {
-        self.last_slice = self.slicer.slice(frame.cloud, &mut self.slices)?;
-        self.stats.skipped_points += self.last_slice.non_finite;
-        if let Some(m) = &mut self.blind_zone {
-            m.apply(&mut self.slices, frame.pose, frame.time);
-        }
+        let sliced = self.stack.sense(frame.cloud, frame.pose, frame.time)?;
+        self.stats.skipped_points += sliced.non_finite;
         Ok(())
     }
 
@@ -219,70 +215,22 @@ impl Navigator {
         self.stats.classifications += 1;
     }
 
-    /// `C_VA` with the solids and the recovery's unsafe spots (and `C_low` with them, for the
-    /// DWA baseline).
+    /// The stack's layers above the slices: solids, bumps, `C_VA` from the tiles, hidden
+    /// ground and the recovery's unsafe spots.
     fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<(), NavigatorError> {
-        // A spot the robot's body still overlaps (it froze or was caught there a moment ago)
-        // is not drawn: drawn, it would make every motion lethal, and the robot could never
-        // leave it. Once the robot is out, the spot is lethal again.
-        let here = frame.pose.position();
-        let body = self.config.body.reach();
-        self.recovery_spots.clear();
-        if let Some(r) = &self.recovery {
-            self.recovery_spots.extend(
-                r.unsafe_spots()
-                    .iter()
-                    .filter(|s| s.at.distance(here) > s.radius + body),
-            );
-        }
-        self.solids
-            .update(frame.cloud, frame.rings, frame.pose, frame.time)?;
-        if let Some(b) = self.config.bumps {
-            if frame.collided {
-                self.remember_bump(frame, b.radius, b.capacity);
-            }
-            self.bumped.retain(|(_, t)| frame.time - t < b.fade);
-        }
-        self.lethal_spots.clear();
-        self.lethal_spots.extend_from_slice(self.solids.spots());
-        self.lethal_spots
-            .extend(self.bumped.iter().map(|&(spot, _)| spot));
-        let fresh = classified || self.costmap.memory().is_none();
+        let fresh = classified || self.stack.vegetation().memory().is_none();
         let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
-        self.costmap.update(&FrameInput {
-            slices: &self.slices,
-            tiles,
+        let keep_out = self.recovery.as_ref().map_or(&[][..], |r| r.unsafe_spots());
+        let bumped = self.stack.update(&StackInput {
+            cloud: frame.cloud,
+            rings: frame.rings,
             pose: frame.pose,
             time: frame.time,
-            unsafe_spots: &self.lethal_spots,
+            tiles,
+            bump: frame.collided.then_some(self.last_command),
+            keep_out,
         })?;
-        if let Some(h) = &mut self.hidden {
-            let w = self.config.vegetation.weights;
-            let (va, unclassified) = self.costmap.costmap_mut_and_unclassified();
-            h.apply(
-                &self.slices.low,
-                &self.slices.mid,
-                va,
-                w.lethal_threshold(),
-                w.pliable_max_cost(),
-                unclassified,
-            );
-        }
-        // The recovery's own spots last, keeping the map without them for the recovery.
-        if !self.recovery_spots.is_empty() {
-            self.without_recovery_spots
-                .data_mut()
-                .copy_from_slice(self.costmap.costmap().data());
-            self.costmap
-                .draw_unsafe_spots(frame.pose, &self.recovery_spots);
-        }
-        if self.config.plan_on == PlanOn::LidarLow {
-            self.low_with_spots
-                .data_mut()
-                .copy_from_slice(self.slices.low.data());
-            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, &self.lethal_spots);
-            draw_unsafe_spots(&mut self.low_with_spots, frame.pose, &self.recovery_spots);
-        }
+        self.stats.bumps += usize::from(bumped);
         Ok(())
     }
 
@@ -293,15 +241,12 @@ impl Navigator {
         goal: Point2<Odom>,
         lethal_threshold: f32,
     ) -> Result<(Twist2, Status), NavigatorError> {
-        let (costmap, regions) = match self.config.plan_on {
-            PlanOn::Vegetation => (self.costmap.costmap(), self.costmap.regions()),
-            PlanOn::LidarLow => (&self.low_with_spots, &[][..]),
-        };
+        let (costmap, regions) = self.stack.planning_map();
         let target = match &mut self.carrot {
             Some(c) => c.target(costmap, lethal_threshold, frame.pose, goal, frame.time),
             None => goal,
         };
-        let limit = self.speed_limit();
+        let limit = self.stack.speed_limit();
         let plan = self.planner.plan(&PlanRequest {
             costmap,
             lethal_threshold,
@@ -339,38 +284,6 @@ impl Navigator {
         })
     }
 
-    /// The hidden ground's limit for this cycle (`None` without the layer or nothing hidden).
-    /// It bounds the command, not the speed the body makes: grass that holds the body below
-    /// its command may let go of it at any step, and a body told more than the limit then
-    /// meets what the grass hid faster than the limit.
-    pub(super) fn speed_limit(&self) -> Option<SpeedLimit> {
-        self.hidden.as_ref()?.speed_limit()
-    }
-
-    /// Remembers a solid just beyond the body's edge in the direction it was walking (the
-    /// last command; straight ahead when that was standing still).
-    fn remember_bump(&mut self, frame: &SensorFrame<'_>, radius: f64, capacity: usize) {
-        let c = self.last_command;
-        let v = c.vx.hypot(c.vy);
-        let (ux, uy) = if v > 1e-6 {
-            (c.vx / v, c.vy / v)
-        } else {
-            (1.0, 0.0)
-        };
-        let (half_length, half_width) = self.config.body.half_extents();
-        let along = half_length * ux.abs() + half_width * uy.abs();
-        let d = along + radius;
-        let at = frame
-            .pose
-            .costmap_to_frame()
-            .apply(Point2::new(d * ux, d * uy));
-        if self.bumped.len() >= capacity {
-            self.bumped.remove(0);
-        }
-        self.bumped.push((UnsafeSpot { at, radius }, frame.time));
-        self.stats.bumps += 1;
-    }
-
     /// Runs one recovery step. `Some` is this cycle's output; `None` means the recovery is
     /// done and planning resumes this cycle.
     fn recover(
@@ -380,7 +293,7 @@ impl Navigator {
         phenomenon: Phenomenon,
         lethal_threshold: f32,
     ) -> Result<Option<StepOutput>, NavigatorError> {
-        let limit = self.speed_limit();
+        let limit = self.stack.speed_limit();
         let Some(r) = &mut self.recovery else {
             self.recovering = None;
             return Ok(None);
@@ -389,10 +302,9 @@ impl Navigator {
             time: frame.time,
             pose: frame.pose,
             goal,
-            costmap: self.costmap.costmap(),
+            costmap: self.stack.vegetation().costmap(),
             body: self.config.body,
-            without_own_spots: (!self.recovery_spots.is_empty())
-                .then_some(&self.without_recovery_spots),
+            without_own_spots: self.stack.without_keep_out(),
             traversable_below: lethal_threshold,
             phenomenon,
             speed_limit: limit.as_ref(),

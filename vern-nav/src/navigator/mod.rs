@@ -6,17 +6,18 @@ mod error;
 mod frame;
 mod preset;
 
-pub use config::{BumpConfig, Confidence, NavigatorConfig, PlanOn};
+pub use config::{Confidence, NavigatorConfig};
 pub use error::NavigatorError;
 pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
 pub use preset::Addition;
+pub use vern_costmap::{BumpConfig, PlanOn};
 
 use vern_core::{
     Grid, LocalPlanner, Phenomenon, Point2, RecoveryBehavior, TileClassification, TileClassifier,
     Twist2,
 };
 use vern_costmap::{
-    Camera, HiddenGround, LidarSlicer, ObstacleMemory, SliceStats, Slices, SolidLayer,
+    Camera, CostmapStack, HiddenGround, ObstacleMemory, SliceStats, Slices, SolidLayer,
     TileFootprints, UnsafeSpot, VegetationCostmap,
 };
 use vern_planner::{Carrot, DwaPlanner};
@@ -86,21 +87,8 @@ pub struct Navigator {
     classifier: Option<Box<dyn TileClassifier>>,
     planner: Box<dyn LocalPlanner>,
     recovery: Option<Box<dyn RecoveryBehavior>>,
-    slicer: LidarSlicer,
-    slices: Slices,
-    /// What the lidar saw in its blind zone close to the robot.
-    blind_zone: Option<ObstacleMemory>,
-    /// Solids the tiles' grass would clear, remembered in odom.
-    solids: SolidLayer,
-    /// The cells of `C_VA` whose grass hides what stands in it, when the config has them.
-    hidden: Option<HiddenGround>,
-    /// Solids the robot bumped into, odom, with the time of the bump.
-    bumped: Vec<(UnsafeSpot, f64)>,
-    /// The solid layer's spots and the bumps, handed to `C_VA` each cycle.
-    lethal_spots: Vec<UnsafeSpot>,
-    costmap: VegetationCostmap,
-    /// `C_low` with the solids and unsafe spots drawn, the map of [`PlanOn::LidarLow`].
-    low_with_spots: Grid<f32>,
+    /// Every cost-map layer, in its order.
+    stack: CostmapStack,
     /// The last tiles classified or handed in; valid while `have_tiles`.
     tiles: Vec<TileClassification>,
     have_tiles: bool,
@@ -111,12 +99,6 @@ pub struct Navigator {
     last_command: Twist2,
     /// The guide path's carrot, when the config has a guide.
     carrot: Option<Carrot>,
-    /// The recovery's unsafe spots the robot's body is out of, drawn into `C_VA` after the
-    /// solids.
-    recovery_spots: Vec<UnsafeSpot>,
-    /// `C_VA` without `recovery_spots`, for the recovery.
-    without_recovery_spots: Grid<f32>,
-    last_slice: SliceStats,
     stats: NavigatorStats,
     /// Why this cycle's frame went unused, if it did.
     dropped: Option<FrameDrop>,
@@ -161,33 +143,13 @@ impl Navigator {
             &config.grid,
             config.body_height,
         )?;
-        let costmap = VegetationCostmap::new(config.vegetation, footprints)?;
-        let body = config.body;
-        let slicer = LidarSlicer::new(config.slices, config.grid, &body)?;
-        let blind_zone = config
-            .obstacle_memory
-            .map(|c| ObstacleMemory::new(c, config.grid.resolution(), &body))
-            .transpose()?;
+        let stack = CostmapStack::new(config.stack(), footprints)?;
         let carrot = config.guide.map(Carrot::new).transpose()?;
-        let hidden = config
-            .occlusion
-            .map(|c| HiddenGround::new(c, config.grid, &body, config.planner.brake_accel))
-            .transpose()?;
-        // The permeability detector drops the robot's own points as the slicer does.
-        let solids = SolidLayer::new(config.solids, config.grid, *slicer.self_filter())?;
         Ok(Self {
             classifier,
             planner,
             recovery,
-            slicer,
-            slices: Slices::new(config.grid),
-            blind_zone,
-            solids,
-            hidden,
-            bumped: Vec::new(),
-            lethal_spots: Vec::new(),
-            costmap,
-            low_with_spots: Grid::new(config.grid, 0.0),
+            stack,
             tiles: Vec::with_capacity(config.tiles.len()),
             have_tiles: false,
             last_classified: None,
@@ -195,9 +157,6 @@ impl Navigator {
             recovering: None,
             last_command: Twist2::ZERO,
             carrot,
-            recovery_spots: Vec::new(),
-            without_recovery_spots: Grid::new(config.grid, 0.0),
-            last_slice: SliceStats::default(),
             stats: NavigatorStats::default(),
             dropped: None,
             dropped_error: None,
@@ -284,47 +243,49 @@ impl Navigator {
     /// The cost map the planner used on the last cycle: `C_VA`, or `C_low` with the solids
     /// and unsafe spots under [`PlanOn::LidarLow`].
     pub fn costmap(&self) -> &Grid<f32> {
-        match self.config.plan_on {
-            PlanOn::Vegetation => self.costmap.costmap(),
-            PlanOn::LidarLow => &self.low_with_spots,
-        }
+        self.stack.planning_map().0
+    }
+
+    /// Every cost-map layer, in its order.
+    pub fn stack(&self) -> &CostmapStack {
+        &self.stack
     }
 
     /// The cost-map pipeline (`C_crit`, `C_VA`, heights, regions, class memory, counts).
     pub fn vegetation(&self) -> &VegetationCostmap {
-        &self.costmap
+        self.stack.vegetation()
     }
 
     /// The solid layer: what it remembers and the lethal spots it drew last cycle.
     pub fn solids(&self) -> &SolidLayer {
-        &self.solids
+        self.stack.solids()
     }
 
     /// The hidden ground of the last cycle; `None` when [`NavigatorConfig::occlusion`] is
     /// off.
     pub fn hidden_ground(&self) -> Option<&HiddenGround> {
-        self.hidden.as_ref()
+        self.stack.hidden_ground()
     }
 
     /// The solids remembered from bumps, odom, with the time of each bump.
     pub fn bumped(&self) -> &[(UnsafeSpot, f64)] {
-        &self.bumped
+        self.stack.bumped()
     }
 
     /// What the lidar saw in its blind zone, kept while the robot is near; `None` when
     /// [`NavigatorConfig::obstacle_memory`] is off.
     pub fn blind_zone(&self) -> Option<&ObstacleMemory> {
-        self.blind_zone.as_ref()
+        self.stack.blind_zone()
     }
 
     /// The last cycle's lidar slices.
     pub fn slices(&self) -> &Slices {
-        &self.slices
+        self.stack.slices()
     }
 
     /// The last cycle's slicing counts.
     pub fn slice_stats(&self) -> SliceStats {
-        self.last_slice
+        self.stack.slice_stats()
     }
 
     /// The last tiles classified (or handed in), empty before the first.
@@ -377,12 +338,7 @@ impl Navigator {
     /// progress and the recovery's safe points and unsafe spots. The clock and the counts
     /// stay, so the next cycle goes on from the last one's time.
     pub fn reset_odom(&mut self) {
-        self.costmap.clear_memory();
-        if let Some(m) = &mut self.blind_zone {
-            m.clear();
-        }
-        self.solids.reset();
-        self.bumped.clear();
+        self.stack.forget_odom();
         self.have_tiles = false;
         self.last_classified = None;
         if let Some(r) = &mut self.recovery {
@@ -430,7 +386,7 @@ impl Navigator {
             &self.config.grid,
             self.config.body_height,
         )?;
-        self.costmap.set_footprints(footprints)?;
+        self.stack.set_footprints(footprints)?;
         self.config.camera = camera;
         Ok(())
     }

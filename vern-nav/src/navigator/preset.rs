@@ -1,11 +1,11 @@
 //! The presets: VERN-rs (the default), the paper's method as written, and the paper's DWA
 //! baseline; and the list of what VERN-rs adds to the paper, read off any config.
 
-use vern_costmap::{SolidLayerConfig, VegetationConfig};
+use vern_costmap::{PlanOn, SolidLayerConfig, VegetationConfig};
 use vern_planner::{Critic, DwaConfig, WeightedCritic};
 use vern_recovery::{FallbackConfig, RecoveryConfig};
 
-use super::config::{Confidence, NavigatorConfig, PlanOn};
+use super::config::{Confidence, NavigatorConfig};
 
 /// What VERN-rs adds to the paper's method, each one a setting that
 /// [`NavigatorConfig::paper`] leaves off; [`NavigatorConfig::additions`] reads them off a
