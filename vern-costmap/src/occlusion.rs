@@ -131,7 +131,7 @@ impl OcclusionConfig {
 /// let n = hidden.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
 /// assert_eq!(n, 20);
 /// assert_eq!(*va.value_at(nalgebra::Point2::new(1.0, 0.0)).unwrap(), 30.0);
-/// let limit = hidden.speed_limit().expect("hidden ground ahead");
+/// let limit = hidden.speed_limit(2.0).expect("hidden ground ahead");
 /// let body = Body::spot().footprint;
 /// let ahead = limit.apply(&body, Twist2::unicycle(1.0, 0.0));
 /// assert!(ahead.vx > 0.25 && ahead.vx < 1.0);
@@ -152,6 +152,9 @@ pub struct HiddenGround {
     low_solids: Vec<u32>,
     /// The doubted cells of the last frame (`doubt_tall_solids`), row-major indices.
     doubted: Vec<u32>,
+    /// Per sector of [`SpeedLimit`]: its direction `(ux, uy)` and the body's extent along and
+    /// across it, each grown to hold for any direction within the sector, m.
+    sectors: Vec<[f64; 4]>,
 }
 
 impl HiddenGround {
@@ -174,6 +177,7 @@ impl HiddenGround {
             config,
             geometry,
             body_half: body.half_extents(),
+            sectors: sector_extents(body.half_extents()),
             brake_accel,
             cells: Vec::new(),
             low_solids: Vec::new(),
@@ -285,7 +289,11 @@ impl HiddenGround {
     /// to [`OcclusionConfig::speed`] before the nearest such cell ([`HiddenGround::lookahead`]
     /// short of it), and never below that speed. Approaching, it brakes along that curve and
     /// meets the cell no faster than `speed`.
-    pub fn speed_limit(&self) -> Option<SpeedLimit> {
+    ///
+    /// `fastest` is the fastest any point of the body can move, m/s (the planner's top speed
+    /// and turn rate): cells too far to cap anything below it are passed over, and a sector
+    /// with none but those has no cap.
+    pub fn speed_limit(&self, fastest: f64) -> Option<SpeedLimit> {
         let c = &self.config;
         let (hl, hw) = self.body_half;
         let (sin_d, half) = (SpeedLimit::half_sector().sin(), SpeedLimit::half_sector());
@@ -296,6 +304,9 @@ impl HiddenGround {
         let widest = hl.hypot(hw) + widen + c.margin.max(solid_margin);
         let w = self.geometry.width();
         let (res, origin) = (self.geometry.resolution(), self.geometry.origin());
+        // A cell in a sector's strip lies at least `r (1 - sin_d) - widest` along it, so beyond
+        // this radius its gap is at least the lookahead at `fastest`: its cap would be more.
+        let horizon = (self.lookahead(fastest) + hl.hypot(hw) + widen + widest) / (1.0 - sin_d);
         // Per sector: the nearest such cell's distance beyond the body's leading extent.
         let mut gap = [f64::INFINITY; SpeedLimit::SECTORS];
         let mut visit = |cells: &[u32], margin: f64| {
@@ -304,6 +315,9 @@ impl HiddenGround {
                 let x = origin.x + (col + 0.5) * res;
                 let y = origin.y + (row + 0.5) * res;
                 let r = x.hypot(y);
+                if r > horizon {
+                    continue;
+                }
                 // Only the sectors whose strip can reach the cell: near its bearing (every
                 // sector for a cell that near the centre).
                 let reach = widest / r + sin_d;
@@ -316,9 +330,7 @@ impl HiddenGround {
                     (0, SpeedLimit::SECTORS)
                 };
                 for k in (first..first + count).map(|k| k % SpeedLimit::SECTORS) {
-                    let (uy, ux) = SpeedLimit::sector_centre(k).sin_cos();
-                    let along = hl * ux.abs() + hw * uy.abs() + widen;
-                    let across = hl * uy.abs() + hw * ux.abs() + widen;
+                    let [ux, uy, along, across] = self.sectors[k];
                     let s = x * ux + y * uy;
                     let l = -x * uy + y * ux;
                     if s >= -along && l.abs() <= across + margin + s.abs() * sin_d {
@@ -356,6 +368,19 @@ impl HiddenGround {
         let b = a * c.latency;
         (-b + (b * b + c.speed * c.speed + 2.0 * a * d).sqrt()).max(c.speed)
     }
+}
+
+/// [`HiddenGround::sectors`] for a body of half extents `(hl, hw)`.
+fn sector_extents((hl, hw): (f64, f64)) -> Vec<[f64; 4]> {
+    let widen = (hl + hw) * SpeedLimit::half_sector().sin();
+    (0..SpeedLimit::SECTORS)
+        .map(|k| {
+            let (uy, ux) = SpeedLimit::sector_centre(k).sin_cos();
+            let along = hl * ux.abs() + hw * uy.abs() + widen;
+            let across = hl * uy.abs() + hw * ux.abs() + widen;
+            [ux, uy, along, across]
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -429,9 +454,12 @@ mod tests {
         );
     }
 
+    /// Faster than any twist the tests try.
+    const FASTEST: f64 = 3.0;
+
     /// The speed `t` is slowed to by the layer's limit, when it is.
     fn slowed(h: &HiddenGround, t: Twist2) -> Option<f64> {
-        let limit = h.speed_limit()?;
+        let limit = h.speed_limit(FASTEST)?;
         let held = limit.apply(&Body::spot().footprint, t);
         (held != t).then(|| held.speed())
     }
@@ -449,7 +477,7 @@ mod tests {
         // At 1 m/s the robot looks (1 - 0.0625) / 3 + 0.2 + 0.1 = 0.61 m past its front
         // (0.55 m): grass 1.1 m ahead is in reach, grass 1.3 m ahead is not.
         assert!((h.lookahead(1.0) - 0.6125).abs() < 1e-9);
-        assert!(h.speed_limit().is_none());
+        assert!(h.speed_limit(FASTEST).is_none());
         let (low, mut va) = grass_at(1.1, 10.0);
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         // Slowed to the speed whose lookahead ends at the grass's near edge of cells.
@@ -476,6 +504,29 @@ mod tests {
     }
 
     #[test]
+    fn cells_beyond_the_top_speeds_reach_cap_nothing() {
+        let mut h =
+            HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
+        let fp = Body::spot().footprint;
+        // Grass 2 m ahead: too far to cap a body no faster than 0.5 m/s, near enough at 3,
+        // where its cap lies above 0.5 m/s.
+        let (low, mut va) = grass_at(2.0, 10.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
+        assert!(h.speed_limit(0.5).is_none());
+        let fast = h.speed_limit(FASTEST).unwrap();
+        let t = Twist2::unicycle(0.5, 0.0);
+        assert_eq!(fast.apply(&fp, t), t);
+        let t = Twist2::unicycle(1.0, 0.0);
+        // Grass 1.1 m ahead: the same cap for a twist below either top speed.
+        let (low, mut va) = grass_at(1.1, 10.0);
+        h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
+        let slow = h.speed_limit(1.2).unwrap();
+        let fast = h.speed_limit(FASTEST).unwrap();
+        assert_eq!(slow.apply(&fp, t), fast.apply(&fp, t));
+        assert!(slow.apply(&fp, t).vx < 1.0);
+    }
+
+    #[test]
     fn a_turning_body_is_held_at_its_fastest_corner() {
         let mut h =
             HiddenGround::new(OcclusionConfig::default(), grid(), &Body::spot(), 1.5).unwrap();
@@ -483,7 +534,7 @@ mod tests {
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
         // At 0.25 m/s straight on it is at the limit; turning, the outer front corner moves
         // faster than the centre, so the whole twist slows along its arc.
-        let limit = h.speed_limit().unwrap();
+        let limit = h.speed_limit(FASTEST).unwrap();
         let fp = Body::spot().footprint;
         let straight = Twist2::unicycle(0.25, 0.0);
         assert_eq!(limit.apply(&fp, straight), straight);
@@ -521,7 +572,7 @@ mod tests {
         }
         h.apply(&low, &mid, &mut va, 46.0, 32.0, &[]);
         assert!(h.low_solids().is_empty());
-        assert!(h.speed_limit().is_none());
+        assert!(h.speed_limit(FASTEST).is_none());
         // Without the solid margin, low solids are the planner's alone.
         let off = OcclusionConfig {
             solid_margin: None,
@@ -529,7 +580,7 @@ mod tests {
         };
         let mut h = HiddenGround::new(off, grid(), &Body::spot(), 1.5).unwrap();
         h.apply(&low, &none(), &mut va, 46.0, 32.0, &[]);
-        assert!(h.speed_limit().is_none());
+        assert!(h.speed_limit(FASTEST).is_none());
     }
 
     #[test]

@@ -98,6 +98,9 @@ pub struct StackConfig {
     pub plan_on: PlanOn,
     /// The deceleration the robot brakes at, m/s^2 (the hidden ground's speed limit).
     pub brake_accel: f64,
+    /// The fastest any point of the body moves, m/s (the planner's top speed and turn rate):
+    /// the hidden ground caps nothing faster.
+    pub top_speed: f64,
 }
 
 /// What one cycle's update needs beyond the sliced cloud.
@@ -158,6 +161,7 @@ pub struct StackInput<'a> {
 ///     bumps: Some(BumpConfig::default()),
 ///     plan_on: PlanOn::Vegetation,
 ///     brake_accel: 1.5,
+///     top_speed: 1.5,
 /// };
 /// let footprints =
 ///     TileFootprints::compute_with_body(&Camera::default(), TileGrid::QUADRANTS, &config.grid, 0.3)?;
@@ -361,7 +365,7 @@ impl CostmapStack {
     /// The speed limit of the hidden ground ahead, for the planner and the recovery to keep
     /// within (`None` without the layer, or with nothing hidden).
     pub fn speed_limit(&self) -> Option<SpeedLimit> {
-        self.hidden.as_ref()?.speed_limit()
+        self.hidden.as_ref()?.speed_limit(self.config.top_speed)
     }
 
     /// Replaces the tiles' footprints (a camera whose intrinsics changed).
@@ -436,6 +440,7 @@ mod tests {
             bumps,
             plan_on,
             brake_accel: 1.5,
+            top_speed: 1.5,
         };
         let footprints = TileFootprints::compute_with_body(
             &Camera::default(),

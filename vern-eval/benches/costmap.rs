@@ -160,7 +160,8 @@ fn costmap_bench(c: &mut Criterion) {
     });
     assert!(!hidden.cells().is_empty());
     g.bench_function("hidden_ground_speed_limit", |b| {
-        b.iter(|| black_box(&hidden).speed_limit())
+        let top = vern_nav::NavigatorConfig::default().stack().top_speed;
+        b.iter(|| black_box(&hidden).speed_limit(top))
     });
     // One whole frame: cloud -> three slices -> C_crit -> C_VA (moving pose, memory on).
     let mut k = 0u32;

@@ -53,7 +53,7 @@ fn grass_within_braking_distance_is_approached_on_the_braking_curve() {
     let hidden = nav.hidden_ground().unwrap();
     assert!(!hidden.cells().is_empty());
     assert!(nav.stats().hidden_slowed > 0);
-    let limit = hidden.speed_limit().expect("hidden ground ahead");
+    let limit = nav.stack().speed_limit().expect("hidden ground ahead");
     let body = NavigatorConfig::default().body;
     // Every command keeps within the limit; some run at it, cautiously.
     let at_limit = |c: &Twist2| limit.factor(&body.footprint, c.scaled(1.001)) < 1.0;

@@ -151,7 +151,16 @@ impl NavigatorConfig {
             bumps: self.bumps,
             plan_on: self.plan_on,
             brake_accel: self.planner.brake_accel,
+            top_speed: self.top_speed(),
         }
+    }
+
+    /// The fastest any point of the body moves under the planner's limits: its top speed plus
+    /// its turn rate at the body's corner, m/s.
+    fn top_speed(&self) -> f64 {
+        let p = &self.planner;
+        let (hl, hw) = self.body.half_extents();
+        p.v_max.max(-p.v_min).hypot(p.vy_max) + p.w_max * hl.hypot(hw)
     }
 
     /// Checks the navigator's own fields (the parts check theirs when they are built).
