@@ -428,6 +428,12 @@ mod tests {
     use crate::{Camera, CostmapError};
     use vern_core::TileGrid;
 
+    /// The default camera's quadrants on `grid`, for a body 0.3 m high.
+    fn footprints(grid: &GridGeometry) -> TileFootprints {
+        TileFootprints::compute_with_body(&Camera::default(), TileGrid::QUADRANTS, grid, 0.3)
+            .unwrap()
+    }
+
     fn stack(bumps: Option<BumpConfig>, plan_on: PlanOn) -> CostmapStack {
         let config = StackConfig {
             body: Body::spot(),
@@ -442,13 +448,7 @@ mod tests {
             brake_accel: 1.5,
             top_speed: 1.5,
         };
-        let footprints = TileFootprints::compute_with_body(
-            &Camera::default(),
-            TileGrid::QUADRANTS,
-            &config.grid,
-            0.3,
-        )
-        .unwrap();
+        let footprints = footprints(&config.grid);
         CostmapStack::new(config, footprints).unwrap()
     }
 
@@ -521,13 +521,7 @@ mod tests {
             bumps: Some(bad),
             ..stack(None, PlanOn::Vegetation).config().clone()
         };
-        let footprints = TileFootprints::compute_with_body(
-            &Camera::default(),
-            TileGrid::QUADRANTS,
-            &config.grid,
-            0.3,
-        )
-        .unwrap();
+        let footprints = footprints(&config.grid);
         assert!(matches!(
             CostmapStack::new(config, footprints),
             Err(CostmapError::InvalidConfig(_))
