@@ -38,12 +38,12 @@ impl Navigator {
         frame: &SensorFrame<'_>,
         goal: Point2<Odom>,
     ) -> Result<StepOutput, NavigatorError> {
-        self.dropped = None;
+        self.notes.dropped = None;
         let mut out = self.cycle(frame, goal)?;
-        out.dropped = self.dropped;
-        out.clock_stalled = self.clock_stalled;
-        self.stats.dropped_frames += usize::from(self.dropped.is_some());
-        self.stats.stalled_cycles += usize::from(self.clock_stalled);
+        out.dropped = self.notes.dropped;
+        out.clock_stalled = self.notes.clock_stalled;
+        self.stats.dropped_frames += usize::from(self.notes.dropped.is_some());
+        self.stats.stalled_cycles += usize::from(self.notes.clock_stalled);
         self.last_command = out.command;
         Ok(out)
     }
@@ -126,7 +126,7 @@ impl Navigator {
         if self.last_time.is_some_and(|t| frame.time < t) {
             return Err(NavigatorError::BadInput("time went backwards"));
         }
-        self.clock_stalled = self.last_time == Some(frame.time);
+        self.notes.clock_stalled = self.last_time == Some(frame.time);
         self.last_time = Some(frame.time);
         Ok(())
     }
@@ -140,27 +140,28 @@ impl Navigator {
 
     /// Classifies the frame's image when its period has passed, or takes handed-in tiles.
     /// Returns whether this cycle has fresh tiles; a frame that cannot be used is dropped
-    /// (`self.dropped` says why) and the cycle goes on without it.
+    /// (`self.notes.dropped` says why) and the cycle goes on without it.
     fn perceive(&mut self, frame: &SensorFrame<'_>) -> Result<bool, NavigatorError> {
         let expected = self.config.tiles.len();
         match frame.camera {
             CameraInput::None => Ok(false),
             CameraInput::Tiles(tiles) => {
                 if tiles.len() != expected {
-                    self.dropped = Some(FrameDrop::TileCount {
+                    self.notes.dropped = Some(FrameDrop::TileCount {
                         expected,
                         got: tiles.len(),
                     });
                     return Ok(false);
                 }
-                self.tiles.clear();
-                self.tiles.extend_from_slice(tiles);
+                self.perception.tiles.clear();
+                self.perception.tiles.extend_from_slice(tiles);
                 self.mark_classified(frame.time);
                 Ok(true)
             }
             CameraInput::Image(image) => {
                 let due = self
-                    .last_classified
+                    .perception
+                    .classified_at
                     .is_none_or(|t| frame.time - t >= self.config.classify_period);
                 let Some(classifier) = &mut self.classifier else {
                     return Ok(false);
@@ -171,7 +172,7 @@ impl Navigator {
                 let k = self.config.camera.intrinsics();
                 let (w, h) = (image.width(), image.height());
                 if !same_aspect((w, h), (k.width, k.height)) {
-                    self.dropped = Some(FrameDrop::SizeMismatch {
+                    self.notes.dropped = Some(FrameDrop::SizeMismatch {
                         width: w,
                         height: h,
                         expected_width: k.width,
@@ -179,19 +180,20 @@ impl Navigator {
                     });
                     return Ok(false);
                 }
-                if let Err(e) = classifier.classify_into(image, self.config.tiles, &mut self.tiles)
+                if let Err(e) =
+                    classifier.classify_into(image, self.config.tiles, &mut self.perception.tiles)
                 {
                     // The classifier may have left its output half written.
-                    self.have_tiles = false;
-                    self.dropped = Some(FrameDrop::Classifier);
-                    self.dropped_error = Some(e);
+                    self.perception.valid = false;
+                    self.notes.dropped = Some(FrameDrop::Classifier);
+                    self.perception.refused = Some(e);
                     return Ok(false);
                 }
-                if self.tiles.len() != expected {
-                    self.have_tiles = false;
-                    self.dropped = Some(FrameDrop::TileCount {
+                if self.perception.tiles.len() != expected {
+                    self.perception.valid = false;
+                    self.notes.dropped = Some(FrameDrop::TileCount {
                         expected,
-                        got: self.tiles.len(),
+                        got: self.perception.tiles.len(),
                     });
                     return Ok(false);
                 }
@@ -204,14 +206,14 @@ impl Navigator {
     fn mark_classified(&mut self, time: f64) {
         // The paper's confidence is recomputed from each tile's distance, whoever classified it.
         if let Confidence::Distance { alpha } = self.config.confidence {
-            for t in &mut self.tiles {
+            for t in &mut self.perception.tiles {
                 if let Ok(paper) = TileClassification::from_distance(t.class, t.distance, alpha) {
                     *t = paper;
                 }
             }
         }
-        self.have_tiles = true;
-        self.last_classified = Some(time);
+        self.perception.valid = true;
+        self.perception.classified_at = Some(time);
         self.stats.classifications += 1;
     }
 
@@ -219,7 +221,7 @@ impl Navigator {
     /// ground and the recovery's unsafe spots.
     fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<(), NavigatorError> {
         let fresh = classified || self.stack.vegetation().memory().is_none();
-        let tiles = (self.have_tiles && fresh).then_some(self.tiles.as_slice());
+        let tiles = (self.perception.valid && fresh).then_some(self.perception.tiles.as_slice());
         let keep_out = self.recovery.as_ref().map_or(&[][..], |r| r.unsafe_spots());
         let bumped = self.stack.update(&StackInput {
             cloud: frame.cloud,

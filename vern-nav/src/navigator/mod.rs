@@ -89,10 +89,8 @@ pub struct Navigator {
     recovery: Option<Box<dyn RecoveryBehavior>>,
     /// Every cost-map layer, in its order.
     stack: CostmapStack,
-    /// The last tiles classified or handed in; valid while `have_tiles`.
-    tiles: Vec<TileClassification>,
-    have_tiles: bool,
-    last_classified: Option<f64>,
+    /// The last tiles and when they came.
+    perception: Perception,
     last_time: Option<f64>,
     /// The phenomenon whose recovery is running.
     recovering: Option<Phenomenon>,
@@ -100,10 +98,26 @@ pub struct Navigator {
     /// The guide path's carrot, when the config has a guide.
     carrot: Option<Carrot>,
     stats: NavigatorStats,
+    /// What this cycle reports beside its command.
+    notes: CycleNotes,
+}
+
+/// The tiles the navigator holds between classifications.
+struct Perception {
+    /// The last tiles classified or handed in; valid while `valid`.
+    tiles: Vec<TileClassification>,
+    valid: bool,
+    /// When they were classified.
+    classified_at: Option<f64>,
+    /// The classifier's error of the last frame it refused.
+    refused: Option<vern_core::Error>,
+}
+
+/// What one cycle reports beside its command.
+#[derive(Clone, Copy, Default)]
+struct CycleNotes {
     /// Why this cycle's frame went unused, if it did.
     dropped: Option<FrameDrop>,
-    /// The classifier's error of the last frame it refused.
-    dropped_error: Option<vern_core::Error>,
     /// This cycle's time is the last cycle's.
     clock_stalled: bool,
 }
@@ -150,17 +164,18 @@ impl Navigator {
             planner,
             recovery,
             stack,
-            tiles: Vec::with_capacity(config.tiles.len()),
-            have_tiles: false,
-            last_classified: None,
+            perception: Perception {
+                tiles: Vec::with_capacity(config.tiles.len()),
+                valid: false,
+                classified_at: None,
+                refused: None,
+            },
             last_time: None,
             recovering: None,
             last_command: Twist2::ZERO,
             carrot,
             stats: NavigatorStats::default(),
-            dropped: None,
-            dropped_error: None,
-            clock_stalled: false,
+            notes: CycleNotes::default(),
             config,
         })
     }
@@ -290,7 +305,11 @@ impl Navigator {
 
     /// The last tiles classified (or handed in), empty before the first.
     pub fn tiles(&self) -> &[TileClassification] {
-        if self.have_tiles { &self.tiles } else { &[] }
+        if self.perception.valid {
+            &self.perception.tiles
+        } else {
+            &[]
+        }
     }
 
     /// The last guide path, egocentric at the cycle it was planned (empty without a guide).
@@ -315,7 +334,7 @@ impl Navigator {
 
     /// The classifier's error for the last frame it refused ([`FrameDrop::Classifier`]).
     pub fn dropped_frame_error(&self) -> Option<&vern_core::Error> {
-        self.dropped_error.as_ref()
+        self.perception.refused.as_ref()
     }
 
     /// The phenomenon whose recovery is running, if one is.
@@ -339,8 +358,8 @@ impl Navigator {
     /// stay, so the next cycle goes on from the last one's time.
     pub fn reset_odom(&mut self) {
         self.stack.forget_odom();
-        self.have_tiles = false;
-        self.last_classified = None;
+        self.perception.valid = false;
+        self.perception.classified_at = None;
         if let Some(r) = &mut self.recovery {
             r.forget_places();
         }
