@@ -194,6 +194,8 @@ pub struct CostmapStack {
     lethal_spots: Vec<UnsafeSpot>,
     vegetation: VegetationCostmap,
     hidden: Option<HiddenGround>,
+    /// The hidden ground's speed limit of this cycle, built once in `update`.
+    limit: Option<SpeedLimit>,
     /// The keep-out spots the body is out of, drawn this cycle.
     keep_out: Vec<UnsafeSpot>,
     /// `C_VA` before the keep-out spots.
@@ -234,6 +236,7 @@ impl CostmapStack {
             bumped: Vec::new(),
             lethal_spots: Vec::new(),
             hidden,
+            limit: None,
             keep_out: Vec::new(),
             without_keep_out: Grid::new(grid, 0.0),
             low_with_spots: Grid::new(grid, 0.0),
@@ -311,6 +314,11 @@ impl CostmapStack {
                 unclassified,
             );
         }
+        // Built once: the planner and the recovery may both read it this cycle.
+        self.limit = self
+            .hidden
+            .as_ref()
+            .and_then(|h| h.speed_limit(self.config.top_speed));
         if !self.keep_out.is_empty() {
             self.without_keep_out
                 .data_mut()
@@ -362,10 +370,11 @@ impl CostmapStack {
         (!self.keep_out.is_empty()).then_some(&self.without_keep_out)
     }
 
-    /// The speed limit of the hidden ground ahead, for the planner and the recovery to keep
-    /// within (`None` without the layer, or with nothing hidden).
-    pub fn speed_limit(&self) -> Option<SpeedLimit> {
-        self.hidden.as_ref()?.speed_limit(self.config.top_speed)
+    /// The speed limit of the hidden ground ahead after the last [`CostmapStack::update`],
+    /// for the planner and the recovery to keep within (`None` without the layer, or with
+    /// nothing hidden).
+    pub fn speed_limit(&self) -> Option<&SpeedLimit> {
+        self.limit.as_ref()
     }
 
     /// Replaces the tiles' footprints (a camera whose intrinsics changed).

@@ -260,7 +260,7 @@ impl Navigator {
             },
             regions,
             path: self.carrot.as_ref().map_or(&[], |c| c.path()),
-            speed_limit: limit.as_ref(),
+            speed_limit: limit,
         })?;
         Ok(match plan {
             Plan::Move(cmd) => {
@@ -309,7 +309,7 @@ impl Navigator {
             without_own_spots: self.stack.without_keep_out(),
             traversable_below: lethal_threshold,
             phenomenon,
-            speed_limit: limit.as_ref(),
+            speed_limit: limit,
         })?;
         Ok(match step {
             RecoveryStep::Command(twist) => Some(StepOutput {
