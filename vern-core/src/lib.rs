@@ -14,7 +14,9 @@
 //! - Tiles: [`TileGrid`] (default 2 x 2, the paper's Q1..Q4), [`TileClassification`]
 //!   (class, distance, confidence kappa), [`TileRegion`].
 //! - Grids: [`Grid<T>`] and [`GridGeometry`], laid out as `nav_msgs/OccupancyGrid`, with
-//!   [`GridGeometry::cell_of`] returning `None` off the map and an OccupancyGrid export.
+//!   [`GridGeometry::cell_of`] returning `None` off the map and an OccupancyGrid export;
+//!   [`DistanceField`], the distance from every cell to the nearest lethal one, built once a
+//!   cycle and lent to the planner, the guide path and the recovery.
 //! - Seams: [`TileClassifier`], [`LocalPlanner`], [`RecoveryBehavior`].
 //!
 //! It depends on `nalgebra` and `thiserror` only (and `ndarray` with its feature).
@@ -47,6 +49,7 @@
 mod body;
 mod check;
 mod class;
+mod distance;
 mod error;
 mod frame;
 mod grid;
@@ -61,6 +64,7 @@ mod velocity;
 pub use body::{Body, Footprint};
 pub use check::{ConfigViolation, require_finite, require_non_negative, require_positive};
 pub use class::{ParseClassError, VegetationClass};
+pub use distance::DistanceField;
 pub use error::{BoxError, Error, Result};
 pub use frame::{Costmap, Frame, Odom, Point2, Pose2, Transform2, wrap_angle};
 pub use grid::{Cell, Grid, GridGeometry, OccupancyValue};

@@ -8,6 +8,7 @@
 //! admissible velocity returns `Ok(Plan::Frozen(..))`; `Err` is kept for malformed input.
 
 use crate::body::Body;
+use crate::distance::DistanceField;
 use crate::error::Result;
 use crate::frame::{Costmap, Odom, Point2, Pose2};
 use crate::grid::Grid;
@@ -99,6 +100,11 @@ pub struct PlanRequest<'a> {
     /// ([`SpeedLimit::apply`] with the planner's footprint), so the command is the rollout
     /// that was checked.
     pub speed_limit: Option<&'a SpeedLimit>,
+    /// The distance field of `costmap` at `lethal_threshold`, where the caller built one this
+    /// cycle (vern-nav's `Navigator` does, once, for the planner, the guide path and the
+    /// recovery). `None`, or a field of another geometry or threshold: the planner computes
+    /// what it needs itself.
+    pub distance: Option<&'a DistanceField>,
 }
 
 /// The velocity a planner chose.
@@ -188,6 +194,11 @@ pub struct RecoveryRequest<'a> {
     /// The limit the behaviour's commands keep within, as a planner's do (`None`: none).
     /// vern-recovery's `RecoveryChain` applies it to every command its behaviours give.
     pub speed_limit: Option<&'a SpeedLimit>,
+    /// The distance field of `costmap` at `traversable_below`, where the caller built one
+    /// this cycle. `None`, or a field of another geometry or threshold: a behaviour that needs
+    /// one computes it itself. It describes `costmap` only: a behaviour that reads
+    /// `without_own_spots` instead computes that map's.
+    pub distance: Option<&'a DistanceField>,
 }
 
 /// A place the robot should keep out of: a disc in odom that a cost map draws lethal (a spot

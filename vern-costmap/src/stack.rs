@@ -1,6 +1,8 @@
 //! The cost-map stack: every layer of the cost map in one order, updated once a cycle.
 
-use vern_core::{Body, Grid, GridGeometry, Odom, Pose2, SpeedLimit, TileClassification, Twist2};
+use vern_core::{
+    Body, DistanceField, Grid, GridGeometry, Odom, Pose2, SpeedLimit, TileClassification, Twist2,
+};
 use vern_core::{Point2, TileRegion, UnsafeSpot};
 
 use crate::error::Result;
@@ -143,6 +145,11 @@ pub struct StackInput<'a> {
 /// With [`PlanOn::LidarLow`] (the paper's DWA baseline) the planner's map is `C_low` with the
 /// spots of 3 and 6 drawn `INFINITY`, and the tiles take no part in it.
 ///
+/// Last, `update` builds the [`DistanceField`] of the planner's map at the lethal threshold of
+/// `C_VA`'s weights, once: the planner, the guide path and the recovery all read that one
+/// ([`CostmapStack::distance`]), so they agree on which cells lie within a clearance of a
+/// lethal one.
+///
 /// # Examples
 /// A post 2 m ahead in the cloud, and a recovery's keep-out spot 1.5 m to the left: both are
 /// lethal in the planner's map, and the map below the keep-out spot is kept apart.
@@ -178,6 +185,10 @@ pub struct StackInput<'a> {
 /// assert_eq!(map.value_at(nalgebra::Point2::new(0.0, 1.5)), Some(&f32::INFINITY));
 /// let below = stack.without_keep_out().expect("a spot was drawn");
 /// assert!(below.value_at(nalgebra::Point2::new(0.0, 1.5)).unwrap().is_finite());
+/// // One distance field of the planner's map, for every reader of this cycle.
+/// let spot = map.geometry().index_of(nalgebra::Point2::new(0.0, 1.5)).unwrap();
+/// assert!(stack.distance().fits(map.geometry(), stack.lethal_threshold()));
+/// assert!(stack.distance().is_lethal(spot));
 /// # Ok::<(), CostmapError>(())
 /// ```
 #[derive(Clone, Debug)]
@@ -202,6 +213,8 @@ pub struct CostmapStack {
     without_keep_out: Grid<f32>,
     /// `C_low` with the spots, the map of [`PlanOn::LidarLow`].
     low_with_spots: Grid<f32>,
+    /// The distance field of the planner's map, built once in `update`.
+    distance: DistanceField,
 }
 
 impl CostmapStack {
@@ -240,6 +253,7 @@ impl CostmapStack {
             keep_out: Vec::new(),
             without_keep_out: Grid::new(grid, 0.0),
             low_with_spots: Grid::new(grid, 0.0),
+            distance: DistanceField::default(),
             config,
         })
     }
@@ -333,7 +347,25 @@ impl CostmapStack {
             draw_unsafe_spots(&mut self.low_with_spots, input.pose, &self.lethal_spots);
             draw_unsafe_spots(&mut self.low_with_spots, input.pose, &self.keep_out);
         }
+        let threshold = self.lethal_threshold();
+        let mut distance = core::mem::take(&mut self.distance);
+        distance.build(self.planning_map().0, threshold);
+        self.distance = distance;
         Ok(bumped)
+    }
+
+    /// Cells of the planner's map at or above this cost are lethal: the threshold of `C_VA`'s
+    /// weights ([`ClearWeights::lethal_threshold`](crate::ClearWeights::lethal_threshold)).
+    pub fn lethal_threshold(&self) -> f32 {
+        self.config.vegetation.weights.lethal_threshold()
+    }
+
+    /// The distance field of the planner's map ([`CostmapStack::planning_map`]) at
+    /// [`CostmapStack::lethal_threshold`], built by the last [`CostmapStack::update`]: lend it
+    /// to the planner ([`PlanRequest::distance`](vern_core::PlanRequest::distance)), the guide
+    /// path and the recovery. Empty before the first update.
+    pub fn distance(&self) -> &DistanceField {
+        &self.distance
     }
 
     /// Remembers a solid just beyond the body's edge in `direction` (straight ahead when that

@@ -1,6 +1,7 @@
 //! The planner's cycle: (a) PythonRobotics' configuration, 400 rollouts of 31 states, on its
 //! scenario; (b) the Spot preset on a 200 x 200 `C_VA` full of vegetation; (c) the holonomic
-//! form at 11 x 11 x 21 samples on the same map.
+//! form at 11 x 11 x 21 samples on the same map; (d) the distance field of that map, which a
+//! `Navigator` builds once a cycle, and (b) reading it lent instead of building its own.
 //!
 //! ```text
 //! cargo bench -p vern-eval --bench planner
@@ -166,6 +167,7 @@ fn planner_bench(c: &mut Criterion) {
         regions: &[],
         path: &[],
         speed_limit: None,
+        distance: None,
     };
     peer.plan(&req).unwrap();
     assert_eq!(peer.stats().samples, 400);
@@ -182,12 +184,29 @@ fn planner_bench(c: &mut Criterion) {
         regions: &regions,
         path: &[],
         speed_limit: None,
+        distance: None,
     };
     let mut spot = DwaPlanner::new(DwaConfig::spot(), vern_core::Body::spot()).unwrap();
     g.bench_function("spot_vegetation_200x200", |b| {
         b.iter(|| {
             spot.reset();
             spot.plan(black_box(&req)).unwrap()
+        })
+    });
+    // The distance field a Navigator builds once a cycle, and the planner reading it lent.
+    g.bench_function("distance_field_200x200", |b| {
+        let mut field = DistanceField::default();
+        b.iter(|| field.build(black_box(&map), req.lethal_threshold))
+    });
+    let field = DistanceField::new(&map, req.lethal_threshold);
+    let lent = PlanRequest {
+        distance: Some(&field),
+        ..req
+    };
+    g.bench_function("spot_vegetation_200x200_lent", |b| {
+        b.iter(|| {
+            spot.reset();
+            spot.plan(black_box(&lent)).unwrap()
         })
     });
     let mut holo = DwaPlanner::new(DwaConfig::spot_holonomic(), vern_core::Body::spot()).unwrap();

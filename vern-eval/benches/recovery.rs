@@ -71,6 +71,7 @@ fn recovery_bench(c: &mut Criterion) {
         traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(),
         phenomenon: Phenomenon::Entrapment,
         speed_limit: None,
+        distance: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert!(back.choose(&req, &memory).is_some());

@@ -74,6 +74,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             regions: &[],
             path: &[],
             speed_limit: None,
+            distance: None,
         };
         let t0 = Instant::now();
         let plan = planner.plan(&req)?;

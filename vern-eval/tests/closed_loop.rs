@@ -117,6 +117,7 @@ fn run(vern: bool) -> Run {
             regions: if vern { costmap.regions() } else { &[] },
             path: &[],
             speed_limit: None,
+            distance: None,
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,

@@ -2,7 +2,7 @@
 //! [`GuideConfig::replan_period`] seconds, its carrot and the path up to it kept in odom so
 //! that they stay on the ground while the egocentric map moves with the robot.
 
-use vern_core::{Costmap, Grid, Odom, Point2, Pose2};
+use vern_core::{Costmap, DistanceField, Grid, Odom, Point2, Pose2};
 
 use crate::error::Result;
 use crate::guide::{GuideConfig, GuidePath};
@@ -26,10 +26,10 @@ use crate::guide::{GuideConfig, GuidePath};
 /// }
 /// let mut carrot = Carrot::new(GuideConfig::default())?;
 /// let goal = Point2::<Odom>::new(3.5, 0.0);
-/// let target = carrot.target(&c, 46.0, Pose2::default(), goal, 0.0);
+/// let target = carrot.target(&c, 46.0, None, Pose2::default(), goal, 0.0);
 /// assert!(target.y > 0.5, "{target:?}");
 /// // 0.1 s later, 10 cm on: not due for a replan, the same point in odom.
-/// let moved = carrot.target(&c, 46.0, Pose2::new(0.1, 0.0, 0.0), goal, 0.1);
+/// let moved = carrot.target(&c, 46.0, None, Pose2::new(0.1, 0.0, 0.0), goal, 0.1);
 /// assert_eq!(moved, target);
 /// assert!(!carrot.path().is_empty());
 /// # Ok::<(), Box<dyn std::error::Error>>(())
@@ -68,11 +68,13 @@ impl Carrot {
     /// (egocentric at `pose`; cells at or above `lethal_threshold` are lethal) towards `goal`,
     /// replanned when [`GuideConfig::replan_period`] has passed since the last plan, else the
     /// last carrot; `goal` itself when no path was found. Each replan keeps to the previous
-    /// path (the guide's hysteresis).
+    /// path (the guide's hysteresis). `distance` is the distance field of `costmap` where the
+    /// caller built one ([`GuidePath::plan_from`]).
     pub fn target(
         &mut self,
         costmap: &Grid<f32>,
         lethal_threshold: f32,
+        distance: Option<&DistanceField>,
         pose: Pose2<Odom>,
         goal: Point2<Odom>,
         time: f64,
@@ -88,7 +90,13 @@ impl Carrot {
                 .extend(self.path_odom.iter().map(|&p| to_c.apply(p)));
             self.carrot = self
                 .guide
-                .plan_from(costmap, lethal_threshold, to_c.apply(goal), &self.path_ego)
+                .plan_from(
+                    costmap,
+                    lethal_threshold,
+                    to_c.apply(goal),
+                    &self.path_ego,
+                    distance,
+                )
                 .map(|c| (to_odom.apply(c), time));
             // The path as far as the carrot, kept in odom until the next plan.
             self.path_odom.clear();
@@ -133,19 +141,19 @@ mod tests {
         let free = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 0.0f32);
         let mut carrot = Carrot::new(GuideConfig::default()).unwrap();
         let goal = Point2::<Odom>::new(10.0, 0.0);
-        let first = carrot.target(&free, 50.0, Pose2::default(), goal, 0.0);
+        let first = carrot.target(&free, 50.0, None, Pose2::default(), goal, 0.0);
         assert!(first.x > 2.0 && first.y.abs() < 0.1, "{first:?}");
         // Half a metre on, within the period: the same carrot; past it: a new one ahead.
         let pose = Pose2::new(0.5, 0.0, 0.0);
-        assert_eq!(carrot.target(&free, 50.0, pose, goal, 0.2), first);
-        let later = carrot.target(&free, 50.0, pose, goal, 0.3);
+        assert_eq!(carrot.target(&free, 50.0, None, pose, goal, 0.2), first);
+        let later = carrot.target(&free, 50.0, None, pose, goal, 0.3);
         assert!(later.x > first.x + 0.4, "{later:?} after {first:?}");
         // The path handed to the planner starts at the robot, in this cycle's frame.
         assert!(carrot.path()[0].x.abs() < 0.1, "{:?}", carrot.path()[0]);
         carrot.reset();
         assert!(carrot.path().is_empty());
         let pose = Pose2::new(1.0, 0.0, 0.0);
-        let fresh = carrot.target(&free, 50.0, pose, goal, 0.31);
+        let fresh = carrot.target(&free, 50.0, None, pose, goal, 0.31);
         assert!(fresh.x > later.x + 0.4, "{fresh:?} after {later:?}");
     }
 
@@ -157,7 +165,7 @@ mod tests {
         let goal = Point2::<Odom>::new(f64::NAN, 0.0);
         assert!(
             carrot
-                .target(&free, 50.0, Pose2::default(), goal, 0.0)
+                .target(&free, 50.0, None, Pose2::default(), goal, 0.0)
                 .x
                 .is_nan()
         );

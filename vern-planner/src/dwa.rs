@@ -17,7 +17,7 @@ use vern_core::{
 use crate::config::{DwaConfig, Form, Sampling};
 use crate::critics::{Critics, Rollout, Scores};
 use crate::error::{PlannerError, Result};
-use crate::obstacles::ObstacleField;
+use crate::obstacles::{ObstacleField, Obstacles};
 use crate::rollout::roll_out;
 use crate::window::DynamicWindow;
 
@@ -112,6 +112,7 @@ impl DwaPlanner {
     ///     regions: &[],
     ///     path: &[],
     ///     speed_limit: None,
+    ///     distance: None,
     /// })?;
     /// let Plan::Move(cmd) = plan else { panic!("free space: not frozen") };
     /// assert!(cmd.twist.vx > 0.0 && cmd.twist.vx <= 0.1 + 1e-9); // one period of acceleration
@@ -174,12 +175,16 @@ impl DwaPlanner {
         window.samples(&self.cfg, &mut self.samples);
         let limited = self.limit_samples(req);
         let queries = self.samples.len() * (self.steps + 1) * self.circles.len();
-        let lethal_cells = self
-            .field
-            .build(req.costmap, req.lethal_threshold, queries)?;
-        let admissibility = self.admissibility(req);
+        let lethal_cells =
+            self.field
+                .build(req.costmap, req.lethal_threshold, queries, req.distance)?;
+        // Taken out for the cycle, so that its view can be read while the rest is written.
+        let field = core::mem::take(&mut self.field);
+        let obstacles = field.view(req.distance);
+        let admissibility = self.admissibility(req, &obstacles);
         self.critics.prepare(req);
-        let (lethal, braking) = self.evaluate_samples(req, &admissibility);
+        let (lethal, braking) = self.evaluate_samples(req, &admissibility, &obstacles);
+        self.field = field;
         self.stats = CycleStats {
             window: Some(window),
             samples: self.samples.len(),
@@ -225,8 +230,8 @@ impl DwaPlanner {
 
     /// What every rollout of this cycle is checked against: how near lethal cells the start
     /// already is, and so the margin a rollout keeps.
-    fn admissibility(&mut self, req: &PlanRequest<'_>) -> Admissibility {
-        let (circles, field, costmap) = (&self.circles, &self.field, req.costmap);
+    fn admissibility(&mut self, req: &PlanRequest<'_>, field: &Obstacles<'_>) -> Admissibility {
+        let (circles, costmap) = (&self.circles, req.costmap);
         let mut start_d2 = footprint_clear(circles, 0.0, field, costmap, Pose2::default());
         // A robot already nearer a lethal cell than the safety margin (it slid there, or the
         // cell appeared beside it) would have every sample condemned, staying still included,
@@ -259,7 +264,7 @@ impl DwaPlanner {
         };
         self.probe.set_margin(circles, margin);
         if start_d2.is_none() && start_on_map(costmap) {
-            start_d2 = self.hold_start(req);
+            start_d2 = self.hold_start(req, field);
         }
         Admissibility {
             start_d2,
@@ -275,7 +280,7 @@ impl DwaPlanner {
     /// a lethal cell stays frozen (`None`), and so does one still walking (above
     /// `REST_SPEED`) with a lethal cell in a front circle: that is what it is walking into,
     /// and braking is the answer.
-    fn hold_start(&mut self, req: &PlanRequest<'_>) -> Option<f32> {
+    fn hold_start(&mut self, req: &PlanRequest<'_>, field: &Obstacles<'_>) -> Option<f32> {
         let reach = self.cfg.v_max.max(self.cfg.vy_max) * self.cfg.dt * self.steps as f64;
         self.probe.keep_cells_near(
             &self.body.footprint,
@@ -288,7 +293,7 @@ impl DwaPlanner {
         }
         let v = req.velocity;
         let at_rest = v.vx.hypot(v.vy) <= REST_SPEED;
-        self.probe.hold_start(&self.field, at_rest)
+        self.probe.hold_start(field, at_rest)
     }
 
     /// Rolls out and checks every sample; the admissible ones go to `candidates` with their
@@ -297,6 +302,7 @@ impl DwaPlanner {
         &mut self,
         req: &PlanRequest<'_>,
         admissibility: &Admissibility,
+        field: &Obstacles<'_>,
     ) -> (usize, usize) {
         self.raw.clear();
         self.candidates.clear();
@@ -304,7 +310,7 @@ impl DwaPlanner {
         let check = Check {
             cfg: &self.cfg,
             circles: &self.circles,
-            field: &self.field,
+            field,
             req,
             admissibility,
         };
@@ -400,7 +406,7 @@ enum Rejection {
 fn footprint_clear(
     circles: &[(f64, f64)],
     margin: f64,
-    field: &ObstacleField,
+    field: &Obstacles<'_>,
     costmap: &Grid<f32>,
     pose: Pose2<Costmap>,
 ) -> Option<f32> {
@@ -433,7 +439,7 @@ fn footprint_clear(
 fn start_gap(
     circles: &[(f64, f64)],
     margin: f64,
-    field: &ObstacleField,
+    field: &Obstacles<'_>,
     costmap: &Grid<f32>,
 ) -> f64 {
     let start = Pose2::default();
@@ -447,7 +453,7 @@ fn start_gap(
 /// clears every lethal cell, given that it does with `lo`.
 fn largest_clear_margin(
     circles: &[(f64, f64)],
-    field: &ObstacleField,
+    field: &Obstacles<'_>,
     costmap: &Grid<f32>,
     mut lo: f64,
     mut hi: f64,
@@ -487,7 +493,7 @@ fn smallest_radius(circles: &[(f64, f64)]) -> f64 {
 fn start_overlap(
     circles: &[(f64, f64)],
     shrink: f64,
-    field: &ObstacleField,
+    field: &Obstacles<'_>,
     costmap: &Grid<f32>,
 ) -> Option<(f64, f32)> {
     let start = Pose2::default();
@@ -585,7 +591,7 @@ impl Probe {
     /// (zero at the least), and returns the centre's squared distance there; `None`, with the
     /// radii as they were, when a circle ahead of the centre would be lowered and the robot
     /// is not `at_rest`.
-    fn hold_start(&mut self, field: &ObstacleField, at_rest: bool) -> Option<f32> {
+    fn hold_start(&mut self, field: &Obstacles<'_>, at_rest: bool) -> Option<f32> {
         // A circle's held radius and its start distance, squared, if it must be held.
         let held = |c: &(f64, f32)| {
             if c.1 < 0.0 {
@@ -643,7 +649,7 @@ impl Probe {
 struct Check<'a> {
     cfg: &'a DwaConfig,
     circles: &'a [(f64, f64)],
-    field: &'a ObstacleField,
+    field: &'a Obstacles<'a>,
     req: &'a PlanRequest<'a>,
     admissibility: &'a Admissibility,
 }
@@ -771,7 +777,7 @@ impl Check<'_> {
 /// is. Reads the distances [`Check::sweep`] left in `probe`.
 fn leaves_held_start(
     probe: &Probe,
-    field: &ObstacleField,
+    field: &Obstacles<'_>,
     states: &[Pose2<Costmap>],
 ) -> std::result::Result<(), Rejection> {
     if states.iter().any(|p| probe.body_covers(p)) {

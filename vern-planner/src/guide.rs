@@ -16,7 +16,9 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use vern_core::{Costmap, Grid, GridGeometry, Point2, require_non_negative, require_positive};
+use vern_core::{
+    Costmap, DistanceField, Grid, GridGeometry, Point2, require_non_negative, require_positive,
+};
 
 use crate::error::{PlannerError, Result};
 
@@ -142,15 +144,13 @@ impl PartialOrd for Open {
 #[derive(Clone, Debug)]
 pub struct GuidePath {
     config: GuideConfig,
-    closed: Vec<bool>,
-    inflated: Vec<bool>,
+    /// The distance field of a request that lends none.
+    own: DistanceField,
     near_previous: Vec<bool>,
     dist: Vec<f64>,
     prev: Vec<u32>,
     heap: BinaryHeap<Open>,
     path: Vec<Point2<Costmap>>,
-    offsets: Vec<(i64, i64)>,
-    offsets_for: Option<(f64, f64)>,
 }
 
 impl GuidePath {
@@ -162,15 +162,12 @@ impl GuidePath {
         config.validate()?;
         Ok(Self {
             config,
-            closed: Vec::new(),
-            inflated: Vec::new(),
+            own: DistanceField::default(),
             near_previous: Vec::new(),
             dist: Vec::new(),
             prev: Vec::new(),
             heap: BinaryHeap::new(),
             path: Vec::new(),
-            offsets: Vec::new(),
-            offsets_for: None,
         })
     }
 
@@ -195,11 +192,13 @@ impl GuidePath {
         lethal_threshold: f32,
         goal: Point2<Costmap>,
     ) -> Option<Point2<Costmap>> {
-        self.plan_from(costmap, lethal_threshold, goal, &[])
+        self.plan_from(costmap, lethal_threshold, goal, &[], None)
     }
 
     /// As [`GuidePath::plan`], with the previous path (egocentric in the current frame) to keep
-    /// to: cells near it cost [`GuideConfig::hysteresis`] less.
+    /// to: cells near it cost [`GuideConfig::hysteresis`] less. `distance` is the distance field
+    /// of `costmap` at `lethal_threshold` where the caller built one this cycle; without one
+    /// (or with one of another geometry or threshold) the guide computes its own.
     ///
     /// # Examples
     /// A post straight ahead; the previous path passed it on the right, so the new one does too.
@@ -211,7 +210,7 @@ impl GuidePath {
     /// let previous: Vec<Point2<Costmap>> =
     ///     (0..=30).map(|k| Point2::new(k as f64 * 0.1, -0.8 * (k as f64 * 0.1047).sin())).collect();
     /// let mut guide = GuidePath::new(GuideConfig::default())?;
-    /// let carrot = guide.plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous).ok_or("no carrot")?;
+    /// let carrot = guide.plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous, None).ok_or("no carrot")?;
     /// assert!(guide.path().iter().any(|p| (p.x - 1.5).abs() < 0.05 && p.y < -0.3));
     /// # let _ = carrot;
     /// # Ok::<(), Box<dyn std::error::Error>>(())
@@ -222,6 +221,7 @@ impl GuidePath {
         lethal_threshold: f32,
         goal: Point2<Costmap>,
         previous: &[Point2<Costmap>],
+        distance: Option<&DistanceField>,
     ) -> Option<Point2<Costmap>> {
         self.path.clear();
         if !goal.is_finite() {
@@ -229,63 +229,21 @@ impl GuidePath {
         }
         let g = *costmap.geometry();
         let start = g.index_of(nalgebra::Point2::new(0.0, 0.0))?;
-        self.inflate(costmap, lethal_threshold);
         self.mark_previous(&g, previous);
-        self.search(costmap, start);
+        // Taken out while the search reads it.
+        let mut own = core::mem::take(&mut self.own);
+        let field = match distance {
+            Some(f) if f.fits(&g, lethal_threshold) => f,
+            _ => {
+                own.build(costmap, lethal_threshold);
+                &own
+            }
+        };
+        self.search(costmap, field, start);
+        self.own = own;
         let end = self.end_cell(&g, goal, start);
         self.trace(&g, start, end);
         Some(self.carrot(&g, goal, start, end))
-    }
-
-    /// Marks the lethal cells (`closed`: NaN or at least `lethal`) and every cell within
-    /// [`GuideConfig::inflation`] of one (`inflated`).
-    fn inflate(&mut self, costmap: &Grid<f32>, lethal: f32) {
-        let g = costmap.geometry();
-        let (w, h, res) = (g.width(), g.height(), g.resolution());
-        let n = w * h;
-        // `closed` marks every lethal cell (for the inflation); only infinite ones are shut.
-        self.closed.clear();
-        self.closed
-            .extend(costmap.data().iter().map(|&c| c.is_nan() || c >= lethal));
-        if self.offsets_for != Some((self.config.inflation, res)) {
-            let r = (self.config.inflation / res).ceil() as i64;
-            let r2 = (self.config.inflation / res).powi(2);
-            self.offsets.clear();
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    if (dx * dx + dy * dy) as f64 <= r2 {
-                        self.offsets.push((dx, dy));
-                    }
-                }
-            }
-            self.offsets_for = Some((self.config.inflation, res));
-        }
-        self.inflated.clear();
-        self.inflated.resize(n, false);
-        for i in 0..n {
-            if !self.closed[i] {
-                continue;
-            }
-            let (cx, cy) = ((i % w) as i64, (i / w) as i64);
-            // Only the rim of a closed region inflates anything new.
-            let interior = cx > 0
-                && cy > 0
-                && cx + 1 < w as i64
-                && cy + 1 < h as i64
-                && self.closed[i - 1]
-                && self.closed[i + 1]
-                && self.closed[i - w]
-                && self.closed[i + w];
-            if interior {
-                continue;
-            }
-            for &(dx, dy) in &self.offsets {
-                let (x, y) = (cx + dx, cy + dy);
-                if x >= 0 && y >= 0 && x < w as i64 && y < h as i64 {
-                    self.inflated[y as usize * w + x as usize] = true;
-                }
-            }
-        }
     }
 
     /// Marks the cells within [`HYSTERESIS_RADIUS`] of the previous path (`near_previous`),
@@ -323,12 +281,13 @@ impl GuidePath {
     /// Dijkstra from the robot's cell over the finite cells: each step costs its length times
     /// `1 + cost_weight C`, plus the lethal and inflation penalties, less the hysteresis near
     /// the previous path. Fills `dist` and `prev`.
-    fn search(&mut self, costmap: &Grid<f32>, start: usize) {
+    fn search(&mut self, costmap: &Grid<f32>, field: &DistanceField, start: usize) {
         let g = costmap.geometry();
         let (w, h, res) = (g.width(), g.height(), g.resolution());
         let n = w * h;
         let data = costmap.data();
         let keep = 1.0 - self.config.hysteresis;
+        let inflated = field.reach_cells2(self.config.inflation);
         self.dist.clear();
         self.dist.resize(n, f64::INFINITY);
         self.prev.clear();
@@ -371,10 +330,11 @@ impl GuidePath {
                     continue;
                 }
                 let mut step = len * res * (1.0 + wc * c.max(0.0) as f64);
-                if self.closed[j] {
+                let c2 = field.cells2(j);
+                if c2 == 0.0 {
                     step += len * res * lp;
                 }
-                if self.inflated[j] {
+                if c2 as f64 <= inflated {
                     step += len * res * pen;
                 }
                 if self.near_previous[j] {
@@ -505,6 +465,27 @@ mod tests {
     }
 
     #[test]
+    fn a_lent_field_plans_the_path_of_the_guides_own_and_a_stale_one_is_not_read() {
+        let mut c = Grid::new(GridGeometry::centered(160, 160, 0.05).unwrap(), 0.0f32);
+        for row in 0..160 {
+            if !(100..120).contains(&row) {
+                *c.get_mut(vern_core::Cell::new(120, row)).unwrap() = 100.0;
+            }
+        }
+        let goal = Point2::new(3.5, 0.0);
+        let mut guide = GuidePath::new(GuideConfig::default()).unwrap();
+        let own = guide.plan(&c, 50.0, goal);
+        let own_path = guide.path().to_vec();
+        let lent = DistanceField::new(&c, 50.0);
+        assert_eq!(guide.plan_from(&c, 50.0, goal, &[], Some(&lent)), own);
+        assert_eq!(guide.path(), &own_path[..]);
+        // A field built at another threshold does not fit: the guide builds its own.
+        let other = DistanceField::new(&Grid::new(*c.geometry(), 0.0f32), 40.0);
+        assert_eq!(guide.plan_from(&c, 50.0, goal, &[], Some(&other)), own);
+        assert_eq!(guide.path(), &own_path[..]);
+    }
+
+    #[test]
     fn the_path_keeps_to_the_side_of_the_previous_one() {
         // A closed disc straight ahead: either side is as short. The path passes on the side
         // the previous path took, and so does a path whose previous one was a little off
@@ -535,7 +516,7 @@ mod tests {
                     })
                     .collect();
                 guide
-                    .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous)
+                    .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &previous, None)
                     .unwrap();
                 assert_eq!(side_at_post(&guide), side, "side {side}, shift {shift}");
             }
@@ -558,7 +539,7 @@ mod tests {
             })
             .collect();
         plain
-            .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &other)
+            .plan_from(&c, 50.0, Point2::new(3.5, 0.0), &other, None)
             .unwrap();
         assert_eq!(side_at_post(&plain), free_side);
     }

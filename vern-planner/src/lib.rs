@@ -52,6 +52,7 @@
 //!         regions: &[],
 //!         path: &[],
 //!         speed_limit: None,
+//!         distance: None,
 //!     };
 //!     match planner.plan(&req)? {
 //!         Plan::Move(cmd) => velocity = cmd.twist,

@@ -6,7 +6,7 @@
 //! Huttenlocher (2012), one lookup a query, made conservative by half a cell's diagonal so that
 //! a state it calls clear is clear of every lethal cell centre.
 
-use vern_core::{Grid, GridGeometry};
+use vern_core::{DistanceField, Grid};
 
 use crate::error::{PlannerError, Result};
 
@@ -17,36 +17,40 @@ const PAD: f32 = 1e18;
 /// Squared distances at or beyond this come from padding only.
 const PAD_D2: f32 = 1e35;
 
-/// "Far away", in squared cells: large but finite, so the transform never subtracts infinities.
-const FAR: f32 = 1e20;
-
+/// The planner's buffers for the lethal cells of one cycle: their centres, for the list scan,
+/// and a distance field of its own for a request that lends none.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ObstacleField {
     use_edt: bool,
-    geometry: Option<GridGeometry>,
+    /// Whether the last build's lent field fitted its map (the queries then read it).
+    lent_fits: bool,
     xs: Vec<f32>,
     ys: Vec<f32>,
-    /// Squared distance to the nearest lethal cell centre, in cells^2, row-major.
-    edt: Vec<f32>,
-    /// Per cell, the squared lower bound (m^2) on the distance from any point of the cell to
-    /// the nearest lethal cell centre: the transform less half a diagonal.
-    lower: Vec<f32>,
-    column: Vec<f32>,
-    column_out: Vec<f32>,
-    hull_v: Vec<usize>,
-    hull_z: Vec<f32>,
+    own: DistanceField,
+}
+
+/// What a cycle's distance queries read: the list of lethal centres or a distance field (the
+/// request's or the planner's own).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Obstacles<'a> {
+    use_edt: bool,
+    xs: &'a [f32],
+    ys: &'a [f32],
+    field: &'a DistanceField,
 }
 
 impl ObstacleField {
     /// Reads the lethal cells of `grid` (at or above `threshold`, or `INFINITY`), checking that
-    /// every value is a cost. `queries` is the expected number of distance queries this cycle.
+    /// every value is a cost, from `lent` when it fits `grid` and `threshold`. `queries` is the
+    /// expected number of distance queries this cycle.
     pub(crate) fn build(
         &mut self,
         grid: &Grid<f32>,
         threshold: f32,
         queries: usize,
+        lent: Option<&DistanceField>,
     ) -> Result<usize> {
-        self.build_with(grid, threshold, |lethal, cells| {
+        self.build_with(grid, threshold, lent, |lethal, cells| {
             lethal.saturating_mul(queries) > cells.saturating_mul(24)
         })
     }
@@ -56,6 +60,7 @@ impl ObstacleField {
         &mut self,
         grid: &Grid<f32>,
         threshold: f32,
+        lent: Option<&DistanceField>,
         use_edt: impl Fn(usize, usize) -> bool,
     ) -> Result<usize> {
         let g = *grid.geometry();
@@ -63,26 +68,39 @@ impl ObstacleField {
         self.ys.clear();
         let (ox, oy, res) = (g.origin().x, g.origin().y, g.resolution());
         let w = g.width();
-        let data = grid.data();
-        let ordinary = |v: f32| (v >= 0.0) & (v < threshold);
-        for (c, chunk) in data.chunks(16).enumerate() {
-            // Fast path: a chunk of free and ordinary cells (costs in [0, threshold)).
-            if chunk.iter().fold(true, |a, &v| a & ordinary(v)) {
-                continue;
+        let mut push = |i: usize| {
+            self.xs.push((ox + ((i % w) as f64 + 0.5) * res) as f32);
+            self.ys.push((oy + ((i / w) as f64 + 0.5) * res) as f32);
+        };
+        let lent = lent.filter(|f| f.fits(&g, threshold));
+        self.lent_fits = lent.is_some();
+        match lent {
+            Some(f) => {
+                if let Some((index, value)) = f.invalid() {
+                    return Err(PlannerError::InvalidCost { index, value });
+                }
+                f.lethal_cells().iter().for_each(|&i| push(i));
             }
-            for (k, &v) in chunk.iter().enumerate() {
-                if ordinary(v) {
-                    continue;
+            None => {
+                let ordinary = |v: f32| (v >= 0.0) & (v < threshold);
+                for (c, chunk) in grid.data().chunks(16).enumerate() {
+                    // Fast path: a chunk of free and ordinary cells (costs in [0, threshold)).
+                    if chunk.iter().fold(true, |a, &v| a & ordinary(v)) {
+                        continue;
+                    }
+                    for (k, &v) in chunk.iter().enumerate() {
+                        if ordinary(v) {
+                            continue;
+                        }
+                        let i = c * 16 + k;
+                        if v.is_nan() || v < 0.0 {
+                            return Err(PlannerError::InvalidCost { index: i, value: v });
+                        }
+                        push(i);
+                    }
                 }
-                let i = c * 16 + k;
-                if v.is_nan() || v < 0.0 {
-                    return Err(PlannerError::InvalidCost { index: i, value: v });
-                }
-                self.xs.push((ox + ((i % w) as f64 + 0.5) * res) as f32);
-                self.ys.push((oy + ((i / w) as f64 + 0.5) * res) as f32);
             }
         }
-        self.geometry = Some(g);
         let lethal = self.xs.len();
         // Pad to whole lanes with cells far away, so the scan vectorises.
         while !self.xs.len().is_multiple_of(LANES) {
@@ -91,12 +109,29 @@ impl ObstacleField {
         }
         // Scanning the list costs about lethal x queries; the transform about 24 x cells.
         self.use_edt = use_edt(lethal, g.len());
-        if self.use_edt {
-            self.transform(&g);
+        if self.use_edt && !self.lent_fits {
+            self.own.build(grid, threshold);
         }
         Ok(lethal)
     }
 
+    /// The queries' view of the last build, with the `lent` field that build was given: that
+    /// field when it fitted the map, else the planner's own.
+    pub(crate) fn view<'a>(&'a self, lent: Option<&'a DistanceField>) -> Obstacles<'a> {
+        let field = match lent {
+            Some(f) if self.lent_fits => f,
+            _ => &self.own,
+        };
+        Obstacles {
+            use_edt: self.use_edt,
+            xs: &self.xs,
+            ys: &self.ys,
+            field,
+        }
+    }
+}
+
+impl Obstacles<'_> {
     /// The squared distance (m^2) from `(x, y)` to the nearest lethal cell centre, never more
     /// than the true one; `INFINITY` when there is none.
     #[inline]
@@ -117,88 +152,67 @@ impl ObstacleField {
             // Only padding: no lethal cell.
             return if m >= PAD_D2 { f32::INFINITY } else { m };
         }
-        let Some(g) = &self.geometry else {
+        let Some(g) = self.field.geometry() else {
             return f32::INFINITY;
         };
         if let Some(i) = g.index_of(nalgebra::Point2::new(x, y)) {
-            return self.lower[i];
+            return self.field.lower_bound2(i);
         }
         // Off the map: from the nearest cell of the map, less the way to it.
         let res = g.resolution();
-        let (col, row, cx, cy) = clamped_cell(g, x, y);
-        let cells2 = self.edt[row * g.width() + col];
-        if cells2 >= FAR {
+        let Some((cells2, _, _, c)) = self.field.clamped(x, y) else {
+            return f32::INFINITY;
+        };
+        if !cells2.is_finite() {
             return f32::INFINITY;
         }
-        let off = (len(x - cx, y - cy) - res * core::f64::consts::FRAC_1_SQRT_2).max(0.0);
+        let off = (len(x - c.x, y - c.y) - res * core::f64::consts::FRAC_1_SQRT_2).max(0.0);
         let d = ((cells2 as f64).sqrt() * res - res * core::f64::consts::FRAC_1_SQRT_2 - off)
             .max(0.0) as f32;
         d * d
     }
 
     /// `true` when a lethal cell centre lies within `sqrt(r2)` of `(x, y)`, given that
-    /// [`ObstacleField::dist2`] returned at most `r2` there. The list is exact, so this only
+    /// [`Obstacles::dist2`] returned at most `r2` there. The list is exact, so this only
     /// confirms; the transform is conservative by half a cell's diagonal, so in that band the
     /// cells around the point are looked at one by one.
     pub(crate) fn confirm(&self, x: f64, y: f64, r2: f32) -> bool {
         if !self.use_edt {
             return true;
         }
-        let Some(g) = &self.geometry else {
+        let Some(g) = self.field.geometry() else {
             return false;
         };
         let res = g.resolution();
         let r = (r2.max(0.0) as f64).sqrt();
-        let (col, row, cx, cy) = clamped_cell(g, x, y);
-        let cells2 = self.edt[row * g.width() + col] as f64;
+        let Some((cells2, _, _, c)) = self.field.clamped(x, y) else {
+            return false;
+        };
         // The nearest lethal to that cell's centre is a lethal cell within reach of the point.
-        if cells2.sqrt() * res + len(x - cx, y - cy) <= r {
+        if (cells2 as f64).sqrt() * res + len(x - c.x, y - c.y) <= r {
             return true;
         }
-        self.lethal_d2_near(g, x, y, r).any(|d2| d2 <= r2)
+        self.lethal_d2_near(x, y, r).any(|d2| d2 <= r2)
     }
 
     /// The squared distances from `(x, y)` to the lethal cell centres of the square of cells
-    /// within `reach` m (and a cell) of it, from the transform's zero cells.
-    fn lethal_d2_near<'a>(
-        &'a self,
-        g: &'a GridGeometry,
-        x: f64,
-        y: f64,
-        reach: f64,
-    ) -> impl Iterator<Item = f32> + 'a {
-        let res = g.resolution();
-        let reach = (reach.max(0.0) / res).ceil().min(1e6) as i64 + 1;
-        let (c0, r0) = (
-            floor_i64((x - g.origin().x) / res),
-            floor_i64((y - g.origin().y) / res),
-        );
-        let rows =
-            r0.saturating_sub(reach).max(0)..=r0.saturating_add(reach).min(g.height() as i64 - 1);
-        let cols =
-            c0.saturating_sub(reach).max(0)..=c0.saturating_add(reach).min(g.width() as i64 - 1);
-        rows.flat_map(move |row| cols.clone().map(move |col| (row as usize, col as usize)))
-            .filter(|&(row, col)| self.edt[row * g.width() + col] == 0.0)
-            .map(move |(row, col)| {
-                let cx = g.origin().x + (col as f64 + 0.5) * res;
-                let cy = g.origin().y + (row as f64 + 0.5) * res;
-                let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
-                dx * dx + dy * dy
-            })
+    /// within `reach` m (and a cell) of it.
+    fn lethal_d2_near(&self, x: f64, y: f64, reach: f64) -> impl Iterator<Item = f32> + '_ {
+        self.field.lethal_near(x, y, reach).map(move |(cx, cy)| {
+            let (dx, dy) = ((cx - x) as f32, (cy - y) as f32);
+            dx * dx + dy * dy
+        })
     }
 
     /// The exact squared distance from `(x, y)` to the nearest lethal cell centre when it is
-    /// at most `limit` m; infinite when none is that near. [`ObstacleField::dist2`] with the
+    /// at most `limit` m; infinite when none is that near. [`Obstacles::dist2`] with the
     /// distance transform is a lower bound only.
     pub(crate) fn exact_dist2(&self, x: f64, y: f64, limit: f64) -> f32 {
         if !self.use_edt {
             return self.dist2(x, y);
         }
-        let Some(g) = &self.geometry else {
-            return f32::INFINITY;
-        };
         let best = self
-            .lethal_d2_near(g, x, y, limit)
+            .lethal_d2_near(x, y, limit)
             .fold(f32::INFINITY, f32::min);
         if (best as f64) <= limit * limit {
             best
@@ -207,8 +221,8 @@ impl ObstacleField {
         }
     }
 
-    /// [`ObstacleField::dist2`] of every point `(xs[i], ys[i])`, into `out[i]`: the list scan
-    /// runs obstacle by obstacle over all the points, so that it vectorises.
+    /// [`Obstacles::dist2`] of every point `(xs[i], ys[i])`, into `out[i]`: the list scan runs
+    /// obstacle by obstacle over all the points, so that it vectorises.
     pub(crate) fn dist2_batch(&self, xs: &[f32], ys: &[f32], out: &mut [f32]) {
         let n = xs.len().min(ys.len()).min(out.len());
         let (xs, ys, out) = (&xs[..n], &ys[..n], &mut out[..n]);
@@ -219,68 +233,13 @@ impl ObstacleField {
             return;
         }
         out.fill(f32::INFINITY);
-        for (ox, oy) in self.xs.iter().zip(&self.ys).filter(|(x, _)| **x != PAD) {
+        for (ox, oy) in self.xs.iter().zip(self.ys).filter(|(x, _)| **x != PAD) {
             for ((x, y), o) in xs.iter().zip(ys).zip(out.iter_mut()) {
                 let (dx, dy) = (ox - x, oy - y);
                 let d = dx * dx + dy * dy;
                 *o = if d < *o { d } else { *o };
             }
         }
-    }
-
-    fn transform(&mut self, g: &GridGeometry) {
-        let (w, h) = (g.width(), g.height());
-        self.edt.clear();
-        self.edt.resize(w * h, FAR);
-        let (ox, oy, res) = (g.origin().x, g.origin().y, g.resolution());
-        for (x, y) in self.xs.iter().zip(&self.ys).filter(|(x, _)| **x != PAD) {
-            let col = ((*x as f64 - ox) / res) as usize;
-            let row = ((*y as f64 - oy) / res) as usize;
-            if let Some(v) = self.edt.get_mut(row * w + col) {
-                *v = 0.0;
-            }
-        }
-        let n = w.max(h);
-        self.column.resize(n, 0.0);
-        self.column_out.resize(n, 0.0);
-        self.hull_v.resize(n, 0);
-        self.hull_z.resize(n + 1, 0.0);
-        // Columns first (along y), then rows (along x).
-        for c in 0..w {
-            for r in 0..h {
-                self.column[r] = self.edt[r * w + c];
-            }
-            dt_1d(
-                &self.column[..h],
-                &mut self.column_out[..h],
-                &mut self.hull_v,
-                &mut self.hull_z,
-            );
-            for r in 0..h {
-                self.edt[r * w + c] = self.column_out[r];
-            }
-        }
-        for r in 0..h {
-            self.column[..w].copy_from_slice(&self.edt[r * w..(r + 1) * w]);
-            dt_1d(
-                &self.column[..w],
-                &mut self.column_out[..w],
-                &mut self.hull_v,
-                &mut self.hull_z,
-            );
-            self.edt[r * w..(r + 1) * w].copy_from_slice(&self.column_out[..w]);
-        }
-        let half = (res * core::f64::consts::FRAC_1_SQRT_2) as f32;
-        let res = res as f32;
-        self.lower.clear();
-        self.lower.extend(self.edt.iter().map(|&c2| {
-            if c2 >= FAR {
-                f32::INFINITY
-            } else {
-                let d = (c2.sqrt() * res - half).max(0.0);
-                d * d
-            }
-        }));
     }
 }
 
@@ -290,80 +249,16 @@ fn len(x: f64, y: f64) -> f64 {
     (x * x + y * y).sqrt()
 }
 
-/// `floor(v)` as `i64` without a libm call; NaN and huge values saturate, which the callers
-/// clamp.
-#[inline]
-fn floor_i64(v: f64) -> i64 {
-    let t = v as i64;
-    // At i64::MIN (v = -inf or huge) the subtraction must not overflow.
-    t.saturating_sub(((t as f64) > v) as i64)
-}
-
-/// The cell of `(x, y)`, clamped onto the map, and that cell's centre.
-fn clamped_cell(g: &GridGeometry, x: f64, y: f64) -> (usize, usize, f64, f64) {
-    let res = g.resolution();
-    // NaN floors to 0 and huge values saturate; both are clamped onto the map.
-    let col = floor_i64((x - g.origin().x) / res).clamp(0, g.width() as i64 - 1) as usize;
-    let row = floor_i64((y - g.origin().y) / res).clamp(0, g.height() as i64 - 1) as usize;
-    let cx = g.origin().x + (col as f64 + 0.5) * res;
-    let cy = g.origin().y + (row as f64 + 0.5) * res;
-    (col, row, cx, cy)
-}
-
-/// The 1D squared distance transform of `f` (lower envelope of parabolas), into `d`.
-fn dt_1d(f: &[f32], d: &mut [f32], v: &mut [usize], z: &mut [f32]) {
-    let n = f.len();
-    if n == 0 {
-        return;
-    }
-    let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f32::NEG_INFINITY;
-    z[1] = f32::INFINITY;
-    for q in 1..n {
-        let fq = f[q] + (q * q) as f32;
-        loop {
-            let p = v[k];
-            let s = (fq - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
-            if s <= z[k] && k > 0 {
-                k -= 1;
-                continue;
-            }
-            if s <= z[k] {
-                // k == 0 and the new parabola dominates from the start.
-                v[0] = q;
-                z[0] = f32::NEG_INFINITY;
-                z[1] = f32::INFINITY;
-                break;
-            }
-            k += 1;
-            v[k] = q;
-            z[k] = s;
-            z[k + 1] = f32::INFINITY;
-            break;
-        }
-    }
-    k = 0;
-    for (q, out) in d.iter_mut().enumerate() {
-        while z[k + 1] < q as f32 {
-            k += 1;
-        }
-        let p = v[k];
-        let dq = q as f32 - p as f32;
-        *out = (dq * dq + f[p]).min(FAR);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vern_core::Cell;
+    use vern_core::{Cell, GridGeometry};
 
     fn field_both_ways(grid: &Grid<f32>) -> (ObstacleField, ObstacleField) {
         let mut list = ObstacleField::default();
-        list.build_with(grid, 50.0, |_, _| false).unwrap();
+        list.build_with(grid, 50.0, None, |_, _| false).unwrap();
         let mut edt = ObstacleField::default();
-        edt.build_with(grid, 50.0, |_, _| true).unwrap();
+        edt.build_with(grid, 50.0, None, |_, _| true).unwrap();
         (list, edt)
     }
 
@@ -375,6 +270,7 @@ mod tests {
             *grid.get_mut(Cell::new(c, r)).unwrap() = f32::INFINITY;
         }
         let (list, edt) = field_both_ways(&grid);
+        let (list, edt) = (list.view(None), edt.view(None));
         for i in 0..g.len() {
             let p = g.cell_center(g.cell(i).unwrap()).unwrap();
             let (a, b) = (list.dist2(p.x, p.y).sqrt(), edt.dist2(p.x, p.y).sqrt());
@@ -395,6 +291,7 @@ mod tests {
             *grid.get_mut(Cell::new(c, r)).unwrap() = f32::INFINITY;
         }
         let (list, edt) = field_both_ways(&grid);
+        let (list, edt) = (list.view(None), edt.view(None));
         let r2 = 0.31f32 * 0.31;
         for k in 0..4000 {
             let (x, y) = (
@@ -413,6 +310,7 @@ mod tests {
         let mut grid = Grid::new(g, 0.0f32);
         *grid.get_mut(Cell::new(3, 4)).unwrap() = f32::INFINITY;
         let (_, edt) = field_both_ways(&grid);
+        let edt = edt.view(None);
         for (x, y) in [
             (f64::NEG_INFINITY, 0.0),
             (0.0, f64::INFINITY),
@@ -423,8 +321,6 @@ mod tests {
             assert!(d >= 0.0 || d.is_nan());
             let _ = edt.confirm(x, y, 0.1);
         }
-        assert_eq!(floor_i64(f64::NEG_INFINITY), i64::MIN);
-        assert_eq!(floor_i64(-2.5), -3);
     }
 
     #[test]
@@ -432,6 +328,7 @@ mod tests {
         let g = GridGeometry::centered(10, 10, 0.1).unwrap();
         let grid = Grid::new(g, 10.0f32);
         let (list, edt) = field_both_ways(&grid);
+        let (list, edt) = (list.view(None), edt.view(None));
         assert_eq!(list.dist2(0.0, 0.0), f32::INFINITY);
         assert_eq!(edt.dist2(0.0, 0.0), f32::INFINITY);
     }
@@ -443,10 +340,50 @@ mod tests {
         grid.data_mut()[5] = f32::NAN;
         let mut f = ObstacleField::default();
         assert!(matches!(
-            f.build(&grid, 50.0, 1),
+            f.build(&grid, 50.0, 1, None),
             Err(PlannerError::InvalidCost { index: 5, .. })
         ));
         grid.data_mut()[5] = -1.0;
-        assert!(f.build(&grid, 50.0, 1).is_err());
+        assert!(f.build(&grid, 50.0, 1, None).is_err());
+        // A lent field carries the same refusal.
+        let lent = DistanceField::new(&grid, 50.0);
+        assert!(matches!(
+            f.build(&grid, 50.0, 1, Some(&lent)),
+            Err(PlannerError::InvalidCost { index: 5, .. })
+        ));
+    }
+
+    #[test]
+    fn a_lent_field_answers_as_the_planners_own() {
+        let g = GridGeometry::centered(40, 40, 0.1).unwrap();
+        let mut grid = Grid::new(g, 0.0f32);
+        for (c, r) in [(3, 4), (20, 20), (21, 20), (10, 29), (25, 7)] {
+            *grid.get_mut(Cell::new(c, r)).unwrap() = f32::INFINITY;
+        }
+        let lent = DistanceField::new(&grid, 50.0);
+        let other = DistanceField::new(&grid, 40.0);
+        let mut own = ObstacleField::default();
+        own.build_with(&grid, 50.0, None, |_, _| true).unwrap();
+        let mut borrowed = ObstacleField::default();
+        borrowed
+            .build_with(&grid, 50.0, Some(&lent), |_, _| true)
+            .unwrap();
+        let mut refused = ObstacleField::default();
+        refused
+            .build_with(&grid, 50.0, Some(&other), |_, _| true)
+            .unwrap();
+        let (a, b, c) = (
+            own.view(None),
+            borrowed.view(Some(&lent)),
+            refused.view(Some(&other)),
+        );
+        assert!(core::ptr::eq(b.field, &lent) && !core::ptr::eq(c.field, &other));
+        for k in 0..2000 {
+            let (x, y) = (-2.5 + (k % 47) as f64 * 0.11, -2.5 + (k / 47) as f64 * 0.11);
+            assert_eq!(a.dist2(x, y), b.dist2(x, y));
+            assert_eq!(a.dist2(x, y), c.dist2(x, y));
+            assert_eq!(a.confirm(x, y, 0.09), b.confirm(x, y, 0.09));
+            assert_eq!(a.exact_dist2(x, y, 0.4), b.exact_dist2(x, y, 0.4));
+        }
     }
 }

@@ -59,6 +59,7 @@ fn cycles(cfg: DwaConfig, map: &Grid<f32>, regions: &[TileRegion]) -> usize {
                 regions,
                 path: &[],
                 speed_limit: None,
+                distance: None,
             };
             if let Plan::Move(cmd) = planner.plan(&req).unwrap() {
                 velocity = cmd.twist;

@@ -307,7 +307,7 @@ proptest! {
                 || !clear_brute_force(&cfg, &map, Pose2::default(), deepest - tol)
         );
         let velocity = Twist2::new(vx, if holonomic { vy } else { 0.0 }, wz);
-        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(gx, gy), velocity, regions: &[], path: &[], speed_limit: None };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(gx, gy), velocity, regions: &[], path: &[], speed_limit: None, distance: None };
         let mut a = planner(&cfg);
         let mut b = planner(&cfg);
         let pa = a.plan(&req).unwrap();
@@ -350,7 +350,7 @@ proptest! {
     ) {
         let cfg = DwaConfig { brake_accel: 1e9, ..config(holonomic) };
         let map = costmap(&map);
-        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[], speed_limit: None };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(2.0, 0.5), velocity: Twist2::new(vx, 0.0, wz), regions: &[], path: &[], speed_limit: None, distance: None };
         let mut planner = planner(&cfg);
         let plan = planner.plan(&req).unwrap();
         let w = planner.stats().window.unwrap();
@@ -405,7 +405,7 @@ proptest! {
         let cells: Vec<_> = (0..SIDE * SIDE / 3).map(|i| (i * 7 % SIDE, i * 3 % SIDE, 100.0f32)).collect();
         let map = costmap(&cells);
         let mut planner = planner(&config(holonomic));
-        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[], speed_limit: None };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(1.0, 1.0), velocity: Twist2::new(v[0], v[1], v[2]), regions: &[], path: &[], speed_limit: None, distance: None };
         prop_assert!(planner.plan(&req).is_ok());
     }
 
@@ -417,7 +417,7 @@ proptest! {
         let mut map = costmap(&[]);
         if bad { map.data_mut()[17] = f32::NAN; }
         let mut planner = planner(&config(true));
-        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[], speed_limit: None };
+        let req = PlanRequest { costmap: &map, lethal_threshold: common::lethal(), goal: Point2::new(goal.0, goal.1), velocity: Twist2::new(vel.0, vel.1, vel.2), regions: &[], path: &[], speed_limit: None, distance: None };
         let out = planner.plan(&req);
         let valid = goal.0.is_finite() && goal.1.is_finite() && vel.0.is_finite() && vel.1.is_finite() && vel.2.is_finite() && !bad;
         prop_assert_eq!(out.is_ok(), valid);

@@ -33,6 +33,7 @@ fn plan_among(
         regions: &[],
         path: &[],
         speed_limit: None,
+        distance: None,
     };
     planner.plan(&req).unwrap()
 }
@@ -122,6 +123,7 @@ fn fast_approach_to_a_closed_wall_is_frozen_not_a_zero_command() {
         regions: &[],
         path: &[],
         speed_limit: None,
+        distance: None,
     };
     match planner.plan(&req).unwrap() {
         Plan::Frozen(f) => {
@@ -153,6 +155,7 @@ fn robot_inside_an_unsafe_spot_is_frozen() {
             regions: &[],
             path: &[],
             speed_limit: None,
+            distance: None,
         })
         .unwrap();
     assert!(matches!(plan, Plan::Frozen(f) if f.lethal == f.candidates));
@@ -187,6 +190,7 @@ fn top_speed_in_grass(kappa: f32) -> (f64, f64) {
             regions: &regions,
             path: &[],
             speed_limit: None,
+            distance: None,
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen in grass");
@@ -295,6 +299,7 @@ fn path_progress_follows_the_guide_path_round_to_either_side() {
             regions: &[],
             path: &path,
             speed_limit: None,
+            distance: None,
         };
         let Plan::Move(cmd) = planner.plan(&req).unwrap() else {
             panic!("frozen on a free map");
@@ -341,6 +346,7 @@ fn a_lethal_cell_just_off_the_body_freezes_only_a_walking_robot_walking_into_it(
                 regions: &[],
                 path: &[],
                 speed_limit: None,
+                distance: None,
             })
             .unwrap();
         let case = format!("cell at x = {x}, velocity {velocity:?}");
@@ -390,6 +396,7 @@ fn a_speed_limit_is_planned_within_and_the_command_is_the_rollout_checked() {
         regions: &[],
         path: &[],
         speed_limit: Some(&limit),
+        distance: None,
     };
     let Plan::Move(cmd) = planner.plan_cycle(&req).unwrap() else {
         panic!("free ground: not frozen");
@@ -410,6 +417,7 @@ fn a_speed_limit_is_planned_within_and_the_command_is_the_rollout_checked() {
     // Unlimited, the same window keeps its speed.
     let free = PlanRequest {
         speed_limit: None,
+        distance: None,
         ..req
     };
     let Plan::Move(fast) = planner.plan_cycle(&free).unwrap() else {

@@ -195,6 +195,7 @@ fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
             regions: &[],
             path: &[],
             speed_limit: None,
+            distance: None,
         };
         let e = planner.plan_cycle(&req).unwrap_err();
         assert!(
@@ -211,6 +212,7 @@ fn a_request_whose_lethal_threshold_is_nan_or_not_positive_is_refused() {
         regions: &[],
         path: &[],
         speed_limit: None,
+        distance: None,
     };
     assert!(planner.plan_cycle(&req).is_ok());
 }

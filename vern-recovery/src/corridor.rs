@@ -2,99 +2,94 @@
 //! the constraint of the paper's recovery point (VERN, Eq. 11, `(p - p_rob) in Free ∪ Grass`),
 //! widened by a clearance so that the body fits, not only its centre line.
 
-use vern_core::{Costmap, Grid, GridGeometry, Point2};
+use vern_core::{Costmap, DistanceField, Point2, RecoveryRequest};
 
-/// The cells a robot of the given clearance cannot stand on, rebuilt from a cost map.
+/// The cells a robot of a given clearance cannot stand on: those whose centre lies within the
+/// clearance of a cell that is not traversable (at or above `traversable_below`, or NaN), read
+/// from the request's distance field, or from one of its own when the request lends none.
+///
+/// Each test reads the field of the request it is given, so [`Corridor::prepare`] and the tests
+/// after it take the same request.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Corridor {
-    blocked: Option<Grid<bool>>,
+    /// Built only for a request that lends no field (boxed: most behaviours never need it).
+    own: Option<Box<DistanceField>>,
+    /// The clearance as [`DistanceField::reach_cells2`]: blocked cells are at most this far.
+    reach: f64,
 }
 
 impl Corridor {
-    /// Marks every cell at or above `traversable_below` (and NaN), grown by `clearance` metres.
-    pub(crate) fn build(&mut self, costmap: &Grid<f32>, traversable_below: f32, clearance: f64) {
-        let g = *costmap.geometry();
-        let blocked = match &mut self.blocked {
-            Some(b) if *b.geometry() == g => {
-                b.fill(false);
-                b
-            }
-            slot => slot.insert(Grid::new(g, false)),
-        };
-        let clearance = clearance.max(0.0);
-        for (i, &v) in costmap.data().iter().enumerate() {
-            let ok = v < traversable_below;
-            if ok {
-                continue;
-            }
-            match g.cell(i).and_then(|c| g.cell_center(c)) {
-                Some(centre) if clearance > 0.0 => {
-                    blocked.for_each_in_disc(centre, clearance, |_, b| *b = true);
-                }
-                _ => blocked.data_mut()[i] = true,
-            }
+    /// The distance field of `req`: its own when it fits the request's map and threshold, else
+    /// the one [`Corridor::prepare`] built.
+    fn field<'a>(&'a self, req: &RecoveryRequest<'a>) -> Option<&'a DistanceField> {
+        match req.distance {
+            Some(f) if f.fits(req.costmap.geometry(), req.traversable_below) => Some(f),
+            _ => self.own.as_deref(),
         }
     }
 
-    /// [`Corridor::build`] with `clearance`, or, for a robot whose body already keeps less
-    /// (`start`, m: it slid there, or a trunk turned up beside it, and every corridor would be
-    /// blocked at its own feet), with what it keeps less a cell: the segment is tested cell by
-    /// cell, and the robot's cell centre may lie nearer than the robot.
-    pub(crate) fn build_leaving(
-        &mut self,
-        costmap: &Grid<f32>,
-        traversable_below: f32,
-        clearance: f64,
-        start: f64,
-    ) {
-        let clearance = if start < clearance {
-            (start - costmap.resolution()).max(0.0)
-        } else {
-            clearance
+    /// Makes the field of `req` ready: builds one only when the request lends none that fits.
+    pub(crate) fn prepare(&mut self, req: &RecoveryRequest<'_>) {
+        let fits = req
+            .distance
+            .is_some_and(|f| f.fits(req.costmap.geometry(), req.traversable_below));
+        if !fits {
+            self.own
+                .get_or_insert_default()
+                .build(req.costmap, req.traversable_below);
+        }
+    }
+
+    /// [`Corridor::prepare`], and the corridor for a clearance of `clearance` m.
+    pub(crate) fn build(&mut self, req: &RecoveryRequest<'_>, clearance: f64) {
+        self.prepare(req);
+        self.open(req, clearance, None);
+    }
+
+    /// The corridor for a clearance of `clearance` m after [`Corridor::prepare`] of `req`; for a
+    /// robot whose body already keeps less (`start`, m: it slid there, or a trunk turned up
+    /// beside it, and every corridor would be blocked at its own feet), with what it keeps less
+    /// a cell: the segment is tested cell by cell, and the robot's cell centre may lie nearer
+    /// than the robot.
+    pub(crate) fn open(&mut self, req: &RecoveryRequest<'_>, clearance: f64, start: Option<f64>) {
+        let clearance = clearance.max(0.0);
+        let clearance = match start {
+            Some(start) if start < clearance => (start - req.costmap.resolution()).max(0.0),
+            _ => clearance,
         };
-        self.build(costmap, traversable_below, clearance);
+        self.reach = self.field(req).map_or(0.0, |f| f.reach_cells2(clearance));
     }
 
-    /// The distance from the robot (the origin) to the centre of the nearest cell at or above
-    /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
-    pub(crate) fn start_clearance(costmap: &Grid<f32>, traversable_below: f32, up_to: f64) -> f64 {
-        Self::clearance_at(costmap, traversable_below, Point2::new(0.0, 0.0), up_to)
-    }
-
-    /// The distance from `at` to the centre of the nearest cell at or above
-    /// `traversable_below` (or NaN) within `up_to` metres, else `up_to`.
+    /// After [`Corridor::prepare`] of `req`: the distance from `at` to the centre of the nearest
+    /// cell that is not traversable within `up_to` metres, else `up_to`.
     pub(crate) fn clearance_at(
-        costmap: &Grid<f32>,
-        traversable_below: f32,
+        &self,
+        req: &RecoveryRequest<'_>,
         at: Point2<Costmap>,
         up_to: f64,
     ) -> f64 {
-        let g = costmap.geometry();
-        let mut nearest = up_to.max(0.0);
-        for (i, &v) in costmap.data().iter().enumerate() {
-            if v < traversable_below {
-                continue;
-            }
-            if let Some(c) = g.cell(i).and_then(|c| g.cell_center(c)) {
-                nearest = nearest.min((c.x - at.x).hypot(c.y - at.y));
-            }
-        }
-        nearest
+        self.field(req)
+            .and_then(|f| f.nearest_within(nalgebra::Point2::new(at.x, at.y), up_to))
+            .unwrap_or(up_to.max(0.0))
     }
 
     /// `true` when every point of the segment from the robot (the origin) to `to` lies on the
     /// map on a cell that is not blocked. Sampled every half cell.
-    pub(crate) fn clear_to(&self, to: Point2<Costmap>) -> bool {
-        self.clear_between(Point2::new(0.0, 0.0), to)
+    pub(crate) fn clear_to(&self, req: &RecoveryRequest<'_>, to: Point2<Costmap>) -> bool {
+        self.clear_between(req, Point2::new(0.0, 0.0), to)
     }
 
     /// `true` when every point of the segment from `from` to `to` lies on the map on a cell
     /// that is not blocked. Sampled every half cell.
-    pub(crate) fn clear_between(&self, from: Point2<Costmap>, to: Point2<Costmap>) -> bool {
-        let Some(b) = &self.blocked else {
+    pub(crate) fn clear_between(
+        &self,
+        req: &RecoveryRequest<'_>,
+        from: Point2<Costmap>,
+        to: Point2<Costmap>,
+    ) -> bool {
+        let Some((field, g)) = self.field(req).and_then(|f| Some((f, f.geometry()?))) else {
             return false;
         };
-        let g: &GridGeometry = b.geometry();
         let (dx, dy) = (to.x - from.x, to.y - from.y);
         let len = dx.hypot(dy);
         if !len.is_finite() {
@@ -104,7 +99,7 @@ impl Corridor {
         (0..=n).all(|k| {
             let t = k as f64 / n as f64;
             g.index_of(nalgebra::Point2::new(from.x + dx * t, from.y + dy * t))
-                .is_some_and(|i| !b.data()[i])
+                .is_some_and(|i| field.cells2(i) as f64 > self.reach)
         })
     }
 }
@@ -112,10 +107,25 @@ impl Corridor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vern_core::Cell;
+    use vern_core::{Body, Cell, Grid, GridGeometry, Phenomenon, Pose2};
 
     fn lethal() -> f32 {
         vern_costmap::ClearWeights::default().lethal_threshold()
+    }
+
+    fn req<'a>(map: &'a Grid<f32>, distance: Option<&'a DistanceField>) -> RecoveryRequest<'a> {
+        RecoveryRequest {
+            time: 0.0,
+            pose: Pose2::default(),
+            goal: Point2::new(5.0, 0.0),
+            costmap: map,
+            body: Body::spot(),
+            without_own_spots: None,
+            traversable_below: lethal(),
+            phenomenon: Phenomenon::Entrapment,
+            speed_limit: None,
+            distance,
+        }
     }
 
     #[test]
@@ -127,30 +137,63 @@ mod tests {
             .unwrap();
         *map.get_mut(c).unwrap() = 100.0;
         let mut corridor = Corridor::default();
-        corridor.build(&map, lethal(), 0.2);
-        assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
-        assert!(!corridor.clear_to(Point2::new(2.0, 0.3))); // passes 0.15 m from it
-        assert!(corridor.clear_to(Point2::new(2.0, 0.9)));
-        assert!(corridor.clear_to(Point2::new(-2.0, 0.0)));
-        assert!(!corridor.clear_to(Point2::new(9.0, 0.0))); // off the map
+        let r = req(&map, None);
+        corridor.build(&r, 0.2);
+        assert!(!corridor.clear_to(&r, Point2::new(2.0, 0.0)));
+        assert!(!corridor.clear_to(&r, Point2::new(2.0, 0.3))); // passes 0.15 m from it
+        assert!(corridor.clear_to(&r, Point2::new(2.0, 0.9)));
+        assert!(corridor.clear_to(&r, Point2::new(-2.0, 0.0)));
+        assert!(!corridor.clear_to(&r, Point2::new(9.0, 0.0))); // off the map
         *map.get_mut(Cell::new(0, 0)).unwrap() = f32::NAN;
-        corridor.build(&map, lethal(), 0.0);
-        assert!(!corridor.clear_to(Point2::new(2.0, 0.0)));
+        let r = req(&map, None);
+        corridor.build(&r, 0.0);
+        assert!(!corridor.clear_to(&r, Point2::new(2.0, 0.0)));
     }
 
     #[test]
-    fn start_clearance_is_the_distance_to_the_nearest_blocked_cell() {
+    fn a_lent_field_is_read_and_one_that_does_not_fit_is_not() {
         let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
-        assert_eq!(Corridor::start_clearance(&map, lethal(), 0.3), 0.3);
+        let c = map
+            .geometry()
+            .cell_of(nalgebra::Point2::new(1.0, 0.0))
+            .unwrap();
+        *map.get_mut(c).unwrap() = 100.0;
+        let lent = DistanceField::new(&map, lethal());
+        let mut corridor = Corridor::default();
+        let r = req(&map, Some(&lent));
+        corridor.build(&r, 0.2);
+        assert!(corridor.own.is_none(), "built a field of its own");
+        assert!(!corridor.clear_to(&r, Point2::new(2.0, 0.0)));
+        assert!(corridor.clear_to(&r, Point2::new(2.0, 0.9)));
+        // A field of the map at another threshold sees no lethal cell: it is not read.
+        let other = DistanceField::new(&map, f32::INFINITY);
+        let r = req(&map, Some(&other));
+        corridor.build(&r, 0.2);
+        assert!(!corridor.clear_to(&r, Point2::new(2.0, 0.0)));
+    }
+
+    #[test]
+    fn the_clearance_is_the_distance_to_the_nearest_blocked_cell() {
+        let mut map = Grid::new(GridGeometry::centered(100, 100, 0.05).unwrap(), 10.0f32);
+        let mut corridor = Corridor::default();
+        let origin = Point2::new(0.0, 0.0);
+        let r = req(&map, None);
+        corridor.prepare(&r);
+        assert_eq!(corridor.clearance_at(&r, origin, 0.3), 0.3);
         let c = map
             .geometry()
             .cell_of(nalgebra::Point2::new(0.0, 0.26))
             .unwrap();
         *map.get_mut(c).unwrap() = f32::INFINITY;
-        let d = Corridor::start_clearance(&map, lethal(), 0.3);
+        let r = req(&map, None);
+        corridor.prepare(&r);
+        let d = corridor.clearance_at(&r, origin, 0.3);
         // The cell's centre, 0.275 m to the left of the origin (cells of 5 cm on a grid
         // centred on a corner).
         assert!((d - 0.025f64.hypot(0.275)).abs() < 1e-9, "{d}");
-        assert_eq!(Corridor::start_clearance(&map, lethal(), 0.1), 0.1);
+        assert_eq!(corridor.clearance_at(&r, origin, 0.1), 0.1);
+        // A start nearer than the clearance opens a corridor a cell narrower than it keeps.
+        corridor.open(&r, 0.3, Some(d));
+        assert!(corridor.clear_to(&r, Point2::new(0.0, -2.0)));
     }
 }

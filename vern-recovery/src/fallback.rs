@@ -124,9 +124,11 @@ impl BackUp {
             else {
                 return Ok(RecoveryStep::NotApplicable);
             };
-            self.corridor
-                .build(req.costmap, req.traversable_below, self.cfg.clearance);
-            if !self.corridor.clear_to(req.pose.frame_to_costmap().apply(p)) {
+            self.corridor.build(req, self.cfg.clearance);
+            if !self
+                .corridor
+                .clear_to(req, req.pose.frame_to_costmap().apply(p))
+            {
                 return Ok(RecoveryStep::NotApplicable);
             }
             self.target = Some((p, req.time));

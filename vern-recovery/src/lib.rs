@@ -46,7 +46,7 @@
 //! // Recover: step aside, across the heading and without turning, out of the trap.
 //! let req = RecoveryRequest { time: 8.0, pose: Pose2::new(2.0, 0.0, 0.0), goal, costmap: &c_va,
 //!     body: Body::spot(),
-//!     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment, speed_limit: None };
+//!     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment, speed_limit: None, distance: None };
 //! let RecoveryStep::Command(cmd) = chain.step(&req)? else { panic!("expected a command") };
 //! assert!(cmd.vx.abs() < 1e-9 && cmd.vy.abs() > 0.0 && cmd.wz == 0.0);
 //! # Ok::<(), vern_core::Error>(())

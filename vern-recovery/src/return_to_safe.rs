@@ -180,6 +180,7 @@ impl ReturnToSafe {
     ///     body: Body::spot(),
     ///     without_own_spots: None, traversable_below: vern_costmap::ClearWeights::default().lethal_threshold(), phenomenon: Phenomenon::Entrapment,
     ///     speed_limit: None,
+    ///     distance: None,
     /// };
     /// let mut back = ReturnToSafe::new(ReturnConfig::default())?;
     /// assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -212,17 +213,17 @@ impl ReturnToSafe {
         let to_c = req.pose.frame_to_costmap();
         self.order.iter().find_map(|&(_, i)| {
             let p = memory.safe_point(i)?;
-            self.corridor.clear_to(to_c.apply(p)).then_some(p)
+            self.corridor.clear_to(req, to_c.apply(p)).then_some(p)
         })
     }
 
     /// Builds the corridor test for `req`, leaving room for a start that keeps less than the
-    /// clearance ([`Corridor::build_leaving`]).
+    /// clearance ([`Corridor::open`]).
     fn build_corridor(&mut self, req: &RecoveryRequest<'_>) {
         let c = self.cfg.clearance;
-        let start = Corridor::start_clearance(req.costmap, req.traversable_below, c);
-        self.corridor
-            .build_leaving(req.costmap, req.traversable_below, c, start);
+        self.corridor.prepare(req);
+        let start = self.corridor.clearance_at(req, Point2::new(0.0, 0.0), c);
+        self.corridor.open(req, c, Some(start));
     }
 
     /// One step of the behaviour, with the safe points of `memory`.

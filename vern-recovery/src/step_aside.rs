@@ -121,16 +121,13 @@ impl Stepper {
             let o = reach * k as f64 / n as f64;
             self.offsets.extend([o, -o]);
         }
+        self.corridor.prepare(req);
         let start = self
             .offsets
             .iter()
-            .map(|&o| {
-                let at = Point2::new(o, 0.0);
-                Corridor::clearance_at(req.costmap, req.traversable_below, at, c)
-            })
+            .map(|&o| self.corridor.clearance_at(req, Point2::new(o, 0.0), c))
             .fold(c, f64::min);
-        self.corridor
-            .build_leaving(req.costmap, req.traversable_below, clearance, start);
+        self.corridor.open(req, clearance, Some(start));
     }
 
     /// The first of `points` the swept body reaches through the corridor built by
@@ -145,7 +142,8 @@ impl Stepper {
             let e = to_c.apply(p);
             self.offsets.iter().all(|&o| {
                 let from = Point2::new(o, 0.0);
-                self.corridor.clear_between(from, Point2::new(e.x + o, e.y))
+                self.corridor
+                    .clear_between(req, from, Point2::new(e.x + o, e.y))
             })
         })
     }
@@ -373,6 +371,8 @@ impl StepAside {
             (true, Some(costmap)) => RecoveryRequest {
                 costmap,
                 without_own_spots: None,
+                // The lent field is the map's with the spots: this one needs its own.
+                distance: None,
                 ..*req
             },
             (true, None) => return Ok(RecoveryStep::NotApplicable),

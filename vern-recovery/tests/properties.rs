@@ -65,6 +65,7 @@ proptest! {
             without_own_spots: None,
             traversable_below: lethal(), phenomenon: Phenomenon::Entrapment,
             speed_limit: None,
+            distance: None,
         };
         let cfg = ReturnConfig::default();
         let mut back = ReturnToSafe::new(cfg).unwrap();
@@ -105,7 +106,7 @@ proptest! {
         for (t, p, c, frozen) in seq {
             let obs = Observation { time: t, pose: Pose2::new(p.0, p.1, p.2), command: Twist2::new(c.0, c.1, c.2), frozen, collided: false };
             if chain.observe(&obs).is_some() {
-                let req = RecoveryRequest { time: t, pose: obs.pose, goal: Point2::new(c.0, c.1), costmap: &map, body: vern_core::Body::spot(), without_own_spots: None, traversable_below: lethal(), phenomenon: Phenomenon::Freezing, speed_limit: None };
+                let req = RecoveryRequest { time: t, pose: obs.pose, goal: Point2::new(c.0, c.1), costmap: &map, body: vern_core::Body::spot(), without_own_spots: None, traversable_below: lethal(), phenomenon: Phenomenon::Freezing, speed_limit: None, distance: None };
                 let _ = chain.step(&req);
             }
             let mut m = map.clone();

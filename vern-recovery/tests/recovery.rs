@@ -33,6 +33,7 @@ fn request<'a>(
         traversable_below: lethal(),
         phenomenon,
         speed_limit: None,
+        distance: None,
     }
 }
 
@@ -144,6 +145,7 @@ fn a_return_keeps_within_the_requests_speed_limit() {
     };
     let limited = RecoveryRequest {
         speed_limit: Some(&limit),
+        distance: None,
         ..req
     };
     let RecoveryStep::Command(slow) = held.step(&limited).unwrap() else {
@@ -188,6 +190,7 @@ fn no_reachable_safe_point_is_a_typed_failure() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
         speed_limit: None,
+        distance: None,
     };
     assert_eq!(
         chain.step(&req).unwrap(),
@@ -234,6 +237,7 @@ fn a_candidate_that_times_out_gives_way_to_the_next() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
         speed_limit: None,
+        distance: None,
     };
     // The robot does not move (still caught): each candidate times out in turn.
     assert!(matches!(
@@ -309,6 +313,7 @@ fn the_unsafe_spot_is_lethal_next_and_the_planner_goes_around_it() {
             regions: &[],
             path: &[],
             speed_limit: None,
+            distance: None,
         };
         vel = match planner.plan(&req).unwrap() {
             Plan::Move(cmd) => cmd.twist,
@@ -357,6 +362,7 @@ fn back_up_follows_the_path_rear_first() {
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
             speed_limit: None,
+            distance: None,
         };
         match back.step(&req, &memory).unwrap() {
             RecoveryStep::Command(cmd) => {
@@ -391,6 +397,7 @@ fn safe_points_beside_an_unsafe_spot_are_not_recovery_points() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
         speed_limit: None,
+        distance: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -421,6 +428,7 @@ fn a_robot_standing_beside_a_trunk_can_still_return() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
         speed_limit: None,
+        distance: None,
     };
     let mut back = ReturnToSafe::new(ReturnConfig::default()).unwrap();
     assert_eq!(back.choose(&req, &memory), Some(Point2::new(-1.0, 0.0)));
@@ -454,6 +462,7 @@ fn a_return_caught_on_its_way_steps_aside_then_gives_up_that_point() {
             traversable_below: lethal(),
             phenomenon: Phenomenon::Entrapment,
             speed_limit: None,
+            distance: None,
         };
         let RecoveryStep::Command(c) = back.step(&req, &memory).unwrap() else {
             panic!("cycle {k}: no command");
@@ -524,6 +533,7 @@ fn entrapped_at_origin(costmap: &Grid<f32>) -> RecoveryRequest<'_> {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Entrapment,
         speed_limit: None,
+        distance: None,
     }
 }
 
@@ -549,6 +559,7 @@ fn step_right_until_done(
             traversable_below: lethal(),
             phenomenon,
             speed_limit: None,
+            distance: None,
         };
         match back.step(&req).unwrap() {
             RecoveryStep::Command(c) => {
@@ -615,6 +626,7 @@ fn an_entrapped_robot_with_no_safe_point_steps_aside_and_is_done() {
         traversable_below: lethal(),
         phenomenon: Phenomenon::Freezing,
         speed_limit: None,
+        distance: None,
     };
     let mut paper = ReturnToSafe::new(ReturnConfig::paper()).unwrap();
     assert!(matches!(
@@ -772,6 +784,14 @@ fn a_caught_robot_with_no_other_way_steps_back_over_its_own_unsafe_spot() {
     };
     let c = first_release(&req, &memory);
     assert!(c.vx < -0.4 && c.vy.abs() < 1e-9 && c.wz == 0.0, "{c:?}");
+    // The same with the distance field of `costmap` lent, as the Navigator lends it: the step
+    // over the spot reads the other map, so it must not read that field.
+    let field = vern_core::DistanceField::new(&costmap, req.traversable_below);
+    let lent = RecoveryRequest {
+        distance: Some(&field),
+        ..req
+    };
+    assert_eq!(first_release(&lent, &memory), c);
 }
 
 /// Walks the standard chain east along y = 0 at 0.25 m/s to (3, 0), where it bumps; returns

@@ -245,7 +245,14 @@ impl Navigator {
     ) -> Result<(Twist2, Status), NavigatorError> {
         let (costmap, regions) = self.stack.planning_map();
         let target = match &mut self.carrot {
-            Some(c) => c.target(costmap, lethal_threshold, frame.pose, goal, frame.time),
+            Some(c) => c.target(
+                costmap,
+                lethal_threshold,
+                Some(self.stack.distance()),
+                frame.pose,
+                goal,
+                frame.time,
+            ),
             None => goal,
         };
         let limit = self.stack.speed_limit();
@@ -261,6 +268,7 @@ impl Navigator {
             regions,
             path: self.carrot.as_ref().map_or(&[], |c| c.path()),
             speed_limit: limit,
+            distance: Some(self.stack.distance()),
         })?;
         Ok(match plan {
             Plan::Move(cmd) => {
@@ -304,12 +312,13 @@ impl Navigator {
             time: frame.time,
             pose: frame.pose,
             goal,
-            costmap: self.stack.vegetation().costmap(),
+            costmap: self.stack.planning_map().0,
             body: self.config.body,
             without_own_spots: self.stack.without_keep_out(),
             traversable_below: lethal_threshold,
             phenomenon,
             speed_limit: limit,
+            distance: Some(self.stack.distance()),
         })?;
         Ok(match step {
             RecoveryStep::Command(twist) => Some(StepOutput {
