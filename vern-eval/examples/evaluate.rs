@@ -9,11 +9,16 @@
 //! With no flags: the families `paper` (the four scenarios in turn), `mixed` and `occluded`,
 //! 20 worlds each from the report seeds 10000-10019 (one trial a world), the methods `dwa`,
 //! `vern_paper` and `vern`; under 10 minutes on 2 cores. It prints the table in
-//! markdown (each rate with its 95 % Wilson interval), per method the classifier's accuracy
+//! markdown with both rules side by side (the paper's: success without any contact with a
+//! bush, tree or person, freezing as the trials that ended short of the goal, collision as any
+//! contact; ours: success with slow bumps allowed, trials that froze at some point, collisions
+//! that ended a trial, trials with a bump), each rate with its 95 % Wilson interval; per
+//! method the classifier's accuracy
 //! and macro F1 on the tiles it labelled, the grass tiles it called bush or tree, the
 //! collisions and contacts, `occluded` split by whether a free way exists, and a line for
-//! each trial that failed or froze; writes `results.json`, `trials.json` (one record a trial,
-//! for pairing two runs world by world), `<family>.png` (world 0 from above,
+//! each trial that failed or froze; writes `results.json` (the run: command line, commit,
+//! the weights' SHA-256, every method's navigator configuration; then the summaries),
+//! `trials.jsonl` (one record a trial, for pairing two runs world by world), `<family>.png` (world 0 from above,
 //! each method's path in its colour) and `trials/<family>_<k>.png` (every world) into
 //! `out/evaluate/`.
 //!
@@ -31,7 +36,11 @@
 //! - `--out DIR` [`out/evaluate`], `--json PATH` [`DIR/results.json`];
 //! - `--time-limit S` [90];
 //! - `--tiles RxC` [2x2]: the tile grid; `--camera WxH` [192x144]: the rendered image;
-//! - `--threads N` [the machine's cores]: trials run in parallel.
+//! - `--threads N` [the machine's cores]: trials run in parallel;
+//! - `--shard K/N` [1/1]: only the K-th of N disjoint parts of the run (a Slurm job array's
+//!   `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`), without pictures;
+//!   `--merge A.jsonl --merge B.jsonl ...` then prints and writes the tables of the whole run
+//!   from the parts' `trials.jsonl`, running nothing.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -41,8 +50,9 @@ use vern_classify::{Metrics, VegetationClassifier, candle_core::Device};
 use vern_core::TileGrid;
 use vern_eval::cli;
 use vern_eval::eval::{
-    EvalConfig, Method, Target, TrialResult, WorldFamily, draw_trial, markdown_table, run_all,
-    summaries_json, summarise, trials_json, wilson,
+    EvalConfig, Method, Shard, Target, TrialResult, WorldFamily, draw_trial, file_sha256,
+    markdown_table, navigator_config_for, parse_trials_jsonl, run_shard, summarise, trials_jsonl,
+    wilson,
 };
 use vern_eval::progress::ProgressBar;
 
@@ -113,6 +123,29 @@ struct Args {
     /// Trials run in parallel on this many threads [default: the machine's cores].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     threads: Option<u64>,
+    /// Run only the K-th of N disjoint parts of the run (a job array's task; 1 <= K <= N);
+    /// merge the parts' trials.jsonl with --merge for the tables of the whole run.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard, default_value = "1/1")]
+    shard: Shard,
+    /// Run nothing: read these trials.jsonl (the shards of one run, repeatable) and print and
+    /// write the tables of all their trials together.
+    #[arg(long, value_name = "FILE")]
+    merge: Vec<PathBuf>,
+}
+
+fn parse_shard(text: &str) -> Result<Shard, String> {
+    Shard::parse(text).map_err(|e| e.to_string())
+}
+
+/// `git describe --always --dirty --tags` of the working directory, when git is there.
+fn commit() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--tags"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
 }
 
 fn main() -> ExitCode {
@@ -163,7 +196,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             targets.push(Target::world_file(w)?);
         }
     }
-    let classifier = if methods.iter().any(|m| m.uses_classifier()) {
+    let merged = !args.merge.is_empty();
+    let classifier = if !merged && methods.iter().any(|m| m.uses_classifier()) {
         Some(
             VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
                 format!(
@@ -179,43 +213,69 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
 
     let bar = std::sync::Mutex::new(ProgressBar::new("trials", 0));
     let started = std::time::Instant::now();
-    let results = run_all(
-        &targets,
-        &methods,
-        &cfg,
-        classifier.as_ref(),
-        &|done, total| {
-            if let Ok(mut b) = bar.lock() {
-                if b.total() != total {
-                    *b = ProgressBar::new("trials", total);
+    let results = if merged {
+        let mut all = Vec::new();
+        for f in &args.merge {
+            let text = std::fs::read_to_string(f)
+                .map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+            all.extend(parse_trials_jsonl(&text).map_err(|e| format!("{}: {e}", f.display()))?);
+        }
+        all
+    } else {
+        run_shard(
+            &targets,
+            &methods,
+            &cfg,
+            classifier.as_ref(),
+            args.shard,
+            &|done, total| {
+                if let Ok(mut b) = bar.lock() {
+                    if b.total() != total {
+                        *b = ProgressBar::new("trials", total);
+                    }
+                    b.set(done, &mut std::io::stderr());
                 }
-                b.set(done, &mut std::io::stderr());
-            }
-        },
-    )?;
+            },
+        )?
+    };
+    let methods: Vec<Method> = if merged {
+        Method::ALL
+            .into_iter()
+            .filter(|m| results.iter().any(|r| r.method == *m))
+            .collect()
+    } else {
+        methods
+    };
     let summaries = summarise(&results);
     println!("{}", markdown_table(&summaries));
-    let what = if families {
+    let what = if merged {
+        format!("merged from {} files", args.merge.len())
+    } else if families {
         format!(
             "{} worlds a family, seeds {}-{}{}",
             cfg.trials,
             seed,
             seed + cfg.trials as u64 - 1,
-            if seed >= REPORT_SEED {
-                " (report seeds)"
-            } else {
-                " (development seeds)"
+            match seed {
+                ..REPORT_SEED => " (development seeds)",
+                REPORT_SEED..20_000 => " (spent report seeds: history only)",
+                20_000..30_000 => " (report seeds: run once per release of the table)",
+                _ => " (reserved seeds, not for use)",
             }
         )
     } else {
         format!("{} trials a method and target, seed {seed}", cfg.trials)
     };
-    println!(
-        "{} trials in {:.0} s ({what}, time limit {} s)",
-        results.len(),
-        started.elapsed().as_secs_f64(),
-        cfg.time_limit
-    );
+    if merged {
+        println!("{} trials ({what})", results.len());
+    } else {
+        println!(
+            "{} trials in {:.0} s ({what}, time limit {} s)",
+            results.len(),
+            started.elapsed().as_secs_f64(),
+            cfg.time_limit
+        );
+    }
 
     let of = |m: Method| results.iter().filter(move |r| r.method == m);
     for &m in &methods {
@@ -288,10 +348,43 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     let json = json.unwrap_or_else(|| out.join("results.json"));
-    std::fs::write(&json, summaries_json(&summaries) + "\n")?;
-    let per_trial = out.join("trials.json");
-    std::fs::write(&per_trial, trials_json(&results) + "\n")?;
-    for target in &targets {
+    let digest = |name: &str| file_sha256(&weights.join(name)).ok();
+    let run = serde_json::json!({
+        "command": std::env::args().collect::<Vec<String>>(),
+        "commit": commit(),
+        "weights": classifier.as_ref().map(|_| serde_json::json!({
+            "dir": weights.display().to_string(),
+            "classifier.safetensors": digest("classifier.safetensors"),
+            "classifier.json": digest("classifier.json"),
+        })),
+        "merged_from": args.merge.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "seed": (!merged).then_some(seed),
+        "trials": (!merged).then_some(cfg.trials),
+        "targets": targets.iter().map(Target::name).collect::<Vec<_>>(),
+        "shard": format!("{}/{}", args.shard.index(), args.shard.count()),
+        // A merge ran nothing: each part's results.json holds the configuration it ran.
+        "time_limit": (!merged).then_some(cfg.time_limit),
+        "tiles": (!merged).then(|| format!("{}x{}", cfg.tiles.rows(), cfg.tiles.cols())),
+        "camera": (!merged).then_some([cfg.camera_size.0, cfg.camera_size.1]),
+        "configs": (!merged).then(|| methods
+            .iter()
+            .map(|&m| {
+                let c = serde_json::to_value(navigator_config_for(m, &cfg))
+                    .unwrap_or(serde_json::Value::Null);
+                (m.id().to_owned(), c)
+            })
+            .collect::<serde_json::Map<String, serde_json::Value>>()),
+    });
+    let report = serde_json::json!({
+        "run": run,
+        "summaries": summaries.iter().map(|s| s.to_json()).collect::<Vec<_>>(),
+    });
+    std::fs::write(&json, serde_json::to_string_pretty(&report)? + "\n")?;
+    let per_trial = out.join("trials.jsonl");
+    std::fs::write(&per_trial, trials_jsonl(&results))?;
+    // Pictures need the whole run's paths: not for a shard or a merge.
+    let whole = !merged && args.shard == Shard::WHOLE;
+    for target in targets.iter().filter(|_| whole) {
         let name = target.name();
         let first = if families {
             format!("{name}.png")
@@ -321,8 +414,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             ),
             None => String::new(),
         };
-        let world = if families {
-            format!("world {}", cfg.seed + r.trial as u64)
+        let world = if r.family.is_some() {
+            format!("world {}", r.world_seed)
         } else {
             format!("trial {}", r.trial)
         };
@@ -339,12 +432,16 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             r.bumps
         );
     }
-    println!(
-        "wrote {}, {}, {} and {}",
-        json.display(),
-        per_trial.display(),
-        out.join("*.png").display(),
-        out.join("trials").display()
-    );
+    if whole {
+        println!(
+            "wrote {}, {}, {} and {}",
+            json.display(),
+            per_trial.display(),
+            out.join("*.png").display(),
+            out.join("trials").display()
+        );
+    } else {
+        println!("wrote {} and {}", json.display(), per_trial.display());
+    }
     Ok(())
 }

@@ -1,15 +1,16 @@
-//! Pairs two runs of `evaluate` world by world (their `trials.json`): for each method and
-//! family, how many worlds each run reached, how many only one of them did (the discordant
-//! pairs, which are what a change moved; with 20 worlds an overall rate moves 10-20 points by
-//! chance, a paired count much less), and the collisions, bumps, freezing and fastest
-//! contact of each; then one line a world whose outcome, bumps or freezing changed (trial K
-//! of a family is its world S + K).
+//! Pairs two runs of `evaluate` world by world (their `trials.jsonl`, or an older
+//! `trials.json` list): for each method and family, how many worlds each run got right by each
+//! rule (ours: reached, bumps allowed; the paper's: reached without any contact), how many only
+//! one of them did (the discordant pairs, which are what a change moved; with 20 worlds an
+//! overall rate moves 10-20 points by chance, a paired count much less) with the exact McNemar
+//! test's p-value, and the collisions, bumps, freezing and fastest contact of each; then one
+//! line a world whose outcome, bumps or freezing changed.
 //!
 //! ```sh
 //! cargo run --release -p vern-eval --example evaluate -- --seed 9000 --methods vern --out before
 //! # ... change something ...
 //! cargo run --release -p vern-eval --example evaluate -- --seed 9000 --methods vern --out after
-//! cargo run --release -p vern-eval --example pair -- before/trials.json after/trials.json
+//! cargo run --release -p vern-eval --example pair -- before/trials.jsonl after/trials.jsonl
 //! ```
 
 use std::collections::BTreeMap;
@@ -18,14 +19,15 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use serde_json::Value;
+use vern_eval::eval::mcnemar_exact;
 
 /// Pairs two evaluate runs of the same worlds, trial by trial.
 #[derive(Debug, Parser)]
 #[command(version)]
 struct Args {
-    /// The first run's trials.json (the "before").
+    /// The first run's trials.jsonl (the "before").
     before: PathBuf,
-    /// The second run's trials.json (the "after").
+    /// The second run's trials.jsonl (the "after").
     after: PathBuf,
 }
 
@@ -33,6 +35,8 @@ struct Args {
 #[derive(Clone, Debug)]
 struct Trial {
     outcome: String,
+    /// Reached without any contact (the paper's success).
+    paper_success: bool,
     froze: bool,
     bumps: u64,
     contact: Option<f64>,
@@ -47,8 +51,16 @@ impl Trial {
             v.get("target")?.as_str()?.to_owned(),
             v.get("trial")?.as_u64()?,
         );
+        let outcome = v.get("outcome")?.as_str()?.to_owned();
+        let bumps = v.get("bumps")?.as_u64()?;
+        // Older records have no paper_outcome: reached with no bump is the paper's success.
+        let paper_success = match v.get("paper_outcome").and_then(Value::as_str) {
+            Some(p) => p == "success",
+            None => outcome == "reached" && bumps == 0,
+        };
         let t = Trial {
-            outcome: v.get("outcome")?.as_str()?.to_owned(),
+            paper_success,
+            outcome,
             froze: v.get("froze")?.as_bool()?,
             bumps: v.get("bumps")?.as_u64()?,
             contact: v.get("contact_speed").and_then(Value::as_f64),
@@ -68,11 +80,19 @@ type Run = BTreeMap<(String, String, u64), Trial>;
 fn load(path: &PathBuf) -> Result<Run, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let v: Value =
-        serde_json::from_str(&text).map_err(|e| format!("{} is not JSON: {e}", path.display()))?;
-    let list = v
-        .as_array()
-        .ok_or_else(|| format!("{} is not a list of trials", path.display()))?;
+    // A JSON list (trials.json), or one record a line (trials.jsonl).
+    let list: Vec<Value> = match serde_json::from_str::<Value>(&text) {
+        Ok(Value::Array(list)) => list,
+        _ => text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| {
+                serde_json::from_str(l)
+                    .map_err(|e| format!("{} line {}: not JSON: {e}", path.display(), i + 1))
+            })
+            .collect::<Result<_, _>>()?,
+    };
     let mut run = Run::new();
     for (i, t) in list.iter().enumerate() {
         let (key, trial) = Trial::from_json(t)
@@ -86,6 +106,7 @@ fn load(path: &PathBuf) -> Result<Run, String> {
 #[derive(Default)]
 struct Side {
     reached: usize,
+    paper: usize,
     collisions: usize,
     froze: usize,
     bumps: u64,
@@ -97,6 +118,7 @@ struct Side {
 impl Side {
     fn add(&mut self, t: &Trial) {
         self.reached += usize::from(t.reached());
+        self.paper += usize::from(t.paper_success);
         self.collisions += usize::from(t.outcome == "collision");
         self.froze += usize::from(t.froze);
         self.bumps += t.bumps;
@@ -106,9 +128,19 @@ impl Side {
     }
 }
 
-/// A method on a target: pairs, each side's totals, worlds only the second run reached, worlds
-/// only the first did.
-type Group = (usize, Side, Side, usize, usize);
+/// A method on a target: pairs, each side's totals, and the discordant pairs.
+#[derive(Default)]
+struct Group {
+    pairs: usize,
+    before: Side,
+    after: Side,
+    /// Worlds only the second run reached, and only the first.
+    gained: usize,
+    lost: usize,
+    /// The same by the paper's rule.
+    paper_gained: usize,
+    paper_lost: usize,
+}
 
 fn main() -> ExitCode {
     let args = Args::parse();
@@ -128,11 +160,13 @@ fn main() -> ExitCode {
             continue;
         };
         let g = groups.entry((key.0.clone(), key.1.clone())).or_default();
-        g.0 += 1;
-        g.1.add(b);
-        g.2.add(a);
-        g.3 += usize::from(a.reached() && !b.reached());
-        g.4 += usize::from(b.reached() && !a.reached());
+        g.pairs += 1;
+        g.before.add(b);
+        g.after.add(a);
+        g.gained += usize::from(a.reached() && !b.reached());
+        g.lost += usize::from(b.reached() && !a.reached());
+        g.paper_gained += usize::from(a.paper_success && !b.paper_success);
+        g.paper_lost += usize::from(b.paper_success && !a.paper_success);
         if a.outcome != b.outcome || a.bumps != b.bumps || a.froze != b.froze {
             changed.push(format!(
                 "  {} {} trial {}: {} -> {}, bumps {} -> {}, froze {} -> {}, {:.1} s -> {:.1} s",
@@ -152,14 +186,24 @@ fn main() -> ExitCode {
     }
     unpaired += after.keys().filter(|k| !before.contains_key(*k)).count();
     println!(
-        "| method | target | pairs | reached before / after | only after / only before | collisions | trials with a bump | bumps | freezing | recoveries | fastest contact m/s |"
+        "| method | target | pairs | reached before / after | only after / only before (McNemar p) | paper's success before / after | only after / only before (McNemar p) | collisions | trials with a bump | bumps | freezing | recoveries | fastest contact m/s |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    for ((method, target), (n, b, a, gained, lost)) in &groups {
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for ((method, target), g) in &groups {
+        let (b, a) = (&g.before, &g.after);
         println!(
-            "| {method} | {target} | {n} | {} / {} | {gained} / {lost} | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {:.2} / {:.2} |",
+            "| {method} | {target} | {} | {} / {} | {} / {} ({:.3}) | {} / {} | {} / {} ({:.3}) | {} / {} | {} / {} | {} / {} | {} / {} | {} / {} | {:.2} / {:.2} |",
+            g.pairs,
             b.reached,
             a.reached,
+            g.gained,
+            g.lost,
+            mcnemar_exact(g.gained, g.lost),
+            b.paper,
+            a.paper,
+            g.paper_gained,
+            g.paper_lost,
+            mcnemar_exact(g.paper_gained, g.paper_lost),
             b.collisions,
             a.collisions,
             b.bumped_trials,

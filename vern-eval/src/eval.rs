@@ -87,6 +87,25 @@ pub enum EvalError {
         /// Why.
         source: std::io::Error,
     },
+    /// A trial record lacks this field, or holds the wrong kind of value in it.
+    #[error("trial record: field {0:?} is missing or malformed")]
+    Record(&'static str),
+    /// A line of a `trials.jsonl` is not a trial record.
+    #[error("line {line}: {reason}")]
+    Line {
+        /// The line's number, from 1.
+        line: usize,
+        /// Why.
+        reason: String,
+    },
+    /// A shard that does not exist (`K/N` with `1 <= K <= N`).
+    #[error("shard {index}/{count} does not exist: K/N needs 1 <= K <= N")]
+    InvalidShard {
+        /// K, from 1.
+        index: usize,
+        /// N.
+        count: usize,
+    },
 }
 
 /// A navigation method of Table I.
@@ -458,6 +477,31 @@ impl Outcome {
     }
 }
 
+/// How a trial ended by the paper's rule (its Table I): a success reaches the goal without any
+/// contact with a bush, tree or person; a collision is any such contact (one of our bumps
+/// included); freezing is every other end (the robot never got there). The three add up to
+/// every trial.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PaperOutcome {
+    /// Reached, touching nothing non-pliable.
+    Success,
+    /// Touched a non-pliable obstacle, at any speed.
+    Collision,
+    /// Ended short of the goal without a contact.
+    Freezing,
+}
+
+impl PaperOutcome {
+    /// A short name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            PaperOutcome::Success => "success",
+            PaperOutcome::Collision => "collision",
+            PaperOutcome::Freezing => "freezing",
+        }
+    }
+}
+
 /// One trial's record.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrialResult {
@@ -509,6 +553,11 @@ pub struct TrialResult {
     pub contact_speed: Option<f64>,
     /// The family of the trial's world, for a [`Target::Family`].
     pub family: Option<WorldFamily>,
+    /// The trial's seed ([`Target::trial_seed`]): for a family, the world's.
+    pub world_seed: u64,
+    /// The speed of every contact with a solid, in order (the bumps, then the collision that
+    /// ended the trial, if one did), m/s.
+    pub contacts: Vec<f64>,
     /// Whether the world has a free way around its grass
     /// ([`World::free_way`](vern_sim::World::free_way) at
     /// [`FREE_WAY_CLEARANCE`](vern_sim::FREE_WAY_CLEARANCE) and
@@ -529,9 +578,20 @@ pub struct TrialResult {
 }
 
 impl TrialResult {
-    /// `true` when the trial reached the goal.
+    /// `true` when the trial reached the goal (our rule: bumps allowed).
     pub fn success(&self) -> bool {
         self.outcome == Outcome::Reached
+    }
+
+    /// How the trial ended by the paper's rule.
+    pub fn paper_outcome(&self) -> PaperOutcome {
+        if self.outcome == Outcome::Collision || self.bumps > 0 {
+            PaperOutcome::Collision
+        } else if self.outcome == Outcome::Reached {
+            PaperOutcome::Success
+        } else {
+            PaperOutcome::Freezing
+        }
     }
 
     /// The paper's false positive rate of this trial: the non-pliable obstacles met that were
@@ -540,38 +600,222 @@ impl TrialResult {
         (self.solids_met > 0).then(|| self.solids_as_pv as f64 / self.solids_met as f64)
     }
 
-    /// The JSON record of one trial, for pairing two runs world by world: `{"method",
-    /// "target", "trial", "outcome", "froze", "froze_at", "time", "path_length", "closest",
-    /// "recoveries", "frozen_cycles", "entrapments", "bumps", "contact_speed",
-    /// "collision_with", "buried_collision", "free_way"}`; the optional ones are `null` when
-    /// undefined.
+    /// The classifier's accuracy on the tiles of this trial that had a true class; `None`
+    /// without such a tile.
+    pub fn accuracy(&self) -> Option<f64> {
+        let total: usize = self.confusion.iter().flatten().sum();
+        let right: usize = (0..VegetationClass::COUNT)
+            .map(|k| self.confusion[k][k])
+            .sum();
+        (total > 0).then(|| right as f64 / total as f64)
+    }
+
+    /// The share of this trial's non-pliable tiles classified as grass; `None` without one.
+    pub fn tile_fpr(&self) -> Option<f64> {
+        (self.npv_tiles > 0).then(|| self.npv_as_pv as f64 / self.npv_tiles as f64)
+    }
+
+    /// The JSON record of one trial, one line of `trials.jsonl`: every field but the path,
+    /// by name (`method` and `family` by their ids, `outcome` and `paper_outcome` by
+    /// [`Outcome::name`] and [`PaperOutcome::name`], `collision_with` as the surface's name
+    /// and `buried_collision`), with the derived `accuracy`, `tile_fpr` and `obstacle_fpr`;
+    /// the optional ones are `null` when undefined. [`TrialResult::from_json`] reads it back.
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
             "method": self.method.id(),
             "target": self.target,
             "trial": self.trial,
+            "family": self.family.map(WorldFamily::name),
+            "world_seed": self.world_seed,
             "outcome": self.outcome.name(),
+            "paper_outcome": self.paper_outcome().name(),
             "froze": self.froze,
             "froze_at": self.froze_at,
             "time": self.time,
             "path_length": self.path_length,
+            "straight": self.straight,
             "closest": self.closest,
             "recoveries": self.recoveries,
             "frozen_cycles": self.frozen_cycles,
             "entrapments": self.entrapments,
             "bumps": self.bumps,
+            "contacts": self.contacts,
             "contact_speed": self.contact_speed,
-            "collision_with": self.collision_with.map(|(s, _)| format!("{s:?}").to_lowercase()),
+            "collision_at": self.collision_at,
+            "collision_with": self.collision_with.map(|(s, _)| surface_name(s)),
             "buried_collision": self.collision_with.map(|(_, hidden)| hidden),
             "free_way": self.free_way,
+            "buried": self.buried,
+            "npv_tiles": self.npv_tiles,
+            "npv_as_pv": self.npv_as_pv,
+            "pv_tiles": self.pv_tiles,
+            "pv_as_npv": self.pv_as_npv,
+            "solids_met": self.solids_met,
+            "solids_as_pv": self.solids_as_pv,
+            "confusion": self.confusion,
+            "accuracy": self.accuracy(),
+            "tile_fpr": self.tile_fpr(),
+            "obstacle_fpr": self.obstacle_fpr(),
+        })
+    }
+
+    /// Reads a record of [`TrialResult::to_json`] back (the path is not kept: empty).
+    ///
+    /// # Errors
+    /// [`EvalError::Record`] naming the first field that is missing or of the wrong kind.
+    pub fn from_json(v: &serde_json::Value) -> Result<TrialResult, EvalError> {
+        use serde_json::Value;
+        let bad = |field: &'static str| EvalError::Record(field);
+        let get = |k: &'static str| v.get(k).ok_or(bad(k));
+        let uint = |k: &'static str| {
+            get(k)?
+                .as_u64()
+                .and_then(|n| usize::try_from(n).ok())
+                .ok_or(bad(k))
+        };
+        let float = |k: &'static str| get(k)?.as_f64().ok_or(bad(k));
+        let opt_float = |k: &'static str| match get(k)? {
+            Value::Null => Ok::<_, EvalError>(None),
+            x => x.as_f64().map(Some).ok_or(bad(k)),
+        };
+        let boolean = |k: &'static str| get(k)?.as_bool().ok_or(bad(k));
+        let text = |k: &'static str| get(k)?.as_str().ok_or(bad(k));
+        let point = |k: &'static str| match get(k)? {
+            Value::Null => Ok::<_, EvalError>(None),
+            x => {
+                let a = x.as_array().filter(|a| a.len() == 2).ok_or(bad(k))?;
+                Ok(Some([
+                    a[0].as_f64().ok_or(bad(k))?,
+                    a[1].as_f64().ok_or(bad(k))?,
+                ]))
+            }
+        };
+        let method = Method::parse(text("method")?).ok_or(bad("method"))?;
+        let outcome = match text("outcome")? {
+            "reached" => Outcome::Reached,
+            "collision" => Outcome::Collision,
+            "timed_out" => Outcome::TimedOut,
+            "stuck" => Outcome::Stuck,
+            _ => return Err(bad("outcome")),
+        };
+        let family = match get("family")? {
+            Value::Null => None,
+            x => Some(
+                x.as_str()
+                    .and_then(|n| n.parse::<WorldFamily>().ok())
+                    .ok_or(bad("family"))?,
+            ),
+        };
+        let collision_with = match get("collision_with")? {
+            Value::Null => None,
+            x => {
+                let surface = x
+                    .as_str()
+                    .and_then(parse_surface)
+                    .ok_or(bad("collision_with"))?;
+                Some((surface, boolean("buried_collision")?))
+            }
+        };
+        let free_way = match get("free_way")? {
+            Value::Null => None,
+            x => Some(x.as_bool().ok_or(bad("free_way"))?),
+        };
+        let contacts = get("contacts")?
+            .as_array()
+            .ok_or(bad("contacts"))?
+            .iter()
+            .map(|x| x.as_f64().ok_or(bad("contacts")))
+            .collect::<Result<Vec<f64>, EvalError>>()?;
+        let mut confusion = [[0usize; VegetationClass::COUNT]; VegetationClass::COUNT];
+        let rows = get("confusion")?.as_array().ok_or(bad("confusion"))?;
+        if rows.len() != VegetationClass::COUNT {
+            return Err(bad("confusion"));
+        }
+        for (row, r) in confusion.iter_mut().zip(rows) {
+            let r = r.as_array().filter(|r| r.len() == VegetationClass::COUNT);
+            for (cell, x) in row.iter_mut().zip(r.ok_or(bad("confusion"))?) {
+                *cell = x
+                    .as_u64()
+                    .and_then(|n| usize::try_from(n).ok())
+                    .ok_or(bad("confusion"))?;
+            }
+        }
+        Ok(TrialResult {
+            method,
+            target: text("target")?.to_owned(),
+            trial: uint("trial")?,
+            outcome,
+            froze: boolean("froze")?,
+            froze_at: opt_float("froze_at")?,
+            time: float("time")?,
+            path_length: float("path_length")?,
+            closest: float("closest")?,
+            straight: float("straight")?,
+            path: Vec::new(),
+            collision_at: point("collision_at")?,
+            collision_with,
+            npv_tiles: uint("npv_tiles")?,
+            npv_as_pv: uint("npv_as_pv")?,
+            pv_tiles: uint("pv_tiles")?,
+            pv_as_npv: uint("pv_as_npv")?,
+            recoveries: uint("recoveries")?,
+            frozen_cycles: uint("frozen_cycles")?,
+            entrapments: uint("entrapments")?,
+            bumps: uint("bumps")?,
+            contact_speed: opt_float("contact_speed")?,
+            family,
+            world_seed: get("world_seed")?.as_u64().ok_or(bad("world_seed"))?,
+            contacts,
+            free_way,
+            buried: boolean("buried")?,
+            solids_met: uint("solids_met")?,
+            solids_as_pv: uint("solids_as_pv")?,
+            confusion,
         })
     }
 }
 
-/// Every trial as one JSON array ([`TrialResult::to_json`]), pretty-printed.
-pub fn trials_json(results: &[TrialResult]) -> String {
-    let v: Vec<serde_json::Value> = results.iter().map(TrialResult::to_json).collect();
-    serde_json::to_string_pretty(&v).unwrap_or_else(|_| "[]".to_owned())
+/// The lower-case name of a surface, as the records write it.
+fn surface_name(s: vern_sim::Surface) -> String {
+    format!("{s:?}").to_lowercase()
+}
+
+/// The surface a record names ([`surface_name`]).
+fn parse_surface(name: &str) -> Option<vern_sim::Surface> {
+    vern_sim::Surface::ALL
+        .into_iter()
+        .find(|&s| surface_name(s) == name)
+}
+
+/// Every trial as JSON lines ([`TrialResult::to_json`]), one record a line: `trials.jsonl`.
+pub fn trials_jsonl(results: &[TrialResult]) -> String {
+    let mut out = String::new();
+    for r in results {
+        out.push_str(&r.to_json().to_string());
+        out.push('\n');
+    }
+    out
+}
+
+/// Reads `trials.jsonl` text back ([`trials_jsonl`]); blank lines are skipped.
+///
+/// # Errors
+/// [`EvalError::Line`] with the line's number (from 1) for a line that is not a record.
+pub fn parse_trials_jsonl(text: &str) -> Result<Vec<TrialResult>, EvalError> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| {
+            let v: serde_json::Value = serde_json::from_str(l).map_err(|e| EvalError::Line {
+                line: i + 1,
+                reason: e.to_string(),
+            })?;
+            TrialResult::from_json(&v).map_err(|e| EvalError::Line {
+                line: i + 1,
+                reason: e.to_string(),
+            })
+        })
+        .collect()
 }
 
 /// The Wilson score interval of `k` successes in `n` trials at 95 % (z = 1.96), as
@@ -593,6 +837,35 @@ pub fn wilson(k: usize, n: usize) -> (f64, f64) {
     let centre = (p + z * z / (2.0 * nf)) / denom;
     let half = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / denom;
     ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// The two-sided exact McNemar test of a paired comparison: the probability, were neither run
+/// better, of discordant pairs at least as uneven as `only_a` worlds that only run A got right
+/// against `only_b` that only run B did (a binomial test of the discordant pairs at one half).
+/// 1 when there is no discordant pair.
+///
+/// # Examples
+/// ```
+/// use vern_eval::eval::mcnemar_exact;
+/// assert_eq!(mcnemar_exact(0, 0), 1.0);
+/// assert!((mcnemar_exact(6, 0) - 0.03125).abs() < 1e-12); // 2 x 0.5^6
+/// assert!((mcnemar_exact(1, 4) - 0.375).abs() < 1e-12);
+/// assert_eq!(mcnemar_exact(3, 7), mcnemar_exact(7, 3));
+/// ```
+pub fn mcnemar_exact(only_a: usize, only_b: usize) -> f64 {
+    let n = only_a + only_b;
+    let k = only_a.min(only_b);
+    // P(X <= k) for X ~ Binomial(n, 1/2), summed in logs so that large n does not underflow.
+    let ln_half_n = -(n as f64) * core::f64::consts::LN_2;
+    let mut ln_choose = 0.0f64;
+    let mut tail = 0.0f64;
+    for i in 0..=k {
+        if i > 0 {
+            ln_choose += ((n - i + 1) as f64).ln() - (i as f64).ln();
+        }
+        tail += (ln_choose + ln_half_n).exp();
+    }
+    (2.0 * tail).min(1.0)
 }
 
 /// One row of Table I: a method on a target over its trials.
@@ -630,6 +903,24 @@ pub struct Summary {
     /// over the trials that met a non-pliable obstacle; `None` without a classifier or
     /// without such a trial.
     pub obstacle_fpr: Option<f64>,
+    /// Trials that ended in a collision.
+    pub collisions: usize,
+    /// Trials with at least one bump.
+    pub bumped: usize,
+    /// Trials by the paper's rule ([`TrialResult::paper_outcome`]): successes, collisions
+    /// and freezes, which add up to `trials`.
+    pub paper: PaperCounts,
+}
+
+/// A summary's trials counted by the paper's rule ([`PaperOutcome`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct PaperCounts {
+    /// Reached without touching anything non-pliable.
+    pub successes: usize,
+    /// Touched a non-pliable obstacle.
+    pub collisions: usize,
+    /// Ended short of the goal without a contact.
+    pub freezes: usize,
 }
 
 impl Summary {
@@ -653,7 +944,18 @@ impl Summary {
             .fold((0, 0), |(a, b), t| (a + t.npv_tiles, b + t.npv_as_pv));
         let labels = method.uses_classifier() || method == Method::VernOracle;
         let per_trial: Vec<f64> = trials.iter().filter_map(|t| t.obstacle_fpr()).collect();
+        let paper = |o: PaperOutcome| trials.iter().filter(|t| t.paper_outcome() == o).count();
         Summary {
+            collisions: trials
+                .iter()
+                .filter(|t| t.outcome == Outcome::Collision)
+                .count(),
+            bumped: trials.iter().filter(|t| t.bumps > 0).count(),
+            paper: PaperCounts {
+                successes: paper(PaperOutcome::Success),
+                collisions: paper(PaperOutcome::Collision),
+                freezes: paper(PaperOutcome::Freezing),
+            },
             family: trials.first().and_then(|t| t.family).map(WorldFamily::name),
             successes: trials.iter().filter(|t| t.success()).count(),
             freezes: trials.iter().filter(|t| t.froze).count(),
@@ -679,9 +981,12 @@ impl Summary {
     }
 
     /// The JSON record: `{"method", "scenario", "family", "trials", "success_rate",
-    /// "success_ci", "freezing_rate", "freezing_ci", "collision_rate", "bump_rate",
-    /// "contact_speed", "norm_traj_length", "fpr", "obstacle_fpr"}`: the `_ci` pairs are the
-    /// rates' 95 % Wilson intervals, and `family`, `contact_speed`, `norm_traj_length` and
+    /// "success_ci", "freezing_rate", "freezing_ci", "collision_rate", "collision_ci",
+    /// "bump_rate", "bump_ci", "paper_success_rate", "paper_success_ci",
+    /// "paper_freezing_rate", "paper_freezing_ci", "paper_collision_rate",
+    /// "paper_collision_ci", "contact_speed", "norm_traj_length", "fpr", "obstacle_fpr"}`: the
+    /// `_ci` pairs are the rates' 95 % Wilson intervals, the `paper_` rates count by the
+    /// paper's rule ([`PaperOutcome`]), and `family`, `contact_speed`, `norm_traj_length` and
     /// the FPRs are `null` when undefined.
     pub fn to_json(&self) -> serde_json::Value {
         let ci = |k| {
@@ -694,6 +999,14 @@ impl Summary {
             "family": self.family,
             "success_ci": ci(self.successes),
             "freezing_ci": ci(self.freezes),
+            "collision_ci": ci(self.collisions),
+            "bump_ci": ci(self.bumped),
+            "paper_success_rate": share(self.paper.successes, self.trials),
+            "paper_success_ci": ci(self.paper.successes),
+            "paper_freezing_rate": share(self.paper.freezes, self.trials),
+            "paper_freezing_ci": ci(self.paper.freezes),
+            "paper_collision_rate": share(self.paper.collisions, self.trials),
+            "paper_collision_ci": ci(self.paper.collisions),
             "obstacle_fpr": self.obstacle_fpr,
             "trials": self.trials,
             "success_rate": self.success_rate,
@@ -707,15 +1020,23 @@ impl Summary {
     }
 }
 
+/// `k` of `n` as a share (0 when `n` is 0).
+fn share(k: usize, n: usize) -> f64 {
+    if n == 0 { 0.0 } else { k as f64 / n as f64 }
+}
+
 /// Every summary as one JSON array, pretty-printed.
 pub fn summaries_json(summaries: &[Summary]) -> String {
     let v: Vec<serde_json::Value> = summaries.iter().map(Summary::to_json).collect();
     serde_json::to_string_pretty(&v).unwrap_or_else(|_| "[]".to_owned())
 }
 
-/// Table I in markdown: one row a method and target: success and freezing rates (%) with their
-/// 95 % Wilson intervals, collision and bump rates (%), normalised trajectory length, and the
-/// false positive rate by tiles and as the paper defines it (per trial, by obstacles).
+/// Table I in markdown, both rules side by side: one row a method and target, with the rates
+/// (%) and their 95 % Wilson intervals. By the paper's rule ([`PaperOutcome`]): success,
+/// freezing and collision, which add up to 100. By ours: success with bumps allowed, trials
+/// that froze at some point, collisions (the contacts that ended a trial) and trials with a
+/// bump. Then the normalised trajectory length and the false positive rate by tiles and as the
+/// paper defines it (per trial, by obstacles).
 pub fn markdown_table(summaries: &[Summary]) -> String {
     let mut targets: Vec<&str> = Vec::new();
     let mut methods: Vec<Method> = Vec::new();
@@ -728,9 +1049,11 @@ pub fn markdown_table(summaries: &[Summary]) -> String {
         }
     }
     let mut out = String::from(
-        "| method | worlds | trials | success % (95 % CI) | freezing % (95 % CI) | collision % | bump % | norm. length | FPR, tiles | FPR, paper |\n",
+        "| method | worlds | trials | paper: success % | paper: freezing % | paper: collision % | ours: success % | ours: froze % | ours: collision % | ours: bump % | norm. length | FPR, tiles | FPR, paper |\n",
     );
-    out.push_str("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n");
+    out.push_str(
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
     for m in &methods {
         for t in &targets {
             let Some(s) = summaries
@@ -740,19 +1063,23 @@ pub fn markdown_table(summaries: &[Summary]) -> String {
                 continue;
             };
             let opt = |v: Option<f64>, p: usize| v.map_or("–".to_owned(), |v| format!("{v:.p$}"));
-            let with_ci = |k: usize, rate: f64| {
+            let with_ci = |k: usize| {
                 let (lo, hi) = wilson(k, s.trials);
+                let rate = share(k, s.trials);
                 format!("{:.0} ({:.0}-{:.0})", 100.0 * rate, 100.0 * lo, 100.0 * hi)
             };
             out.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {:.0} | {:.0} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 m.label(),
                 t,
                 s.trials,
-                with_ci(s.successes, s.success_rate),
-                with_ci(s.freezes, s.freezing_rate),
-                100.0 * s.collision_rate,
-                100.0 * s.bump_rate,
+                with_ci(s.paper.successes),
+                with_ci(s.paper.freezes),
+                with_ci(s.paper.collisions),
+                with_ci(s.successes),
+                with_ci(s.freezes),
+                with_ci(s.collisions),
+                with_ci(s.bumped),
                 opt(s.norm_traj_length, 2),
                 opt(s.fpr, 2),
                 opt(s.obstacle_fpr, 2),
@@ -814,6 +1141,19 @@ pub fn navigator_for(
     classifier: Option<&VegetationClassifier>,
     cfg: &EvalConfig,
 ) -> Result<Navigator, EvalError> {
+    let navigator = Navigator::standard(navigator_config_for(method, cfg))?;
+    Ok(if method.uses_classifier() {
+        let classifier = classifier.ok_or(EvalError::NoClassifier(method.id()))?;
+        navigator.with_classifier(Box::new(classifier.clone()))
+    } else {
+        navigator
+    })
+}
+
+/// The navigator's configuration of `method` under `cfg`: its preset
+/// ([`NavigatorConfig::paper`], [`NavigatorConfig::dwa_baseline`] or the default), the
+/// ablation's one change, and the evaluation's clock and tiles.
+pub fn navigator_config_for(method: Method, cfg: &EvalConfig) -> NavigatorConfig {
     let mut nav = match method {
         Method::Dwa => NavigatorConfig::dwa_baseline(),
         Method::VernPaper => NavigatorConfig::paper(),
@@ -836,13 +1176,22 @@ pub fn navigator_for(
     nav.planner.control_period = cfg.dt;
     nav.classify_period = cfg.classify_period;
     nav.tiles = cfg.tiles;
-    let navigator = Navigator::standard(nav)?;
-    Ok(if method.uses_classifier() {
-        let classifier = classifier.ok_or(EvalError::NoClassifier(method.id()))?;
-        navigator.with_classifier(Box::new(classifier.clone()))
-    } else {
-        navigator
-    })
+    nav
+}
+
+/// The SHA-256 of the file at `path`, in lower-case hex (as `sha256sum` prints it): the
+/// digest of the weights a run used.
+///
+/// # Errors
+/// [`EvalError::Io`] when the file cannot be read.
+pub fn file_sha256(path: &std::path::Path) -> Result<String, EvalError> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path).map_err(|source| EvalError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let digest = sha2::Sha256::digest(&bytes);
+    Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// One control cycle of a trial, as [`run_trial_observed`] shows it.
@@ -942,6 +1291,8 @@ pub fn run_trial_observed(
         bumps: 0,
         contact_speed: None,
         family,
+        world_seed: seed,
+        contacts: Vec::new(),
         free_way: family
             .map(|_| world.free_way(vern_sim::FREE_WAY_CLEARANCE, vern_sim::FREE_WAY_MARGIN)),
         buried: !world.buried(vern_sim::SENSOR_HEIGHT).is_empty(),
@@ -1042,6 +1393,7 @@ pub fn run_trial_observed(
         in_contact = report.in_contact;
         if let Some(c) = report.bump.or(report.collision) {
             result.contact_speed = Some(result.contact_speed.map_or(c.speed, |v| v.max(c.speed)));
+            result.contacts.push(c.speed);
         }
         let last = path[path.len() - 1];
         path_length += (report.pose.x - last[0]).hypot(report.pose.y - last[1]);
@@ -1097,6 +1449,69 @@ pub fn run_trial_observed(
     Ok(result)
 }
 
+/// One of `count` disjoint parts of a run: the jobs whose place in the run's order (target,
+/// method, trial) is `index - 1` modulo `count`. Merging the trials of all `count` shards
+/// gives the trials of the whole run, so a batch scheduler's job array can spread a run over
+/// many machines.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    index: usize,
+    count: usize,
+}
+
+impl Shard {
+    /// The whole run.
+    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
+
+    /// Shard `index` of `count` (from 1).
+    ///
+    /// # Errors
+    /// [`EvalError::InvalidShard`] unless `1 <= index <= count`.
+    pub fn new(index: usize, count: usize) -> Result<Shard, EvalError> {
+        if index == 0 || index > count {
+            return Err(EvalError::InvalidShard { index, count });
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Parses `K/N`.
+    ///
+    /// # Errors
+    /// [`EvalError::InvalidShard`] for text that is not two numbers `K/N` with
+    /// `1 <= K <= N`.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_eval::eval::Shard;
+    /// assert_eq!(Shard::parse("2/3")?.index(), 2);
+    /// assert!(Shard::parse("4/3").is_err() && Shard::parse("0/3").is_err());
+    /// # Ok::<(), vern_eval::eval::EvalError>(())
+    /// ```
+    pub fn parse(text: &str) -> Result<Shard, EvalError> {
+        let mut parts = text.trim().splitn(2, '/');
+        let mut num = || parts.next().and_then(|p| p.trim().parse::<usize>().ok());
+        match (num(), num()) {
+            (Some(k), Some(n)) => Shard::new(k, n),
+            _ => Err(EvalError::InvalidShard { index: 0, count: 0 }),
+        }
+    }
+
+    /// K, from 1.
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    /// N.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Whether the job at place `job` of the run is this shard's.
+    pub fn holds(&self, job: usize) -> bool {
+        job % self.count == self.index - 1
+    }
+}
+
 /// Runs every trial of every method on every target, in parallel, calling `progress(done,
 /// total)` after each. Results come in the order target, method, trial.
 ///
@@ -1109,12 +1524,30 @@ pub fn run_all(
     classifier: Option<&VegetationClassifier>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<TrialResult>, EvalError> {
+    run_shard(targets, methods, cfg, classifier, Shard::WHOLE, progress)
+}
+
+/// [`run_all`] for one shard of the run: its trials only, in the run's order.
+///
+/// # Errors
+/// As [`run_all`].
+pub fn run_shard(
+    targets: &[Target],
+    methods: &[Method],
+    cfg: &EvalConfig,
+    classifier: Option<&VegetationClassifier>,
+    shard: Shard,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<TrialResult>, EvalError> {
     let jobs: Vec<(usize, Method, usize)> = (0..targets.len())
         .flat_map(|t| {
             methods
                 .iter()
                 .flat_map(move |&m| (0..cfg.trials).map(move |k| (t, m, k)))
         })
+        .enumerate()
+        .filter(|(i, _)| shard.holds(*i))
+        .map(|(_, job)| job)
         .collect();
     let total = jobs.len();
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -1175,4 +1608,116 @@ pub fn draw_trial(
         .collect();
     TopView::default().save(&world, &tracks, path)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn trial(outcome: Outcome, bumps: usize, froze: bool) -> TrialResult {
+        TrialResult {
+            method: Method::Vern,
+            target: "mixed".to_owned(),
+            trial: 0,
+            outcome,
+            froze,
+            froze_at: froze.then_some(3.0),
+            time: 30.0,
+            path_length: 12.0,
+            closest: 0.0,
+            straight: 10.0,
+            path: Vec::new(),
+            collision_at: None,
+            collision_with: None,
+            npv_tiles: 0,
+            npv_as_pv: 0,
+            pv_tiles: 0,
+            pv_as_npv: 0,
+            recoveries: 0,
+            frozen_cycles: 0,
+            entrapments: 0,
+            bumps,
+            contact_speed: (bumps > 0 || outcome == Outcome::Collision).then_some(0.2),
+            family: Some(WorldFamily::Mixed),
+            world_seed: 9000,
+            contacts: vec![0.2; bumps + usize::from(outcome == Outcome::Collision)],
+            free_way: Some(true),
+            buried: false,
+            solids_met: 0,
+            solids_as_pv: 0,
+            confusion: [[0; VegetationClass::COUNT]; VegetationClass::COUNT],
+        }
+    }
+
+    #[test]
+    fn a_record_reads_back_as_the_trial_and_a_broken_one_names_its_field() {
+        let mut t = trial(Outcome::Collision, 1, true);
+        t.collision_at = Some([1.5, -2.0]);
+        t.collision_with = Some((vern_sim::Surface::Bush, true));
+        t.confusion[0][1] = 3;
+        t.npv_tiles = 4;
+        t.npv_as_pv = 1;
+        let text = trials_jsonl(std::slice::from_ref(&t));
+        assert_eq!(parse_trials_jsonl(&text).unwrap(), [t.clone()]);
+        let v = t.to_json();
+        assert_eq!(v["paper_outcome"], "collision");
+        assert_eq!(v["tile_fpr"], 0.25);
+        assert_eq!(v["accuracy"], 0.0);
+        let mut broken = v.clone();
+        broken["bumps"] = serde_json::json!("two");
+        assert!(matches!(
+            TrialResult::from_json(&broken),
+            Err(EvalError::Record("bumps"))
+        ));
+        let err = parse_trials_jsonl(&format!("{text}\nnot json\n")).unwrap_err();
+        assert!(matches!(err, EvalError::Line { line: 3, .. }), "{err}");
+    }
+
+    #[test]
+    fn the_papers_rule_counts_a_bump_as_a_collision_and_a_freeze_only_when_it_ends_the_trial() {
+        let trials = [
+            trial(Outcome::Reached, 0, false),
+            trial(Outcome::Reached, 0, true), // froze for a while, then reached: a success
+            trial(Outcome::Reached, 2, false), // touched a bush on the way: a collision
+            trial(Outcome::Collision, 0, false),
+            trial(Outcome::Stuck, 0, true),
+            trial(Outcome::TimedOut, 1, true), // a bump, then out of time: a collision
+            trial(Outcome::TimedOut, 0, false),
+        ];
+        let names: Vec<&str> = trials.iter().map(|t| t.paper_outcome().name()).collect();
+        assert_eq!(
+            names,
+            [
+                "success",
+                "success",
+                "collision",
+                "collision",
+                "freezing",
+                "collision",
+                "freezing"
+            ]
+        );
+        let refs: Vec<&TrialResult> = trials.iter().collect();
+        let s = Summary::of(Method::Vern, "mixed", &refs);
+        assert_eq!(
+            s.paper,
+            PaperCounts {
+                successes: 2,
+                collisions: 3,
+                freezes: 2
+            }
+        );
+        assert_eq!(
+            (s.successes, s.freezes, s.collisions, s.bumped),
+            (3, 3, 1, 2)
+        );
+        let json = s.to_json();
+        assert!((json["paper_success_rate"].as_f64().unwrap() - 2.0 / 7.0).abs() < 1e-12);
+        let table = markdown_table(&[s]);
+        // paper: 2/7 success, 2/7 freezing, 3/7 collision; ours: 3/7 reached.
+        assert!(
+            table.contains("| 29 (8-64) | 29 (8-64) | 43 (16-75) | 43 (16-75) |"),
+            "{table}"
+        );
+    }
 }

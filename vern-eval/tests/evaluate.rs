@@ -29,7 +29,9 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
         assert_eq!(
             keys,
             [
+                "bump_ci",
                 "bump_rate",
+                "collision_ci",
                 "collision_rate",
                 "contact_speed",
                 "family",
@@ -39,17 +41,35 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
                 "method",
                 "norm_traj_length",
                 "obstacle_fpr",
+                "paper_collision_ci",
+                "paper_collision_rate",
+                "paper_freezing_ci",
+                "paper_freezing_rate",
+                "paper_success_ci",
+                "paper_success_rate",
                 "scenario",
                 "success_ci",
                 "success_rate",
                 "trials"
             ]
         );
+        // The paper's three outcomes are a partition of the trials, and its success is ours
+        // less the trials with a contact.
+        let rate = |k: &str| o[k].as_f64().unwrap();
+        let paper = rate("paper_success_rate") + rate("paper_freezing_rate");
+        assert!((paper + rate("paper_collision_rate") - 1.0).abs() < 1e-9);
+        assert!(rate("paper_success_rate") <= rate("success_rate"));
+        assert!(rate("paper_collision_rate") >= rate("collision_rate"));
         assert!(o["family"].is_null());
         // Each rate lies in its interval.
         for (rate, ci) in [
             ("success_rate", "success_ci"),
             ("freezing_rate", "freezing_ci"),
+            ("collision_rate", "collision_ci"),
+            ("bump_rate", "bump_ci"),
+            ("paper_success_rate", "paper_success_ci"),
+            ("paper_freezing_rate", "paper_freezing_ci"),
+            ("paper_collision_rate", "paper_collision_ci"),
         ] {
             let v = o[rate].as_f64().unwrap();
             let lo = o[ci][0].as_f64().unwrap();
@@ -182,4 +202,47 @@ fn the_papers_method_runs_without_this_projects_additions() {
     let c = vern.config();
     assert!(c.guide.is_some() && c.occlusion.is_some() && c.bumps.is_some());
     assert!(c.solids.vertical.is_some() && c.solids.continuous.is_some());
+}
+
+#[test]
+fn three_shards_merged_through_their_jsonl_equal_one_run() {
+    use vern_eval::eval::{Shard, parse_trials_jsonl, run_shard, trials_jsonl};
+    // DWA needs no classifier: two families, two worlds each, short trials.
+    let cfg = EvalConfig {
+        trials: 2,
+        seed: 11,
+        time_limit: 8.0,
+        ..EvalConfig::default()
+    };
+    let targets = [
+        Target::Family(WorldFamily::Mixed),
+        Target::Family(WorldFamily::Occluded),
+    ];
+    let whole = run_all(&targets, &[Method::Dwa], &cfg, None, &|_, _| {}).unwrap();
+    let mut merged = Vec::new();
+    for k in 1..=3 {
+        let shard = Shard::new(k, 3).unwrap();
+        let part = run_shard(&targets, &[Method::Dwa], &cfg, None, shard, &|_, _| {}).unwrap();
+        // Each part goes through its file's text, as a job array's would.
+        merged.extend(parse_trials_jsonl(&trials_jsonl(&part)).unwrap());
+    }
+    assert_eq!(merged.len(), whole.len());
+    assert_eq!(
+        summaries_json(&summarise(&merged)),
+        summaries_json(&summarise(&whole))
+    );
+    let key = |r: &vern_eval::eval::TrialResult| (r.target.clone(), r.trial);
+    merged.sort_by_key(key);
+    let mut whole = whole;
+    whole.sort_by_key(key);
+    for (m, w) in merged.iter().zip(&whole) {
+        // The records keep everything but the path.
+        let w = vern_eval::eval::TrialResult {
+            path: Vec::new(),
+            ..w.clone()
+        };
+        assert_eq!(m, &w);
+        assert_eq!(m.world_seed, 11 + m.trial as u64);
+    }
+    assert!(Shard::new(0, 3).is_err() && Shard::new(4, 3).is_err());
 }
