@@ -17,8 +17,8 @@ const REACH_SLACK: f64 = 1e-9;
 /// Huttenlocher, 2012), with the lethal cells themselves.
 ///
 /// A cell is lethal when its cost is at or above the field's threshold (`INFINITY` always is)
-/// or NaN. Distances between cell centres are whole numbers of squared cells, held exactly,
-/// so every reader that asks "is this cell within `r` of a lethal one" with
+/// or NaN. Distances between cell centres are whole numbers of squared cells, held exactly
+/// (in `f32`, so up to 4096 cells: 200 m at 5 cm), so every reader that asks "is this cell within `r` of a lethal one" with
 /// [`DistanceField::within`] gets the same answer: vern-nav's `Navigator` builds one field a
 /// cycle over the planner's map and lends it to the planner, the guide path and the recovery.
 ///
@@ -233,21 +233,30 @@ impl DistanceField {
         self.column_out.resize(n, 0.0);
         self.hull_v.resize(n, 0);
         self.hull_z.resize(n + 1, 0.0);
-        // Columns first (along y), then rows (along x).
-        for c in 0..w {
-            for r in 0..h {
-                self.column[r] = self.cells2[r * w + c];
-            }
-            dt_1d(
-                &self.column[..h],
-                &mut self.column_out[..h],
-                &mut self.hull_v,
-                &mut self.hull_z,
-            );
-            for r in 0..h {
-                self.cells2[r * w + c] = self.column_out[r];
+        // Along the columns (y): the distance in cells to the nearest lethal cell of the
+        // column, by a sweep up and one down over whole rows at a time (Meijster et al.'s
+        // first phase), then squared; `NONE` where the column has none.
+        const NONE: f32 = 1e9;
+        for v in self.cells2.iter_mut() {
+            *v = if *v == 0.0 { 0.0 } else { NONE };
+        }
+        for r in 1..h {
+            let (done, rest) = self.cells2.split_at_mut(r * w);
+            let below = &done[(r - 1) * w..];
+            for (v, b) in rest[..w].iter_mut().zip(below) {
+                *v = v.min(b + 1.0);
             }
         }
+        for r in (0..h.saturating_sub(1)).rev() {
+            let (head, above) = self.cells2.split_at_mut((r + 1) * w);
+            for (v, a) in head[r * w..].iter_mut().zip(&above[..w]) {
+                *v = v.min(a + 1.0);
+            }
+        }
+        for v in self.cells2.iter_mut() {
+            *v = if *v >= NONE * 0.5 { FAR } else { *v * *v };
+        }
+        // Along the rows (x): the lower envelope of the columns' parabolas.
         for r in 0..h {
             self.column[..w].copy_from_slice(&self.cells2[r * w..(r + 1) * w]);
             dt_1d(
@@ -281,45 +290,55 @@ pub(crate) fn floor_i64(v: f64) -> i64 {
     t.saturating_sub(((t as f64) > v) as i64)
 }
 
-/// The 1D squared distance transform of `f` (lower envelope of parabolas), into `d`.
+/// The 1D squared distance transform of `f` (lower envelope of parabolas), into `d`. Entries at
+/// `FAR` raise no parabola: a column with no lethal cell is passed over at the cost of a scan.
 fn dt_1d(f: &[f32], d: &mut [f32], v: &mut [usize], z: &mut [f32]) {
     let n = f.len();
-    if n == 0 {
-        return;
-    }
+    // `k` counts the parabolas of the envelope so far (the last is `v[k - 1]`).
     let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f32::NEG_INFINITY;
-    z[1] = f32::INFINITY;
-    for q in 1..n {
+    for q in 0..n {
+        if f[q] >= FAR {
+            continue;
+        }
+        if k == 0 {
+            v[0] = q;
+            z[0] = f32::NEG_INFINITY;
+            z[1] = f32::INFINITY;
+            k = 1;
+            continue;
+        }
         let fq = f[q] + (q * q) as f32;
         loop {
-            let p = v[k];
+            let p = v[k - 1];
             let s = (fq - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
-            if s <= z[k] && k > 0 {
+            if s <= z[k - 1] && k > 1 {
                 k -= 1;
                 continue;
             }
-            if s <= z[k] {
-                // k == 0 and the new parabola dominates from the start.
+            if s <= z[k - 1] {
+                // The new parabola dominates from the start.
                 v[0] = q;
                 z[0] = f32::NEG_INFINITY;
                 z[1] = f32::INFINITY;
                 break;
             }
-            k += 1;
             v[k] = q;
             z[k] = s;
             z[k + 1] = f32::INFINITY;
+            k += 1;
             break;
         }
     }
-    k = 0;
+    if k == 0 {
+        d.fill(FAR);
+        return;
+    }
+    let mut j = 0usize;
     for (q, out) in d.iter_mut().enumerate() {
-        while z[k + 1] < q as f32 {
-            k += 1;
+        while z[j + 1] < q as f32 {
+            j += 1;
         }
-        let p = v[k];
+        let p = v[j];
         let dq = q as f32 - p as f32;
         *out = (dq * dq + f[p]).min(FAR);
     }
@@ -359,6 +378,29 @@ mod tests {
                 "{i}"
             );
             assert_eq!(field.is_lethal(i), field.lethal_cells().contains(&i));
+        }
+    }
+
+    #[test]
+    fn the_transform_is_exact_on_random_maps_sparse_and_dense() {
+        let g = GridGeometry::centered(31, 17, 0.1).unwrap();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut field = DistanceField::default();
+        for density in [0u64, 1, 3, 10, 40, 90] {
+            let mut grid = Grid::new(g, 0.0f32);
+            for v in grid.data_mut() {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                if (state >> 33) % 100 < density {
+                    *v = f32::INFINITY;
+                }
+            }
+            field.build(&grid, 50.0);
+            for i in 0..g.len() {
+                let want = brute_cells2(&g, field.lethal_cells(), i);
+                assert_eq!(field.cells2(i), want, "density {density}, cell {i}");
+            }
         }
     }
 
