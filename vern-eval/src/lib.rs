@@ -37,3 +37,13 @@ pub mod soak;
 #[doc = include_str!("../../README.md")]
 #[cfg(doctest)]
 pub struct ReadmeDoctests;
+
+/// The library guide's code, compiled and run as a doc test.
+#[doc = include_str!("../../docs/library.md")]
+#[cfg(doctest)]
+pub struct LibraryGuideDoctests;
+
+/// The simulator guide's code, compiled and run as a doc test.
+#[doc = include_str!("../../docs/simulation.md")]
+#[cfg(doctest)]
+pub struct SimulationGuideDoctests;
