@@ -69,8 +69,21 @@ impl DistanceField {
         let g = *costmap.geometry();
         self.geometry = Some(g);
         self.threshold = threshold;
-        self.lethal.clear();
-        self.invalid = None;
+        self.invalid = Self::find_lethal(costmap, threshold, &mut self.lethal);
+        self.transform(&g);
+    }
+
+    /// Replaces `out` with the lethal cells of `costmap` at `threshold` (at or above it, or
+    /// NaN), row-major indices in order; returns the first cell whose cost is NaN or negative,
+    /// and that cost. What [`DistanceField::build`] reads, for a reader that needs the cells
+    /// alone.
+    pub fn find_lethal(
+        costmap: &Grid<f32>,
+        threshold: f32,
+        out: &mut Vec<usize>,
+    ) -> Option<(usize, f32)> {
+        out.clear();
+        let mut invalid = None;
         let ordinary = |v: f32| (v >= 0.0) & (v < threshold);
         for (c, chunk) in costmap.data().chunks(16).enumerate() {
             // Fast path: a chunk of free and ordinary cells (costs in [0, threshold)).
@@ -82,15 +95,15 @@ impl DistanceField {
                     continue;
                 }
                 let i = c * 16 + k;
-                if (v.is_nan() || v < 0.0) && self.invalid.is_none() {
-                    self.invalid = Some((i, v));
+                if (v.is_nan() || v < 0.0) && invalid.is_none() {
+                    invalid = Some((i, v));
                 }
                 if v.is_nan() || v >= threshold {
-                    self.lethal.push(i);
+                    out.push(i);
                 }
             }
         }
-        self.transform(&g);
+        invalid
     }
 
     /// The geometry of the cost map it was built for; `None` before the first build.

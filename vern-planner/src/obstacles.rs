@@ -26,6 +26,8 @@ pub(crate) struct ObstacleField {
     lent_fits: bool,
     xs: Vec<f32>,
     ys: Vec<f32>,
+    /// The lethal cells of a map read without a lent field.
+    cells: Vec<usize>,
     own: DistanceField,
 }
 
@@ -82,23 +84,12 @@ impl ObstacleField {
                 f.lethal_cells().iter().for_each(|&i| push(i));
             }
             None => {
-                let ordinary = |v: f32| (v >= 0.0) & (v < threshold);
-                for (c, chunk) in grid.data().chunks(16).enumerate() {
-                    // Fast path: a chunk of free and ordinary cells (costs in [0, threshold)).
-                    if chunk.iter().fold(true, |a, &v| a & ordinary(v)) {
-                        continue;
-                    }
-                    for (k, &v) in chunk.iter().enumerate() {
-                        if ordinary(v) {
-                            continue;
-                        }
-                        let i = c * 16 + k;
-                        if v.is_nan() || v < 0.0 {
-                            return Err(PlannerError::InvalidCost { index: i, value: v });
-                        }
-                        push(i);
-                    }
+                if let Some((index, value)) =
+                    DistanceField::find_lethal(grid, threshold, &mut self.cells)
+                {
+                    return Err(PlannerError::InvalidCost { index, value });
                 }
+                self.cells.iter().for_each(|&i| push(i));
             }
         }
         let lethal = self.xs.len();
