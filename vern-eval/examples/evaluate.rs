@@ -30,7 +30,10 @@
 //!   seed S [1] on world 1000 S + k (the paper's Table I);
 //! - `--world FILE` (repeatable): a world file instead, `--trials N` times;
 //! - `--methods a,b,..` [dwa,vern_paper,vern]; also `vern_oracle` (VERN with the true tile
-//!   classes) and the ablations `vern_no_height`, `vern_no_recovery` and `vern_holonomic`;
+//!   classes), the paper's ablations of its own method `paper_no_height` and
+//!   `paper_no_recovery` (Table I's "VERN w/o height estimation" and "w/o recovery
+//!   behavior"), and ours of VERN-rs `vern_no_height`, `vern_no_recovery` and
+//!   `vern_holonomic`;
 //! - `--weights DIR` [`weights/vern-small`]: the classifier (`classifier.safetensors` and
 //!   `classifier.json`, as `train` writes them);
 //! - `--out DIR` [`out/evaluate`], `--json PATH` [`DIR/results.json`];

@@ -117,9 +117,13 @@ pub enum Method {
     /// The paper's method as written ([`NavigatorConfig::paper`]): none of this project's
     /// additions ([`vern_nav::Addition`]).
     VernPaper,
-    /// VERN with `h = 0` in clear().
+    /// The paper's method with `h = 0` in clear(): the paper's "VERN w/o height estimation".
+    PaperNoHeight,
+    /// The paper's method without its recovery: the paper's "VERN w/o recovery behavior".
+    PaperNoRecovery,
+    /// VERN with `h = 0` in clear() (our ablation, of VERN-rs's default).
     VernNoHeight,
-    /// VERN without the recovery behaviours.
+    /// VERN without the recovery behaviours (our ablation, of VERN-rs's default).
     VernNoRecovery,
     /// VERN: the paper's method and everything this project adds to it
     /// ([`NavigatorConfig::default`]).
@@ -133,9 +137,11 @@ pub enum Method {
 
 impl Method {
     /// Every method, in Table I's order.
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 9] = [
         Method::Dwa,
         Method::VernPaper,
+        Method::PaperNoHeight,
+        Method::PaperNoRecovery,
         Method::VernNoHeight,
         Method::VernNoRecovery,
         Method::Vern,
@@ -148,6 +154,8 @@ impl Method {
         match self {
             Method::Dwa => "dwa",
             Method::VernPaper => "vern_paper",
+            Method::PaperNoHeight => "paper_no_height",
+            Method::PaperNoRecovery => "paper_no_recovery",
             Method::VernNoHeight => "vern_no_height",
             Method::VernNoRecovery => "vern_no_recovery",
             Method::Vern => "vern",
@@ -173,6 +181,8 @@ impl Method {
         match self {
             Method::Dwa => "DWA",
             Method::VernPaper => "VERN as in the paper",
+            Method::PaperNoHeight => "the paper's VERN without height",
+            Method::PaperNoRecovery => "the paper's VERN without recovery",
             Method::VernNoHeight => "VERN without height",
             Method::VernNoRecovery => "VERN without recovery",
             Method::Vern => "VERN",
@@ -186,6 +196,8 @@ impl Method {
         match self {
             Method::Dwa => [230, 30, 30],
             Method::VernPaper => [30, 150, 40],
+            Method::PaperNoHeight => [140, 200, 60],
+            Method::PaperNoRecovery => [90, 110, 60],
             Method::VernNoHeight => [255, 150, 0],
             Method::VernNoRecovery => [170, 40, 200],
             Method::Vern => [20, 60, 240],
@@ -199,6 +211,8 @@ impl Method {
         matches!(
             self,
             Method::VernPaper
+                | Method::PaperNoHeight
+                | Method::PaperNoRecovery
                 | Method::VernNoHeight
                 | Method::VernNoRecovery
                 | Method::Vern
@@ -1156,12 +1170,14 @@ pub fn navigator_for(
 pub fn navigator_config_for(method: Method, cfg: &EvalConfig) -> NavigatorConfig {
     let mut nav = match method {
         Method::Dwa => NavigatorConfig::dwa_baseline(),
-        Method::VernPaper => NavigatorConfig::paper(),
+        Method::VernPaper | Method::PaperNoHeight | Method::PaperNoRecovery => {
+            NavigatorConfig::paper()
+        }
         _ => NavigatorConfig::default(),
     };
     match method {
-        Method::VernNoHeight => nav.vegetation.use_height = false,
-        Method::VernNoRecovery => nav.recovery = None,
+        Method::VernNoHeight | Method::PaperNoHeight => nav.vegetation.use_height = false,
+        Method::VernNoRecovery | Method::PaperNoRecovery => nav.recovery = None,
         Method::VernHolonomic => {
             nav.planner = DwaConfig {
                 // 7 x 15 x 7 samples: the holonomic window's extra axis at a planning cost
@@ -1671,6 +1687,33 @@ mod tests {
         ));
         let err = parse_trials_jsonl(&format!("{text}\nnot json\n")).unwrap_err();
         assert!(matches!(err, EvalError::Line { line: 3, .. }), "{err}");
+    }
+
+    #[test]
+    fn the_papers_ablations_remove_a_part_of_the_papers_method_and_ours_of_ours() {
+        let cfg = EvalConfig::default();
+        let json = |m| serde_json::to_value(navigator_config_for(m, &cfg)).unwrap();
+        let mut no_height = navigator_config_for(Method::PaperNoHeight, &cfg);
+        assert!(!no_height.vegetation.use_height);
+        no_height.vegetation.use_height = true;
+        assert_eq!(
+            serde_json::to_value(no_height).unwrap(),
+            json(Method::VernPaper)
+        );
+        let mut no_recovery = navigator_config_for(Method::PaperNoRecovery, &cfg);
+        assert!(no_recovery.recovery.is_none());
+        no_recovery.recovery = navigator_config_for(Method::VernPaper, &cfg).recovery;
+        assert_eq!(
+            serde_json::to_value(no_recovery).unwrap(),
+            json(Method::VernPaper)
+        );
+        let mut ours = navigator_config_for(Method::VernNoHeight, &cfg);
+        ours.vegetation.use_height = true;
+        assert_eq!(serde_json::to_value(ours).unwrap(), json(Method::Vern));
+        assert_ne!(json(Method::VernPaper), json(Method::Vern));
+        for m in Method::ALL {
+            assert_eq!(Method::parse(m.id()), Some(m));
+        }
     }
 
     #[test]
