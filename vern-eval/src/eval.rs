@@ -941,13 +941,8 @@ impl Summary {
     /// The summary of `trials` (all of one method and target; empty gives zero rates).
     pub fn of(method: Method, scenario: &str, trials: &[&TrialResult]) -> Summary {
         let n = trials.len();
-        let rate = |f: &dyn Fn(&TrialResult) -> bool| {
-            if n == 0 {
-                0.0
-            } else {
-                trials.iter().filter(|t| f(t)).count() as f64 / n as f64
-            }
-        };
+        let rate =
+            |f: &dyn Fn(&TrialResult) -> bool| share(trials.iter().filter(|t| f(t)).count(), n);
         let ok: Vec<f64> = trials
             .iter()
             .filter(|t| t.success())

@@ -68,20 +68,14 @@ impl ObstacleField {
         let g = *grid.geometry();
         self.xs.clear();
         self.ys.clear();
-        let (ox, oy, res) = (g.origin().x, g.origin().y, g.resolution());
-        let w = g.width();
-        let mut push = |i: usize| {
-            self.xs.push((ox + ((i % w) as f64 + 0.5) * res) as f32);
-            self.ys.push((oy + ((i / w) as f64 + 0.5) * res) as f32);
-        };
         let lent = lent.filter(|f| f.fits(&g, threshold));
         self.lent_fits = lent.is_some();
-        match lent {
+        let cells: &[usize] = match lent {
             Some(f) => {
                 if let Some((index, value)) = f.invalid() {
                     return Err(PlannerError::InvalidCost { index, value });
                 }
-                f.lethal_cells().iter().for_each(|&i| push(i));
+                f.lethal_cells()
             }
             None => {
                 if let Some((index, value)) =
@@ -89,18 +83,26 @@ impl ObstacleField {
                 {
                     return Err(PlannerError::InvalidCost { index, value });
                 }
-                self.cells.iter().for_each(|&i| push(i));
+                &self.cells
             }
-        }
-        let lethal = self.xs.len();
-        // Pad to whole lanes with cells far away, so the scan vectorises.
-        while !self.xs.len().is_multiple_of(LANES) {
-            self.xs.push(PAD);
-            self.ys.push(PAD);
-        }
+        };
+        let lethal = cells.len();
         // Scanning the list costs about lethal x queries; the transform about 24 x cells.
         self.use_edt = use_edt(lethal, g.len());
-        if self.use_edt && !self.lent_fits {
+        if !self.use_edt {
+            // The list scan reads the centres, padded to whole lanes with cells far away so
+            // that it vectorises; the transform reads the field alone.
+            let (ox, oy, res) = (g.origin().x, g.origin().y, g.resolution());
+            let w = g.width();
+            for &i in cells {
+                self.xs.push((ox + ((i % w) as f64 + 0.5) * res) as f32);
+                self.ys.push((oy + ((i / w) as f64 + 0.5) * res) as f32);
+            }
+            while !self.xs.len().is_multiple_of(LANES) {
+                self.xs.push(PAD);
+                self.ys.push(PAD);
+            }
+        } else if !self.lent_fits {
             self.own.build(grid, threshold);
         }
         Ok(lethal)
