@@ -52,6 +52,35 @@ impl ColorScale {
         }
     }
 
+    /// Sample colours of the scale with the cost each shows, for a legend: free, two pliable
+    /// costs, the amber band's middle, the lethal threshold, 100, unsafe and unknown.
+    ///
+    /// # Examples
+    /// ```
+    /// let s = vern_costmap::ColorScale::default();
+    /// let legend = s.legend();
+    /// assert_eq!(legend[0], ("free: 0".to_owned(), vern_costmap::ColorScale::FREE));
+    /// assert!(legend.iter().all(|(label, _)| !label.is_empty()));
+    /// ```
+    pub fn legend(&self) -> Vec<(String, [u8; 3])> {
+        let (p, l) = (self.pliable_max, self.lethal);
+        let mut entries = vec![("free: 0".to_owned(), Self::FREE)];
+        if p > 0.0 {
+            for c in [p / 4.0, p] {
+                entries.push((format!("pliable: {c:.0}"), self.color(c)));
+            }
+        }
+        if l > p {
+            let c = (p + l) / 2.0;
+            entries.push((format!("between: {c:.0}"), self.color(c)));
+        }
+        entries.push((format!("non-pliable: {l:.0}"), self.color(l)));
+        entries.push(("non-pliable: 100".to_owned(), self.color(100.0)));
+        entries.push(("unsafe: infinite".to_owned(), Self::LETHAL));
+        entries.push(("unknown: nan".to_owned(), Self::UNKNOWN));
+        entries
+    }
+
     /// The colour of `cost`.
     ///
     /// # Examples
@@ -138,6 +167,19 @@ impl Picture {
     /// The picture.
     pub fn image(&self) -> &RgbImage {
         &self.image
+    }
+
+    /// Pixels a metre: pixels a cell over the layer's resolution.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::{Grid, GridGeometry};
+    /// let layer = Grid::new(GridGeometry::centered(20, 10, 0.05).unwrap(), 0.0f32);
+    /// let pic = vern_costmap::Picture::from_layer(&layer, 100.0, &Default::default(), 2);
+    /// assert!((pic.px_per_m() - 40.0).abs() < 1e-9);
+    /// ```
+    pub fn px_per_m(&self) -> f64 {
+        self.px_per_cell as f64 / self.geometry.resolution()
     }
 
     /// Outlines a set of cells (row-major indices, as [`TileFootprints::cell_indices`](crate::TileFootprints::cell_indices)

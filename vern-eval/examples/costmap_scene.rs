@@ -5,7 +5,8 @@
 //! a bush behind the robot that the camera cannot see. A VLP-16-like lidar scans it; the four
 //! image quadrants get fixed classifications (what a classifier would say); the pipeline
 //! writes `c_low.png`, `c_mid.png`, `c_high.png`, `c_crit.png` and `c_va.png` (tile footprints
-//! outlined in blue, the robot in black), and `layers.png`, all five side by side.
+//! outlined in blue, the robot in black), each with its title, a legend of the colour scale and
+//! a 1 m scale bar, and `layers.png`, all five side by side.
 //!
 //! ```text
 //! cargo run --release -p vern-eval --example costmap_scene [-- --out DIR]
@@ -16,12 +17,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use image::RgbImage;
 use vern_core::{GridGeometry, Pose2, TileClassification, TileGrid, VegetationClass};
 use vern_costmap::{
     Camera, ColorScale, FrameInput, LidarSlicer, Picture, SliceConfig, Slices, TileFootprints,
     VegetationConfig, VegetationCostmap,
 };
+use vern_eval::figure::{LegendEntry, Swatch, framed, side_by_side};
 use vern_eval::scenes;
 use vern_sim::{Lidar, LidarConfig, SimRng, World};
 
@@ -33,6 +34,9 @@ struct Args {
     #[arg(long, value_name = "DIR", default_value = "out/costmap_scene")]
     out: PathBuf,
 }
+
+const TILE: [u8; 3] = [40, 90, 220];
+const ROBOT: [u8; 3] = [0, 0, 0];
 
 fn main() -> ExitCode {
     vern_eval::cli::exit_code(run(Args::parse()))
@@ -47,7 +51,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let camera = Camera::default();
     let footprints = TileFootprints::compute(&camera, TileGrid::QUADRANTS, &geometry)?;
     let mut costmap = VegetationCostmap::new(VegetationConfig::default(), footprints)?;
-    let mut slicer = LidarSlicer::new(SliceConfig::default(), geometry, &vern_core::Body::spot())?;
+    let bands = SliceConfig::default();
+    let mut slicer = LidarSlicer::new(bands, geometry, &vern_core::Body::spot())?;
     let mut slices = Slices::new(geometry);
 
     // The robot stands at the world's origin facing +x, so robot frame and world frame agree.
@@ -87,22 +92,47 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     ];
     let mut va = Picture::from_layer(costmap.costmap(), 100.0, &scale, k);
     for t in 0..TileGrid::QUADRANTS.len() {
-        va.outline(costmap.footprints().cell_indices(t), [40, 90, 220]);
+        va.outline(costmap.footprints().cell_indices(t), TILE);
     }
-    va.mark(nalgebra::Point2::new(0.0, 0.0), 0.2, [0, 0, 0]);
+    va.mark(nalgebra::Point2::new(0.0, 0.0), 0.2, ROBOT);
     pictures.push(("c_va", va));
-    for (name, p) in &pictures {
-        p.save(out.join(format!("{name}.png")))?;
+    let band = |name: &str, b: vern_costmap::Band| {
+        format!(
+            "{name}: lidar returns {:.2} to {:.2} m above the ground",
+            b.z_min, b.z_max
+        )
+    };
+    let titles = [
+        band("c_low", bands.low),
+        band("c_mid", bands.mid),
+        band("c_high", bands.high),
+        "c_crit: c_low + c_mid + c_high, drawn over 0..300".to_owned(),
+        "c_va: c_crit cleared by the tiles' classes".to_owned(),
+    ];
+    let scale_legend: Vec<LegendEntry> = scale
+        .legend()
+        .into_iter()
+        .map(|(label, c)| LegendEntry::new(label, Swatch::Fill(c)))
+        .collect();
+    let mut framed_all = Vec::new();
+    for ((name, p), title) in pictures.iter().zip(titles) {
+        let mut legend = scale_legend.clone();
+        if *name == "c_va" {
+            legend.push(LegendEntry::new("tile footprint", Swatch::Outline(TILE)));
+            legend.push(LegendEntry::new("robot", Swatch::Fill(ROBOT)));
+        }
+        let title = format!("{title}\nrobot at the centre, facing right");
+        let figure = framed(p.image(), &title, p.px_per_m(), &legend);
+        let path = out.join(format!("{name}.png"));
+        figure
+            .save(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        framed_all.push(figure);
     }
-    // All five side by side, 8 px apart.
-    let (w, h) = pictures[0].1.image().dimensions();
-    let gap = 8;
-    let n = pictures.len() as u32;
-    let mut strip = RgbImage::from_pixel(n * w + (n - 1) * gap, h, image::Rgb([255, 255, 255]));
-    for (i, (_, p)) in pictures.iter().enumerate() {
-        image::imageops::replace(&mut strip, p.image(), (i as u32 * (w + gap)) as i64, 0);
-    }
-    strip.save(out.join("layers.png"))?;
+    let path = out.join("layers.png");
+    side_by_side(&framed_all, 8)
+        .save(&path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
 
     println!(
         "cloud: {} points, {} used, {} no return, {} self, {} out of band, {} off grid",

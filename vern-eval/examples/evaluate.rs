@@ -19,8 +19,9 @@
 //! each trial that failed or froze; writes `results.json` (the run: command line, commit,
 //! the weights' SHA-256, every method's navigator configuration; then the summaries),
 //! `trials.jsonl` (one record a trial, for pairing two runs world by world), `<family>.png` (world 0 from above,
-//! each method's path in its colour) and `trials/<family>_<k>.png` (every world) into
-//! `out/evaluate/`.
+//! each method's path in its colour, its recovery's stretches, where each freeze began, its
+//! bumps and its collision, with a title, a legend and a 1 m scale bar) and
+//! `trials/<family>_<k>.png` (every world) into `out/evaluate/`.
 //!
 //! Flags:
 //! - `--family NAME` (repeatable or `a,b`) [paper,mixed,occluded]; `--worlds N` [20];

@@ -5,7 +5,9 @@
 //! (blue), the tiles' outlines, the hidden ground's outline (cyan), the low solids'
 //! (red-orange) and the doubted cells' (yellow: classed bush or tree, but taller than a bush
 //! and without a detector's surface), and on top the closed cells (magenta: unsafe spots and remembered solid
-//! surfaces), and the camera image.
+//! surfaces), each with a legend and a 1 m scale bar, and the camera image; at the end,
+//! `trial.png`: the world from above with the path, the recovery's stretches, where each
+//! freeze began, the bumps and the collision.
 //!
 //! ```sh
 //! cargo run --release -p vern-eval --example trial -- --scenario 2 --trial 0 --method vern --every 10
@@ -23,7 +25,8 @@ use clap::Parser;
 use vern_classify::{VegetationClassifier, candle_core::Device};
 use vern_costmap::{ColorScale, Picture};
 use vern_eval::cli;
-use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed};
+use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed, trial_figure};
+use vern_eval::figure::{LegendEntry, Swatch, framed};
 
 #[path = "shared/trial_args.rs"]
 mod trial_args;
@@ -42,6 +45,14 @@ struct Args {
     #[arg(long, value_name = "DIR", default_value = "out/trial")]
     out: PathBuf,
 }
+
+const GUIDE: [u8; 3] = [240, 150, 0];
+const ROLLOUT: [u8; 3] = [30, 60, 240];
+const TILES: [u8; 3] = [40, 40, 200];
+const HIDDEN: [u8; 3] = [0, 190, 200];
+const LOW_SOLIDS: [u8; 3] = [255, 90, 20];
+const DOUBTED: [u8; 3] = [230, 200, 0];
+const CLOSED: [u8; 3] = [200, 0, 200];
 
 fn main() -> ExitCode {
     cli::exit_code(run(Args::parse()))
@@ -62,6 +73,26 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         None
     };
     let scale = ColorScale::default();
+    let seed = target.trial_seed(cfg.seed, trial);
+    let title = format!(
+        "{} on {}, trial {trial}, world seed {seed}",
+        method.id(),
+        target.name()
+    );
+    let mut legend: Vec<LegendEntry> = scale
+        .legend()
+        .into_iter()
+        .map(|(label, c)| LegendEntry::new(label, Swatch::Fill(c)))
+        .collect();
+    legend.extend([
+        LegendEntry::new("guide path", Swatch::Dot(GUIDE)),
+        LegendEntry::new("planner's rollout", Swatch::Dot(ROLLOUT)),
+        LegendEntry::new("camera tiles", Swatch::Outline(TILES)),
+        LegendEntry::new("hidden ground", Swatch::Outline(HIDDEN)),
+        LegendEntry::new("low solids", Swatch::Outline(LOW_SOLIDS)),
+        LegendEntry::new("doubted cells", Swatch::Outline(DOUBTED)),
+        LegendEntry::new("closed cells", Swatch::Dot(CLOSED)),
+    ]);
     let mut cycle = 0usize;
     let mut failure: Option<String> = None;
     let mut observe = |c: &TrialCycle<'_>| {
@@ -108,20 +139,20 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         if every > 0 && cycle.is_multiple_of(every) {
             let mut pic = Picture::from_layer(nav.costmap(), 100.0, &scale, 3);
             for p in nav.guide_path() {
-                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.03, [240, 150, 0]);
+                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.03, GUIDE);
             }
             for p in nav.planner().rollout() {
-                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.04, [30, 60, 240]);
+                pic.mark(nalgebra::Point2::new(p.x, p.y), 0.04, ROLLOUT);
             }
             for t in 0..nav.vegetation().footprints().tiles().len() {
-                pic.outline(nav.vegetation().footprints().cell_indices(t), [40, 40, 200]);
+                pic.outline(nav.vegetation().footprints().cell_indices(t), TILES);
             }
             // What the occlusion layer slows the robot near: grass no sensor saw below, low
             // solids whose flanks the lidar cannot see, and cells it doubts are solid.
             if let Some(h) = nav.hidden_ground() {
-                pic.outline(h.cells(), [0, 190, 200]);
-                pic.outline(h.low_solids(), [255, 90, 20]);
-                pic.outline(h.doubted(), [230, 200, 0]);
+                pic.outline(h.cells(), HIDDEN);
+                pic.outline(h.low_solids(), LOW_SOLIDS);
+                pic.outline(h.doubted(), DOUBTED);
             }
             // Closed cells (unsafe spots, remembered solid surfaces) on top, where outlines hide them.
             let map = nav.costmap();
@@ -130,11 +161,16 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
                 if v.is_infinite()
                     && let Some(c) = g.cell(i).and_then(|c| g.cell_center(c))
                 {
-                    pic.mark(c, 0.02, [200, 0, 200]);
+                    pic.mark(c, 0.02, CLOSED);
                 }
             }
             let name = out.join(format!("costmap_{cycle:04}.png"));
-            if let Err(e) = pic.save(&name) {
+            let heading = format!(
+                "{title}\nC_VA at t {:.1} s, odom frame, {:?}",
+                c.time, c.output.status
+            );
+            let figure = framed(pic.image(), &heading, pic.px_per_m(), &legend);
+            if let Err(e) = figure.save(&name) {
                 failure.get_or_insert(format!("{}: {e}", name.display()));
             }
             if let Some(img) = c.image {
@@ -157,6 +193,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     if let Some(f) = failure {
         return Err(f.into());
     }
+    let name = out.join("trial.png");
+    trial_figure(&target.world(cfg.seed, trial), &title, &[&r], cfg.dt)
+        .save(&name)
+        .map_err(|e| format!("{}: {e}", name.display()))?;
     println!(
         "{} on {} trial {}: {} at {:.1} s{}, path {:.2} m (straight {:.2} m), {} recoveries, {} entrapments, \
          {} of {} non-pliable tiles called grass",

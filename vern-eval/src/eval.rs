@@ -44,15 +44,17 @@
 
 use std::path::Path;
 
+use image::RgbImage;
 use rayon::prelude::*;
 use vern_classify::VegetationClassifier;
 use vern_core::{Odom, Pose2, TileClassification, TileGrid, Twist2, VegetationClass};
 use vern_planner::{DwaConfig, Sampling};
 use vern_sim::{
     Camera, CameraConfig, CameraFrame, Lidar, LidarConfig, LidarScan, Light, Robot, RobotConfig,
-    Scenario, SimRng, TopView, Track, World, WorldFrame,
+    Scenario, SimRng, TopView, Track, TrackStyle, World, WorldFrame,
 };
 
+use crate::figure::{LegendEntry, Swatch, framed};
 use vern_nav::{CameraInput, Navigator, NavigatorConfig, NavigatorError, SensorFrame, Status};
 
 /// What can go wrong in an evaluation.
@@ -86,6 +88,14 @@ pub enum EvalError {
         path: String,
         /// Why.
         source: std::io::Error,
+    },
+    /// A picture could not be encoded or written.
+    #[error("{path}: {source}")]
+    Image {
+        /// The file.
+        path: String,
+        /// Why.
+        source: image::ImageError,
     },
     /// A trial record lacks this field, or holds the wrong kind of value in it.
     #[error("trial record: field {0:?} is missing or malformed")]
@@ -589,6 +599,14 @@ pub struct TrialResult {
     /// The labelled tiles with a true class, `confusion[true][predicted]` in
     /// [`VegetationClass::index`] order.
     pub confusion: [[usize; VegetationClass::COUNT]; VegetationClass::COUNT],
+    /// Where each bump happened, world frame, in order.
+    pub bumps_at: Vec<[f64; 2]>,
+    /// Every freeze, `[start, end]` s: the union of the freezing windows in which the robot
+    /// moved less than the freezing distance, and the stretch without progress before a
+    /// trial was given up.
+    pub freezes: Vec<[f64; 2]>,
+    /// Every stretch the navigator was recovering, `[start, end]` s.
+    pub recovering: Vec<[f64; 2]>,
 }
 
 impl TrialResult {
@@ -667,6 +685,9 @@ impl TrialResult {
             "solids_met": self.solids_met,
             "solids_as_pv": self.solids_as_pv,
             "confusion": self.confusion,
+            "bumps_at": self.bumps_at,
+            "freezes": self.freezes,
+            "recovering": self.recovering,
             "accuracy": self.accuracy(),
             "tile_fpr": self.tile_fpr(),
             "obstacle_fpr": self.obstacle_fpr(),
@@ -703,6 +724,19 @@ impl TrialResult {
                     a[1].as_f64().ok_or(bad(k))?,
                 ]))
             }
+        };
+        // Pairs of numbers; records written before these fields existed have none.
+        let pairs = |k: &'static str| match v.get(k) {
+            None => Ok::<_, EvalError>(Vec::new()),
+            Some(x) => x
+                .as_array()
+                .ok_or(bad(k))?
+                .iter()
+                .map(|p| {
+                    let a = p.as_array().filter(|a| a.len() == 2).ok_or(bad(k))?;
+                    Ok([a[0].as_f64().ok_or(bad(k))?, a[1].as_f64().ok_or(bad(k))?])
+                })
+                .collect(),
         };
         let method = Method::parse(text("method")?).ok_or(bad("method"))?;
         let outcome = match text("outcome")? {
@@ -785,6 +819,9 @@ impl TrialResult {
             solids_met: uint("solids_met")?,
             solids_as_pv: uint("solids_as_pv")?,
             confusion,
+            bumps_at: pairs("bumps_at")?,
+            freezes: pairs("freezes")?,
+            recovering: pairs("recovering")?,
         })
     }
 }
@@ -1310,7 +1347,13 @@ pub fn run_trial_observed(
         solids_met: 0,
         solids_as_pv: 0,
         confusion: [[0; VegetationClass::COUNT]; VegetationClass::COUNT],
+        bumps_at: Vec::new(),
+        freezes: Vec::new(),
+        recovering: Vec::new(),
     };
+    // Freezes and recoveries as stretches of cycles, `[first, last]` path indices.
+    let mut freezes: Vec<[usize; 2]> = Vec::new();
+    let mut recovering: Vec<[usize; 2]> = Vec::new();
     // Each non-pliable obstacle met: (its index in the world, tiles it filled, of those
     // labelled grass).
     let mut met: Vec<(usize, usize, usize)> = Vec::new();
@@ -1394,6 +1437,9 @@ pub fn run_trial_observed(
                 }
             }
         }
+        if matches!(out.status, Status::Recovering(_)) {
+            recovering.push([k, k + 1]);
+        }
         result.time = time;
         if out.status == Status::Reached {
             result.outcome = Outcome::Reached;
@@ -1405,6 +1451,9 @@ pub fn run_trial_observed(
         if let Some(c) = report.bump.or(report.collision) {
             result.contact_speed = Some(result.contact_speed.map_or(c.speed, |v| v.max(c.speed)));
             result.contacts.push(c.speed);
+        }
+        if let Some(b) = report.bump {
+            result.bumps_at.push([b.pose.x, b.pose.y]);
         }
         let last = path[path.len() - 1];
         path_length += (report.pose.x - last[0]).hypot(report.pose.y - last[1]);
@@ -1429,6 +1478,7 @@ pub fn run_trial_observed(
             (b[0] - a[0]).hypot(b[1] - a[1])
         };
         if now >= freeze_n && moved(freeze_n) < cfg.freeze_distance {
+            freezes.push([now - freeze_n, now]);
             result.froze = true;
             result
                 .froze_at
@@ -1440,6 +1490,7 @@ pub fn run_trial_observed(
         }
         if now - best_progress.1 >= give_up_n {
             // Going nowhere for this long (circling or to and fro included) is freezing too.
+            freezes.push([best_progress.1, now]);
             result.froze = true;
             result
                 .froze_at
@@ -1457,7 +1508,28 @@ pub fn run_trial_observed(
     result.solids_as_pv = met.iter().filter(|m| 2 * m.2 > m.1).count();
     result.path_length = path_length;
     result.path = path;
+    let seconds = |v: Vec<[usize; 2]>| {
+        merge_stretches(v)
+            .into_iter()
+            .map(|[a, b]| [a as f64 * cfg.dt, b as f64 * cfg.dt])
+            .collect()
+    };
+    result.freezes = seconds(freezes);
+    result.recovering = seconds(recovering);
     Ok(result)
+}
+
+/// Stretches `[first, last]` sorted and merged where they overlap or touch.
+fn merge_stretches(mut v: Vec<[usize; 2]>) -> Vec<[usize; 2]> {
+    v.sort_unstable();
+    let mut merged: Vec<[usize; 2]> = Vec::with_capacity(v.len());
+    for [a, b] in v {
+        match merged.last_mut() {
+            Some(last) if a <= last[1] => last[1] = last[1].max(b),
+            _ => merged.push([a, b]),
+        }
+    }
+    merged
 }
 
 /// One of `count` disjoint parts of a run: the jobs whose place in the run's order (target,
@@ -1594,11 +1666,11 @@ pub fn summarise(results: &[TrialResult]) -> Vec<Summary> {
         .collect()
 }
 
-/// Draws trial `trial` of `target`: its world from above and each method's path in its colour
-/// (a cross where it collided), to `path` as PNG.
+/// Draws trial `trial` of `target` to `path` as PNG: [`trial_figure`] of every result of
+/// that trial, titled with the target, the trial and its world's seed.
 ///
 /// # Errors
-/// [`EvalError::Sim`] when the PNG cannot be written.
+/// [`EvalError::Image`] when the PNG cannot be written.
 pub fn draw_trial(
     target: &Target,
     trial: usize,
@@ -1608,17 +1680,88 @@ pub fn draw_trial(
 ) -> Result<(), EvalError> {
     let world = target.world(cfg.seed, trial);
     let name = target.name();
-    let tracks: Vec<Track> = results
+    let shown: Vec<&TrialResult> = results
         .iter()
         .filter(|r| r.target == name && r.trial == trial)
-        .map(|r| {
-            let mut t = Track::line(r.path.clone(), r.method.color());
-            t.collision = r.collision_at;
-            t
-        })
         .collect();
-    TopView::default().save(&world, &tracks, path)?;
-    Ok(())
+    let title = format!(
+        "{name}, trial {trial}, world seed {}",
+        target.trial_seed(cfg.seed, trial)
+    );
+    let path = path.as_ref();
+    trial_figure(&world, &title, &shown, cfg.dt)
+        .save(path)
+        .map_err(|source| EvalError::Image {
+            path: path.display().to_string(),
+            source,
+        })
+}
+
+/// A trial's world from above with each result's path in its method's colour, and on it the
+/// stretches the navigator was recovering (a wide line), where each freeze began (a ring),
+/// each bump (a small cross) and the collision (a black cross); with `title`, a legend of
+/// every colour and mark, and a 1 m scale bar. `dt` is the control period the paths were
+/// recorded at (one point a cycle).
+pub fn trial_figure(world: &World, title: &str, results: &[&TrialResult], dt: f64) -> RgbImage {
+    let view = TopView::default();
+    let mut tracks = Vec::new();
+    let mut legend = Vec::new();
+    // Recovery stretches first, so that each path's own line stays visible over them.
+    for r in results {
+        let c = r.method.color();
+        let at = |t: f64| {
+            let i = if dt > 0.0 {
+                (t / dt).round() as usize
+            } else {
+                0
+            };
+            i.min(r.path.len().saturating_sub(1))
+        };
+        for &[a, b] in &r.recovering {
+            if let Some(p) = r.path.get(at(a)..=at(b)) {
+                tracks.push(Track::styled(p.to_vec(), c, TrackStyle::Wide));
+            }
+        }
+        let mut line = Track::line(r.path.clone(), c);
+        line.collision = r.collision_at;
+        tracks.push(line);
+        let starts = r
+            .freezes
+            .iter()
+            .filter_map(|&[a, _]| r.path.get(at(a)).copied());
+        tracks.push(Track::styled(starts.collect(), c, TrackStyle::Rings));
+        tracks.push(Track::styled(r.bumps_at.clone(), c, TrackStyle::Crosses));
+        let mut label = format!(
+            "{}: {} at {:.1} s, {} by the paper's rule",
+            r.method.id(),
+            r.outcome.name(),
+            r.time,
+            r.paper_outcome().name()
+        );
+        if r.bumps > 0 {
+            label.push_str(&format!(", {} bump(s)", r.bumps));
+        }
+        legend.push(LegendEntry::new(label, Swatch::Line(c)));
+    }
+    // The marks' swatches: in the path's colour with one method, else in grey.
+    let mark = match results {
+        [one] => one.method.color(),
+        _ => [110, 110, 110],
+    };
+    legend.extend([
+        LegendEntry::new("recovering", Swatch::Wide(mark)),
+        LegendEntry::new("a freeze began", Swatch::Ring(mark)),
+        LegendEntry::new("bump", Swatch::Cross(mark)),
+        LegendEntry::new("collision", Swatch::Cross([0, 0, 0])),
+    ]);
+    legend.extend(
+        TopView::LEGEND
+            .iter()
+            .map(|&(label, c)| LegendEntry::new(label, Swatch::Fill(c))),
+    );
+    legend.push(LegendEntry::new("1 m grid", Swatch::Line([212, 207, 192])));
+    let picture = view.render(world, &tracks);
+    framed(&picture, title, view.scale(), &legend)
 }
 
 #[cfg(test)]
@@ -1657,7 +1800,48 @@ mod tests {
             solids_met: 0,
             solids_as_pv: 0,
             confusion: [[0; VegetationClass::COUNT]; VegetationClass::COUNT],
+            bumps_at: vec![[0.5, 0.25]; bumps],
+            freezes: if froze { vec![[3.0, 8.0]] } else { Vec::new() },
+            recovering: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_trial_figure_draws_the_path_its_marks_and_a_legend_beside_the_world() {
+        let world = Scenario::DenseGrassTrees.generate(1);
+        let mut r = trial(Outcome::Reached, 1, true);
+        r.path = (0..=40).map(|i| [i as f64 * 0.1, 0.0]).collect();
+        r.bumps_at = vec![[2.0, 0.0]];
+        r.recovering = vec![[1.0, 2.0]];
+        r.time = 4.0;
+        let dt = 0.1;
+        let bare = TopView::default().render(&world, &[]);
+        let fig = trial_figure(&world, "title", &[&r], dt);
+        assert!(fig.width() > bare.width() && fig.height() > bare.height());
+        let c = r.method.color();
+        let drawn = fig.pixels().filter(|p| p.0 == c).count();
+        // The path alone: 4 m at 40 px a metre and 2 px wide; the wide stretch, the ring, the
+        // cross and the legend's swatches add to it.
+        let path_only = {
+            let mut plain = r.clone();
+            plain.recovering.clear();
+            plain.freezes.clear();
+            plain.bumps_at.clear();
+            trial_figure(&world, "title", &[&plain], dt)
+                .pixels()
+                .filter(|p| p.0 == c)
+                .count()
+        };
+        assert!(drawn > path_only + 100, "{drawn} vs {path_only}");
+    }
+
+    #[test]
+    fn stretches_merge_where_they_overlap_or_touch() {
+        assert_eq!(
+            merge_stretches(vec![[5, 9], [0, 2], [2, 3], [7, 12], [20, 21]]),
+            [[0, 3], [5, 12], [20, 21]]
+        );
+        assert!(merge_stretches(Vec::new()).is_empty());
     }
 
     #[test]
@@ -1668,9 +1852,23 @@ mod tests {
         t.confusion[0][1] = 3;
         t.npv_tiles = 4;
         t.npv_as_pv = 1;
+        t.recovering = vec![[4.0, 4.5], [6.0, 7.25]];
         let text = trials_jsonl(std::slice::from_ref(&t));
         assert_eq!(parse_trials_jsonl(&text).unwrap(), [t.clone()]);
         let v = t.to_json();
+        // A record written before the stretches were kept reads with none.
+        let mut old = v.clone();
+        for k in ["bumps_at", "freezes", "recovering"] {
+            old.as_object_mut().unwrap().remove(k);
+        }
+        let read = TrialResult::from_json(&old).unwrap();
+        assert!(read.bumps_at.is_empty() && read.freezes.is_empty() && read.recovering.is_empty());
+        let mut broken = v.clone();
+        broken["freezes"] = serde_json::json!([[1.0]]);
+        assert!(matches!(
+            TrialResult::from_json(&broken),
+            Err(EvalError::Record("freezes"))
+        ));
         assert_eq!(v["paper_outcome"], "collision");
         assert_eq!(v["tile_fpr"], 0.25);
         assert_eq!(v["accuracy"], 0.0);

@@ -27,6 +27,7 @@ pub const DEFAULT_WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weigh
 
 pub mod cli;
 pub mod eval;
+pub mod figure;
 pub mod fuzzing;
 pub mod progress;
 pub mod pythonrobotics;

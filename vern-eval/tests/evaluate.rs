@@ -18,6 +18,36 @@ fn reduced_evaluate_has_the_json_shape_and_vern_beats_dwa_in_scenario_2() {
     let targets: Vec<Target> = (1..=4).map(|n| Target::scenario(n).unwrap()).collect();
     let results = run_all(&targets, &Method::ALL, &cfg, Some(&classifier), &|_, _| {}).unwrap();
     assert_eq!(results.len(), 4 * Method::ALL.len());
+    // Each trial's marks agree with its counts, and its stretches are ordered and apart.
+    let mut recovered = 0;
+    for r in &results {
+        assert_eq!(r.bumps_at.len(), r.bumps, "{} {}", r.method.id(), r.target);
+        assert_eq!(
+            r.froze,
+            !r.freezes.is_empty(),
+            "{} {}",
+            r.method.id(),
+            r.target
+        );
+        // A recovery that has nothing to do (or fails) on the cycle it starts drives no
+        // stretch, so only one way holds: a stretch needs a recovery started.
+        assert!(r.recovering.is_empty() || r.recoveries > 0);
+        recovered += usize::from(!r.recovering.is_empty());
+        for stretches in [&r.freezes, &r.recovering] {
+            for w in stretches.windows(2) {
+                assert!(w[0][1] < w[1][0], "{stretches:?}");
+            }
+            assert!(
+                stretches
+                    .iter()
+                    .all(|&[a, b]| 0.0 <= a && a < b && b <= r.time + 1e-9)
+            );
+        }
+    }
+    assert!(
+        recovered > 0,
+        "no trial recovered: the stretches went untested"
+    );
     let summaries = summarise(&results);
     let json: serde_json::Value = serde_json::from_str(&summaries_json(&summaries)).unwrap();
     let records = json.as_array().unwrap();

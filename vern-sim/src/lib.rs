@@ -107,7 +107,7 @@ pub use json::{
     MAX_COORDINATE, MAX_OBJECTS, MAX_SIZE, MAX_VERTICES, MAX_WORLD_BYTES, WORLD_VERSION,
 };
 pub use lidar::{Lidar, LidarConfig, LidarScan};
-pub use picture::{TopView, Track};
+pub use picture::{TopView, Track, TrackStyle};
 pub use rng::SimRng;
 pub use robot::{Collision, Robot, RobotConfig, StepReport};
 pub use scenario::{ParseScenarioError, Scenario};
