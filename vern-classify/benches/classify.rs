@@ -10,6 +10,10 @@
 //!   flips only; `classify/train_step_8pairs_112_augmented` with the default augmentation
 //!   (crops, rotations, colour jitter).
 //!
+//! - `classify/preprocess_96x72_to_64`: a simulated camera's quadrant to the committed
+//!   weights' input (two-tap bilinear); `classify/preprocess_2000x1500_to_224`: a 4000 x 3000
+//!   phone photo's quadrant to 224 x 224 (the antialiased resize).
+//!
 //! - `classify/adamw_step_ours` and `classify/adamw_step_candle_nn`: one optimiser update of
 //!   MobileNetV3-Small's parameters from one batch's gradients, ours against candle-nn's.
 //!
@@ -57,6 +61,25 @@ fn classify_bench(c: &mut Criterion) {
     let mut clf = VegetationClassifier::new(ps, net, refs, DEFAULT_ALPHA).unwrap();
     let pixels: Vec<u8> = (0..640 * 480 * 3).map(|i| (i * 37 % 251) as u8).collect();
     let view = RgbImageView::new(640, 480, &pixels).unwrap();
+    for (name, (w, h), size) in [
+        ("preprocess_96x72_to_64", (192u32, 144u32), 64usize),
+        ("preprocess_2000x1500_to_224", (4000, 3000), 224),
+    ] {
+        let px: Vec<u8> = (0..w as usize * h as usize * 3)
+            .map(|i| (i * 37 % 251) as u8)
+            .collect();
+        let image = RgbImageView::new(w, h, &px).unwrap();
+        let rect = vern_core::PixelRect {
+            u0: 0,
+            v0: 0,
+            u1: w / 2,
+            v1: h / 2,
+        };
+        let mut out = vec![0f32; 3 * size * size];
+        g.bench_function(name, |b| {
+            b.iter(|| preprocess_into(black_box(image), rect, size, &mut out).unwrap())
+        });
+    }
     g.bench_function("frame_4x224_small", |b| {
         b.iter(|| {
             clf.classify_tiles(black_box(view), TileGrid::QUADRANTS)

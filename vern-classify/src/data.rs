@@ -16,9 +16,14 @@ pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 /// ImageNet's per-channel standard deviation (RGB).
 pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 
-/// Resizes the rectangle `rect` of `image` to `size x size` (bilinear, pixel centres as
-/// PyTorch's `align_corners=False`) and writes it normalised, channel-major, into `out`
-/// (`3 * size * size` floats).
+/// Resizes the rectangle `rect` of `image` to `size x size` and writes it normalised,
+/// channel-major, into `out` (`3 * size * size` floats).
+///
+/// Along an axis shrunk by at most 2x (or grown), the resize is bilinear with PyTorch's
+/// half-pixel centres (`align_corners=False`). Along an axis shrunk by more, two taps would
+/// skip most source pixels and grass texture would alias, so the triangle filter is widened
+/// by the shrink factor, as torchvision's `Resize(antialias=True)` and Pillow's bilinear
+/// resize do: every source pixel under an output pixel counts.
 ///
 /// # Errors
 /// [`ClassifyError::Input`] when `rect` is empty or reaches outside the image, `size` is 0,
@@ -42,6 +47,11 @@ pub fn preprocess_into(
             image.height(),
             out.len()
         )));
+    }
+    let (rw, rh) = (rect.width() as usize, rect.height() as usize);
+    if rw > 2 * size || rh > 2 * size {
+        resize_filtered(image, rect, size, out);
+        return Ok(());
     }
     let (w, h) = (rect.width().max(1) as f32, rect.height().max(1) as f32);
     let data = image.data();
@@ -108,6 +118,89 @@ pub fn preprocess_into(
         }
     }
     Ok(())
+}
+
+/// The source taps of every output index along an axis of `len` source pixels resized to
+/// `size`: the first source index and the weights from it on, summing to 1. Shrunk by more
+/// than 2x, the triangle filter widened by the shrink factor (support `len / size` on each
+/// side, Pillow's coefficients); otherwise the two taps of half-pixel bilinear.
+fn axis_taps(len: usize, size: usize) -> Vec<(usize, Vec<f32>)> {
+    let scale = len as f64 / size as f64;
+    (0..size)
+        .map(|o| {
+            let centre = (o as f64 + 0.5) * scale;
+            if len > 2 * size {
+                let lo = ((centre - scale + 0.5) as usize).min(len - 1);
+                let hi = ((centre + scale + 0.5) as usize).clamp(lo + 1, len);
+                let w: Vec<f64> = (lo..hi)
+                    .map(|j| (1.0 - ((j as f64 - centre + 0.5) / scale).abs()).max(0.0))
+                    .collect();
+                let sum: f64 = w.iter().sum();
+                let w = if sum > 0.0 {
+                    w.iter().map(|x| (x / sum) as f32).collect()
+                } else {
+                    vec![1.0 / w.len() as f32; w.len()]
+                };
+                (lo, w)
+            } else {
+                let f = (centre - 0.5).clamp(0.0, (len - 1) as f64);
+                let a = f.floor() as usize;
+                let t = (f - a as f64) as f32;
+                if a + 1 < len {
+                    (a, vec![1.0 - t, t])
+                } else {
+                    (a, vec![1.0])
+                }
+            }
+        })
+        .collect()
+}
+
+/// [`preprocess_into`]'s resize through [`axis_taps`] on both axes, for a rectangle shrunk by
+/// more than 2x along one of them; `rect`, `size` and `out` are already checked.
+fn resize_filtered(image: RgbImageView<'_>, rect: PixelRect, size: usize, out: &mut [f32]) {
+    let (rw, rh) = (rect.width() as usize, rect.height() as usize);
+    let (cols, rows) = (axis_taps(rw, size), axis_taps(rh, size));
+    let data = image.data();
+    let stride = image.width() as usize * 3;
+    // Across first, every source row of the rectangle into channel-major floats.
+    let mut across = vec![0f32; rh * 3 * size];
+    for (y, dst) in across.chunks_exact_mut(3 * size).enumerate() {
+        let row = &data[(rect.v0 as usize + y) * stride + rect.u0 as usize * 3..];
+        for (ox, (first, w)) in cols.iter().enumerate() {
+            let mut acc = [0f32; 3];
+            for (k, &wk) in w.iter().enumerate() {
+                let p = &row[(first + k) * 3..(first + k) * 3 + 3];
+                for c in 0..3 {
+                    acc[c] += wk * p[c] as f32;
+                }
+            }
+            for c in 0..3 {
+                dst[c * size + ox] = acc[c];
+            }
+        }
+    }
+    // Then down, each output row a weighted sum of source rows, and normalised.
+    let plane = size * size;
+    for (oy, (first, w)) in rows.iter().enumerate() {
+        for c in 0..3 {
+            let (k, m) = (
+                1.0 / (255.0 * IMAGENET_STD[c]),
+                IMAGENET_MEAN[c] / IMAGENET_STD[c],
+            );
+            let o = &mut out[c * plane + oy * size..c * plane + (oy + 1) * size];
+            o.fill(0.0);
+            for (j, &wj) in w.iter().enumerate() {
+                let src = &across[(first + j) * 3 * size + c * size..][..size];
+                for (o, s) in o.iter_mut().zip(src) {
+                    *o += wj * s;
+                }
+            }
+            for o in o.iter_mut() {
+                *o = *o * k - m;
+            }
+        }
+    }
 }
 
 /// An image file and its class.
@@ -345,6 +438,46 @@ mod tests {
         for size in [16, 40] {
             check_resize(&px, view, rect, size);
         }
+    }
+
+    #[test]
+    fn the_filtered_path_is_the_bilinear_one_where_no_axis_shrinks_by_more_than_2x() {
+        let (iw, ih) = (61u32, 47u32);
+        let px: Vec<u8> = (0..iw * ih * 3).map(|i| (i * 97 % 251) as u8).collect();
+        let view = RgbImageView::new(iw, ih, &px).unwrap();
+        let rect = PixelRect {
+            u0: 5,
+            v0: 3,
+            u1: 57,
+            v1: 44,
+        };
+        for size in [26, 32, 64] {
+            let mut fast = vec![0f32; 3 * size * size];
+            let mut filtered = vec![0f32; 3 * size * size];
+            preprocess_into(view, rect, size, &mut fast).unwrap();
+            resize_filtered(view, rect, size, &mut filtered);
+            for (a, b) in fast.iter().zip(&filtered) {
+                assert!((a - b).abs() < 1e-4, "size {size}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_wide_filter_weighs_every_source_pixel_and_sums_to_one() {
+        for (len, size) in [(2000, 224), (400, 64), (129, 64), (7, 1)] {
+            let taps = axis_taps(len, size);
+            let mut covered = vec![false; len];
+            for (first, w) in &taps {
+                assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+                assert!(first + w.len() <= len);
+                for (k, &wk) in w.iter().enumerate() {
+                    covered[first + k] |= wk > 0.0;
+                }
+            }
+            assert!(covered.iter().all(|&c| c), "{len} -> {size}");
+        }
+        // At 2x and less, the two bilinear taps.
+        assert!(axis_taps(128, 64).iter().all(|(_, w)| w.len() <= 2));
     }
 
     fn check_resize(px: &[u8], view: RgbImageView<'_>, rect: PixelRect, size: usize) {
