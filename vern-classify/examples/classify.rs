@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vern_classify::candle_core::Device;
+use vern_classify::DeviceChoice;
 use vern_classify::report::{draw_text, outline};
 use vern_classify::{OOD_CONFIDENCE, VegetationClassifier};
 use vern_core::{RgbImageView, TileGrid};
@@ -31,6 +31,10 @@ struct Args {
     /// writes them; the committed one is weights/vern-small).
     #[arg(long, value_name = "DIR")]
     weights: PathBuf,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
     /// The image: PNG, JPEG, WebP or BMP, any size.
     #[arg(long, value_name = "FILE")]
     image: PathBuf,
@@ -58,12 +62,13 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let (weights, input, out, grid) = (args.weights, args.image, args.out, args.grid);
-    let mut classifier = VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
-        format!(
-            "the classifier in {} could not be loaded: {e}",
-            weights.display()
-        )
-    })?;
+    let mut classifier =
+        VegetationClassifier::load(&weights, &args.device.open()?).map_err(|e| {
+            format!(
+                "the classifier in {} could not be loaded: {e}",
+                weights.display()
+            )
+        })?;
     let mut img = image::open(&input)
         .map_err(|e| format!("{} could not be read as an image: {e}", input.display()))?
         .to_rgb8();

@@ -86,6 +86,10 @@ pub enum ClassifyError {
     /// A calibration that cannot be fitted (too few tiles) or whose knots break a rule.
     #[error("calibration: {0}")]
     Calibration(String),
+    /// A device that cannot be opened (a GPU in a build without CUDA, or one CUDA cannot
+    /// open).
+    #[error("device: {0}")]
+    Device(String),
     /// An input tensor or image of the wrong shape.
     #[error("input: {0}")]
     Input(String),

@@ -62,6 +62,7 @@ mod augment;
 mod calibrate;
 mod classifier;
 mod data;
+mod device;
 mod embed;
 mod error;
 mod metrics;
@@ -85,6 +86,7 @@ pub use data::{
     FolderDataset, IMAGE_EXTENSIONS, IMAGENET_MEAN, IMAGENET_STD, ImageSet, LabelledFile,
     preprocess_into,
 };
+pub use device::{DeviceChoice, ParseDeviceError};
 pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 pub use error::{ClassifyError, Result};
 pub use metrics::Metrics;

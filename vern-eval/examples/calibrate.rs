@@ -19,8 +19,9 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use serde_json::json;
-use vern_classify::candle_core::Device;
-use vern_classify::{CalibrationConfig, FolderDataset, ImageSet, VegetationClassifier};
+use vern_classify::{
+    CalibrationConfig, DeviceChoice, FolderDataset, ImageSet, VegetationClassifier,
+};
 use vern_eval::cli;
 
 #[path = "shared/classifier_report.rs"]
@@ -35,6 +36,10 @@ struct Args {
     /// The classifier folder (classifier.safetensors and classifier.json).
     #[arg(long, value_name = "DIR")]
     weights: PathBuf,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
     /// The labelled tiles to calibrate on: DATA/sparse_grass, dense_grass, bush, tree.
     #[arg(long, value_name = "DIR")]
     data: PathBuf,
@@ -50,9 +55,10 @@ struct Args {
     /// The share of calibration tiles within the out-of-distribution distance, in (0, 1].
     #[arg(long, value_name = "Q", default_value = "0.99", value_parser = cli::parse_unit)]
     ood_quantile: f64,
-    /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set).
-    #[arg(long, value_name = "N", default_value_t = 2)]
-    threads: usize,
+    /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set)
+    /// [default: the machine's available parallelism].
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
 }
 
 fn main() -> ExitCode {
@@ -60,13 +66,13 @@ fn main() -> ExitCode {
     // SAFETY: first thing after parsing the flags, before any other thread exists.
     #[allow(unsafe_code)]
     unsafe {
-        cli::set_candle_threads(args.threads)
+        cli::set_candle_threads(args.threads.unwrap_or_else(cli::available_threads))
     };
     cli::exit_code(run(args))
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
-    let mut classifier = VegetationClassifier::load(&args.weights, &Device::Cpu)?;
+    let mut classifier = VegetationClassifier::load(&args.weights, &args.device.open()?)?;
     let size = classifier.net().config().input_size;
     let cal_set = ImageSet::load(FolderDataset::open(&args.data)?.files(), size);
     let (eval_set, name) = match &args.eval {

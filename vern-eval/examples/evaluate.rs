@@ -50,7 +50,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vern_classify::{Metrics, VegetationClassifier, candle_core::Device};
+use vern_classify::{DeviceChoice, Metrics, VegetationClassifier};
 use vern_core::TileGrid;
 use vern_eval::cli;
 use vern_eval::eval::{
@@ -109,6 +109,10 @@ struct Args {
     /// them) [default: the committed weights/vern-small].
     #[arg(long, value_name = "DIR")]
     weights: Option<PathBuf>,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
     /// Where the pictures (and results.json) go.
     #[arg(long, value_name = "DIR", default_value = "out/evaluate")]
     out: PathBuf,
@@ -203,7 +207,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let merged = !args.merge.is_empty();
     let classifier = if !merged && methods.iter().any(|m| m.uses_classifier()) {
         Some(
-            VegetationClassifier::load(&weights, &Device::Cpu).map_err(|e| {
+            VegetationClassifier::load(&weights, &args.device.open()?).map_err(|e| {
                 format!(
                     "the classifier in {} could not be loaded: {e}",
                     weights.display()

@@ -20,7 +20,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_classify::VegetationClassifier;
 use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed};
 use vern_ros2::controller::status_text;
@@ -77,7 +77,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let target = args.pick.target()?;
     let weights = args.pick.weights();
     let classifier = if args.pick.method.uses_classifier() {
-        Some(VegetationClassifier::load(&weights, &Device::Cpu)?)
+        Some(VegetationClassifier::load(
+            &weights,
+            &args.pick.device.open()?,
+        )?)
     } else {
         None
     };

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_classify::{DeviceChoice, VegetationClassifier};
 use vern_eval::cli;
 use vern_eval::progress::ProgressBar;
 use vern_eval::soak::{SoakSample, soak};
@@ -39,13 +39,17 @@ struct Args {
     /// The classifier folder.
     #[arg(long, value_name = "DIR", default_value = vern_eval::DEFAULT_WEIGHTS)]
     weights: PathBuf,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
     /// The CSV of samples.
     #[arg(long, value_name = "PATH", default_value = "out/soak.csv")]
     csv: PathBuf,
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
-    let classifier = VegetationClassifier::load(&args.weights, &Device::Cpu)?;
+    let classifier = VegetationClassifier::load(&args.weights, &args.device.open()?)?;
     if let Some(dir) = args.csv.parent() {
         std::fs::create_dir_all(dir)?;
     }

@@ -25,7 +25,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use rayon::prelude::*;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_classify::{DeviceChoice, VegetationClassifier};
 use vern_core::{Costmap, Grid, Odom, Point2, Pose2, Twist2, VegetationClass};
 use vern_costmap::{UnsafeSpot, draw_unsafe_spots};
 use vern_eval::cli;
@@ -54,6 +54,10 @@ struct Args {
     /// The classifier folder [default: the committed weights/vern-small].
     #[arg(long, value_name = "DIR")]
     weights: Option<PathBuf>,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
     /// Cells within this distance of the robot's centre are audited, m.
     #[arg(long, value_name = "M", default_value_t = 1.5, value_parser = cli::parse_positive)]
     near: f64,
@@ -227,7 +231,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(vern_eval::DEFAULT_WEIGHTS));
     let classifier = if args.method.uses_classifier() {
-        Some(VegetationClassifier::load(&weights, &Device::Cpu)?)
+        Some(VegetationClassifier::load(&weights, &args.device.open()?)?)
     } else {
         None
     };

@@ -26,7 +26,9 @@
 //! - `--augment full|flip|none` [full]: flips, crops, small rotations and brightness,
 //!   contrast and saturation jitter; flips only; nothing;
 //! - `--resume`: continue the run whose checkpoint is in `--out`;
-//! - `--threads N` [2]: the CPU threads of candle's matrix products.
+//! - `--threads N` [the machine's available parallelism]: the CPU threads of candle's matrix
+//!   products;
+//! - `--device cpu|cuda|cuda:N` [cpu]: where the network trains.
 //!
 //! At the end the classifier is calibrated on the validation split and written with its
 //! references, and the report goes to `--out`: `report.json` (accuracy, macro F1, the
@@ -43,9 +45,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
 use serde_json::json;
-use vern_classify::candle_core::Device;
 use vern_classify::{
-    Arch, Augment, CalibrationConfig, FolderDataset, ImageSet, TrainConfig, Trainer,
+    Arch, Augment, CalibrationConfig, DeviceChoice, FolderDataset, ImageSet, TrainConfig, Trainer,
     read_safetensors,
 };
 use vern_eval::cli;
@@ -133,9 +134,14 @@ struct Args {
     /// brightness, contrast and saturation jitter), flip (flips only) or none.
     #[arg(long, value_enum, default_value = "full")]
     augment: AugmentArg,
-    /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set).
-    #[arg(long, value_name = "N", default_value_t = 2)]
-    threads: usize,
+    /// Where the network trains: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    device: DeviceChoice,
+    /// CPU threads of candle's matrix products (RAYON_NUM_THREADS wins when it is set)
+    /// [default: the machine's available parallelism].
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
 }
 
 /// The `--augment` choices.
@@ -169,7 +175,7 @@ fn main() -> ExitCode {
     // SAFETY: first thing after parsing the flags, before any other thread exists.
     #[allow(unsafe_code)]
     unsafe {
-        cli::set_candle_threads(args.threads)
+        cli::set_candle_threads(args.threads.unwrap_or_else(cli::available_threads))
     };
     cli::exit_code(run(args))
 }
@@ -194,7 +200,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let (data, eval, out, resume) = (args.data, args.eval, args.out, args.resume);
     let alpha = args.alpha as f32;
     let dataset = FolderDataset::open(&data)?;
-    let device = Device::Cpu;
+    let device = args.device.open()?;
     let mut trainer = if resume {
         if args.backbone.is_some() {
             eprintln!("--backbone is not used with --resume: the checkpoint holds the network");

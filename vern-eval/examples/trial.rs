@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use vern_classify::{VegetationClassifier, candle_core::Device};
+use vern_classify::VegetationClassifier;
 use vern_costmap::{ColorScale, Picture};
 use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed, trial_figure};
@@ -68,7 +68,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let (trial, method, every, out) = (args.pick.trial, args.pick.method, args.every, args.out);
     std::fs::create_dir_all(&out)?;
     let classifier = if method.uses_classifier() {
-        Some(VegetationClassifier::load(&weights, &Device::Cpu)?)
+        Some(VegetationClassifier::load(
+            &weights,
+            &args.pick.device.open()?,
+        )?)
     } else {
         None
     };

@@ -115,3 +115,9 @@ pub unsafe fn set_candle_threads(n: usize) {
         unsafe { std::env::set_var("RAYON_NUM_THREADS", n.max(1).to_string()) };
     }
 }
+
+/// The threads this process may use: [`std::thread::available_parallelism`], or 1 when the
+/// platform cannot tell.
+pub fn available_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}

@@ -75,10 +75,14 @@
 //!
 //! # Features
 //! - `classifier` (default): re-exports `vern_classify` and adds
-//!   `Navigator::with_weights`, which loads a classifier folder. Without it candle is not
+//!   `Navigator::with_weights` and `Navigator::with_weights_on` (on a chosen device), which
+//!   load a classifier folder. Without it candle is not
 //!   built; a stack hands in its own [`TileClassifier`](vern_core::TileClassifier) with
 //!   [`Navigator::with_classifier`], or tiles it classified itself with
 //!   [`CameraInput::Tiles`].
+//! - `cuda`: the classifier's network on an NVIDIA GPU (`with_weights_on` with a CUDA device),
+//!   through vern-classify's `cuda` feature. It needs the CUDA toolkit to build, and this
+//!   repository's CI, which has no GPU, neither builds nor tests it.
 //! - `ndarray`: every cost-map layer (`Navigator::costmap`, the slices, `C_crit`) as a
 //!   zero-copy `ndarray` view, through `vern_core::Grid::view`.
 #![deny(missing_docs)]

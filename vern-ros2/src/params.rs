@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use serde_yaml_ng::Value;
 use vern_nav::NavigatorConfig;
+use vern_nav::vern_classify::DeviceChoice;
 
 /// Why the parameters were refused.
 #[derive(Debug, thiserror::Error)]
@@ -301,12 +302,35 @@ pub struct Classifier {
     /// writes); `null` runs without one: every lidar return keeps its cost, as the paper's
     /// DWA baseline does, and images are not used.
     pub weights: Option<PathBuf>,
+    /// Where the network runs: `cpu` (default), `cuda` or `cuda:N` (a GPU, in a node built
+    /// with the `cuda` feature).
+    #[serde(default = "cpu")]
+    pub device: String,
+}
+
+fn cpu() -> String {
+    "cpu".to_owned()
+}
+
+impl Classifier {
+    /// [`Classifier::device`] parsed.
+    ///
+    /// # Errors
+    /// [`ParamsError::Invalid`] naming `classifier.device` when it is no device name.
+    pub fn device_choice(&self) -> Result<DeviceChoice, ParamsError> {
+        self.device.parse().map_err(|_| ParamsError::Invalid {
+            field: "classifier.device",
+            value: self.device.clone(),
+            why: "must be cpu, cuda or cuda:N",
+        })
+    }
 }
 
 impl Default for Classifier {
     fn default() -> Self {
         Self {
             weights: Some(PathBuf::from("weights/vern-small")),
+            device: cpu(),
         }
     }
 }
@@ -382,7 +406,10 @@ impl Params {
             Preset::Paper => (NavigatorConfig::paper(), Classifier::default()),
             Preset::DwaBaseline => (
                 NavigatorConfig::dwa_baseline(),
-                Classifier { weights: None },
+                Classifier {
+                    weights: None,
+                    ..Classifier::default()
+                },
             ),
         };
         Self {
@@ -538,6 +565,7 @@ impl Params {
                 why: "must be at least 1 and at least lidar.min_points",
             });
         }
+        self.classifier.device_choice()?;
         let m = &self.lidar.mount;
         if !m
             .position
@@ -624,6 +652,20 @@ mod tests {
         let again = Params::from_yaml(&p.to_yaml()).unwrap();
         assert_eq!(again.navigator.recovery, p.navigator.recovery);
         assert_eq!(again.preset, Preset::Paper);
+    }
+
+    #[test]
+    fn the_classifiers_device_defaults_to_the_cpu_and_a_bad_name_is_refused_by_name() {
+        let p = Params::from_yaml("classifier: {weights: null}").unwrap();
+        assert_eq!(p.classifier.device_choice().unwrap(), DeviceChoice::Cpu);
+        let g = Params::from_yaml("classifier: {device: 'cuda:1'}").unwrap();
+        assert_eq!(g.classifier.device_choice().unwrap(), DeviceChoice::Cuda(1));
+        match Params::from_yaml("classifier: {device: gpu}") {
+            Err(ParamsError::Invalid { field, value, .. }) => {
+                assert_eq!((field, value.as_str()), ("classifier.device", "gpu"));
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

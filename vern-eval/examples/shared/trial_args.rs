@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use vern_classify::DeviceChoice;
 use vern_eval::eval::{Method, Target, WorldFamily};
 
 /// Which trial: a scenario, a family's world or a world file, the trial's index, the base
@@ -31,6 +32,10 @@ pub struct TrialArgs {
     /// The classifier folder [default: the committed weights/vern-small].
     #[arg(long, value_name = "DIR")]
     pub weights: Option<PathBuf>,
+    /// Where the network runs: cpu, cuda or cuda:N (a GPU needs a build with the `cuda`
+    /// feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    pub device: DeviceChoice,
 }
 
 impl TrialArgs {

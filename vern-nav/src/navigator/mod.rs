@@ -220,8 +220,32 @@ impl Navigator {
     /// ```
     #[cfg(feature = "classifier")]
     pub fn with_weights(self, dir: impl AsRef<std::path::Path>) -> Result<Self, NavigatorError> {
-        let device = vern_classify::candle_core::Device::Cpu;
-        let classifier = vern_classify::VegetationClassifier::load(dir.as_ref(), &device)?;
+        self.with_weights_on(dir, &vern_classify::candle_core::Device::Cpu)
+    }
+
+    /// As [`Navigator::with_weights`], with the network on `device`: the CPU, or a CUDA GPU
+    /// when vern-nav is built with its `cuda` feature ([`vern_classify::DeviceChoice`] opens
+    /// one by name).
+    ///
+    /// # Errors
+    /// As [`Navigator::with_weights`].
+    ///
+    /// # Examples
+    /// ```no_run
+    /// use vern_nav::{Navigator, NavigatorConfig, vern_classify::DeviceChoice};
+    /// let device = "cuda:0".parse::<DeviceChoice>()?.open()?;
+    /// let nav = Navigator::standard(NavigatorConfig::default())?
+    ///     .with_weights_on("weights/vern-small", &device)?;
+    /// # let _ = nav;
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    #[cfg(feature = "classifier")]
+    pub fn with_weights_on(
+        self,
+        dir: impl AsRef<std::path::Path>,
+        device: &vern_classify::candle_core::Device,
+    ) -> Result<Self, NavigatorError> {
+        let classifier = vern_classify::VegetationClassifier::load(dir.as_ref(), device)?;
         Ok(self.with_classifier(Box::new(classifier)))
     }
 

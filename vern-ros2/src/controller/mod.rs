@@ -221,10 +221,20 @@ impl core::fmt::Debug for Controller {
 fn build_navigator(params: &Params) -> Result<Navigator, NodeError> {
     let mut nav = Navigator::standard(params.navigator.clone())?;
     if let Some(dir) = &params.classifier.weights {
-        nav = nav.with_weights(dir).map_err(|source| NodeError::Weights {
-            path: dir.clone(),
-            source,
-        })?;
+        let device = params
+            .classifier
+            .device_choice()?
+            .open()
+            .map_err(|e| NodeError::Weights {
+                path: dir.clone(),
+                source: e.into(),
+            })?;
+        nav = nav
+            .with_weights_on(dir, &device)
+            .map_err(|source| NodeError::Weights {
+                path: dir.clone(),
+                source,
+            })?;
     }
     Ok(nav)
 }
