@@ -15,6 +15,7 @@ use crate::calibrate::{Calibration, CalibrationConfig, ColourRange, TileColour};
 use crate::data::{ImageSet, preprocess_into};
 use crate::embed::{EmbeddingConfig, EmbeddingNet};
 use crate::error::{ClassifyError, Result};
+use crate::files::{Writes, weights_digest, write_atomic};
 use crate::net::MobileNetConfig;
 use crate::params::{ParamStore, check_values, read_safetensors, write_safetensors};
 
@@ -372,7 +373,15 @@ impl VegetationClassifier {
             "references.labels".into(),
             Tensor::from_vec(labels, n, &Device::Cpu)?,
         );
-        write_safetensors(&dir.join("classifier.safetensors"), &map)?;
+        // The weights first, then the metadata that names their digest: each file whole or
+        // absent, and a classifier.json beside weights it was not written with is refused.
+        let wpath = dir.join("classifier.safetensors");
+        let mut writes = Writes::all();
+        write_atomic(&wpath, &mut writes, |p| write_safetensors(p, &map))?;
+        let bytes = std::fs::read(&wpath).map_err(|source| ClassifyError::Io {
+            path: wpath.clone(),
+            source,
+        })?;
         let c = self.net.config();
         let mut meta = json!({
             "format": 2,
@@ -389,7 +398,11 @@ impl VegetationClassifier {
         if !self.refs.sources.is_empty() {
             meta["reference_files"] = json!(self.refs.sources);
         }
-        write_json(&dir.join("classifier.json"), &meta)
+        meta["weights_digest"] = json!(weights_digest(&bytes));
+        write_atomic(&dir.join("classifier.json"), &mut writes, |p| {
+            write_json(p, &meta)
+        })?;
+        Ok(())
     }
 
     /// Loads a classifier saved by [`VegetationClassifier::save`] onto `device`, refusing a
@@ -422,7 +435,18 @@ impl VegetationClassifier {
         let dir = dir.as_ref();
         let jpath = dir.join("classifier.json");
         let meta = read_json(&jpath)?;
-        let tensors = read_safetensors(&dir.join("classifier.safetensors"), device)?;
+        let wpath = dir.join("classifier.safetensors");
+        if meta.get("weights_digest").is_some() {
+            // Read once more for the digest; the size is checked as the weights are read.
+            let tensors = read_safetensors(&wpath, device)?;
+            let bytes = std::fs::read(&wpath).map_err(|source| ClassifyError::Io {
+                path: wpath.clone(),
+                source,
+            })?;
+            check_digest(&jpath, &meta, &bytes)?;
+            return Self::from_loaded(&jpath, &meta, tensors, device);
+        }
+        let tensors = read_safetensors(&wpath, device)?;
         Self::from_loaded(&jpath, &meta, tensors, device)
     }
 
@@ -453,6 +477,7 @@ impl VegetationClassifier {
                 ),
             });
         }
+        check_digest(&jpath, &meta, weights)?;
         let tensors = candle_core::safetensors::load_buffer(weights, device).map_err(|e| {
             ClassifyError::WeightsFile {
                 path: wpath,
@@ -598,6 +623,29 @@ pub(crate) fn create_dir(dir: &Path) -> Result<()> {
         path: dir.to_owned(),
         source,
     })
+}
+
+/// Checks the `weights_digest` of a `classifier.json` (written since the second format's
+/// atomic saves; older files have none) against the weights' bytes.
+fn check_digest(jpath: &Path, meta: &Value, weights: &[u8]) -> Result<()> {
+    let Some(want) = meta.get("weights_digest") else {
+        return Ok(());
+    };
+    let bad = |reason: String| ClassifyError::Checkpoint {
+        path: jpath.to_owned(),
+        reason,
+    };
+    let want = want
+        .as_str()
+        .ok_or_else(|| bad("weights_digest: not a string".into()))?;
+    let got = weights_digest(weights);
+    if want != got {
+        return Err(bad(format!(
+            "weights_digest: classifier.safetensors ({got}) is not the file this \
+             classifier.json was written with ({want})"
+        )));
+    }
+    Ok(())
 }
 
 /// The largest metadata file read: its few fields take a few hundred bytes.

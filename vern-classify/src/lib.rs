@@ -65,6 +65,7 @@ mod data;
 mod device;
 mod embed;
 mod error;
+mod files;
 mod metrics;
 mod net;
 mod ops;
@@ -89,6 +90,7 @@ pub use data::{
 pub use device::{DeviceChoice, ParseDeviceError};
 pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 pub use error::{ClassifyError, Result};
+pub use files::weights_digest;
 pub use metrics::Metrics;
 pub use net::{BN_EPS, BN_MOMENTUM, MobileNetConfig, MobileNetOutput, MobileNetV3};
 pub use params::{

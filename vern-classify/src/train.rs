@@ -21,6 +21,7 @@ use crate::classifier::{
 use crate::data::{FolderDataset, ImageSet};
 use crate::embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 use crate::error::{ClassifyError, Result};
+use crate::files::{Writes, write_atomic};
 use crate::metrics::Metrics;
 use crate::params::{ParamStore, read_safetensors, write_safetensors};
 use crate::rng::Rng;
@@ -314,6 +315,15 @@ pub struct EpochReport {
     /// Validation metrics (nearest references from the training split), if there is a
     /// validation split.
     pub val: Option<Metrics>,
+}
+
+/// `true` for a name of a file in the folder itself: no separator, not `.` or `..`.
+fn is_plain_name(name: &str) -> bool {
+    !name.is_empty()
+        && name != "."
+        && name != ".."
+        && !name.contains(['/', '\\'])
+        && Path::new(name).file_name().is_some()
 }
 
 /// A training run.
@@ -739,32 +749,70 @@ impl Trainer {
         ))
     }
 
-    /// Writes `checkpoint.safetensors` (the network, AdamW's moments) and `checkpoint.json`
-    /// (step, epoch, sampler state, configuration) into `dir`.
+    /// Writes a checkpoint into `dir`: `checkpoint-<step>.safetensors` (the network, AdamW's
+    /// moments), `best-<epoch>.safetensors` (the best epoch's weights, with early stopping)
+    /// and, last, `checkpoint.json` (step, epoch, sampler state, configuration, and the names
+    /// of those two files). Each file is written whole or not at all, and `checkpoint.json`
+    /// names only files already in place, so a run killed at any point resumes from the last
+    /// checkpoint whose `checkpoint.json` was written; the files no checkpoint names any more
+    /// are removed after it.
     ///
     /// # Errors
     /// [`ClassifyError::Io`] or [`ClassifyError::WeightsFile`] when they cannot be written.
     pub fn save_checkpoint(&self, dir: impl AsRef<Path>) -> Result<()> {
-        let dir = dir.as_ref();
+        self.save_checkpoint_cut(dir.as_ref(), &mut Writes::all())
+    }
+
+    /// [`Trainer::save_checkpoint`], stopping where `writes` runs out, as a kill would.
+    pub(crate) fn save_checkpoint_cut(&self, dir: &Path, writes: &mut Writes) -> Result<()> {
         create_dir(dir)?;
+        let step = self.opt.steps();
+        let weights = format!("checkpoint-{step}.safetensors");
         let mut map = self.ps.to_map()?;
         self.opt.state(&mut map);
-        write_safetensors(&dir.join("checkpoint.safetensors"), &map)?;
+        if !write_atomic(&dir.join(&weights), writes, |p| write_safetensors(p, &map))? {
+            return Ok(());
+        }
         let mut meta = json!({
-            "format": 1,
-            "step": self.opt.steps(),
+            "format": 2,
+            "step": step,
             "epoch": self.epoch,
             "rng_state": self.rng.state().to_string(),
             "config": self.config.to_json(),
+            "weights": weights,
         });
+        let mut keep = vec![weights];
         if let Some(b) = &self.best {
             meta["best_epoch"] = json!(b.epoch);
             meta["best_loss"] = json!(b.loss);
             if !b.weights.is_empty() {
-                write_safetensors(&dir.join("best.safetensors"), &b.weights)?;
+                let best = format!("best-{}.safetensors", b.epoch);
+                let put = |p: &Path| write_safetensors(p, &b.weights);
+                if !write_atomic(&dir.join(&best), writes, put)? {
+                    return Ok(());
+                }
+                meta["best_weights"] = json!(best);
+                keep.push(best);
             }
         }
-        write_json(&dir.join("checkpoint.json"), &meta)
+        let put = |p: &Path| write_json(p, &meta);
+        if !write_atomic(&dir.join("checkpoint.json"), writes, put)? || !writes.next() {
+            return Ok(());
+        }
+        // The checkpoint is in place: what no checkpoint names any more goes, the files of
+        // the first format and partial files of a save that was cut included.
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                let ours = name.ends_with(".safetensors")
+                    && (name.starts_with("checkpoint") || name.starts_with("best"));
+                let partial = name.starts_with('.') && name.ends_with(".partial");
+                if (ours && !keep.contains(&name)) || partial {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Resumes the run saved in `dir` on `dataset`: the configuration, the network, AdamW's
@@ -793,15 +841,41 @@ impl Trainer {
             .as_str()
             .and_then(|s| s.parse().ok())
             .ok_or_else(|| bad("rng_state: missing".into()))?;
+        // The first format wrote fixed names; the second names its files, and its weights
+        // file carries the step it was written at.
+        let weights = match meta.get("weights") {
+            None => "checkpoint.safetensors".to_owned(),
+            Some(w) => {
+                let w = w
+                    .as_str()
+                    .filter(|w| is_plain_name(w))
+                    .ok_or_else(|| bad("weights: not a file name in the folder".into()))?;
+                if w != format!("checkpoint-{step}.safetensors") {
+                    return Err(bad(format!(
+                        "weights: {w} does not belong to step {step}, which the \
+                         checkpoint is at"
+                    )));
+                }
+                w.to_owned()
+            }
+        };
+        let best_file = match meta.get("best_weights") {
+            None => "best.safetensors".to_owned(),
+            Some(w) => w
+                .as_str()
+                .filter(|w| is_plain_name(w))
+                .ok_or_else(|| bad("best_weights: not a file name in the folder".into()))?
+                .to_owned(),
+        };
         let mut t = Self::new(config, dataset, device)?;
-        let tensors = read_safetensors(&dir.join("checkpoint.safetensors"), device)?;
+        let tensors = read_safetensors(&dir.join(weights), device)?;
         t.ps.load_from(&tensors, "")?;
         t.opt.load_state(&tensors, step)?;
         t.epoch = epoch;
         t.rng = Rng::from_state(rng_state);
         if let (Some(be), Some(bl)) = (meta["best_epoch"].as_u64(), meta["best_loss"].as_f64()) {
             let weights = if t.config.patience > 0 {
-                read_safetensors(&dir.join("best.safetensors"), device)?
+                read_safetensors(&dir.join(&best_file), device)?
             } else {
                 HashMap::new()
             };
@@ -846,6 +920,168 @@ impl Trainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A folder of 6 small images a class, each class its own colour with noise.
+    fn tiny_dataset(root: &Path) -> FolderDataset {
+        for (i, class) in VegetationClass::ALL.iter().enumerate() {
+            let dir = root.join(class.name());
+            std::fs::create_dir_all(&dir).unwrap();
+            for k in 0..6u32 {
+                let img = image::RgbImage::from_fn(24, 24, |x, y| {
+                    let n = ((x * 7 + y * 13 + k * 31) % 40) as u8;
+                    image::Rgb([60 * i as u8 + n, 200 - 40 * i as u8 + n, 30 + n])
+                });
+                img.save(dir.join(format!("{k}.png"))).unwrap();
+            }
+        }
+        FolderDataset::open(root).unwrap()
+    }
+
+    fn tiny_config() -> TrainConfig {
+        let mut c = TrainConfig::default();
+        c.embedding.backbone.width = 0.25;
+        c.embedding.dim = 8;
+        c.embedding.input_size = 32;
+        c.pairs_per_step = 4;
+        c.steps_per_epoch = 2;
+        c.epochs = 3;
+        c.val_fraction = 0.34;
+        c.refs_per_class = 2;
+        c.patience = 3;
+        c
+    }
+
+    fn same_params(a: &Trainer, b: &Trainer) -> bool {
+        let (pa, pb) = (a.ps.to_map().unwrap(), b.ps.to_map().unwrap());
+        pa.len() == pb.len()
+            && pa.iter().all(|(name, ta)| {
+                // As f64: exact for the f32 weights and the i64 batch counters alike.
+                let v = |t: &Tensor| {
+                    let t = t.flatten_all().unwrap().to_dtype(DType::F64).unwrap();
+                    t.to_vec1::<f64>().unwrap()
+                };
+                v(ta) == v(&pb[name])
+            })
+    }
+
+    fn copy_dir(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap().flatten() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+
+    /// A save stopped before each of its writes in turn, as a kill would stop it, leaves a
+    /// folder that resumes exactly at the checkpoint before or the one being written.
+    #[test]
+    fn a_checkpoint_cut_at_any_write_resumes_exactly_from_the_last_whole_one() {
+        let root = std::env::temp_dir().join(format!("vern-cut-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ds = tiny_dataset(&root.join("data"));
+        let dev = Device::Cpu;
+        let mut a = Trainer::new(tiny_config(), &ds, &dev).unwrap();
+        a.run_epoch(|_, _, _| {}).unwrap();
+        let first = root.join("first");
+        a.save_checkpoint(&first).unwrap();
+        let at_first = Trainer::resume(&first, &ds, &dev).unwrap();
+        assert!(same_params(&a, &at_first));
+        a.run_epoch(|_, _, _| {}).unwrap();
+        assert!(a.best.as_ref().is_some_and(|b| !b.weights.is_empty()));
+        // Weights, best weights and the metadata, each a temporary file and a rename, then the
+        // removal of what no checkpoint names.
+        const WRITES: usize = 7;
+        for cuts in 0..=WRITES {
+            let dir = root.join(format!("cut{cuts}"));
+            copy_dir(&first, &dir);
+            let mut writes = Writes::cut_before(cuts);
+            a.save_checkpoint_cut(&dir, &mut writes).unwrap();
+            assert_eq!(writes.done(), cuts, "a save makes {WRITES} writes");
+            let whole = cuts == WRITES;
+            let b = Trainer::resume(&dir, &ds, &dev).unwrap();
+            let (want, epoch) = if b.epoch() == 1 {
+                (&at_first, 1)
+            } else {
+                (&a, 2)
+            };
+            assert_eq!((b.epoch(), b.steps()), (epoch, want.steps()), "cut {cuts}");
+            assert!(same_params(&b, want), "cut {cuts}");
+            assert_eq!(b.best_epoch(), want.best_epoch(), "cut {cuts}");
+            if whole {
+                assert_eq!(epoch, 2);
+                // Only the new checkpoint's three files are left.
+                let mut names: Vec<String> = std::fs::read_dir(&dir)
+                    .unwrap()
+                    .flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect();
+                names.sort();
+                assert_eq!(
+                    names,
+                    [
+                        format!("best-{}.safetensors", a.best_epoch().unwrap().0),
+                        format!("checkpoint-{}.safetensors", a.steps()),
+                        "checkpoint.json".to_owned()
+                    ]
+                );
+            }
+        }
+        // No eighth write: a save with room for more stops at seven.
+        let mut writes = Writes::cut_before(WRITES + 1);
+        a.save_checkpoint_cut(&root.join("spare"), &mut writes)
+            .unwrap();
+        assert_eq!(writes.done(), WRITES);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    #[test]
+    fn a_checkpoint_of_the_first_format_resumes_and_one_naming_another_steps_weights_is_refused() {
+        let root = std::env::temp_dir().join(format!("vern-fmt-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let ds = tiny_dataset(&root.join("data"));
+        let dev = Device::Cpu;
+        let mut a = Trainer::new(tiny_config(), &ds, &dev).unwrap();
+        a.run_epoch(|_, _, _| {}).unwrap();
+        let dir = root.join("ckpt");
+        a.save_checkpoint(&dir).unwrap();
+        let json_path = dir.join("checkpoint.json");
+        let mut meta: Value =
+            serde_json::from_str(&std::fs::read_to_string(&json_path).unwrap()).unwrap();
+        // The first format: fixed names, no file names in the metadata.
+        let step = a.steps();
+        std::fs::rename(
+            dir.join(format!("checkpoint-{step}.safetensors")),
+            dir.join("checkpoint.safetensors"),
+        )
+        .unwrap();
+        std::fs::rename(dir.join("best-1.safetensors"), dir.join("best.safetensors")).unwrap();
+        let second = meta.clone();
+        let obj = meta.as_object_mut().unwrap();
+        obj.remove("weights");
+        obj.remove("best_weights");
+        obj.insert("format".into(), json!(1));
+        std::fs::write(&json_path, meta.to_string()).unwrap();
+        let b = Trainer::resume(&dir, &ds, &dev).unwrap();
+        assert!(same_params(&a, &b));
+        // Weights of another step, or outside the folder: refused, and the reason says why.
+        for (w, says) in [
+            (
+                format!("checkpoint-{}.safetensors", step + 1),
+                "does not belong to step",
+            ),
+            ("../checkpoint.safetensors".to_owned(), "not a file name"),
+        ] {
+            let mut m = second.clone();
+            m["weights"] = json!(w);
+            std::fs::write(&json_path, m.to_string()).unwrap();
+            match Trainer::resume(&dir, &ds, &dev) {
+                Err(ClassifyError::Checkpoint { reason, .. }) => {
+                    assert!(reason.contains(says), "{reason}")
+                }
+                other => panic!("{w}: {other:?}"),
+            }
+        }
+        let _ = std::fs::remove_dir_all(&root);
+    }
 
     /// One and two steps on `x^2` from x = 1, as `torch.optim.AdamW(lr=0.1,
     /// weight_decay=0.01)` computes them.

@@ -166,6 +166,33 @@ fn the_classifier_round_trips_and_classifies_tiles() {
         VegetationClassifier::load(root.join("nowhere"), &best_device()),
         Err(ClassifyError::Checkpoint { .. })
     ));
+    // A classifier.json beside weights it was not written with (another run's, or a save
+    // cut between its two files) is refused, from the folder and from bytes; one without a
+    // digest, as written before the digest existed, loads.
+    t.step().unwrap();
+    let other = root.join("other");
+    t.classifier(DEFAULT_ALPHA).unwrap().save(&other).unwrap();
+    std::fs::copy(
+        other.join("classifier.safetensors"),
+        out.join("classifier.safetensors"),
+    )
+    .unwrap();
+    let refused = |e: Result<VegetationClassifier, ClassifyError>| match e {
+        Err(ClassifyError::Checkpoint { reason, .. }) => reason.contains("weights_digest"),
+        _ => false,
+    };
+    assert!(refused(VegetationClassifier::load(&out, &best_device())));
+    let json = std::fs::read(out.join("classifier.json")).unwrap();
+    let weights = std::fs::read(out.join("classifier.safetensors")).unwrap();
+    assert!(refused(VegetationClassifier::from_bytes(
+        &json,
+        &weights,
+        &best_device()
+    )));
+    let mut meta: serde_json::Value = serde_json::from_slice(&json).unwrap();
+    meta.as_object_mut().unwrap().remove("weights_digest");
+    std::fs::write(out.join("classifier.json"), meta.to_string()).unwrap();
+    assert!(VegetationClassifier::load(&out, &best_device()).is_ok());
     cleanup(&root);
 }
 
