@@ -374,6 +374,12 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         "time_limit": (!merged).then_some(cfg.time_limit),
         "tiles": (!merged).then(|| format!("{}x{}", cfg.tiles.rows(), cfg.tiles.cols())),
         "camera": (!merged).then_some([cfg.camera_size.0, cfg.camera_size.1]),
+        // The rule that gives a tile the true class the classifier is scored against.
+        "label_rule": (!merged).then(|| serde_json::json!({
+            "min_purity": cfg.label.min_purity,
+            "min_purity_non_pliable": cfg.label.min_purity_non_pliable,
+            "max_sky": cfg.label.max_sky,
+        })),
         "configs": (!merged).then(|| methods
             .iter()
             .map(|&m| {

@@ -50,8 +50,8 @@ use vern_classify::VegetationClassifier;
 use vern_core::{Odom, Pose2, TileClassification, TileGrid, Twist2, VegetationClass};
 use vern_planner::{DwaConfig, Sampling};
 use vern_sim::{
-    Camera, CameraConfig, CameraFrame, Lidar, LidarConfig, LidarScan, Light, Robot, RobotConfig,
-    Scenario, SimRng, TopView, Track, TrackStyle, World, WorldFrame,
+    Camera, CameraConfig, CameraFrame, LabelRule, Lidar, LidarConfig, LidarScan, Light, Robot,
+    RobotConfig, Scenario, SimRng, TopView, Track, TrackStyle, World, WorldFrame,
 };
 
 use crate::figure::{LegendEntry, Swatch, framed};
@@ -420,6 +420,9 @@ pub struct EvalConfig {
     pub lidar_azimuths: usize,
     /// The tile grid the image is cut into (default: 2 x 2 quadrants, the paper's).
     pub tiles: TileGrid,
+    /// Which tiles the classifier is scored on, and their true class: the rule `make_dataset`
+    /// labels its tiles by (default [`LabelRule::default`]).
+    pub label: LabelRule,
 }
 
 impl Default for EvalConfig {
@@ -436,6 +439,7 @@ impl Default for EvalConfig {
             camera_size: (192, 144),
             lidar_azimuths: 900,
             tiles: TileGrid::QUADRANTS,
+            label: LabelRule::default(),
         }
     }
 }
@@ -596,8 +600,8 @@ pub struct TrialResult {
     /// Of those, the ones predicted traversable: labelled grass in more than half of the tiles
     /// they filled.
     pub solids_as_pv: usize,
-    /// The labelled tiles with a true class, `confusion[true][predicted]` in
-    /// [`VegetationClass::index`] order.
+    /// The labelled tiles that [`EvalConfig::label`] gives a true class,
+    /// `confusion[true][predicted]` in [`VegetationClass::index`] order.
     pub confusion: [[usize; VegetationClass::COUNT]; VegetationClass::COUNT],
     /// Where each bump happened, world frame, in order.
     pub bumps_at: Vec<[f64; 2]>,
@@ -1432,7 +1436,7 @@ pub fn run_trial_observed(
                     result.pv_tiles += 1;
                     result.pv_as_npv += usize::from(!as_pv);
                 }
-                if let Some(true_class) = t.class() {
+                if let Some(true_class) = t.label(&cfg.label) {
                     result.confusion[true_class.index()][c.class.index()] += 1;
                 }
             }

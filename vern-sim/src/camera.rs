@@ -345,6 +345,32 @@ impl TileTruth {
         }
     }
 
+    /// The tile's class when `rule` gives it one: its [`TileTruth::class`] covering at least
+    /// the rule's purity for that class, with no more sky than the rule allows.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_sim::{LabelRule, Surface, TileTruth};
+    /// let mut t = TileTruth { counts: [0; Surface::COUNT], total: 100, solid: None };
+    /// t.counts[Surface::DenseGrass.index()] = 40;
+    /// t.counts[Surface::SparseGrass.index()] = 10;
+    /// t.counts[Surface::Ground.index()] = 50;
+    /// // Dense grass shows most, but on 40 % of the tile: mixed, no label.
+    /// assert_eq!(t.label(&LabelRule::default()), None);
+    /// t.counts[Surface::DenseGrass.index()] = 50;
+    /// t.counts[Surface::Ground.index()] = 40;
+    /// assert_eq!(t.label(&LabelRule::default()), Some(vern_core::VegetationClass::DenseGrass));
+    /// ```
+    pub fn label(&self, rule: &LabelRule) -> Option<VegetationClass> {
+        let c = self.class()?;
+        let min = if c.is_pliable() {
+            rule.min_purity
+        } else {
+            rule.min_purity_non_pliable
+        };
+        (self.purity() >= min && self.fraction(Surface::Sky) <= rule.max_sky).then_some(c)
+    }
+
     /// The share of the tile that shows its [`TileTruth::class`].
     pub fn purity(&self) -> f64 {
         match self.class() {
@@ -353,6 +379,29 @@ impl TileTruth {
             Some(VegetationClass::Bush) => self.fraction(Surface::Bush),
             Some(VegetationClass::Tree) => self.fraction(Surface::Tree),
             None => 0.0,
+        }
+    }
+}
+
+/// Which tiles carry a label for training and scoring a classifier, the one rule the dataset
+/// generator and the closed-loop evaluation share: a tile's [`TileTruth::class`], when that
+/// class covers enough of it and little of it is sky.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LabelRule {
+    /// Smallest share of a grass tile its class must cover (default 0.45).
+    pub min_purity: f64,
+    /// Smallest share of a bush or tree tile its class must cover (default 0.45, as grass).
+    pub min_purity_non_pliable: f64,
+    /// Largest share of sky a tile may show (default 0.25).
+    pub max_sky: f64,
+}
+
+impl Default for LabelRule {
+    fn default() -> Self {
+        Self {
+            min_purity: 0.45,
+            min_purity_non_pliable: 0.45,
+            max_sky: 0.25,
         }
     }
 }

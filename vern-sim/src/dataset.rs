@@ -85,6 +85,17 @@ impl Default for DatasetConfig {
     }
 }
 
+impl DatasetConfig {
+    /// The rule that labels its tiles: its purities and sky share.
+    pub fn label_rule(&self) -> crate::LabelRule {
+        crate::LabelRule {
+            min_purity: self.min_purity,
+            min_purity_non_pliable: self.min_purity_non_pliable,
+            max_sky: self.max_sky,
+        }
+    }
+}
+
 /// One labelled tile.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Tile {
@@ -305,17 +316,10 @@ impl DatasetGenerator {
                 ))
             })?;
             let img = frame.to_image();
+            let rule = self.config.label_rule();
             for (i, t) in truths.iter().enumerate() {
-                let Some(c) = t.class() else { continue };
-                let min_purity = if c.is_pliable() {
-                    self.config.min_purity
-                } else {
-                    self.config.min_purity_non_pliable
-                };
-                if t.purity() < min_purity
-                    || t.fraction(crate::world::Surface::Sky) > self.config.max_sky
-                    || self.pending[c.index()].len() >= 4
-                {
+                let Some(c) = t.label(&rule) else { continue };
+                if self.pending[c.index()].len() >= 4 {
                     continue;
                 }
                 let Ok(Some(r)) = TileGrid::QUADRANTS.tile_rect(i, frame.width, frame.height)

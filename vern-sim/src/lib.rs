@@ -99,7 +99,7 @@ mod scene;
 mod texture;
 mod world;
 
-pub use camera::{Camera, CameraConfig, CameraFrame, Light, TileTruth};
+pub use camera::{Camera, CameraConfig, CameraFrame, LabelRule, Light, TileTruth};
 pub use error::{Result, SimError};
 pub use family::{FREE_WAY_CLEARANCE, FREE_WAY_MARGIN, Family, ParseFamilyError, SENSOR_HEIGHT};
 pub use geometry::Shape;
