@@ -91,7 +91,7 @@ pub use device::{DeviceChoice, ParseDeviceError};
 pub use embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 pub use error::{ClassifyError, Result};
 pub use files::weights_digest;
-pub use metrics::Metrics;
+pub use metrics::{ClassScores, Metrics};
 pub use net::{BN_EPS, BN_MOMENTUM, MobileNetConfig, MobileNetOutput, MobileNetV3};
 pub use params::{
     MAX_WEIGHTS_BYTES, ParamKind, ParamStore, check_values, read_safetensors, write_safetensors,

@@ -4,6 +4,19 @@ use core::fmt;
 
 use vern_core::VegetationClass;
 
+/// One class's scores on a labelled set.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClassScores {
+    /// Of the tiles predicted as the class, the share that are (1 when none is predicted).
+    pub precision: f64,
+    /// Of the tiles of the class, the share predicted as it (1 when there is none).
+    pub recall: f64,
+    /// The harmonic mean of the two, as [`Metrics::macro_f1`] averages it.
+    pub f1: f64,
+    /// Tiles of the class.
+    pub support: usize,
+}
+
 /// Classification quality on a labelled set.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Metrics {
@@ -32,6 +45,39 @@ impl Metrics {
             confusion[t.index()][p.index()] += 1;
         }
         Self::from_confusion(confusion)
+    }
+
+    /// Each class's precision, recall, F1 and support, in [`VegetationClass::index`] order.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_core::VegetationClass::*;
+    /// let m = vern_classify::Metrics::from_pairs([(Bush, Bush), (Tree, Bush), (Tree, Tree)]);
+    /// let bush = m.per_class()[Bush.index()];
+    /// assert_eq!((bush.precision, bush.recall, bush.support), (0.5, 1.0, 1));
+    /// let tree = m.per_class()[Tree.index()];
+    /// assert_eq!((tree.precision, tree.recall, tree.support), (1.0, 0.5, 2));
+    /// ```
+    pub fn per_class(&self) -> [ClassScores; VegetationClass::COUNT] {
+        let c = &self.confusion;
+        core::array::from_fn(|k| {
+            let tp = c[k][k] as f64;
+            let predicted: usize = (0..VegetationClass::COUNT).map(|t| c[t][k]).sum();
+            let support: usize = c[k].iter().sum();
+            let share = |n: usize| if n == 0 { 1.0 } else { tp / n as f64 };
+            let (precision, recall) = (share(predicted), share(support));
+            let f1 = if predicted + support == 0 {
+                1.0
+            } else {
+                2.0 * tp / (predicted + support) as f64
+            };
+            ClassScores {
+                precision,
+                recall,
+                f1,
+                support,
+            }
+        })
     }
 
     /// The metrics of a confusion matrix, `confusion[true][predicted]` (summed over several

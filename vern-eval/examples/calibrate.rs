@@ -11,8 +11,8 @@
 //! `weights/vern-small/README.md` gives the commands that calibrated the committed weights.
 //!
 //! Writes the calibrated classifier, `report.json` (accuracy, macro F1, the confusion matrix
-//! and the expected calibration error on `--eval`, before and after), `reliability.png` and
-//! `tiles.png` to `--out`.
+//! and the expected calibration error on `--eval`, before and after), `predictions.csv` (a
+//! line a tile of `--eval`), `reliability.png` and `tiles.png` to `--out`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -26,7 +26,7 @@ use vern_eval::cli;
 
 #[path = "shared/classifier_report.rs"]
 mod classifier_report;
-use classifier_report::{set_report, write_pictures};
+use classifier_report::{set_report, write_pictures, write_predictions};
 
 /// Calibrates a trained classifier's confidence on a labelled folder of tiles it did not
 /// train on, and reports the calibration error on a held-out folder before and after.
@@ -111,6 +111,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     rep["report_on"] = json!(name);
     classifier.save(&args.out)?;
     write_pictures(&classifier, &eval_set, &name, &args.out)?;
+    write_predictions(&classifier, &eval_set, &args.out.join("predictions.csv"))?;
     let path = args.out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&rep)? + "\n")?;
     println!(

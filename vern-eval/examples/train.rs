@@ -32,10 +32,13 @@
 //!
 //! At the end the classifier is calibrated on the validation split and written with its
 //! references, and the report goes to `--out`: `report.json` (accuracy, macro F1, the
-//! confusion matrix and the expected calibration error, on the validation split and on
-//! `--eval`), `reliability.png` (the reliability diagram on `--eval`, else on the
-//! validation split) and `tiles.png` (those tiles with their class and confidence, the
-//! wrong ones crossed out).
+//! confusion matrix, each class's precision, recall and F1, the expected calibration error
+//! and the reliability bins, on the validation split and on `--eval`), `history.csv` (a line
+//! an epoch: training and validation loss, accuracy, macro F1, learning rate, seconds),
+//! `predictions.csv` (a line a tile of `--eval`, else of the validation split: file, true
+//! and predicted class, confidence, distance, out of distribution), `reliability.png` (the
+//! reliability diagram on the same tiles) and `tiles.png` (those tiles with their class and
+//! confidence, the wrong ones crossed out).
 //!
 //! With the defaults on 200 simulator tiles a class (`make_dataset --per-class 200`), the run
 //! takes about 4 minutes on 2 cores.
@@ -54,7 +57,7 @@ use vern_eval::progress::ProgressBar;
 
 #[path = "shared/classifier_report.rs"]
 mod classifier_report;
-use classifier_report::{set_report, write_pictures};
+use classifier_report::{set_report, write_pictures, write_predictions};
 
 /// Trains the siamese vegetation classifier on a folder per class and writes the classifier
 /// (weights and cached references) that classify, evaluate and the Navigator load.
@@ -246,7 +249,17 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         c.embedding.dim,
     );
     let mut stderr = std::io::stderr();
+    // A resumed run appends to the history its first part wrote.
+    let history_path = out.join("history.csv");
+    if !resume || !history_path.exists() {
+        std::fs::create_dir_all(&out)?;
+        std::fs::write(
+            &history_path,
+            "epoch,train_loss,val_loss,accuracy,macro_f1,lr,seconds\n",
+        )?;
+    }
     while trainer.epoch() < c.epochs && !trainer.should_stop() {
+        let started = std::time::Instant::now();
         let mut bar = ProgressBar::new(
             format!("epoch {}/{}", trainer.epoch() + 1, c.epochs),
             c.steps_per_epoch,
@@ -263,6 +276,22 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             ),
             _ => eprintln!("epoch {}: loss {:.4}", report.epoch, report.loss),
         }
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.6}"));
+        let line = format!(
+            "{},{:.6},{},{},{},{},{:.2}\n",
+            report.epoch,
+            report.loss,
+            opt(report.val_loss),
+            opt(report.val.map(|m| m.accuracy)),
+            opt(report.val.map(|m| m.macro_f1)),
+            c.lr,
+            started.elapsed().as_secs_f64()
+        );
+        std::fs::OpenOptions::new()
+            .append(true)
+            .open(&history_path)
+            .and_then(|mut f| std::io::Write::write_all(&mut f, line.as_bytes()))
+            .map_err(|e| format!("{}: {e}", history_path.display()))?;
         trainer.save_checkpoint(&out)?;
     }
     if let Some(e) = trainer.restore_best()? {
@@ -304,6 +333,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     };
     if let Some((set, name)) = shown {
         write_pictures(&classifier, &set, &name, &out)?;
+        write_predictions(&classifier, &set, &out.join("predictions.csv"))?;
     }
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&rep)? + "\n")?;

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde_json::json;
 use vern_classify::{ImageSet, Metrics, Reliability, TileColour, VegetationClassifier, report};
+use vern_core::VegetationClass;
 
 /// Accuracy, macro F1, the confusion matrix and the calibration error of `classifier` on
 /// `set`, as JSON and as metrics.
@@ -33,12 +34,71 @@ pub fn set_report(
             })
             .count()
     });
+    let per_class: serde_json::Map<String, serde_json::Value> = VegetationClass::ALL
+        .iter()
+        .zip(m.per_class())
+        .map(|(c, s)| {
+            let v = json!({
+                "precision": s.precision, "recall": s.recall, "f1": s.f1, "support": s.support,
+            });
+            (c.name().to_owned(), v)
+        })
+        .collect();
+    let bins: Vec<serde_json::Value> = rel
+        .bins
+        .iter()
+        .map(|b| json!({"count": b.count, "confidence": b.confidence, "accuracy": b.accuracy}))
+        .collect();
     let r = json!({
         "images": set.len(), "accuracy": m.accuracy, "macro_f1": m.macro_f1,
-        "confusion": m.confusion, "ece": rel.ece, "mean_confidence": rel.confidence,
+        "confusion": m.confusion, "per_class": per_class, "ece": rel.ece,
+        "mean_confidence": rel.confidence, "reliability_bins": bins,
         "out_of_distribution": ood,
     });
     Ok((r, m))
+}
+
+/// `predictions.csv` of `classifier` on `set`: a line an image with its file, true class,
+/// predicted class, confidence, distance to the nearest reference and whether the
+/// calibration finds it out of distribution (empty without a calibration).
+pub fn write_predictions(
+    classifier: &VegetationClassifier,
+    set: &ImageSet,
+    path: &Path,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use std::fmt::Write as _;
+    let tiles = classifier.classify_set(set)?;
+    let per = (3 * set.size * set.size).max(1);
+    let mut text =
+        String::from("file,true_class,predicted_class,confidence,distance,out_of_distribution\n");
+    for (((p, &t), file), px) in tiles
+        .iter()
+        .zip(&set.labels)
+        .zip(&set.files)
+        .zip(set.pixels.chunks_exact(per))
+    {
+        let ood = classifier.calibration().map_or(String::new(), |c| {
+            c.is_out_of_distribution(p.distance, TileColour::of_preprocessed(px, set.size))
+                .to_string()
+        });
+        // A file name with a comma or quote is quoted, as CSV readers expect.
+        let name = file.display().to_string();
+        let name = if name.contains([',', '"', '\n']) {
+            format!("\"{}\"", name.replace('"', "\"\""))
+        } else {
+            name
+        };
+        let _ = writeln!(
+            text,
+            "{name},{},{},{:.4},{:.4},{ood}",
+            t.name(),
+            p.class.name(),
+            p.kappa,
+            p.distance
+        );
+    }
+    std::fs::write(path, text)?;
+    Ok(())
 }
 
 /// `reliability.png` and `tiles.png` of `classifier` on `set` into `out`.
