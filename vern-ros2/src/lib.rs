@@ -53,3 +53,4 @@ pub mod gate;
 pub mod msg;
 pub mod node;
 pub mod params;
+pub mod ros_args;

@@ -9,10 +9,14 @@ use clap::{CommandFactory, FromArgMatches, Parser};
 use vern_ros2::controller::{Level, LogLine};
 use vern_ros2::node::{VernNode, domain_id};
 use vern_ros2::params::Params;
+use vern_ros2::ros_args::RosArgs;
 
 /// VERN on ROS 2: subscribes a lidar cloud, a camera image and odometry, drives to the goal
 /// given on `goal_pose`, publishes `cmd_vel`, the cost map and a status line. Needs no ROS
-/// install; `ROS_DOMAIN_ID` picks the DDS domain.
+/// install; `ROS_DOMAIN_ID` picks the DDS domain. Takes ROS's own arguments after
+/// `--ros-args` (`-r __node:=`, `-r __ns:=`, `-r from:=to`, `-p name:=value`,
+/// `--params-file FILE` in the `node_name: ros__parameters:` layout), as launch files pass
+/// them; they are laid over `--params`.
 #[derive(Parser, Debug)]
 #[command(name = "vern-ros2", version)]
 struct Cli {
@@ -41,11 +45,15 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let command = Cli::command().after_long_help(format!(
         "Parameters (every field of --params, with its default):\n\n{defaults}"
     ));
-    let cli = Cli::from_arg_matches(&command.get_matches())?;
+    // ROS's own arguments (`--ros-args ... --`, as `ros2 run` and launch files pass them)
+    // first; the rest are ours.
+    let (ours, ros) = RosArgs::split(std::env::args())?;
+    let cli = Cli::from_arg_matches(&command.get_matches_from(ours))?;
     let params = match &cli.params {
         Some(path) => Params::from_file(path)?,
         None => Params::default(),
     };
+    let params = ros.apply(&params)?;
     if cli.print_params {
         print!("{}", params.to_yaml());
         return Ok(());

@@ -298,6 +298,20 @@ pub fn open(
     only_networks: &[std::net::IpAddr],
     security: &Security,
 ) -> Result<(Context, Node), NodeError> {
+    open_in("/", name, domain, only_networks, security)
+}
+
+/// As [`open`], the node in namespace `namespace` (`/` or `/robot1`).
+///
+/// # Errors
+/// As [`open`].
+pub fn open_in(
+    namespace: &str,
+    name: &str,
+    domain: u16,
+    only_networks: &[std::net::IpAddr],
+    security: &Security,
+) -> Result<(Context, Node), NodeError> {
     let mut participant = DomainParticipantBuilder::new(domain);
     if !only_networks.is_empty() {
         participant = participant.with_only_networks(only_networks.iter().copied());
@@ -326,7 +340,7 @@ pub fn open(
     .map_err(|e| mw("DDS participant", e))?;
     let node = context
         .new_node(
-            NodeName::new("/", name).map_err(|e| mw("node name", e))?,
+            NodeName::new(namespace, name).map_err(|e| mw("node name", e))?,
             NodeOptions::new().enable_rosout(false),
         )
         .map_err(|e| mw("node", e))?;
@@ -427,8 +441,9 @@ impl VernNode {
         let range = discovery_range(|k| std::env::var(k).ok())?;
         let networks = interfaces(range, &p.dds.only_networks)?;
         let (secure, why) = security(|k| std::env::var(k).ok())?;
-        let (context, mut node) = open(&p.node_name, domain, &networks, &secure)?;
-        let t = &p.topics;
+        let (context, mut node) = open_in(&p.namespace, &p.node_name, domain, &networks, &secure)?;
+        let topics = p.resolved_topics();
+        let t = &topics;
         let range_text = match range {
             DiscoveryRange::Subnet => "every interface",
             DiscoveryRange::Localhost => "this machine only",

@@ -37,6 +37,24 @@ pub enum ParamsError {
     },
 }
 
+impl Topics {
+    /// Every topic name, for a remap to rewrite.
+    pub fn all_mut(&mut self) -> [&mut String; 10] {
+        [
+            &mut self.points,
+            &mut self.image,
+            &mut self.camera_info,
+            &mut self.odom,
+            &mut self.goal,
+            &mut self.cancel,
+            &mut self.stop,
+            &mut self.cmd_vel,
+            &mut self.costmap,
+            &mut self.status,
+        ]
+    }
+}
+
 /// The node's topics (ROS names; the DDS topics are these with `rt` in front).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -367,6 +385,10 @@ pub struct Params {
     pub preset: Preset,
     /// The node's name.
     pub node_name: String,
+    /// The node's namespace (`/`, or `/robot1` as `-r __ns:=/robot1` sets it); topic names
+    /// without a leading `/` resolve in it.
+    #[serde(default = "root_namespace")]
+    pub namespace: String,
     /// The DDS participant's interfaces.
     pub dds: Dds,
     /// Topic names.
@@ -398,6 +420,21 @@ impl Default for Params {
     }
 }
 
+/// `name` resolved in namespace `ns`, as ROS resolves a topic name.
+pub(crate) fn resolve_name(ns: &str, name: &str) -> String {
+    if name.starts_with('/') {
+        name.to_owned()
+    } else if ns == "/" {
+        format!("/{name}")
+    } else {
+        format!("{}/{name}", ns.trim_end_matches('/'))
+    }
+}
+
+fn root_namespace() -> String {
+    "/".to_owned()
+}
+
 impl Params {
     /// The defaults of `preset`: its navigator, and no classifier for the DWA baseline.
     pub fn preset(preset: Preset) -> Self {
@@ -415,6 +452,7 @@ impl Params {
         Self {
             preset,
             node_name: "vern".into(),
+            namespace: root_namespace(),
             dds: Dds::default(),
             topics: Topics::default(),
             frames: Frames::default(),
@@ -433,6 +471,10 @@ impl Params {
 /// Lays `user` over `base`: a mapping over a mapping is merged key by key (a key `base` does not
 /// have is kept as it is, so that deserialising names it as an unknown field); anything else (a
 /// value, a list, `null`, another enum variant) replaces.
+pub(crate) fn overlay_value(base: &mut Value, user: Value) {
+    overlay(base, user);
+}
+
 fn overlay(base: &mut Value, user: Value) {
     // An enum variant with fields is a tagged value in the defaults (`!count {v: 11, ..}`); a
     // file may write it as a one-key mapping (`{count: {v: 11}}`) too.
@@ -500,6 +542,42 @@ impl Params {
         let params: Self = serde_yaml_ng::from_value(merged)?;
         params.validate()?;
         Ok(params)
+    }
+
+    /// These parameters with `layers` (partial parameter trees, as a file's) laid over them
+    /// in turn, checked as [`Params::from_yaml`] checks a file.
+    ///
+    /// # Errors
+    /// As [`Params::from_yaml`].
+    pub fn layered(&self, layers: &[Value]) -> Result<Self, ParamsError> {
+        let mut merged = serde_yaml_ng::to_value(self)?;
+        for l in layers {
+            if !l.is_null() {
+                overlay(&mut merged, l.clone());
+            }
+        }
+        let params: Self = serde_yaml_ng::from_value(merged)?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// The topic names resolved in [`Params::namespace`]: a name with a leading `/` as it is,
+    /// another under the namespace.
+    ///
+    /// # Examples
+    /// ```
+    /// let mut p = vern_ros2::params::Params::default();
+    /// p.namespace = "/robot1".into();
+    /// p.topics.points = "lidar/points".into();
+    /// let t = p.resolved_topics();
+    /// assert_eq!((t.points.as_str(), t.odom.as_str()), ("/robot1/lidar/points", "/odom"));
+    /// ```
+    pub fn resolved_topics(&self) -> Topics {
+        let mut t = self.topics.clone();
+        for name in t.all_mut() {
+            *name = resolve_name(&self.namespace, name);
+        }
+        t
     }
 
     /// [`Params::from_yaml`] of a file.
@@ -577,6 +655,21 @@ impl Params {
                 field: "lidar.mount",
                 value: format!("{m:?}"),
                 why: "must be finite",
+            });
+        }
+        let ns = &self.namespace;
+        let ns_ok = ns == "/"
+            || (ns.starts_with('/')
+                && !ns.ends_with('/')
+                && !ns.contains("//")
+                && ns
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/'));
+        if !ns_ok {
+            return Err(ParamsError::Invalid {
+                field: "namespace",
+                value: format!("{ns:?}"),
+                why: "must be / or /name/..., of letters, digits and _",
             });
         }
         let t = &self.topics;
