@@ -420,6 +420,21 @@ impl Default for Params {
     }
 }
 
+/// The text of a parameters file, of at most 1 MiB.
+pub(crate) fn read_params_file(path: &std::path::Path) -> Result<String, ParamsError> {
+    let io = |source| ParamsError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > 1 << 20 {
+        return Err(io(std::io::Error::other(format!(
+            "{len} bytes; a parameters file is at most 1 MiB"
+        ))));
+    }
+    std::fs::read_to_string(path).map_err(io)
+}
+
 /// `name` resolved in namespace `ns`, as ROS resolves a topic name.
 pub(crate) fn resolve_name(ns: &str, name: &str) -> String {
     if name.starts_with('/') {
@@ -586,17 +601,7 @@ impl Params {
     /// [`ParamsError::Io`] when it cannot be read (or is over 1 MiB); as
     /// [`Params::from_yaml`].
     pub fn from_file(path: &std::path::Path) -> Result<Self, ParamsError> {
-        let io = |source| ParamsError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        let len = std::fs::metadata(path).map_err(io)?.len();
-        if len > 1 << 20 {
-            return Err(io(std::io::Error::other(format!(
-                "{len} bytes; a parameters file is at most 1 MiB"
-            ))));
-        }
-        Self::from_yaml(&std::fs::read_to_string(path).map_err(io)?)
+        Self::from_yaml(&read_params_file(path)?)
     }
 
     /// Every parameter as YAML (what `--help` shows and `--print-params` writes).

@@ -148,7 +148,7 @@ impl RosArgs {
         let ns = self.namespace.as_deref().unwrap_or("/");
         let mut layers = Vec::new();
         for path in &self.params_files {
-            let text = read_file(path)?;
+            let text = crate::params::read_params_file(path)?;
             layers.push(ros_sections(&text, ns, node).map_err(ParamsError::from)?);
         }
         for (name, v) in &self.params {
@@ -174,20 +174,6 @@ impl RosArgs {
         p.validate()?;
         Ok(p)
     }
-}
-
-fn read_file(path: &std::path::Path) -> Result<String, ParamsError> {
-    let io = |source| ParamsError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let len = std::fs::metadata(path).map_err(io)?.len();
-    if len > 1 << 20 {
-        return Err(io(std::io::Error::other(format!(
-            "{len} bytes; a parameters file is at most 1 MiB"
-        ))));
-    }
-    std::fs::read_to_string(path).map_err(io)
 }
 
 /// `name` (dotted) holding `value`, as nested mappings.
