@@ -49,11 +49,7 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     // first; the rest are ours.
     let (ours, ros) = RosArgs::split(std::env::args())?;
     let cli = Cli::from_arg_matches(&command.get_matches_from(ours))?;
-    let params = match &cli.params {
-        Some(path) => Params::from_file(path)?,
-        None => Params::default(),
-    };
-    let params = ros.apply(&params)?;
+    let params = ros.apply(cli.params.as_deref())?;
     if cli.print_params {
         print!("{}", params.to_yaml());
         return Ok(());

@@ -134,27 +134,45 @@ impl RosArgs {
         Ok((ours, ros))
     }
 
-    /// `base` with these arguments applied: the parameters files and `-p` values laid over
-    /// it in ROS's order (the sections of a file that select this node: `/**`, its name, its
-    /// namespaced name, `/**/` and its name), the node's name and namespace, and the topic
-    /// remaps (a topic parameter equal to a remap's `from`, once resolved in the namespace,
-    /// becomes its `to`). The result is checked as a parameters file is.
+    /// The node's parameters: the defaults of the preset, `params_file` (the node's own
+    /// layout, as `--params` takes it) and these arguments laid over them in ROS's order:
+    /// the parameters files (the sections that select this node: `/**`, its name, its
+    /// namespaced name, `/**/` and its name), then the `-p` values. The last layer that names
+    /// a `preset` picks the defaults everything is laid over. Then the node's name and
+    /// namespace, and the topic remaps (a topic parameter equal to a remap's `from`, once
+    /// resolved in the namespace, becomes its `to`). The result is checked as a parameters
+    /// file is.
     ///
     /// # Errors
     /// [`RosArgsError::Params`] for a file that cannot be read or is not YAML, an unknown
     /// parameter (named), a value of the wrong type or range.
-    pub fn apply(&self, base: &Params) -> Result<Params, RosArgsError> {
-        let node = self.node_name.as_deref().unwrap_or(&base.node_name);
-        let ns = self.namespace.as_deref().unwrap_or("/");
+    pub fn apply(&self, params_file: Option<&std::path::Path>) -> Result<Params, RosArgsError> {
         let mut layers = Vec::new();
+        if let Some(path) = params_file {
+            let text = crate::params::read_params_file(path)?;
+            layers.push(serde_yaml_ng::from_str::<Value>(&text).map_err(ParamsError::from)?);
+        }
+        let default_name = Params::default().node_name;
+        let named = layers
+            .first()
+            .and_then(|l| l.get("node_name"))
+            .and_then(Value::as_str)
+            .map(str::to_owned);
+        let node = self.node_name.clone().or(named).unwrap_or(default_name);
+        let ns = self.namespace.as_deref().unwrap_or("/");
         for path in &self.params_files {
             let text = crate::params::read_params_file(path)?;
-            layers.push(ros_sections(&text, ns, node).map_err(ParamsError::from)?);
+            layers.push(ros_sections(&text, ns, &node).map_err(ParamsError::from)?);
         }
         for (name, v) in &self.params {
             let value: Value = serde_yaml_ng::from_str(v).map_err(ParamsError::from)?;
             layers.push(dotted(name, value));
         }
+        let preset = match layers.iter().rev().find_map(|l| l.get("preset")) {
+            Some(p) => serde_yaml_ng::from_value(p.clone()).map_err(ParamsError::from)?,
+            None => crate::params::Preset::default(),
+        };
+        let base = Params::preset(preset);
         let mut p = base.layered(&layers)?;
         if let Some(n) = &self.node_name {
             p.node_name = n.clone();
@@ -285,6 +303,27 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_nav2_layout_file_loads() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/config/vern_params.yaml");
+        let (_, ros) = split(&["x", "--ros-args", "--params-file", file]).unwrap();
+        let p = ros.apply(None).unwrap();
+        assert_eq!(p.topics.image, "/camera/image_raw");
+        assert_eq!(p.frames.base, "base_link");
+        assert_eq!(p.rates.control_hz, 10.0);
+        // Under another name, only the `/**` section applies.
+        let (_, ros) = split(&[
+            "x",
+            "--ros-args",
+            "--params-file",
+            file,
+            "-r",
+            "__node:=other",
+        ])
+        .unwrap();
+        assert_eq!(ros.apply(None).unwrap().topics.image, "/image");
+    }
+
+    #[test]
     fn files_in_the_ros_layout_then_values_are_laid_over_the_defaults_in_ross_order() {
         let dir = std::env::temp_dir().join(format!("vern-rosargs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -311,7 +350,7 @@ mod tests {
             "/odom:=odometry/filtered",
         ])
         .unwrap();
-        let p = ros.apply(&Params::default()).unwrap();
+        let p = ros.apply(None).unwrap();
         // -p wins over the file; the file's `/**` and own sections apply, another node's not.
         assert_eq!(p.rates.control_hz, 12.0);
         assert_eq!(p.rates.costmap_hz, 4.0);
@@ -322,11 +361,16 @@ mod tests {
         assert_eq!(p.topics.points, "/points");
         // An unknown parameter is refused, named.
         let (_, ros) = split(&["x", "--ros-args", "-p", "rates.contrl_hz:=3"]).unwrap();
-        let e = ros.apply(&Params::default()).unwrap_err();
+        let e = ros.apply(None).unwrap_err();
         assert!(e.to_string().contains("contrl_hz"), "{e}");
+        // A preset named in any layer picks the defaults the rest is laid over.
+        let (_, ros) = split(&["x", "--ros-args", "-p", "preset:=dwa_baseline"]).unwrap();
+        let p = ros.apply(None).unwrap();
+        assert!(p.classifier.weights.is_none());
+        assert_eq!(p.navigator, vern_nav::NavigatorConfig::dwa_baseline());
         // A value out of range is refused by the parameters' own checks.
         let (_, ros) = split(&["x", "--ros-args", "-p", "rates.control_hz:=-1"]).unwrap();
-        assert!(ros.apply(&Params::default()).is_err());
+        assert!(ros.apply(None).is_err());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
