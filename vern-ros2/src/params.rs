@@ -389,6 +389,11 @@ pub struct Params {
     /// without a leading `/` resolve in it.
     #[serde(default = "root_namespace")]
     pub namespace: String,
+    /// ROS's simulated time from `/clock`: taken so that a Nav2 parameters file, which sets
+    /// it for every node, loads; only `false` is accepted, since the node keeps its own
+    /// clock (default `false`).
+    #[serde(default)]
+    pub use_sim_time: bool,
     /// The DDS participant's interfaces.
     pub dds: Dds,
     /// Topic names.
@@ -468,6 +473,7 @@ impl Params {
             preset,
             node_name: "vern".into(),
             namespace: root_namespace(),
+            use_sim_time: false,
             dds: Dds::default(),
             topics: Topics::default(),
             frames: Frames::default(),
@@ -660,6 +666,14 @@ impl Params {
                 field: "lidar.mount",
                 value: format!("{m:?}"),
                 why: "must be finite",
+            });
+        }
+        if self.use_sim_time {
+            return Err(ParamsError::Invalid {
+                field: "use_sim_time",
+                value: "true".into(),
+                why: "simulated time from /clock is not supported yet: the node keeps its \
+                      own clock; set it false for this node",
             });
         }
         let ns = &self.namespace;
