@@ -439,8 +439,11 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             r.target,
             r.outcome.name(),
             r.time,
-            r.froze_at
-                .map_or(String::new(), |t| format!(", froze from {t:.1} s")),
+            match (r.froze_at, r.freezes.len()) {
+                (None, _) => String::new(),
+                (Some(t), n) if n > 1 => format!(", froze from {t:.1} s ({n} freezes)"),
+                (Some(t), _) => format!(", froze from {t:.1} s"),
+            },
             r.recoveries,
             r.entrapments,
             r.bumps
