@@ -1442,7 +1442,7 @@ pub fn run_trial_observed(
             }
         }
         if matches!(out.status, Status::Recovering(_)) {
-            recovering.push([k, k + 1]);
+            extend_stretch(&mut recovering, [k, k + 1]);
         }
         result.time = time;
         if out.status == Status::Reached {
@@ -1482,7 +1482,7 @@ pub fn run_trial_observed(
             (b[0] - a[0]).hypot(b[1] - a[1])
         };
         if now >= freeze_n && moved(freeze_n) < cfg.freeze_distance {
-            freezes.push([now - freeze_n, now]);
+            extend_stretch(&mut freezes, [now - freeze_n, now]);
             result.froze = true;
             result
                 .froze_at
@@ -1494,7 +1494,7 @@ pub fn run_trial_observed(
         }
         if now - best_progress.1 >= give_up_n {
             // Going nowhere for this long (circling or to and fro included) is freezing too.
-            freezes.push([best_progress.1, now]);
+            extend_stretch(&mut freezes, [best_progress.1, now]);
             result.froze = true;
             result
                 .froze_at
@@ -1521,6 +1521,16 @@ pub fn run_trial_observed(
     result.freezes = seconds(freezes);
     result.recovering = seconds(recovering);
     Ok(result)
+}
+
+/// Adds `[a, b]` to stretches kept as they come: a stretch that overlaps or touches the last
+/// one extends it, so that a trial of many cycles keeps a few stretches, not one a cycle
+/// ([`merge_stretches`] orders and merges the rest at the end).
+fn extend_stretch(v: &mut Vec<[usize; 2]>, [a, b]: [usize; 2]) {
+    match v.last_mut() {
+        Some(last) if last[0] <= a && a <= last[1] => last[1] = last[1].max(b),
+        _ => v.push([a, b]),
+    }
 }
 
 /// Stretches `[first, last]` sorted and merged where they overlap or touch.
@@ -1837,6 +1847,21 @@ mod tests {
                 .count()
         };
         assert!(drawn > path_only + 100, "{drawn} vs {path_only}");
+    }
+
+    #[test]
+    fn stretches_kept_as_they_come_stay_few_and_merge_to_the_same() {
+        let cycles: Vec<[usize; 2]> = (0..1000).map(|k| [k, k + 1]).collect();
+        let mut kept = Vec::new();
+        for &s in &cycles {
+            extend_stretch(&mut kept, s);
+        }
+        assert_eq!(kept, [[0, 1000]]);
+        // One that starts before the last goes in as it is, and the merge orders it.
+        extend_stretch(&mut kept, [2000, 2005]);
+        extend_stretch(&mut kept, [1500, 2001]);
+        assert_eq!(kept.len(), 3);
+        assert_eq!(merge_stretches(kept), [[0, 1000], [1500, 2005]]);
     }
 
     #[test]
