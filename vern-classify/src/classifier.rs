@@ -226,13 +226,7 @@ impl VegetationClassifier {
     /// # Errors
     /// As [`VegetationClassifier::classify_set`].
     pub fn nearest_of_set(&self, set: &ImageSet) -> Result<Vec<(VegetationClass, f32)>> {
-        let s = self.net.config().input_size;
-        if set.size != s {
-            return Err(ClassifyError::Input(format!(
-                "images of {} px for a network of {s} px",
-                set.size
-            )));
-        }
+        self.check_size(set)?;
         let mut out = Vec::with_capacity(set.len());
         let idx: Vec<usize> = (0..set.len()).collect();
         for chunk in idx.chunks(32) {
@@ -242,6 +236,58 @@ impl VegetationClassifier {
             out.extend(self.refs.nearest(&e)?);
         }
         Ok(out)
+    }
+
+    /// Replaces the references with the images of `set`, embedded by this classifier's
+    /// network (which is left unchanged), each with its file name as its source: the
+    /// few-shot way to teach a trained classifier what a field's classes look like.
+    ///
+    /// The calibration maps distances to the old references into confidences, so it is
+    /// removed; fit a new one with [`VegetationClassifier::calibrate`] on labelled tiles
+    /// that are not among the references.
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] when `set` lacks a class, [`ClassifyError::Input`]
+    /// when its images are not of the network's input size; candle's otherwise. On an error
+    /// the classifier is unchanged.
+    pub fn set_reference_images(&mut self, set: &ImageSet) -> Result<()> {
+        self.check_size(set)?;
+        let mut parts = Vec::new();
+        let idx: Vec<usize> = (0..set.len()).collect();
+        for chunk in idx.chunks(32) {
+            let x = set.batch(chunk, &[], self.ps.device())?;
+            let net = &self.net;
+            parts.push(rayon::scope(|_| net.embed(&x, false))?);
+        }
+        if parts.is_empty() {
+            return Err(ClassifyError::References(
+                "no readable reference image".into(),
+            ));
+        }
+        let sources = (0..set.len())
+            .map(|i| {
+                set.files
+                    .get(i)
+                    .and_then(|p| p.file_name())
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            })
+            .collect();
+        self.refs = ReferenceSet::new(Tensor::cat(&parts, 0)?, set.labels.clone())?
+            .with_sources(sources)?;
+        self.calibration = None;
+        Ok(())
+    }
+
+    fn check_size(&self, set: &ImageSet) -> Result<()> {
+        let s = self.net.config().input_size;
+        if set.size != s {
+            return Err(ClassifyError::Input(format!(
+                "images of {} px for a network of {s} px",
+                set.size
+            )));
+        }
+        Ok(())
     }
 
     /// Fits the calibration on the labelled images of `set` (tiles the network did not

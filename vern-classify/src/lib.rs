@@ -54,6 +54,9 @@
 //! # Features
 //! - `cuda`: candle's CUDA backend (the depthwise convolution then runs as candle's grouped
 //!   convolution).
+//! - `cli`: the `vern-classify` command (`cargo install vern-classify --features cli`:
+//!   `train`, `calibrate`, `refs`, `report`, `classify`), whose bodies are [`cli`]'s
+//!   functions, and the [`progress`] bar it draws.
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
@@ -61,6 +64,8 @@ mod arch;
 mod augment;
 mod calibrate;
 mod classifier;
+#[cfg(feature = "cli")]
+pub mod cli;
 mod data;
 mod device;
 mod embed;
@@ -70,6 +75,8 @@ mod metrics;
 mod net;
 mod ops;
 mod params;
+#[cfg(feature = "cli")]
+pub mod progress;
 pub mod report;
 mod rng;
 mod train;

@@ -1,12 +1,189 @@
-//! The pictures a user reads after training: the reliability diagram of a calibration and
-//! a grid of labelled tiles with their predicted class and confidence, the wrong ones
-//! crossed out; and the small bitmap font they are labelled with.
+//! What a user reads after training: the report of a classifier on a labelled set (as JSON,
+//! as `predictions.csv`), the reliability diagram of a calibration and a grid of labelled
+//! tiles with their predicted class and confidence, the wrong ones crossed out; and the small
+//! bitmap font they are labelled with.
+
+use std::fmt::Write as _;
+use std::path::Path;
 
 use image::{Rgb, RgbImage};
+use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
-use crate::calibrate::Reliability;
+use crate::calibrate::{Reliability, TileColour};
+use crate::classifier::VegetationClassifier;
 use crate::data::{IMAGENET_MEAN, IMAGENET_STD, ImageSet};
+use crate::error::{ClassifyError, Result};
+use crate::metrics::Metrics;
+
+/// The bins of the reliability diagrams and of the calibration error in the reports.
+pub const RELIABILITY_BINS: usize = 10;
+
+/// The report of `classifier` on the labelled images of `set`, as JSON and as metrics:
+/// `images`, `accuracy`, `macro_f1`, `confusion` (rows true, columns predicted, in
+/// [`VegetationClass::ALL`]'s order), `per_class` (precision, recall, F1, support),
+/// `ece` and `mean_confidence`, `reliability_bins` (count, confidence, accuracy) and
+/// `out_of_distribution` (how many tiles the calibration finds unlike those it was fitted
+/// on; `null` without a calibration).
+///
+/// # Errors
+/// As [`VegetationClassifier::classify_set`].
+pub fn set_report(classifier: &VegetationClassifier, set: &ImageSet) -> Result<(Value, Metrics)> {
+    let tiles = classifier.classify_set(set)?;
+    let m = Metrics::from_pairs(set.labels.iter().zip(&tiles).map(|(t, p)| (*t, p.class)));
+    let right: Vec<(f32, bool)> = tiles
+        .iter()
+        .zip(&set.labels)
+        .map(|(p, &t)| (p.kappa, p.class == t))
+        .collect();
+    let rel = Reliability::of(&right, RELIABILITY_BINS);
+    let ood = classifier.calibration().map(|c| {
+        tiles
+            .iter()
+            .zip(set.pixels.chunks_exact(per_image(set)))
+            .filter(|(p, px)| {
+                c.is_out_of_distribution(p.distance, TileColour::of_preprocessed(px, set.size))
+            })
+            .count()
+    });
+    let per_class: serde_json::Map<String, Value> = VegetationClass::ALL
+        .iter()
+        .zip(m.per_class())
+        .map(|(c, s)| {
+            let v = json!({
+                "precision": s.precision, "recall": s.recall, "f1": s.f1, "support": s.support,
+            });
+            (c.name().to_owned(), v)
+        })
+        .collect();
+    let bins: Vec<Value> = rel
+        .bins
+        .iter()
+        .map(|b| json!({"count": b.count, "confidence": b.confidence, "accuracy": b.accuracy}))
+        .collect();
+    let r = json!({
+        "images": set.len(), "accuracy": m.accuracy, "macro_f1": m.macro_f1,
+        "confusion": m.confusion, "per_class": per_class, "ece": rel.ece,
+        "mean_confidence": rel.confidence, "reliability_bins": bins,
+        "out_of_distribution": ood,
+    });
+    Ok((r, m))
+}
+
+fn per_image(set: &ImageSet) -> usize {
+    (3 * set.size * set.size).max(1)
+}
+
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> ClassifyError + '_ {
+    move |source| ClassifyError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// Writes `predictions.csv` of `classifier` on `set` to `path`: a line an image with its
+/// file, true class, predicted class, confidence, distance to the nearest reference and
+/// whether the calibration finds it out of distribution (empty without a calibration).
+///
+/// # Errors
+/// As [`VegetationClassifier::classify_set`]; [`ClassifyError::Io`] when the file cannot be
+/// written.
+pub fn write_predictions(
+    classifier: &VegetationClassifier,
+    set: &ImageSet,
+    path: &Path,
+) -> Result<()> {
+    let tiles = classifier.classify_set(set)?;
+    let mut text =
+        String::from("file,true_class,predicted_class,confidence,distance,out_of_distribution\n");
+    for (((p, &t), file), px) in tiles
+        .iter()
+        .zip(&set.labels)
+        .zip(&set.files)
+        .zip(set.pixels.chunks_exact(per_image(set)))
+    {
+        let ood = classifier.calibration().map_or(String::new(), |c| {
+            c.is_out_of_distribution(p.distance, TileColour::of_preprocessed(px, set.size))
+                .to_string()
+        });
+        // A file name with a comma or quote is quoted, as CSV readers expect.
+        let name = file.display().to_string();
+        let name = if name.contains([',', '"', '\n']) {
+            format!("\"{}\"", name.replace('"', "\"\""))
+        } else {
+            name
+        };
+        let _ = writeln!(
+            text,
+            "{name},{},{},{:.4},{:.4},{ood}",
+            t.name(),
+            p.class.name(),
+            p.kappa,
+            p.distance
+        );
+    }
+    std::fs::write(path, text).map_err(io_error(path))
+}
+
+/// Draws `reliability.png` (the reliability diagram, titled "reliability on the `name`")
+/// and `tiles.png` (up to 80 images of `set`, the classes in turn, with their predicted
+/// class and confidence) of `classifier` on `set` into the folder `out`, and returns the
+/// expected calibration error.
+///
+/// # Errors
+/// As [`VegetationClassifier::classify_set`]; [`ClassifyError::Image`] when a picture
+/// cannot be written.
+pub fn write_pictures(
+    classifier: &VegetationClassifier,
+    set: &ImageSet,
+    name: &str,
+    out: &Path,
+) -> Result<f64> {
+    let preds: Vec<_> = classifier
+        .classify_set(set)?
+        .iter()
+        .map(|p| (p.class, p.kappa))
+        .collect();
+    let tiles: Vec<(f32, bool)> = preds
+        .iter()
+        .zip(&set.labels)
+        .map(|(&(p, k), &t)| (k, p == t))
+        .collect();
+    let rel = Reliability::of(&tiles, RELIABILITY_BINS);
+    let save = |img: RgbImage, file: &str| {
+        let path = out.join(file);
+        img.save(&path)
+            .map_err(|source| ClassifyError::Image { path, source })
+    };
+    save(
+        reliability_diagram(&rel, &format!("reliability on the {name}")),
+        "reliability.png",
+    )?;
+    // Every class in turn, so that the grid shows all four.
+    let by = set.by_class();
+    let mut order = Vec::new();
+    for k in 0..by.iter().map(Vec::len).max().unwrap_or(0) {
+        order.extend(by.iter().filter_map(|of| of.get(k).copied()));
+    }
+    order.truncate(80);
+    let per = per_image(set);
+    let sub = ImageSet {
+        size: set.size,
+        pixels: order
+            .iter()
+            .flat_map(|&i| set.pixels[i * per..(i + 1) * per].iter().copied())
+            .collect(),
+        labels: order.iter().map(|&i| set.labels[i]).collect(),
+        files: order
+            .iter()
+            .filter_map(|&i| set.files.get(i).cloned())
+            .collect(),
+        skipped: Vec::new(),
+    };
+    let sub_preds: Vec<_> = order.iter().map(|&i| preds[i]).collect();
+    save(tile_grid(&sub, &sub_preds, 10, 80), "tiles.png")?;
+    Ok(rel.ece)
+}
 
 /// The colour each class is drawn in (sparse grass light green, dense grass dark green,
 /// bush orange, tree brown).

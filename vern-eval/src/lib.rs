@@ -29,10 +29,11 @@ pub mod cli;
 pub mod eval;
 pub mod figure;
 pub mod fuzzing;
-pub mod progress;
 pub mod pythonrobotics;
 pub mod scenes;
 pub mod soak;
+
+pub use vern_classify::progress;
 
 /// The workspace README's code, compiled and run as a doc test so that it stays true.
 #[doc = include_str!("../../README.md")]

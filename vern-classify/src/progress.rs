@@ -1,4 +1,4 @@
-//! A small text progress bar for the examples' long jobs (dataset generation, training,
+//! A small text progress bar for long jobs on the command line (training, dataset generation,
 //! evaluation). It writes to any [`std::io::Write`] the caller hands it (the examples give it
 //! stderr), so library code never prints on its own.
 
@@ -38,7 +38,7 @@ impl Style {
 ///
 /// # Examples
 /// ```
-/// use vern_eval::progress::{ProgressBar, Style};
+/// use vern_classify::progress::{ProgressBar, Style};
 /// let mut out = Vec::new();
 /// let mut bar = ProgressBar::with_style("tiles", 4, Style::Redraw);
 /// for k in 1..=4 {
@@ -84,7 +84,7 @@ impl ProgressBar {
     }
 
     /// Records that `done` steps are complete and draws when due.
-    pub fn set(&mut self, done: usize, out: &mut impl Write) {
+    pub fn set(&mut self, done: usize, out: &mut (impl Write + ?Sized)) {
         if self.finished {
             return;
         }
