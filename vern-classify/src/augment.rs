@@ -2,8 +2,6 @@
 //! aspect, a small rotation, and brightness, contrast and saturation jitter, applied to
 //! preprocessed (normalised, channel-major) images.
 
-use serde_json::{Value, json};
-
 use crate::data::{IMAGENET_MEAN, IMAGENET_STD};
 use crate::error::{ClassifyError, Result};
 use crate::rng::Rng;
@@ -87,22 +85,6 @@ impl Augment {
             && self.min_crop_area >= 1.0
             && self.max_rotation_deg == 0.0
             && self.jitter == 0.0
-    }
-
-    pub(crate) fn to_json(self) -> Value {
-        json!({
-            "flip": self.flip, "min_crop_area": self.min_crop_area,
-            "max_rotation_deg": self.max_rotation_deg, "jitter": self.jitter,
-        })
-    }
-
-    pub(crate) fn from_json(v: &Value) -> Option<Self> {
-        Some(Self {
-            flip: v["flip"].as_bool()?,
-            min_crop_area: v["min_crop_area"].as_f64()?,
-            max_rotation_deg: v["max_rotation_deg"].as_f64()?,
-            jitter: v["jitter"].as_f64()?,
-        })
     }
 
     /// Writes an augmented copy of the preprocessed `size x size` image `src` into `dst`

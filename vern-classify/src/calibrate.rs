@@ -3,11 +3,12 @@
 //! bounds beyond which a tile is out of distribution (its distance, its colour); and the
 //! reliability of a set of confidences (expected calibration error, per-bin accuracy).
 
-use serde_json::{Value, json};
+use serde_json::Value;
 use vern_core::VegetationClass;
 
 use crate::data::{IMAGENET_MEAN, IMAGENET_STD};
 use crate::error::{ClassifyError, Result};
+use crate::spec::CalibrationSpec;
 
 /// A tile's colour, as the camera gave it: the mean chroma (the largest minus the smallest
 /// of R, G, B) and the mean luma (ITU-R 601), each in `[0, 1]`.
@@ -293,54 +294,22 @@ impl Calibration {
         c0 + (c1 - c0) * (d - d0) / (d1 - d0)
     }
 
-    /// The calibration as `classifier.json` holds it.
+    /// The calibration as `classifier.json` holds it: `knots` as `[distance,
+    /// confidence]`, `ood_distance`, and `colour` (`chroma` and `luma`, each `[lowest,
+    /// highest]`) where it has a colour range.
     pub fn to_json(&self) -> Value {
-        let mut v = json!({
-            "knots": self.knots.iter().map(|&(d, c)| [d, c]).collect::<Vec<_>>(),
-            "ood_distance": self.ood_distance,
-        });
-        if let Some(r) = self.colour {
-            v["colour"] = json!({
-                "chroma": [r.chroma.0, r.chroma.1],
-                "luma": [r.luma.0, r.luma.1],
-            });
-        }
-        v
+        serde_json::to_value(CalibrationSpec::from(self)).unwrap_or(Value::Null)
     }
 
     /// The calibration in `v` (as [`Calibration::to_json`] writes it).
     ///
     /// # Errors
-    /// [`ClassifyError::Calibration`] for a missing field or a rule [`Calibration::new`]
-    /// checks.
+    /// [`ClassifyError::Calibration`] for a missing field, a field of the wrong type, a
+    /// field this crate does not know (named), or a rule [`Calibration::new`] checks.
     pub fn from_json(v: &Value) -> Result<Self> {
-        let bad = |s: &str| ClassifyError::Calibration(s.into());
-        let knots = v["knots"]
-            .as_array()
-            .ok_or_else(|| bad("knots: missing"))?
-            .iter()
-            .map(|k| match (k[0].as_f64(), k[1].as_f64()) {
-                (Some(d), Some(c)) => Ok((d as f32, c as f32)),
-                _ => Err(bad("knots: each knot is [distance, confidence]")),
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let ood = v["ood_distance"]
-            .as_f64()
-            .ok_or_else(|| bad("ood_distance: missing"))?;
-        let colour = match v.get("colour") {
-            None => None,
-            Some(c) => {
-                let pair = |k: &str| match (c[k][0].as_f64(), c[k][1].as_f64()) {
-                    (Some(lo), Some(hi)) if lo <= hi => Ok((lo as f32, hi as f32)),
-                    _ => Err(bad("colour: chroma and luma are each [lowest, highest]")),
-                };
-                Some(ColourRange {
-                    chroma: pair("chroma")?,
-                    luma: pair("luma")?,
-                })
-            }
-        };
-        Ok(Self::new(knots, ood as f32)?.with_colour_range(colour))
+        let spec: CalibrationSpec =
+            crate::spec::from_value(v.clone()).map_err(ClassifyError::Calibration)?;
+        spec.calibration()
     }
 }
 
@@ -418,6 +387,7 @@ impl Reliability {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::json;
 
     #[test]
     fn the_map_never_rises_and_stays_in_the_unit_interval() {

@@ -7,17 +7,16 @@ use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Device, Tensor};
 use rayon::prelude::*;
-use serde_json::{Value, json};
+use serde_json::Value;
 use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
 
-use crate::arch::Arch;
 use crate::calibrate::{Calibration, CalibrationConfig, ColourRange, TileColour};
 use crate::data::{ImageSet, preprocess_into};
-use crate::embed::{EmbeddingConfig, EmbeddingNet};
+use crate::embed::EmbeddingNet;
 use crate::error::{ClassifyError, Result};
 use crate::files::{Writes, weights_digest, write_atomic};
-use crate::net::MobileNetConfig;
 use crate::params::{ParamStore, check_values, read_safetensors, write_safetensors};
+use crate::spec::{CalibrationSpec, ClassifierSpec};
 
 /// Reference embeddings with their classes: several images a class, embedded once.
 #[derive(Clone, Debug)]
@@ -428,23 +427,14 @@ impl VegetationClassifier {
             path: wpath.clone(),
             source,
         })?;
-        let c = self.net.config();
-        let mut meta = json!({
-            "format": 2,
-            "arch": c.backbone.arch.name(),
-            "width": c.backbone.width,
-            "bn_momentum": c.backbone.bn_momentum,
-            "dim": c.dim,
-            "input_size": c.input_size,
-            "alpha": self.alpha,
-        });
-        if let Some(cal) = &self.calibration {
-            meta["calibration"] = cal.to_json();
-        }
-        if !self.refs.sources.is_empty() {
-            meta["reference_files"] = json!(self.refs.sources);
-        }
-        meta["weights_digest"] = json!(weights_digest(&bytes));
+        let mut spec = ClassifierSpec::new(self.net.config(), self.alpha);
+        spec.calibration = self.calibration.as_ref().map(CalibrationSpec::from);
+        spec.reference_files = (!self.refs.sources.is_empty()).then(|| self.refs.sources.clone());
+        spec.weights_digest = Some(weights_digest(&bytes));
+        let meta = serde_json::to_value(&spec).map_err(|e| ClassifyError::Checkpoint {
+            path: dir.join("classifier.json"),
+            reason: e.to_string(),
+        })?;
         write_atomic(&dir.join("classifier.json"), &mut writes, |p| {
             write_json(p, &meta)
         })?;
@@ -456,10 +446,10 @@ impl VegetationClassifier {
     /// network is built from it.
     ///
     /// # Errors
-    /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json` (an unknown
-    /// format, arch, `dim` or `input_size` out of bounds, an `alpha` that is not a number, a
-    /// calibration whose knots break its rules, reference file names that do not match the
-    /// references);
+    /// [`ClassifyError::Checkpoint`] for a missing or malformed `classifier.json` (a field
+    /// this crate does not know or of the wrong type, named with its path, an unknown
+    /// format, arch, `dim` or `input_size` out of bounds, a calibration whose knots break its
+    /// rules, reference file names that do not match the references);
     /// [`ClassifyError::InvalidConfig`] for a `dim`, `input_size`, width or `alpha` out of
     /// bounds; the weights' errors: [`ClassifyError::WeightsFile`] (unreadable, or over
     /// [`MAX_WEIGHTS_BYTES`](crate::MAX_WEIGHTS_BYTES)), [`ClassifyError::MissingTensor`],
@@ -544,36 +534,26 @@ impl VegetationClassifier {
             path: jpath.to_owned(),
             reason,
         };
-        match meta.get("format") {
-            None => {}
-            Some(v) if matches!(v.as_u64(), Some(1 | 2)) => {}
+        let spec: ClassifierSpec = crate::spec::from_value(meta.clone()).map_err(bad)?;
+        match spec.format {
+            None | Some(1 | 2) => {}
             Some(v) => {
                 return Err(bad(format!(
                     "format: this crate reads formats 1 and 2, got {v}"
                 )));
             }
         }
-        let config = embedding_config_from_json(meta).map_err(bad)?;
+        let config = spec.embedding().map_err(bad)?;
         config.validate()?;
-        let alpha = match meta.get("alpha") {
-            None => DEFAULT_ALPHA,
-            Some(v) => v
-                .as_f64()
-                .ok_or_else(|| bad(format!("alpha: must be a number, got {v}")))?
-                as f32,
-        };
+        let alpha = spec.alpha.unwrap_or(DEFAULT_ALPHA);
         crate::error::positive("alpha", alpha as f64)?;
-        let calibration = match meta.get("calibration") {
+        let calibration = match &spec.calibration {
             None => None,
-            Some(v) => Some(Calibration::from_json(v).map_err(|e| bad(e.to_string()))?),
+            Some(c) => Some(c.calibration().map_err(|e| bad(e.to_string()))?),
         };
         check_values(&tensors)?;
         let mut refs = references_from(&tensors, config.dim)?;
-        if let Some(files) = meta.get("reference_files") {
-            let files = files
-                .as_array()
-                .and_then(|a| a.iter().map(|f| f.as_str().map(String::from)).collect())
-                .ok_or_else(|| bad("reference_files: must be a list of file names".into()))?;
+        if let Some(files) = spec.reference_files {
             refs = refs
                 .with_sources(files)
                 .map_err(|e| bad(format!("reference_files: {e}")))?;
@@ -727,27 +707,6 @@ pub(crate) fn write_json(path: &Path, value: &Value) -> Result<()> {
     std::fs::write(path, text).map_err(|source| ClassifyError::Io {
         path: path.to_owned(),
         source,
-    })
-}
-
-/// The embedding configuration in a `classifier.json` or `checkpoint.json`.
-pub(crate) fn embedding_config_from_json(meta: &Value) -> Result<EmbeddingConfig, String> {
-    let arch = meta["arch"]
-        .as_str()
-        .and_then(Arch::parse)
-        .ok_or("arch: missing or not small/large")?;
-    let width = meta["width"].as_f64().ok_or("width: missing")?;
-    let dim = meta["dim"].as_u64().ok_or("dim: missing")? as usize;
-    let input_size = meta["input_size"].as_u64().ok_or("input_size: missing")? as usize;
-    Ok(EmbeddingConfig {
-        backbone: MobileNetConfig {
-            arch,
-            width,
-            num_classes: None,
-            bn_momentum: meta["bn_momentum"].as_f64().unwrap_or(0.1),
-        },
-        dim,
-        input_size,
     })
 }
 

@@ -665,7 +665,7 @@ pub fn calibrate(args: &CalibrateArgs, out: &mut dyn Write, log: &mut dyn Write)
     )?;
     say!(
         out,
-        "{name} ({} images): {m}; expected calibration error {:.3} uncalibrated, {:.3} calibrated",
+        "{name} ({} images): expected calibration error {:.3} uncalibrated, {:.3} calibrated; {m}",
         eval_set.len(),
         ece(&before),
         ece(&after)
@@ -741,7 +741,7 @@ pub fn refs(args: &RefsArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliRes
                 recalibrate(&mut classifier, cal, set, args.calibration.config(), log)?;
             say!(
                 out,
-                "{name} ({} images): {m}; expected calibration error {:.3} uncalibrated, {:.3} calibrated",
+                "{name} ({} images): expected calibration error {:.3} uncalibrated, {:.3} calibrated; {m}",
                 set.len(),
                 ece(&before),
                 ece(&after)

@@ -79,6 +79,7 @@ mod params;
 pub mod progress;
 pub mod report;
 mod rng;
+mod spec;
 mod train;
 
 pub use arch::{Arch, BlockSpec, Layout, make_divisible};

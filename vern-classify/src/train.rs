@@ -9,15 +9,11 @@ use std::path::Path;
 use candle_core::backprop::GradStore;
 use candle_core::{DType, Device, Tensor, Var};
 use rayon::prelude::*;
-use serde_json::{Value, json};
 use vern_core::VegetationClass;
 
 use crate::augment::Augment;
 use crate::calibrate::{Calibration, CalibrationConfig};
-use crate::classifier::{
-    ReferenceSet, VegetationClassifier, create_dir, embedding_config_from_json, read_json,
-    write_json,
-};
+use crate::classifier::{ReferenceSet, VegetationClassifier, create_dir, read_json, write_json};
 use crate::data::{FolderDataset, ImageSet};
 use crate::embed::{EmbeddingConfig, EmbeddingNet, contrastive_loss, pair_distance};
 use crate::error::{ClassifyError, Result};
@@ -25,6 +21,7 @@ use crate::files::{Writes, write_atomic};
 use crate::metrics::Metrics;
 use crate::params::{ParamStore, read_safetensors, write_safetensors};
 use crate::rng::Rng;
+use crate::spec::{CheckpointSpec, TrainConfigSpec};
 
 /// How to train.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,48 +99,6 @@ impl TrainConfig {
             )));
         }
         Ok(())
-    }
-
-    fn to_json(self) -> Value {
-        let e = self.embedding;
-        json!({
-            "arch": e.backbone.arch.name(), "width": e.backbone.width,
-            "bn_momentum": e.backbone.bn_momentum, "dim": e.dim,
-            "input_size": e.input_size, "pairs_per_step": self.pairs_per_step,
-            "steps_per_epoch": self.steps_per_epoch, "epochs": self.epochs, "lr": self.lr,
-            "weight_decay": self.weight_decay, "margin": self.margin,
-            "val_fraction": self.val_fraction, "refs_per_class": self.refs_per_class,
-            "flip": self.augment.flip, "augment": self.augment.to_json(),
-            "patience": self.patience, "seed": self.seed,
-        })
-    }
-
-    fn from_json(v: &Value) -> Result<Self, String> {
-        let f = |k: &str| v[k].as_f64().ok_or(format!("{k}: missing"));
-        let u = |k: &str| {
-            v[k].as_u64()
-                .map(|x| x as usize)
-                .ok_or(format!("{k}: missing"))
-        };
-        Ok(Self {
-            embedding: embedding_config_from_json(v)?,
-            pairs_per_step: u("pairs_per_step")?,
-            steps_per_epoch: u("steps_per_epoch")?,
-            epochs: u("epochs")?,
-            lr: f("lr")?,
-            weight_decay: f("weight_decay")?,
-            margin: f("margin")?,
-            val_fraction: f("val_fraction")?,
-            refs_per_class: u("refs_per_class")?,
-            // Runs from before the other augmentations flipped, or did nothing.
-            augment: match Augment::from_json(&v["augment"]) {
-                Some(a) => a,
-                None if v["flip"].as_bool().ok_or("flip: missing")? => Augment::FLIP_ONLY,
-                None => Augment::NONE,
-            },
-            patience: v["patience"].as_u64().unwrap_or(0) as usize,
-            seed: v["seed"].as_u64().ok_or("seed: missing")?,
-        })
     }
 }
 
@@ -773,28 +728,35 @@ impl Trainer {
         if !write_atomic(&dir.join(&weights), writes, |p| write_safetensors(p, &map))? {
             return Ok(());
         }
-        let mut meta = json!({
-            "format": 2,
-            "step": step,
-            "epoch": self.epoch,
-            "rng_state": self.rng.state().to_string(),
-            "config": self.config.to_json(),
-            "weights": weights,
-        });
+        let mut meta = CheckpointSpec {
+            format: Some(2),
+            step,
+            epoch: self.epoch,
+            rng_state: self.rng.state().to_string(),
+            config: TrainConfigSpec::from(&self.config),
+            weights: Some(weights.clone()),
+            best_epoch: None,
+            best_loss: None,
+            best_weights: None,
+        };
         let mut keep = vec![weights];
         if let Some(b) = &self.best {
-            meta["best_epoch"] = json!(b.epoch);
-            meta["best_loss"] = json!(b.loss);
+            meta.best_epoch = Some(b.epoch);
+            meta.best_loss = Some(b.loss);
             if !b.weights.is_empty() {
                 let best = format!("best-{}.safetensors", b.epoch);
                 let put = |p: &Path| write_safetensors(p, &b.weights);
                 if !write_atomic(&dir.join(&best), writes, put)? {
                     return Ok(());
                 }
-                meta["best_weights"] = json!(best);
+                meta.best_weights = Some(best.clone());
                 keep.push(best);
             }
         }
+        let meta = serde_json::to_value(&meta).map_err(|e| ClassifyError::Checkpoint {
+            path: dir.join("checkpoint.json"),
+            reason: e.to_string(),
+        })?;
         let put = |p: &Path| write_json(p, &meta);
         if !write_atomic(&dir.join("checkpoint.json"), writes, put)? || !writes.next() {
             return Ok(());
@@ -819,7 +781,8 @@ impl Trainer {
     /// moments, the epoch and the pair sampler continue where they stopped.
     ///
     /// # Errors
-    /// [`ClassifyError::Checkpoint`] for a missing or malformed `checkpoint.json`; the
+    /// [`ClassifyError::Checkpoint`] for a missing or malformed `checkpoint.json` (a field
+    /// this crate does not know or of the wrong type is named with its path); the
     /// weights' errors; as [`Trainer::new`].
     pub fn resume(dir: impl AsRef<Path>, dataset: &FolderDataset, device: &Device) -> Result<Self> {
         let dir = dir.as_ref();
@@ -828,44 +791,46 @@ impl Trainer {
             path: jpath.clone(),
             reason,
         };
-        let meta = read_json(&jpath)?;
-        let config =
-            TrainConfig::from_json(&meta["config"]).map_err(|e| bad(format!("config.{e}")))?;
-        let step = meta["step"]
-            .as_u64()
-            .ok_or_else(|| bad("step: missing".into()))?;
-        let epoch = meta["epoch"]
-            .as_u64()
-            .ok_or_else(|| bad("epoch: missing".into()))? as usize;
-        let rng_state: u64 = meta["rng_state"]
-            .as_str()
-            .and_then(|s| s.parse().ok())
-            .ok_or_else(|| bad("rng_state: missing".into()))?;
+        let meta: CheckpointSpec = crate::spec::from_value(read_json(&jpath)?).map_err(bad)?;
+        let config = meta
+            .config
+            .config()
+            .map_err(|e| bad(format!("config.{e}")))?;
+        let step = meta.step;
+        let epoch = meta.epoch;
+        let rng_state: u64 = meta.rng_state.parse().map_err(|_| {
+            bad(format!(
+                "rng_state: {:?} is not a whole number",
+                meta.rng_state
+            ))
+        })?;
         // The first format wrote fixed names; the second names its files, and its weights
         // file carries the step it was written at.
-        let weights = match meta.get("weights") {
+        let weights = match &meta.weights {
             None => "checkpoint.safetensors".to_owned(),
             Some(w) => {
-                let w = w
-                    .as_str()
-                    .filter(|w| is_plain_name(w))
-                    .ok_or_else(|| bad("weights: not a file name in the folder".into()))?;
-                if w != format!("checkpoint-{step}.safetensors") {
+                if !is_plain_name(w) {
+                    return Err(bad(format!(
+                        "weights: {w:?} is not a file name in the folder"
+                    )));
+                }
+                if *w != format!("checkpoint-{step}.safetensors") {
                     return Err(bad(format!(
                         "weights: {w} does not belong to step {step}, which the \
                          checkpoint is at"
                     )));
                 }
-                w.to_owned()
+                w.clone()
             }
         };
-        let best_file = match meta.get("best_weights") {
+        let best_file = match &meta.best_weights {
             None => "best.safetensors".to_owned(),
-            Some(w) => w
-                .as_str()
-                .filter(|w| is_plain_name(w))
-                .ok_or_else(|| bad("best_weights: not a file name in the folder".into()))?
-                .to_owned(),
+            Some(w) if is_plain_name(w) => w.clone(),
+            Some(w) => {
+                return Err(bad(format!(
+                    "best_weights: {w:?} is not a file name in the folder"
+                )));
+            }
         };
         let mut t = Self::new(config, dataset, device)?;
         let tensors = read_safetensors(&dir.join(weights), device)?;
@@ -873,7 +838,7 @@ impl Trainer {
         t.opt.load_state(&tensors, step)?;
         t.epoch = epoch;
         t.rng = Rng::from_state(rng_state);
-        if let (Some(be), Some(bl)) = (meta["best_epoch"].as_u64(), meta["best_loss"].as_f64()) {
+        if let (Some(be), Some(bl)) = (meta.best_epoch, meta.best_loss) {
             let weights = if t.config.patience > 0 {
                 read_safetensors(&dir.join(&best_file), device)?
             } else {
@@ -881,7 +846,7 @@ impl Trainer {
             };
             t.best = Some(Best {
                 loss: bl,
-                epoch: be as usize,
+                epoch: be,
                 weights,
             });
         }
@@ -920,6 +885,7 @@ impl Trainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use serde_json::{Value, json};
 
     /// A folder of 6 small images a class, each class its own colour with noise.
     fn tiny_dataset(root: &Path) -> FolderDataset {

@@ -198,6 +198,20 @@ fn an_unknown_format_or_a_non_numeric_alpha_is_refused() {
         |j| j["calibration"]["ood_distance"] = serde_json::json!("far"),
     );
     assert!(load(&dir).unwrap_err().to_string().contains("ood_distance"));
+    // A field this crate does not know (a typo of a hand edit) is named, at any depth.
+    let dir = poisoned("typo", |_| {}, |j| j["alhpa"] = serde_json::json!(2.0));
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(e.contains("unknown field `alhpa`"), "{e}");
+    let dir = poisoned(
+        "typo-cal",
+        |_| {},
+        |j| j["calibration"]["ood_distanse"] = serde_json::json!(0.3),
+    );
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(
+        e.contains("calibration") && e.contains("ood_distanse"),
+        "{e}"
+    );
     let dir = poisoned("alpha", |_| {}, |j| j["alpha"] = serde_json::json!("two"));
     assert!(load(&dir).unwrap_err().to_string().contains("alpha"));
     let dir = poisoned(
