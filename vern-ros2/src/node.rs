@@ -9,8 +9,10 @@ use std::time::{Duration, Instant, SystemTime};
 /// A writer of one message type, as [`advertise`] makes them (ros2-client's).
 pub use ros2_client::Publisher;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::log::LogLevel;
 use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile, Subscription,
+    Context, MessageTypeName, Name, Node, NodeLoggingHandle, NodeName, NodeOptions, QosProfile,
+    RosoutRaw, Subscription,
     qos::{Durability, History, WhenFull},
 };
 use serde::Serialize;
@@ -298,10 +300,11 @@ pub fn open(
     only_networks: &[std::net::IpAddr],
     security: &Security,
 ) -> Result<(Context, Node), NodeError> {
-    open_in("/", name, domain, only_networks, security)
+    open_in("/", name, domain, only_networks, security, false)
 }
 
-/// As [`open`], the node in namespace `namespace` (`/` or `/robot1`).
+/// As [`open`], the node in namespace `namespace` (`/` or `/robot1`), with a `/rosout`
+/// writer when `rosout` is set ([`rosout`] then publishes on it).
 ///
 /// # Errors
 /// As [`open`].
@@ -311,6 +314,7 @@ pub fn open_in(
     domain: u16,
     only_networks: &[std::net::IpAddr],
     security: &Security,
+    rosout: bool,
 ) -> Result<(Context, Node), NodeError> {
     let mut participant = DomainParticipantBuilder::new(domain);
     if !only_networks.is_empty() {
@@ -341,10 +345,40 @@ pub fn open_in(
     let node = context
         .new_node(
             NodeName::new(namespace, name).map_err(|e| mw("node name", e))?,
-            NodeOptions::new().enable_rosout(false),
+            NodeOptions::new().enable_rosout(rosout),
         )
         .map_err(|e| mw("node", e))?;
     Ok((context, node))
+}
+
+/// The logger name rcl gives a node: its namespace and name joined by dots (`robot1.vern`,
+/// or `vern` in the root namespace), the name `/rosout` readers filter by.
+pub fn logger_name(namespace: &str, name: &str) -> String {
+    let ns: Vec<&str> = namespace.split('/').filter(|s| !s.is_empty()).collect();
+    if ns.is_empty() {
+        name.to_owned()
+    } else {
+        format!("{}.{name}", ns.join("."))
+    }
+}
+
+/// Publishes `line` on `/rosout` through `handle` (nothing when the node was opened without
+/// a `/rosout` writer), stamped with the wall clock. A failed write is the DDS library's to
+/// report: a log line must never stop the node.
+pub fn rosout(handle: &NodeLoggingHandle, logger: &str, line: &LogLine) {
+    let level = match line.level {
+        Level::Info => LogLevel::Info,
+        Level::Warn => LogLevel::Warn,
+    };
+    handle.rosout_raw(
+        ros2_client::builtin_interfaces::Time::now(),
+        level,
+        logger,
+        &line.text,
+        "",
+        "",
+        0,
+    );
 }
 
 /// Publishes `msg` on `publisher`, the writer of `topic`.
@@ -441,7 +475,22 @@ impl VernNode {
         let range = discovery_range(|k| std::env::var(k).ok())?;
         let networks = interfaces(range, &p.dds.only_networks)?;
         let (secure, why) = security(|k| std::env::var(k).ok())?;
-        let (context, mut node) = open_in(&p.namespace, &p.node_name, domain, &networks, &secure)?;
+        let (context, mut node) = open_in(
+            &p.namespace,
+            &p.node_name,
+            domain,
+            &networks,
+            &secure,
+            p.logs.rosout,
+        )?;
+        let (handle, logger) = (
+            node.logging_handle(),
+            logger_name(&p.namespace, &p.node_name),
+        );
+        let log = &mut |line: LogLine| {
+            rosout(&handle, &logger, &line);
+            log(line);
+        };
         let topics = p.resolved_topics();
         let t = &topics;
         let range_text = match range {
@@ -540,7 +589,8 @@ impl VernNode {
     /// cycle that took longer than `rates.stale_after_s` sends zero instead (its command was
     /// planned on data that has aged). A [`Watchdog`] sends zero while the loop is silent for
     /// that long. A publish that fails is logged (at most once a second a topic) and the loop
-    /// goes on; the next cycle sends again. Every log line goes to `log`.
+    /// goes on; the next cycle sends again. Every log line goes to `log`, and to `/rosout`
+    /// under the node's logger name when `logs.rosout` is set.
     ///
     /// # Errors
     /// [`NodeError::Middleware`] when the watchdog thread cannot be started.
@@ -551,6 +601,15 @@ impl VernNode {
         log: &mut dyn FnMut(LogLine),
     ) -> Result<(), NodeError> {
         let _zero_on_exit = CloseOnDrop(Arc::clone(&self.gate));
+        let p = self.controller.params();
+        let (handle, logger) = (
+            self._node.logging_handle(),
+            logger_name(&p.namespace, &p.node_name),
+        );
+        let log = &mut |line: LogLine| {
+            rosout(&handle, &logger, &line);
+            log(line);
+        };
         let rates = self.controller.params().rates;
         let period = Duration::from_secs_f64(1.0 / rates.control_hz);
         let deadline = Duration::from_secs_f64(rates.stale_after_s);
@@ -683,6 +742,14 @@ impl VernNode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_logger_name_joins_namespace_and_name_with_dots_as_rcl_does() {
+        assert_eq!(logger_name("/", "vern"), "vern");
+        assert_eq!(logger_name("", "vern"), "vern");
+        assert_eq!(logger_name("/robot1", "vern"), "robot1.vern");
+        assert_eq!(logger_name("/fleet/robot1/", "vern"), "fleet.robot1.vern");
+    }
 
     fn env(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
         let pairs: Vec<(String, String)> = pairs

@@ -221,11 +221,18 @@ pub struct LogParams {
     /// A warning of one kind on one topic is logged the first time, then at most once in
     /// this long with the count since, s.
     pub repeat_s: f64,
+    /// Every log line also goes to `/rosout` (`rcl_interfaces/msg/Log`), where `ros2 topic
+    /// echo /rosout`, rqt_console and a launch file's log see it, as every ROS 2 node's do.
+    /// ROS's `--disable-rosout-logs` turns it off.
+    pub rosout: bool,
 }
 
 impl Default for LogParams {
     fn default() -> Self {
-        Self { repeat_s: 10.0 }
+        Self {
+            repeat_s: 10.0,
+            rosout: true,
+        }
     }
 }
 

@@ -5,7 +5,8 @@
 //! remaps `from:=to`), `-p`/`--param name:=value` (the value read as YAML, as ROS reads it;
 //! dotted names reach nested parameters), `--params-file FILE` (the `node_name:
 //! ros__parameters:` layout, `/**` and namespaced selectors included), `--log-level
-//! [name:=]LEVEL`, `-e`/`--enclave`, and the `--enable-`/`--disable-` log switches, which the
+//! [name:=]LEVEL`, `-e`/`--enclave`, `--enable-rosout-logs`/`--disable-rosout-logs` (the
+//! `logs.rosout` parameter) and the other `--enable-`/`--disable-` log switches, which the
 //! node takes and ignores (its log goes to stderr). Anything else is an error naming it.
 //!
 //! Parameters are laid over the defaults in ROS's order: the files in the order given, then
@@ -47,6 +48,9 @@ pub struct RosArgs {
     /// `-e`/`--enclave`, as given (the node's security enclave comes from
     /// `ROS_SECURITY_ENCLAVE_OVERRIDE` or its name).
     pub enclave: Option<String>,
+    /// `--enable-rosout-logs` (`Some(true)`) or `--disable-rosout-logs` (`Some(false)`),
+    /// the last one given: sets `logs.rosout` over every parameter layer.
+    pub rosout: Option<bool>,
 }
 
 impl RosArgs {
@@ -116,9 +120,9 @@ impl RosArgs {
                     "--params-file" => ros.params_files.push(PathBuf::from(value(&a)?)),
                     "--log-level" => ros.log_level = Some(value(&a)?),
                     "-e" | "--enclave" => ros.enclave = Some(value(&a)?),
-                    "--enable-rosout-logs"
-                    | "--disable-rosout-logs"
-                    | "--enable-stdout-logs"
+                    "--enable-rosout-logs" => ros.rosout = Some(true),
+                    "--disable-rosout-logs" => ros.rosout = Some(false),
+                    "--enable-stdout-logs"
                     | "--disable-stdout-logs"
                     | "--enable-external-lib-logs"
                     | "--disable-external-lib-logs" => {}
@@ -179,6 +183,9 @@ impl RosArgs {
         }
         if let Some(n) = &self.namespace {
             p.namespace = n.clone();
+        }
+        if let Some(on) = self.rosout {
+            p.logs.rosout = on;
         }
         let resolve = |name: &str| crate::params::resolve_name(ns, name);
         for (from, to) in &self.remaps {
@@ -290,6 +297,26 @@ mod tests {
             ros.remaps,
             [("points".to_owned(), "/velodyne_points".to_owned())]
         );
+        assert_eq!(ros.rosout, None);
+        // The rosout switches set logs.rosout over every layer, the last one winning.
+        let (_, ros) = split(&[
+            "x",
+            "--ros-args",
+            "--disable-rosout-logs",
+            "-p",
+            "logs.rosout:=true",
+        ])
+        .unwrap();
+        assert_eq!(ros.rosout, Some(false));
+        assert!(!ros.apply(None).unwrap().logs.rosout);
+        let (_, ros) = split(&[
+            "x",
+            "--ros-args",
+            "--disable-rosout-logs",
+            "--enable-rosout-logs",
+        ])
+        .unwrap();
+        assert!(ros.apply(None).unwrap().logs.rosout);
         for bad in [
             &["x", "--ros-args", "--frobnicate"][..],
             &["x", "--ros-args", "-p"],

@@ -208,6 +208,16 @@ fn node_drives_cyclonedds_robot_to_a_goal_in_the_open() {
         log.contains("camera intrinsics from /camera_info: 160x120"),
         "{log}"
     );
+    // The same line reached the peer on /rosout, under the node's logger name, at INFO.
+    let on_rosout = s["rosout"].as_array().expect("the peer read /rosout");
+    assert!(
+        on_rosout.iter().any(|l| l["name"] == "vern"
+            && l["level"] == 20
+            && l["msg"]
+                .as_str()
+                .is_some_and(|m| m.contains("camera intrinsics from /camera_info"))),
+        "{s}"
+    );
     assert_eq!(s["most_lethal_cells"], 0, "nothing stands in the open: {s}");
     reached(&s);
     // Driven, not teleported: the path is about the 5 m to the goal.

@@ -135,6 +135,17 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
 
 
 @dataclass
+class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time
+    level: uint8
+    name: str
+    msg: str
+    file: str
+    function: str
+    line: uint32
+
+
+@dataclass
 class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
     structure_needs_at_least_one_member: uint8
 
@@ -343,6 +354,11 @@ def main():
     latched = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
                   Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
     map_r = DataReader(dp, Topic(dp, "rt/vern/costmap", OccupancyGrid), qos=latched)
+    # /rosout as rqt_console reads it: reliable, the writer's last line kept for late readers.
+    logged = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                 Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
+    rosout_r = DataReader(dp, Topic(dp, "rt/rosout", Log), qos=logged)
+    rosout = []
     # A small camera: 160 x 120 at 80 px focal length, rows padded to 488 bytes, bgr8.
     cam_w, cam_h, cam_step = 160, 120, 160 * 3 + 8
     pixels = bytes((30, 140, 50)[i % 3] for i in range(cam_step * cam_h))
@@ -432,6 +448,9 @@ def main():
                            and m.header.frame_id == "base_link"
                            and all(v == -1 or 0 <= v <= 100 for v in m.data))
             lethal_cells = max(lethal_cells, sum(1 for v in m.data if v == 100))
+        for m in rosout_r.take(N=20):
+            if isinstance(m, Log) and len(rosout) < 50:
+                rosout.append({"name": m.name, "level": m.level, "msg": m.msg[:120]})
         for s in status_r.take(N=20):
             if not isinstance(s, String):
                 continue
@@ -533,6 +552,7 @@ def main():
         "first_zero_s": None if first_zero_s is None else round(first_zero_s, 3),
         "moving_during_fault": moving_during,
         "moved_after_cancel_m": round(moved_after_cancel, 3),
+        "rosout": rosout,
     }
     print(json.dumps(summary), flush=True)
     if args.fault in ("far", "cancel", "sigterm"):
