@@ -263,15 +263,7 @@ impl VegetationClassifier {
                 "no readable reference image".into(),
             ));
         }
-        let sources = (0..set.len())
-            .map(|i| {
-                set.files
-                    .get(i)
-                    .and_then(|p| p.file_name())
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-            })
-            .collect();
+        let sources = (0..set.len()).map(|i| set.file_name(i)).collect();
         self.refs = ReferenceSet::new(Tensor::cat(&parts, 0)?, set.labels.clone())?
             .with_sources(sources)?;
         self.calibration = None;

@@ -354,6 +354,16 @@ impl ImageSet {
         self.labels.len()
     }
 
+    /// The file name of image `i` (empty when the set has no file for it): what a
+    /// reference is saved with, so that a user can see which photos stand for a class.
+    pub fn file_name(&self, i: usize) -> String {
+        self.files
+            .get(i)
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
+
     /// `true` when no image loaded.
     pub fn is_empty(&self) -> bool {
         self.labels.is_empty()

@@ -677,16 +677,7 @@ impl Trainer {
                 (&self.train, idx, labels)
             }
         };
-        let sources = idx
-            .iter()
-            .map(|&i| {
-                set.files
-                    .get(i)
-                    .and_then(|p| p.file_name())
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-            })
-            .collect();
+        let sources = idx.iter().map(|&i| set.file_name(i)).collect();
         ReferenceSet::new(self.embed_images(set, &idx)?, labels)?.with_sources(sources)
     }
 
