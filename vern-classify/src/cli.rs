@@ -560,7 +560,7 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliR
             "kept the weights of epoch {e}, the lowest validation loss"
         );
     }
-    let val = trainer.images().1.clone();
+    let val = trainer.images().1;
     let alpha = args.alpha as f32;
     let classifier = if val.len() >= 2 {
         let (classifier, cal) =
@@ -585,12 +585,16 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliR
     let mut rep =
         json!({ "epochs": trainer.epoch(), "best_epoch": trainer.best_epoch().map(|b| b.0) });
     if !val.is_empty() {
-        rep["validation"] = set_report(&classifier, &val)?.0;
+        rep["validation"] = set_report(&classifier, val)?.0;
     }
-    let shown = match &args.eval {
-        Some(eval) => {
-            let set = load_folder(eval, c.embedding.input_size, log)?;
-            let (r, m) = set_report(&classifier, &set)?;
+    let held = args
+        .eval
+        .as_ref()
+        .map(|eval| load_folder(eval, c.embedding.input_size, log))
+        .transpose()?;
+    let shown = match (&held, &args.eval) {
+        (Some(set), Some(eval)) => {
+            let (r, m) = set_report(&classifier, set)?;
             say!(
                 out,
                 "held-out {} ({} images): {m}",
@@ -600,10 +604,10 @@ pub fn train(args: &TrainArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliR
             rep["held_out"] = r;
             Some((set, format!("held-out {}", eval.display())))
         }
-        None => (!val.is_empty()).then(|| (val, "validation split (calibrated on it)".to_owned())),
+        _ => (!val.is_empty()).then(|| (val, "validation split (calibrated on it)".to_owned())),
     };
     if let Some((set, name)) = shown {
-        write_outputs(&classifier, &set, &name, dir, log)?;
+        write_outputs(&classifier, set, &name, dir, log)?;
     }
     let path = dir.join("report.json");
     write_json(&path, &rep)?;
@@ -649,17 +653,19 @@ pub fn calibrate(args: &CalibrateArgs, out: &mut dyn Write, log: &mut dyn Write)
     let mut classifier = load_classifier(&args.weights, &args.compute)?;
     let size = classifier.net().config().input_size;
     let cal_set = load_folder(&args.data, size, log)?;
-    let (eval_set, name) = match &args.eval {
-        Some(dir) => (
-            load_folder(dir, size, log)?,
-            format!("held-out {}", dir.display()),
-        ),
-        None => (cal_set.clone(), "calibration tiles".to_owned()),
+    let held = args
+        .eval
+        .as_ref()
+        .map(|dir| load_folder(dir, size, log))
+        .transpose()?;
+    let (eval_set, name) = match (&held, &args.eval) {
+        (Some(set), Some(dir)) => (set, format!("held-out {}", dir.display())),
+        _ => (&cal_set, "calibration tiles".to_owned()),
     };
     let (before, after, m) = recalibrate(
         &mut classifier,
         &cal_set,
-        &eval_set,
+        eval_set,
         args.calibration.config(),
         log,
     )?;
@@ -675,7 +681,7 @@ pub fn calibrate(args: &CalibrateArgs, out: &mut dyn Write, log: &mut dyn Write)
         "uncalibrated": before, "calibrated": after, "report_on": name,
     });
     classifier.save(&args.out)?;
-    write_outputs(&classifier, &eval_set, &name, &args.out, log)?;
+    write_outputs(&classifier, eval_set, &name, &args.out, log)?;
     write_json(&args.out.join("report.json"), &rep)?;
     say!(
         out,
@@ -727,13 +733,15 @@ pub fn refs(args: &RefsArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliRes
         .as_ref()
         .map(|d| load_folder(d, size, log))
         .transpose()?;
-    let eval = match (&args.eval, &args.data) {
-        (Some(dir), _) => Some((
-            load_folder(dir, size, log)?,
-            format!("held-out {}", dir.display()),
-        )),
-        (None, Some(_)) => cal_set.clone().map(|s| (s, "calibration tiles".to_owned())),
-        (None, None) => None,
+    let held = args
+        .eval
+        .as_ref()
+        .map(|dir| load_folder(dir, size, log))
+        .transpose()?;
+    let eval = match (&held, &args.eval, &cal_set) {
+        (Some(set), Some(dir), _) => Some((set, format!("held-out {}", dir.display()))),
+        (None, _, Some(cal)) => Some((cal, "calibration tiles".to_owned())),
+        _ => None,
     };
     match (&cal_set, &eval) {
         (Some(cal), Some((set, name))) => {

@@ -1524,7 +1524,7 @@ pub fn run_trial_observed(
 }
 
 /// Adds `[a, b]` to stretches kept as they come: a stretch that overlaps or touches the last
-/// one extends it, so that a trial of many cycles keeps a few stretches, not one a cycle
+/// one extends it, so that a long run of cycles keeps a few stretches, not one a cycle
 /// ([`merge_stretches`] orders and merges the rest at the end).
 fn extend_stretch(v: &mut Vec<[usize; 2]>, [a, b]: [usize; 2]) {
     match v.last_mut() {
