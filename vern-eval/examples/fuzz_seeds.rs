@@ -106,12 +106,30 @@ fn image(width: u16, height: u16, tiles: (u8, u8)) -> Vec<u8> {
 
 /// Records of `vern_eval::fuzzing::controller`.
 mod controller {
-    /// A cloud of 16 x 360 points 0.1 s on: the ground 2 m around (`fill` 0), NaN (1), or
-    /// none (`width` 0).
+    /// A cloud of 16 x 360 points 0.1 s on, in `base_link`: the ground 2 m around (`fill`
+    /// 0), NaN (1), or none (`width` 0).
     pub fn cloud(width: u16, fill: u8) -> Vec<u8> {
         let mut r = vec![0, 10, 16];
         r.extend(width.to_le_bytes());
-        r.extend([12, 0, 4, 8, 0, fill, 0]);
+        r.extend([12, 0, 4, 8, 0, fill, 0, 0]);
+        r
+    }
+
+    /// The same cloud in the frame `lidar`, which only TF places.
+    pub fn cloud_in_lidar() -> Vec<u8> {
+        let mut r = cloud(360, 0);
+        *r.last_mut().unwrap_or(&mut 0) = 1;
+        r
+    }
+
+    /// A transform of `parent` (0 map, 1 odom, 2 base_link, 3 lidar) to `child` at `at`,
+    /// turned `yaw`.
+    pub fn transform(parent: u8, child: u8, at: [f32; 3], yaw: f32, is_static: bool) -> Vec<u8> {
+        let mut r = vec![8, 0, parent, child];
+        for v in [at[0], at[1], at[2], yaw] {
+            r.extend(v.to_le_bytes());
+        }
+        r.push(u8::from(is_static));
         r
     }
 
@@ -132,6 +150,13 @@ mod controller {
         r
     }
 
+    /// A goal `x` m along map's x axis.
+    pub fn goal_in_map(x: f32) -> Vec<u8> {
+        let mut r = goal(x);
+        *r.last_mut().unwrap_or(&mut 0) = 2;
+        r
+    }
+
     pub fn camera_info(f: f32) -> Vec<u8> {
         let mut r = vec![2, 0];
         for v in [f, f, 80.0, 60.0] {
@@ -142,7 +167,7 @@ mod controller {
         r
     }
 
-    pub const TICK: [u8; 2] = [8, 0];
+    pub const TICK: [u8; 2] = [9, 0];
     pub const CANCEL: [u8; 2] = [5, 0];
 
     pub fn stop(hold: bool) -> Vec<u8> {
@@ -223,6 +248,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ]
     .concat();
     write(&dir("controller"), "camera-infos", &[start, infos].concat())?;
+    // A lidar that only TF places, a goal in map, and map -> odom moved a metre.
+    let mut tf = [
+        k::transform(2, 3, [0.0, 0.0, 0.0], 0.0, true),
+        k::transform(0, 1, [1.0, 0.0, 0.0], 0.5, false),
+        k::odom(0.0),
+        k::goal_in_map(4.0),
+    ]
+    .concat();
+    for _ in 0..3 {
+        tf.extend([k::cloud_in_lidar(), k::odom(0.0), k::TICK.to_vec()].concat());
+    }
+    tf.extend(k::transform(0, 1, [2.0, 0.0, 0.0], 0.5, false));
+    tf.extend([k::cloud_in_lidar(), k::odom(0.0), k::TICK.to_vec()].concat());
+    write(&dir("controller"), "tf-lidar-map-goal", &tf)?;
     let far = [k::odom(0.0), k::goal(1000.0), k::walk(3)].concat();
     write(&dir("controller"), "refused-far-goal", &far)?;
     Ok(())

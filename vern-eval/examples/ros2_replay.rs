@@ -9,12 +9,12 @@
 //! ROS_DOMAIN_ID=7 cargo run --release -p vern-eval --example ros2_replay -- --scenario 3 --trial 0
 //! ```
 //!
-//! In RViz set the fixed frame to `odom`; the cloud and the cost map are in `base_link`, so add
-//! a static transform or let the robot model's TF come from `/odom` (for example with
-//! Foxglove's odometry-to-TF, or `ros2 run tf2_ros static_transform_publisher` for a frozen
-//! view). With `--sensors-only` it publishes the robot's side alone (the sensors, odometry and
-//! goal of the recorded run), to feed a `vern-ros2` node what a rosbag would: the node's
-//! commands then drive nothing.
+//! It publishes TF as a robot does: `odom -> base_link` on `/tf` every cycle, and the camera's
+//! mount `base_link -> camera_optical_frame` on `/tf_static` (the cloud is in `base_link`
+//! already), so RViz with the fixed frame `odom` follows the robot and a `vern-ros2` node
+//! places the camera by TF. With `--sensors-only` it publishes the robot's side alone (the
+//! sensors, odometry, TF and goal of the recorded run), to feed a `vern-ros2` node what a
+//! rosbag would: the node's commands then drive nothing.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -26,15 +26,19 @@ use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed};
 use vern_ros2::controller::status_text;
 use vern_ros2::convert;
 use vern_ros2::msg::{
-    CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, StringMsg, Twist,
+    CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, StringMsg, TfMessage,
+    Twist,
 };
 #[path = "shared/trial_args.rs"]
 mod trial_args;
 use trial_args::TrialArgs;
 use vern_ros2::node::{
-    MAP_QOS, Publisher, RELIABLE_QOS, SENSOR_QOS, Security, advertise, domain_id, now_stamp, open,
-    send,
+    MAP_QOS, Publisher, RELIABLE_QOS, SENSOR_QOS, Security, TF_QOS, TF_STATIC_QOS, advertise,
+    domain_id, now_stamp, open, send,
 };
+
+/// The camera's optical frame, where the images are.
+const CAMERA_FRAME: &str = "camera_optical_frame";
 
 /// Publishes one simulated trial over ROS 2 on the vern-ros2 node's topics.
 #[derive(Debug, Parser)]
@@ -67,6 +71,8 @@ struct Topics {
     cmd_vel: Publisher<Twist>,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
+    tf: Publisher<TfMessage>,
+    tf_static: Publisher<TfMessage>,
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
@@ -95,6 +101,8 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         cmd_vel: advertise(&mut node, "/cmd_vel", RELIABLE_QOS)?,
         costmap: advertise(&mut node, "/vern/costmap", MAP_QOS)?,
         status: advertise(&mut node, "/vern/status", RELIABLE_QOS)?,
+        tf: advertise(&mut node, "/tf", TF_QOS)?,
+        tf_static: advertise(&mut node, "/tf_static", TF_STATIC_QOS)?,
     };
     eprintln!(
         "domain {domain}: {} trial {} of {:?}, waiting {:.1} s for subscribers",
@@ -108,6 +116,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut failure: Option<String> = None;
     let mut last_goal = f64::NEG_INFINITY;
     let mut last_map = f64::NEG_INFINITY;
+    let mut mounts_sent = false;
     let mut observe = |c: &TrialCycle<'_>| {
         // Real time, scaled: this cycle goes out when its simulated time has come.
         let due = Duration::from_secs_f64(c.time / args.speed);
@@ -119,12 +128,30 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         let mut publish = || -> Result<(), Box<dyn std::error::Error>> {
             let cloud = convert::point_cloud(c.cloud, c.rings.max(1), "base_link", stamp)?;
             send(&t.points, cloud, "/points")?;
+            if !mounts_sent {
+                let mount = nav.config().camera.pose();
+                let mounts = TfMessage {
+                    transforms: vec![convert::transform_msg(
+                        "base_link",
+                        CAMERA_FRAME,
+                        mount,
+                        stamp,
+                    )],
+                };
+                send(&t.tf_static, mounts, "/tf_static")?;
+                mounts_sent = true;
+            }
             let odom = convert::odometry_msg(c.odom_pose, c.velocity, "odom", "base_link", stamp);
+            let body = TfMessage {
+                transforms: vec![convert::odom_transform(&odom, "odom", "base_link")],
+            };
             send(&t.odom, odom, "/odom")?;
+            send(&t.tf, body, "/tf")?;
             if let Some(img) = c.image {
-                let msg = convert::rgb_image(img.width, img.height, &img.rgb, "camera", stamp)?;
+                let msg = convert::rgb_image(img.width, img.height, &img.rgb, CAMERA_FRAME, stamp)?;
                 send(&t.image, msg, "/image")?;
-                let info = convert::camera_info(nav.config().camera.intrinsics(), "camera", stamp);
+                let info =
+                    convert::camera_info(nav.config().camera.intrinsics(), CAMERA_FRAME, stamp);
                 send(&t.camera_info, info, "/camera_info")?;
             }
             if c.time - last_goal >= 1.0 {

@@ -295,15 +295,18 @@ pub fn camera_image(mut data: &[u8]) -> bool {
 /// Records, at most 64, each `[op u8][dt i8: the clock moves by dt x 10 ms first]` and then:
 /// - `0` cloud: `[height u8 % 20][width u16 % 600][point_step u8][x, y, z offsets u8]
 ///   [big endian u8][fill u8: 0 the ground 2 m around, 1 NaN, else the record's bytes]
-///   [short by u8 bytes]`;
+///   [short by u8 bytes][frame u8: base_link, lidar, unnamed]`;
 /// - `1` image: `[width u8][height u8][encoding u8: rgb8, bgr8, mono8][short by u8]`;
 /// - `2` camera info: `[fx, fy, cx, cy f32][width, height u16]`;
 /// - `3` odometry: `[x, y, yaw, vx, wz f32][frame u8: odom, unnamed, map]`;
 /// - `4` goal: `[x, y f32][frame u8]`;
 /// - `5` cancel; `6` stop: `[hold u8]`; `7` a message that did not decode: `[input u8]`;
-/// - `8` a control cycle.
+/// - `8` a transform: `[parent u8][child u8: map, odom, base_link, lidar, unnamed]
+///   [x, y, z, yaw f32][static u8]`, a dynamic one stamped with the clock;
+/// - `9` a control cycle.
 ///
-/// Stamps are zero, so every input is dated by its arrival. After every record: the log
+/// Other stamps are zero, so every input is dated by its arrival (and placed by the latest
+/// transforms). After every record: the log
 /// taken holds at most its bound of lines, each of bounded length; after every cycle: the
 /// command is finite, within the planner's limits, and zero whenever there is no goal, the
 /// stop input holds, or the last cloud or odometry the controller accepted is older than
@@ -311,7 +314,8 @@ pub fn camera_image(mut data: &[u8]) -> bool {
 pub fn controller(mut data: &[u8]) -> bool {
     use vern_ros2::controller::{Controller, Input, MAX_TEXT};
     use vern_ros2::msg::{
-        Bool, CameraInfo, Header, Image, Odometry, PointCloud2, PointField, PoseStamped, Quaternion,
+        Bool, CameraInfo, Header, Image, Odometry, PointCloud2, PointField, PoseStamped,
+        Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
     };
     use vern_ros2::params::Params;
 
@@ -335,6 +339,7 @@ pub fn controller(mut data: &[u8]) -> bool {
         1 => String::new(),
         _ => "map".to_string(),
     };
+    let tf_frame = |k: u8| ["map", "odom", "base_link", "lidar", ""][usize::from(k % 5)];
     for _ in 0..64 {
         let Some([op, dt]) = take::<2>(&mut data) else {
             break;
@@ -346,9 +351,10 @@ pub fn controller(mut data: &[u8]) -> bool {
             cloud_at = None;
             odom_at = None;
         }
-        match op % 9 {
+        match op % 10 {
             0 => {
-                let Some([h, w0, w1, step, ox, oy, oz, big, fill, short]) = take::<10>(&mut data)
+                let Some([h, w0, w1, step, ox, oy, oz, big, fill, short, cloud_frame]) =
+                    take::<11>(&mut data)
                 else {
                     break;
                 };
@@ -391,7 +397,10 @@ pub fn controller(mut data: &[u8]) -> bool {
                     count: 1,
                 };
                 let msg = PointCloud2 {
-                    header: Header::default(),
+                    header: Header {
+                        frame_id: ["base_link", "lidar", ""][usize::from(cloud_frame % 3)].into(),
+                        ..Default::default()
+                    },
                     height,
                     width,
                     fields: vec![field("x", ox), field("y", oy), field("z", oz)],
@@ -491,6 +500,41 @@ pub fn controller(mut data: &[u8]) -> bool {
                     Input::Odom => odom_at = None,
                     _ => {}
                 }
+            }
+            8 => {
+                let Some(b) = take::<19>(&mut data) else {
+                    break;
+                };
+                let f =
+                    |i: usize| f64::from(f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]));
+                let is_static = b[18] % 2 == 1;
+                let stamp = if is_static {
+                    Time::default()
+                } else {
+                    Time::from_secs_f64(now)
+                };
+                let t = TransformStamped {
+                    header: Header {
+                        stamp,
+                        frame_id: tf_frame(b[0]).into(),
+                    },
+                    child_frame_id: tf_frame(b[1]).into(),
+                    transform: Transform {
+                        translation: Vector3 {
+                            x: f(2),
+                            y: f(6),
+                            z: f(10),
+                        },
+                        rotation: Quaternion::from_yaw(f(14)),
+                    },
+                };
+                c.on_tf(
+                    &TfMessage {
+                        transforms: vec![t],
+                    },
+                    is_static,
+                    now,
+                );
             }
             _ => {
                 let driving = c.goal().is_some() && !c.held();

@@ -1,5 +1,5 @@
-//! The node's per-message conversions at a VLP-16's and a camera's sizes, and one controller
-//! cycle: what the node adds to the Navigator's own cycle.
+//! The node's per-message conversions at a VLP-16's and a camera's sizes, TF's insert and
+//! lookup, and one controller cycle: what the node adds to the Navigator's own cycle.
 //!
 //! ```text
 //! cargo bench -p vern-ros2 --bench convert
@@ -10,13 +10,17 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use vern_ros2::controller::Controller;
-use vern_ros2::convert::{CloudLimits, RgbFrame, cloud_points, image_rgb, occupancy_grid};
-use vern_ros2::msg::{Image, Odometry, PointCloud2, PointField, PoseStamped, Time};
+use vern_ros2::convert::{
+    CloudLimits, RgbFrame, cloud_points, image_rgb, occupancy_grid, transform_msg,
+};
+use vern_ros2::msg::{Image, Odometry, PointCloud2, PointField, PoseStamped, TfMessage, Time};
 use vern_ros2::params::Params;
+use vern_ros2::tf::TfBuffer;
 
 /// A VLP-16 cloud as the Velodyne driver publishes it: 16 rings of 1800 points, x, y, z,
-/// intensity, ring and time (22 bytes, 4 of padding: a 26-byte step).
-fn vlp16() -> PointCloud2 {
+/// intensity, ring and time (22 bytes, 4 of padding: a 26-byte step), the lidar `height` m
+/// above the frame's origin.
+fn vlp16(height: f32) -> PointCloud2 {
     let (rings, width, step) = (16usize, 1800usize, 26usize);
     let mut data = vec![0u8; rings * width * step];
     for r in 0..rings {
@@ -27,7 +31,7 @@ fn vlp16() -> PointCloud2 {
             let p = [
                 d * e.cos() * a.cos(),
                 d * e.cos() * a.sin(),
-                d * e.sin() + 0.6,
+                d * e.sin() + height,
             ];
             let o = (r * width + k) * step;
             for (i, v) in p.iter().enumerate() {
@@ -60,7 +64,7 @@ fn vlp16() -> PointCloud2 {
 }
 
 fn bench(c: &mut Criterion) {
-    let cloud = vlp16();
+    let cloud = vlp16(0.6);
     let mut points = Vec::new();
     c.bench_function("cloud_points_vlp16_16x1800", |b| {
         b.iter(|| cloud_points(black_box(&cloud), None, CloudLimits::default(), &mut points))
@@ -101,12 +105,56 @@ fn bench(c: &mut Criterion) {
             )
         })
     });
+    // The robot's TF: a lidar 0.6 m up on /tf_static, the body in odom and odom in map on
+    // /tf at 50 Hz for the buffer's 10 s.
+    let lift = nalgebra::Isometry3::translation(0.0, 0.0, 0.6);
+    let mut tf = TfBuffer::new(10.0, 0.2);
+    tf.insert("base_link", "velodyne", lift, None)
+        .expect("a valid transform");
+    for i in 1..=500 {
+        let t = f64::from(i) * 0.02;
+        let body = nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(t, 0.0, 0.0),
+            nalgebra::Vector3::z() * (0.1 * t),
+        );
+        tf.insert("odom", "base_link", body, Some(t))
+            .expect("a valid transform");
+        tf.insert("map", "odom", nalgebra::Isometry3::identity(), Some(t))
+            .expect("a valid transform");
+    }
+    c.bench_function("tf_lookup_map_to_lidar_interpolated", |b| {
+        b.iter(|| tf.lookup(black_box("map"), black_box("velodyne"), Some(7.391)))
+    });
+    let mut t = 10.0;
+    c.bench_function("tf_insert_dynamic_full_buffer", |b| {
+        b.iter(|| {
+            t += 0.02;
+            tf.insert("odom", "base_link", black_box(lift), Some(t))
+        })
+    });
+    let mut cloud = vlp16(0.0);
+    cloud.header.frame_id = "velodyne".into();
+    controller.on_tf(
+        &TfMessage {
+            transforms: vec![transform_msg(
+                "base_link",
+                "velodyne",
+                &lift,
+                Time::default(),
+            )],
+        },
+        true,
+        0.0,
+    );
+    controller.on_cloud(&cloud, 0.0);
+    assert_eq!(controller.refused().total(), 0, "TF places the bench's cloud");
     let mut goal = PoseStamped::default();
     goal.pose.position.x = 25.0;
     controller.on_odom(&Odometry::default(), 0.0);
     controller.on_goal(&goal, 0.0);
     let mut now = 0.0;
-    // One cycle as the node runs it: the cloud and odometry taken, the Navigator stepped.
+    // One cycle as the node runs it: the cloud (in the lidar's frame, placed by TF) and
+    // odometry taken, the Navigator stepped.
     c.bench_function("controller_cycle_vlp16_lidar_only", |b| {
         b.iter(|| {
             now += 0.1;

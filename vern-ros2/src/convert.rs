@@ -7,7 +7,7 @@ use vern_nav::vern_costmap::{PinholeIntrinsics, PointCloud2View};
 
 use crate::msg::{
     CameraInfo, Header, Image, MapMetaData, OccupancyGrid, Odometry, PointCloud2, PointField, Pose,
-    PoseStamped, Quaternion, Time, Twist, Vector3,
+    PoseStamped, Quaternion, Time, Transform, TransformStamped, Twist, Vector3,
 };
 
 /// Why a message was refused. Text that came from the message (an encoding, a frame name) is
@@ -630,6 +630,66 @@ pub fn odometry_msg(
     msg.pose.pose.orientation = Quaternion::from_yaw(pose.yaw);
     msg.twist.twist = twist(velocity);
     msg
+}
+
+/// `iso` (a `child` pose in `parent`) as `geometry_msgs/TransformStamped`, for `/tf` or
+/// `/tf_static`.
+///
+/// # Examples
+/// ```
+/// use nalgebra::Isometry3;
+/// use vern_ros2::convert::transform_msg;
+/// use vern_ros2::msg::Time;
+/// let t = transform_msg("base_link", "lidar", &Isometry3::translation(0.0, 0.0, 0.9), Time::default());
+/// assert_eq!((t.header.frame_id.as_str(), t.child_frame_id.as_str()), ("base_link", "lidar"));
+/// assert_eq!((t.transform.translation.z, t.transform.rotation.w), (0.9, 1.0));
+/// ```
+pub fn transform_msg(
+    parent: &str,
+    child: &str,
+    iso: &nalgebra::Isometry3<f64>,
+    stamp: Time,
+) -> TransformStamped {
+    let v = iso.translation.vector;
+    let q = iso.rotation.quaternion();
+    TransformStamped {
+        header: Header {
+            stamp,
+            frame_id: parent.into(),
+        },
+        child_frame_id: child.into(),
+        transform: Transform {
+            translation: Vector3 {
+                x: v.x,
+                y: v.y,
+                z: v.z,
+            },
+            rotation: Quaternion {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        },
+    }
+}
+
+/// The transform odom -> body of an odometry message, for `/tf`: its pose, its stamp, the
+/// frames named by the node's parameters (an odometry message's own frames are checked by
+/// [`odometry`]).
+pub fn odom_transform(msg: &Odometry, odom_frame: &str, base_frame: &str) -> TransformStamped {
+    let p = &msg.pose.pose;
+    TransformStamped {
+        header: Header {
+            stamp: msg.header.stamp,
+            frame_id: odom_frame.into(),
+        },
+        child_frame_id: base_frame.into(),
+        transform: Transform {
+            translation: p.position,
+            rotation: p.orientation,
+        },
+    }
 }
 
 /// A goal in odom as `geometry_msgs/PoseStamped` (facing along odom's x axis).

@@ -54,3 +54,4 @@ pub mod msg;
 pub mod node;
 pub mod params;
 pub mod ros_args;
+pub mod tf;

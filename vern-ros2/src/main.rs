@@ -11,8 +11,9 @@ use vern_ros2::node::{VernNode, domain_id};
 use vern_ros2::params::Params;
 use vern_ros2::ros_args::RosArgs;
 
-/// VERN on ROS 2: subscribes a lidar cloud, a camera image and odometry, drives to the goal
-/// given on `goal_pose`, publishes `cmd_vel`, the cost map and a status line. Needs no ROS
+/// VERN on ROS 2: subscribes a lidar cloud, a camera image, odometry and TF (the sensors'
+/// mounts, `map -> odom`), drives to the goal given on `goal_pose` in any frame TF connects to
+/// odom, publishes `cmd_vel`, the cost map and a status line. Needs no ROS
 /// install; `ROS_DOMAIN_ID` picks the DDS domain. Takes ROS's own arguments after
 /// `--ros-args` (`-r __node:=`, `-r __ns:=`, `-r from:=to`, `-p name:=value`,
 /// `--params-file FILE` in the `node_name: ros__parameters:` layout), as launch files pass

@@ -389,6 +389,37 @@ pub struct Bool {
 }
 ros_message!(Bool, "std_msgs", "Bool");
 
+/// `geometry_msgs/Transform`: where a child frame sits in its parent (the child's origin in
+/// the parent, and the rotation taking the child's axes to the parent's).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Transform {
+    /// The child's origin in the parent, m.
+    pub translation: Vector3,
+    /// The child's orientation in the parent.
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/TransformStamped`: a [`Transform`] from `header.frame_id` (the parent) to
+/// `child_frame_id`, at `header.stamp`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TransformStamped {
+    /// Stamp and parent frame.
+    pub header: Header,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child in the parent.
+    pub transform: Transform,
+}
+ros_message!(TransformStamped, "geometry_msgs", "TransformStamped");
+
+/// `tf2_msgs/TFMessage`: what `/tf` and `/tf_static` carry.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TfMessage {
+    /// The transforms.
+    pub transforms: Vec<TransformStamped>,
+}
+ros_message!(TfMessage, "tf2_msgs", "TFMessage");
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,10 +21,11 @@ use serde::de::DeserializeOwned;
 use vern_nav::vern_core::Twist2;
 
 use crate::controller::{Controller, Input, Level, LogLine, NodeError};
+use crate::convert;
 use crate::gate::{CloseOnDrop, CommandGate, Watchdog, close_on_panic};
 use crate::msg::{
     Bool, CameraInfo, Empty, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage,
-    StringMsg, Time, Twist,
+    StringMsg, TfMessage, Time, Twist,
 };
 use crate::params::Params;
 
@@ -46,6 +47,22 @@ pub const RELIABLE_QOS: QosProfile = QosProfile::publisher_default()
 pub fn command_qos(deadline: Duration) -> QosProfile {
     RELIABLE_QOS.deadline(Some(deadline))
 }
+
+/// `/tf`, as tf2's listeners and broadcasters have it: reliable, volatile, keep the last 100.
+pub const TF_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .history(History::KeepLast { depth: 100 });
+
+/// `/tf_static`, as tf2's static listener has it: reliable and transient local, so that the
+/// transforms a static broadcaster sent before the node started reach it; keep the last 100.
+pub const TF_STATIC_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .durability(Durability::TransientLocal)
+    .history(History::KeepLast { depth: 100 });
+
+/// The most TF messages a topic hands the controller a cycle: a flood cannot hold the cycle,
+/// and what is left waits for the next one.
+const TF_PER_CYCLE: usize = 256;
 
 /// The map: reliable and transient local, so a late subscriber gets the last one.
 pub const MAP_QOS: QosProfile = QosProfile::publisher_default()
@@ -140,6 +157,24 @@ fn latest<M: DeserializeOwned + 'static>(
         }
     }
     last
+}
+
+/// Takes the waiting messages of `sub`, at most `max`, handing each to `take` (every TF
+/// message counts: each carries other transforms); a sample that does not decode goes to
+/// `bad`.
+fn each<M: DeserializeOwned + 'static>(
+    sub: &Subscription<M>,
+    max: usize,
+    mut take: impl FnMut(M),
+    mut bad: impl FnMut(String),
+) {
+    for _ in 0..max {
+        match sub.take() {
+            Ok(Some((m, _info))) => take(m),
+            Ok(None) => break,
+            Err(e) => bad(format!("{e:?}")),
+        }
+    }
 }
 
 /// How far DDS discovery reaches, as ROS 2 reads it from `ROS_AUTOMATIC_DISCOVERY_RANGE`
@@ -428,6 +463,10 @@ pub struct VernNode {
     goal: Subscription<PoseStamped>,
     cancel: Subscription<Empty>,
     stop: Subscription<Bool>,
+    tf: Subscription<TfMessage>,
+    tf_static: Subscription<TfMessage>,
+    /// `odom` to the body, with `tf.publish_odom`.
+    tf_out: Option<Publisher<TfMessage>>,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
 }
@@ -531,6 +570,13 @@ impl VernNode {
             goal: subscribe(&mut node, &t.goal, RELIABLE_QOS)?,
             cancel: subscribe(&mut node, &t.cancel, RELIABLE_QOS)?,
             stop: subscribe(&mut node, &t.stop, RELIABLE_QOS)?,
+            tf: subscribe(&mut node, &t.tf, TF_QOS)?,
+            tf_static: subscribe(&mut node, &t.tf_static, TF_STATIC_QOS)?,
+            tf_out: if p.tf.publish_odom {
+                Some(advertise(&mut node, &t.tf, TF_QOS)?)
+            } else {
+                None
+            },
             costmap: advertise(&mut node, &t.costmap, MAP_QOS)?,
             status: advertise(&mut node, &t.status, RELIABLE_QOS)?,
             gate,
@@ -551,8 +597,10 @@ impl VernNode {
         Arc::clone(&self.gate)
     }
 
-    /// Takes what arrived on every input and hands it to the controller.
-    fn read_inputs(&mut self, now: f64) {
+    /// Takes what arrived on every input and hands it to the controller; with
+    /// `tf.publish_odom`, publishes odometry's transform, and says when that failed.
+    fn read_inputs(&mut self, now: f64) -> Result<(), String> {
+        let mut published = Ok(());
         let c = &mut self.controller;
         macro_rules! take {
             ($sub:expr, $input:expr) => {
@@ -562,11 +610,37 @@ impl VernNode {
         if let Some(m) = take!(self.stop, Input::Stop) {
             c.on_stop(&m, now);
         }
+        // The transforms before what they place.
+        let mut bad = Vec::new();
+        each(
+            &self.tf_static,
+            TF_PER_CYCLE,
+            |m| c.on_tf(&m, true, now),
+            |e| bad.push((Input::TfStatic, e)),
+        );
+        each(
+            &self.tf,
+            TF_PER_CYCLE,
+            |m| c.on_tf(&m, false, now),
+            |e| bad.push((Input::Tf, e)),
+        );
+        for (input, e) in bad {
+            c.on_undecodable(input, &e, now);
+        }
         if take!(self.cancel, Input::Cancel).is_some() {
             c.on_cancel(now);
         }
         if let Some(m) = take!(self.odom, Input::Odom) {
             c.on_odom(&m, now);
+            if let Some(tf) = &self.tf_out {
+                let f = &c.params().frames;
+                let t = convert::odom_transform(&m, &f.odom, &f.base);
+                published = tf
+                    .publish(TfMessage {
+                        transforms: vec![t],
+                    })
+                    .map_err(|e| e.to_string());
+            }
         }
         if let Some(m) = take!(self.goal, Input::Goal) {
             c.on_goal(&m, now);
@@ -580,6 +654,7 @@ impl VernNode {
         if let Some(m) = take!(self.camera_info, Input::CameraInfo) {
             c.on_camera_info(&m, now);
         }
+        published
     }
 
     /// Runs the control loop until `stop` is set, the gate is closed or `duration` has
@@ -648,7 +723,8 @@ impl VernNode {
         {
             let cycle = Instant::now();
             let now = now_secs();
-            self.read_inputs(now);
+            let r = self.read_inputs(now);
+            sent(r, "tf", &topics.tf, log);
             let tick = self.controller.tick(now);
             let command = if cycle.elapsed() > deadline {
                 overruns += 1;

@@ -39,7 +39,7 @@ pub enum ParamsError {
 
 impl Topics {
     /// Every topic name, for a remap to rewrite.
-    pub fn all_mut(&mut self) -> [&mut String; 10] {
+    pub fn all_mut(&mut self) -> [&mut String; 12] {
         [
             &mut self.points,
             &mut self.image,
@@ -51,11 +51,16 @@ impl Topics {
             &mut self.cmd_vel,
             &mut self.costmap,
             &mut self.status,
+            &mut self.tf,
+            &mut self.tf_static,
         ]
     }
 }
 
-/// The node's topics (ROS names; the DDS topics are these with `rt` in front).
+/// The node's topics (ROS names; the DDS topics are these with `rt` in front). Names without a
+/// leading `/` resolve in the node's namespace, as a Nav2 node's do; `/tf` and `/tf_static`
+/// are global, as tf2's are (a namespaced robot with its own TF remaps them to `tf` and
+/// `tf_static`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Topics {
@@ -67,7 +72,8 @@ pub struct Topics {
     pub camera_info: String,
     /// `nav_msgs/Odometry` in.
     pub odom: String,
-    /// `geometry_msgs/PoseStamped` in: the goal, in the odom frame.
+    /// `geometry_msgs/PoseStamped` in: the goal, in any frame TF connects to odom (RViz's
+    /// "2D Goal Pose" in `map`).
     pub goal: String,
     /// `std_msgs/Empty` in (reliable): cancels the goal; the robot stops.
     pub cancel: String,
@@ -79,21 +85,29 @@ pub struct Topics {
     pub costmap: String,
     /// `std_msgs/String` out: the navigator's status and why.
     pub status: String,
+    /// `tf2_msgs/TFMessage` in: the transforms that change (and out, `odom` to the body, with
+    /// `tf.publish_odom`).
+    pub tf: String,
+    /// `tf2_msgs/TFMessage` in (reliable, transient local): the transforms that never change,
+    /// the sensors' mounts among them.
+    pub tf_static: String,
 }
 
 impl Default for Topics {
     fn default() -> Self {
         Self {
-            points: "/points".into(),
-            image: "/image".into(),
-            camera_info: "/camera_info".into(),
-            odom: "/odom".into(),
-            goal: "/goal_pose".into(),
-            cancel: "/vern/cancel".into(),
-            stop: "/vern/stop".into(),
-            cmd_vel: "/cmd_vel".into(),
-            costmap: "/vern/costmap".into(),
-            status: "/vern/status".into(),
+            points: "points".into(),
+            image: "image".into(),
+            camera_info: "camera_info".into(),
+            odom: "odom".into(),
+            goal: "goal_pose".into(),
+            cancel: "vern/cancel".into(),
+            stop: "vern/stop".into(),
+            cmd_vel: "cmd_vel".into(),
+            costmap: "vern/costmap".into(),
+            status: "vern/status".into(),
+            tf: "/tf".into(),
+            tf_static: "/tf_static".into(),
         }
     }
 }
@@ -102,10 +116,10 @@ impl Default for Topics {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Frames {
-    /// The odometry frame: odometry's poses and goals are in it.
+    /// The odometry frame: odometry's poses are in it, and goals are transformed into it.
     pub odom: String,
-    /// The body frame: x forward, y left, z up from the ground under the robot. The clouds
-    /// (after `lidar.mount`) and the cost map are in it.
+    /// The body frame: x forward, y left, z up from the ground under the robot. Clouds are
+    /// transformed into it (through TF, or by `lidar.mount`), and the cost map is in it.
     pub base: String,
 }
 
@@ -239,7 +253,7 @@ impl Default for LogParams {
 /// A sensor's static transform into the body frame: its position and its roll, pitch and yaw
 /// about the body's fixed x, y and z axes, in that order (rad).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Mount {
     /// `[x, y, z]` in the body frame, m.
     pub position: [f64; 3],
@@ -270,9 +284,11 @@ impl Mount {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Lidar {
-    /// The cloud's frame in the body frame (default: the identity, a driver that publishes in
-    /// the body frame). The navigator needs the cloud levelled with z from the ground.
-    pub mount: Mount,
+    /// The cloud's frame in the body frame, for a robot without TF: given, it is used
+    /// whatever frame a cloud names. `null` (default): each cloud is transformed from its
+    /// `header.frame_id` into the body frame through TF at its stamp, and a cloud TF cannot
+    /// place is refused.
+    pub mount: Option<Mount>,
     /// A cloud with fewer points of finite coordinates is refused and counts as no cloud: a
     /// covered, restarting or filtered-out lidar. A levelled 16-ring lidar sees the ground in
     /// every direction on its lower rings, thousands of points a scan.
@@ -285,7 +301,7 @@ pub struct Lidar {
 impl Default for Lidar {
     fn default() -> Self {
         Self {
-            mount: Mount::default(),
+            mount: None,
             min_points: 100,
             max_points: 524_288,
         }
@@ -299,6 +315,11 @@ pub struct CameraParams {
     /// Take the intrinsics from `camera_info`: the first valid ones are latched and the tile
     /// footprints computed for them; `false` keeps `navigator.camera.intrinsics`.
     pub use_camera_info: bool,
+    /// Take the camera's mount from TF: the body frame to each image's `header.frame_id` (its
+    /// optical frame, z forward and y down as REP-103 has it) at its stamp, the tile
+    /// footprints computed again when it moves; an image TF cannot place is refused. `false`
+    /// keeps `navigator.camera`'s pose, for a robot without TF.
+    pub mount_from_tf: bool,
     /// Intrinsics whose focal lengths and principal point differ from the latched ones by
     /// less than this share of the latched focal length are the same (a tile's footprint
     /// moves by less than that share of its distance).
@@ -313,8 +334,35 @@ impl Default for CameraParams {
     fn default() -> Self {
         Self {
             use_camera_info: true,
+            mount_from_tf: true,
             info_tolerance: 0.005,
             info_settle_s: 2.0,
+        }
+    }
+}
+
+/// The transform buffer of `/tf` and `/tf_static`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TfParams {
+    /// How long the transforms of `/tf` are kept, s (tf2's buffer keeps 10).
+    pub cache_s: f64,
+    /// A time at most this far outside a link's stored transforms takes the nearest one, s
+    /// (Nav2's `transform_tolerance`); further out, the lookup fails. A goal whose stamp TF
+    /// does not cover is placed by the latest transforms, and the log says so.
+    pub tolerance_s: f64,
+    /// Publish `odom` to the body frame on `topics.tf` from each odometry message, for a
+    /// robot whose odometry publishes no TF of its own (default `false`: two publishers of
+    /// one transform make TF jump between them).
+    pub publish_odom: bool,
+}
+
+impl Default for TfParams {
+    fn default() -> Self {
+        Self {
+            cache_s: 10.0,
+            tolerance_s: 0.2,
+            publish_odom: false,
         }
     }
 }
@@ -415,6 +463,8 @@ pub struct Params {
     pub odom: OdomParams,
     /// Repeated warnings.
     pub logs: LogParams,
+    /// The transform buffer.
+    pub tf: TfParams,
     /// The lidar's mount and point limits.
     pub lidar: Lidar,
     /// The camera's intrinsics source.
@@ -488,6 +538,7 @@ impl Params {
             goal: GoalParams::default(),
             odom: OdomParams::default(),
             logs: LogParams::default(),
+            tf: TfParams::default(),
             lidar: Lidar::default(),
             camera: CameraParams::default(),
             classifier,
@@ -598,7 +649,7 @@ impl Params {
     /// p.namespace = "/robot1".into();
     /// p.topics.points = "lidar/points".into();
     /// let t = p.resolved_topics();
-    /// assert_eq!((t.points.as_str(), t.odom.as_str()), ("/robot1/lidar/points", "/odom"));
+    /// assert_eq!((t.points.as_str(), t.odom.as_str()), ("/robot1/lidar/points", "/robot1/odom"));
     /// ```
     pub fn resolved_topics(&self) -> Topics {
         let mut t = self.topics.clone();
@@ -662,12 +713,20 @@ impl Params {
             });
         }
         self.classifier.device_choice()?;
-        let m = &self.lidar.mount;
-        if !m
-            .position
-            .iter()
-            .chain([m.roll, m.pitch, m.yaw].iter())
-            .all(|v| v.is_finite())
+        positive("tf.cache_s", self.tf.cache_s)?;
+        if !(self.tf.tolerance_s.is_finite() && self.tf.tolerance_s >= 0.0) {
+            return Err(ParamsError::Invalid {
+                field: "tf.tolerance_s",
+                value: self.tf.tolerance_s.to_string(),
+                why: "must be finite and at least 0",
+            });
+        }
+        if let Some(m) = &self.lidar.mount
+            && !m
+                .position
+                .iter()
+                .chain([m.roll, m.pitch, m.yaw].iter())
+                .all(|v| v.is_finite())
         {
             return Err(ParamsError::Invalid {
                 field: "lidar.mount",
@@ -710,6 +769,8 @@ impl Params {
             ("topics.cmd_vel", &t.cmd_vel),
             ("topics.costmap", &t.costmap),
             ("topics.status", &t.status),
+            ("topics.tf", &t.tf),
+            ("topics.tf_static", &t.tf_static),
             ("frames.odom", &self.frames.odom),
             ("frames.base", &self.frames.base),
             ("node_name", &self.node_name),
@@ -750,7 +811,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(p.topics.points, "/velodyne_points");
-        assert_eq!(p.topics.odom, "/odom");
+        assert_eq!(p.topics.odom, "odom");
         assert_eq!(p.navigator.planner.v_max, 0.6);
         assert_eq!(p.navigator.planner.acc_v, 1.5);
         assert_eq!(p.navigator.body, vern_nav::vern_core::Body::spot());
@@ -891,6 +952,6 @@ mod tests {
         let example = &example[..example.find("```").unwrap()];
         let p = Params::from_yaml(example).unwrap();
         assert_eq!(p.topics.points, "/velodyne_points");
-        assert_eq!(p.lidar.mount.position[2], 0.62);
+        assert_eq!(p.lidar.mount.map(|m| m.position[2]), Some(0.62));
     }
 }

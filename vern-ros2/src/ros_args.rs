@@ -347,7 +347,7 @@ mod tests {
             "__node:=other",
         ])
         .unwrap();
-        assert_eq!(ros.apply(None).unwrap().topics.image, "/image");
+        assert_eq!(ros.apply(None).unwrap().topics.image, "image");
     }
 
     #[test]
@@ -374,7 +374,7 @@ mod tests {
             "-r",
             "__ns:=/robot1",
             "-r",
-            "/odom:=odometry/filtered",
+            "odom:=odometry/filtered",
         ])
         .unwrap();
         let p = ros.apply(None).unwrap();
@@ -385,7 +385,12 @@ mod tests {
         assert_eq!(p.node_name, "vern_front");
         // A relative remap target resolves in the namespace.
         assert_eq!(p.topics.odom, "/robot1/odometry/filtered");
-        assert_eq!(p.topics.points, "/points");
+        // The others resolve in the namespace; /tf is global, as tf2's is.
+        let t = p.resolved_topics();
+        assert_eq!(
+            (t.points.as_str(), t.tf.as_str()),
+            ("/robot1/points", "/tf")
+        );
         // An unknown parameter is refused, named.
         let (_, ros) = split(&["x", "--ros-args", "-p", "rates.contrl_hz:=3"]).unwrap();
         let e = ros.apply(None).unwrap_err();

@@ -2,7 +2,10 @@
 //! drives `tests/peer/robot.py` (a simulated robot on cyclonedds's Python binding, speaking
 //! ROS 2's topic and type names) to a goal 5 m ahead in the open, and through a 1.2 m gap in a
 //! wall without touching it. The peer also sends a bgr8 camera and its camera_info and checks
-//! the layout of the cost maps it receives; the node must warn of nothing.
+//! the layout of the cost maps it receives; the node must warn of nothing. The sensors' mounts
+//! come from the peer's `/tf_static` (a lidar turned 1 rad that only TF tells of), except in
+//! the open scene, a robot without TF placed by the node's parameters; one gap scene runs the
+//! robot in namespace `/robot1` with `map -> odom` on `/tf` and the goal given in `map`.
 //!
 //! The fault scenes inject, mid-walk, what a real robot meets: a lidar that goes empty, turns
 //! to NaN or lags by 2 s, a goal 1 km away, a cancel, the stop input, two camera_info
@@ -15,7 +18,7 @@
 //! latencies, which two Python robots on two cores would blur.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -58,17 +61,53 @@ impl Drop for Killed {
     }
 }
 
-fn params_file(dir: &Path) -> PathBuf {
+/// How a scene starts the node and the peer.
+#[derive(Clone, Copy)]
+enum Setup {
+    /// The peer's sensor mounts on `/tf_static`, the node at its defaults (`--params`).
+    Tf,
+    /// A robot without TF: the node's parameters place the lidar (0.9 m above the body's
+    /// centre, as the peer's sits then) and keep `navigator.camera`'s pose.
+    NoTf,
+    /// The robot in namespace `/robot1` with `map -> odom` on `/tf` and its goal in `map`; the
+    /// node started as `launch_ros` starts it, with `--ros-args -r __ns:=/robot1 -p ...
+    /// --params-file` in the `ros__parameters` layout.
+    MapInNamespace,
+}
+
+/// The node's arguments for `setup`, its parameter file written into `dir`.
+fn node_args(dir: &Path, setup: Setup) -> Vec<String> {
+    // Lidar-only: the peer's camera feeds the tiles, and no classifier reads them.
+    let common = "classifier: {weights: null}\ndds: {only_networks: [127.0.0.1]}\n";
     let path = dir.join("params.yaml");
-    // The peer publishes its cloud in the lidar's frame, 0.9 m above the ground at the body's
-    // centre, and has no camera: a lidar-only navigator.
-    std::fs::write(
-        &path,
-        "classifier: {weights: null}\nlidar: {mount: {position: [0.0, 0.0, 0.9]}}\n\
-         dds: {only_networks: [127.0.0.1]}\n",
-    )
-    .unwrap();
-    path
+    let (text, args) = match setup {
+        Setup::Tf => (common.to_owned(), vec!["--params"]),
+        Setup::NoTf => (
+            format!(
+                "{common}lidar: {{mount: {{position: [0.0, 0.0, 0.9]}}}}\n\
+                 camera: {{mount_from_tf: false}}\n"
+            ),
+            vec!["--params"],
+        ),
+        Setup::MapInNamespace => {
+            let indented: String = common.lines().map(|l| format!("    {l}\n")).collect();
+            (
+                format!("/**:\n  ros__parameters:\n{indented}"),
+                vec![
+                    "--ros-args",
+                    "-r",
+                    "__ns:=/robot1",
+                    "-p",
+                    "rates.control_hz:=10.0",
+                    "--params-file",
+                ],
+            )
+        }
+    };
+    std::fs::write(&path, text).unwrap();
+    let mut args: Vec<String> = args.into_iter().map(str::to_owned).collect();
+    args.push(path.to_str().unwrap().to_owned());
+    args
 }
 
 /// What a scene gave: the peer's summary, the node's log, and how the node ended.
@@ -81,17 +120,20 @@ struct Scene {
 /// Runs the node and the peer in `world` with `fault` on DDS domain `domain`. When the peer
 /// prints `FAULT` (the sigterm scene), the node is sent SIGTERM.
 fn drive(world: &str, fault: &str, domain: u16) -> Scene {
+    drive_in(world, fault, domain, Setup::Tf)
+}
+
+/// [`drive`] with the node and the peer set up as `setup` says.
+fn drive_in(world: &str, fault: &str, domain: u16, setup: Setup) -> Scene {
     let _one = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let dir = std::env::temp_dir().join(format!(
         "vern-ros2-e2e-{world}-{fault}-{}",
         std::process::id()
     ));
     std::fs::create_dir_all(&dir).unwrap();
-    let params = params_file(&dir);
     let node = Command::new(env!("CARGO_BIN_EXE_vern-ros2"))
-        .arg("--params")
-        .arg(&params)
         .args(["--duration", "150"])
+        .args(node_args(&dir, setup))
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .env_remove("ROS_LOCALHOST_ONLY")
@@ -114,6 +156,11 @@ fn drive(world: &str, fault: &str, domain: u16) -> Scene {
         .arg(&peer)
         .args(["--domain", &domain.to_string(), "--world", world])
         .args(["--timeout", "90", "--fault", fault])
+        .args(match setup {
+            Setup::Tf => vec!["--tf", "static"],
+            Setup::NoTf => vec!["--tf", "none"],
+            Setup::MapInNamespace => vec!["--tf", "map", "--ns", "/robot1"],
+        })
         // Cyclone on the loopback interface only, finding the node by unicast.
         .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK)
         .stdout(Stdio::piped())
@@ -202,7 +249,7 @@ fn node_drives_cyclonedds_robot_to_a_goal_in_the_open() {
     }
     let Scene {
         summary: s, log, ..
-    } = drive("open", "none", domain(0));
+    } = drive_in("open", "none", domain(0), Setup::NoTf);
     assert!(!log.contains("WARN"), "the node warned:\n{log}");
     assert!(
         log.contains("camera intrinsics from /camera_info: 160x120"),
@@ -240,6 +287,31 @@ fn node_drives_cyclonedds_robot_through_a_gap_without_touching_the_wall() {
     assert!(s["most_lethal_cells"].as_u64().unwrap() > 50, "{s}");
     // Past the wall, which stands 2.5-2.7 m ahead.
     assert!(s["pose"][0].as_f64().unwrap() > 2.7, "{s}");
+}
+
+#[test]
+fn a_goal_in_map_through_tf_in_a_namespace_passes_the_gap_to_its_true_position() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive_in("gap", "none", domain(10), Setup::MapInNamespace);
+    assert!(!log.contains("WARN"), "the node warned:\n{log}");
+    // The goal came in map, 3.6 m and 0.6 rad away from odom, and was placed where it is.
+    assert!(log.contains("in odom from"), "{log}");
+    assert!(log.contains("in map"), "{log}");
+    // The peer's topics are under /robot1 and the node found them: it reached the goal's true
+    // position (the peer measures it in odom) through the gap.
+    reached(&s);
+    assert!(s["min_clearance_m"].as_f64().unwrap() > 0.0, "{s}");
+    assert!(s["pose"][0].as_f64().unwrap() > 2.7, "{s}");
+    // The lidar's mount came from /tf_static: turned 1 rad, a cloud read in the body frame
+    // without it would put the wall beside the robot.
+    assert!(s["most_lethal_cells"].as_u64().unwrap() > 50, "{s}");
+    // The logger is named in the namespace, as rcl names it.
+    let on_rosout = s["rosout"].as_array().expect("the peer read /rosout");
+    assert!(on_rosout.iter().any(|l| l["name"] == "robot1.vern"), "{s}");
 }
 
 #[test]

@@ -15,16 +15,17 @@ mod logbook;
 pub use freshness::Dating;
 pub use logbook::{Level, LogLine, MAX_TEXT};
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use vern_nav::vern_core::{Odom, Point2, Pose2, RgbImageView, Twist2, wrap_angle};
 use vern_nav::vern_costmap::{Camera, PinholeIntrinsics};
 use vern_nav::{CameraInput, Navigator, NavigatorError, SensorFrame, Status};
 
 use crate::convert::{self, CloudLimits, ConvertError, RgbFrame};
 use crate::msg::{
-    Bool, CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, Time,
+    Bool, CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, TfMessage, Time,
 };
 use crate::params::{Params, Topics};
+use crate::tf::{TfBuffer, TfError, frame_name};
 use camera::{CameraLatch, Offer};
 use freshness::Received;
 use logbook::LogBook;
@@ -70,11 +71,15 @@ pub enum Input {
     Cancel,
     /// The stop hold.
     Stop,
+    /// The transforms of `/tf`.
+    Tf,
+    /// The transforms of `/tf_static`.
+    TfStatic,
 }
 
 impl Input {
     /// Every input, in the order the status lists them.
-    pub const ALL: [Input; 7] = [
+    pub const ALL: [Input; 9] = [
         Input::Points,
         Input::Image,
         Input::CameraInfo,
@@ -82,6 +87,8 @@ impl Input {
         Input::Goal,
         Input::Cancel,
         Input::Stop,
+        Input::Tf,
+        Input::TfStatic,
     ];
 
     /// Its topic among `topics`.
@@ -94,6 +101,8 @@ impl Input {
             Input::Goal => &topics.goal,
             Input::Cancel => &topics.cancel,
             Input::Stop => &topics.stop,
+            Input::Tf => &topics.tf,
+            Input::TfStatic => &topics.tf_static,
         }
     }
 
@@ -107,6 +116,8 @@ impl Input {
             Input::Goal => "goal",
             Input::Cancel => "cancel",
             Input::Stop => "stop",
+            Input::Tf => "tf",
+            Input::TfStatic => "tf_static",
         }
     }
 }
@@ -164,9 +175,12 @@ pub struct Health {
 }
 
 /// A goal being driven to, and the progress made.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 struct ActiveGoal {
     at: Point2<Odom>,
+    /// A goal given in a frame above odom (`map`): that frame and the goal in it, placed in
+    /// odom again every cycle so that the localisation's corrections move it.
+    held_in: Option<(String, Point3<f64>)>,
     /// The nearest the robot has come, m, and when.
     best: f64,
     best_at: f64,
@@ -175,8 +189,12 @@ struct ActiveGoal {
 /// The node's state: the navigator and the latest of each input.
 pub struct Controller {
     params: Params,
+    /// The topics resolved in the namespace, for the texts.
+    topics: Topics,
     navigator: Navigator,
+    /// `lidar.mount`, when given.
     lidar_mount: Option<Isometry3<f32>>,
+    tf: TfBuffer,
     limits: CloudLimits,
     cloud: Vec<[f32; 3]>,
     /// The cloud's rings when it is organised.
@@ -188,6 +206,8 @@ pub struct Controller {
     odom: Option<(Pose2<Odom>, Twist2)>,
     odom_rx: Received,
     camera: CameraLatch,
+    /// The camera's pose has been taken from TF once.
+    camera_placed: bool,
     goal: Option<ActiveGoal>,
     /// Why the last goal ended, for the idle status.
     ended: Option<String>,
@@ -264,16 +284,18 @@ impl Controller {
     /// [`NodeError::Params`] as [`Params::validate`].
     pub fn with_navigator(params: Params, navigator: Navigator) -> Result<Self, NodeError> {
         params.validate()?;
-        let lidar_mount =
-            (!params.lidar.mount.is_identity()).then(|| params.lidar.mount.isometry().cast());
+        let lidar_mount = params.lidar.mount.map(|m| m.isometry().cast());
+        let tf = TfBuffer::new(params.tf.cache_s, params.tf.tolerance_s);
         let limits = CloudLimits {
             min_points: params.lidar.min_points,
             max_points: params.lidar.max_points,
         };
         Ok(Self {
+            topics: params.resolved_topics(),
             params,
             navigator,
             lidar_mount,
+            tf,
             limits,
             cloud: Vec::new(),
             cloud_rings: None,
@@ -284,6 +306,7 @@ impl Controller {
             odom: None,
             odom_rx: Received::default(),
             camera: CameraLatch::default(),
+            camera_placed: false,
             goal: None,
             ended: None,
             held: false,
@@ -307,9 +330,14 @@ impl Controller {
         &self.navigator
     }
 
-    /// The goal being driven to, if any.
+    /// The goal being driven to, if any, in odom.
     pub fn goal(&self) -> Option<Point2<Odom>> {
-        self.goal.map(|g| g.at)
+        self.goal.as_ref().map(|g| g.at)
+    }
+
+    /// The transforms taken from `/tf` and `/tf_static`.
+    pub fn tf(&self) -> &TfBuffer {
+        &self.tf
     }
 
     /// Held at zero by the stop input.
@@ -353,7 +381,7 @@ impl Controller {
     }
 
     fn topic(&self, input: Input) -> &str {
-        input.topic(&self.params.topics)
+        input.topic(&self.topics)
     }
 
     /// A warning of `kind` on `input`, rate-limited by `logs.repeat_s`.
@@ -403,9 +431,22 @@ impl Controller {
 
     /// A lidar cloud arrived at `now` (the node's clock, s). A refused cloud counts as none:
     /// the robot stops until the next good one.
+    ///
+    /// The cloud is placed in the body frame by `lidar.mount` when given, else through TF
+    /// from its `header.frame_id` at its stamp; a cloud TF cannot place is refused.
     pub fn on_cloud(&mut self, msg: &PointCloud2, now: f64) {
         self.clock(now);
-        match convert::cloud_points(msg, self.lidar_mount.as_ref(), self.limits, &mut self.cloud) {
+        let mount = match self.lidar_mount {
+            Some(m) => Some(m),
+            None => match self.mount_of(&msg.header.frame_id, msg.header.stamp, "lidar.mount") {
+                Ok(m) => m.map(|m| m.cast()),
+                Err(why) => {
+                    self.points_rx.clear();
+                    return self.refuse(Input::Points, "no transform", now, &why);
+                }
+            },
+        };
+        match convert::cloud_points(msg, mount.as_ref(), self.limits, &mut self.cloud) {
             Ok(read) => {
                 self.cloud_rings = read.rings();
                 self.points_rx
@@ -419,8 +460,26 @@ impl Controller {
     }
 
     /// A camera image arrived at `now`.
+    ///
+    /// With `camera.mount_from_tf`, the camera is placed through TF from the image's
+    /// `header.frame_id` at its stamp (the tile footprints computed again when it has moved by
+    /// more than a millimetre or a milliradian); an image TF cannot place is refused, and the
+    /// cycles go on lidar-only.
     pub fn on_image(&mut self, msg: &Image, now: f64) {
         self.clock(now);
+        if self.params.camera.mount_from_tf {
+            let pose = match self.mount_of(
+                &msg.header.frame_id,
+                msg.header.stamp,
+                "camera.mount_from_tf: false, with navigator.camera's pose,",
+            ) {
+                Ok(m) => m.unwrap_or_else(Isometry3::identity),
+                Err(why) => return self.refuse(Input::Image, "no transform", now, &why),
+            };
+            if let Err(e) = self.place_camera(pose, &msg.header.frame_id, now) {
+                return self.refuse(Input::Image, "bad mount", now, &e);
+            }
+        }
         match convert::image_rgb(msg, &mut self.image) {
             Ok(()) => {
                 self.image_rx
@@ -488,6 +547,94 @@ impl Controller {
         }
     }
 
+    /// The transform from a sensor's `frame` into the body frame at `stamp` (the latest
+    /// transforms for a zero stamp), `None` for the body frame itself. `override_hint` names
+    /// the parameter that places a sensor without TF.
+    fn mount_of(
+        &self,
+        frame: &str,
+        stamp: Time,
+        override_hint: &str,
+    ) -> Result<Option<Isometry3<f64>>, String> {
+        let frame = frame_name(frame);
+        let base = frame_name(&self.params.frames.base);
+        if frame.is_empty() {
+            return Err(format!(
+                "no header.frame_id to place it by TF ({override_hint} places a sensor without TF)"
+            ));
+        }
+        if frame == base {
+            return Ok(None);
+        }
+        self.tf
+            .lookup(base, frame, stamp_time(stamp))
+            .map(Some)
+            .map_err(|e| format!("{e} ({override_hint} places a sensor without TF)"))
+    }
+
+    /// Sets the camera's pose in the body frame, when it moved.
+    fn place_camera(
+        &mut self,
+        pose: Isometry3<f64>,
+        frame: &str,
+        now: f64,
+    ) -> Result<(), NodeError> {
+        let old = self.navigator.config().camera;
+        let moved = (old.pose().translation.vector - pose.translation.vector).norm();
+        let turned = old.pose().rotation.angle_to(&pose.rotation);
+        // A millimetre, or a milliradian (5 mm at the tiles' 5 m range), is far below a cell.
+        if moved <= 1e-3 && turned <= 1e-3 && self.camera_placed {
+            return Ok(());
+        }
+        let camera =
+            Camera::new(*old.intrinsics(), pose, old.max_range()).map_err(NavigatorError::from)?;
+        self.navigator.set_camera(camera)?;
+        self.params.navigator.camera = camera;
+        let t = pose.translation.vector;
+        let axis = pose.rotation * nalgebra::Vector3::z();
+        let text = format!(
+            "camera mount from TF ({} -> {}): at ({:.3}, {:.3}, {:.3}) m, looking along ({:.2}, \
+             {:.2}, {:.2}); tile footprints computed",
+            self.params.frames.base,
+            convert::peer_text(frame_name(frame)),
+            t.x,
+            t.y,
+            t.z,
+            axis.x,
+            axis.y,
+            axis.z
+        );
+        if self.camera_placed {
+            self.event(Input::Image, "camera moved", now, text);
+        } else {
+            self.logs.push(Level::Info, text);
+        }
+        self.camera_placed = true;
+        Ok(())
+    }
+
+    /// Transforms arrived on `/tf` (`is_static` false) or `/tf_static` at `now`. Each is
+    /// checked on its own: a refused one is counted and logged, the others are kept.
+    pub fn on_tf(&mut self, msg: &TfMessage, is_static: bool, now: f64) {
+        self.clock(now);
+        let input = if is_static {
+            Input::TfStatic
+        } else {
+            Input::Tf
+        };
+        let mut first: Option<TfError> = None;
+        for t in &msg.transforms {
+            if let Err(e) = self.tf.insert_msg(t, is_static) {
+                self.refused.add(input);
+                first.get_or_insert(e);
+            }
+        }
+        if let Some(e) = first {
+            let text = format!("{}: transform refused: {e}", self.topic(input));
+            self.warn(Some(input), e.kind(), now, text);
+        }
+    }
+
     fn set_intrinsics(&mut self, intrinsics: PinholeIntrinsics) -> Result<(), NodeError> {
         let old = self.navigator.config().camera;
         if *old.intrinsics() == intrinsics {
@@ -522,6 +669,18 @@ impl Controller {
         }
         self.odom = Some((pose, twist));
         self.odom_rx.take(msg.header.stamp, now, &self.params.rates);
+        if self.params.tf.publish_odom {
+            // The node publishes this transform; its own buffer takes it as the robot's would.
+            let t =
+                convert::odom_transform(msg, &self.params.frames.odom, &self.params.frames.base);
+            if let Err(e) = self.tf.insert_msg(&t, false) {
+                let text = format!(
+                    "{}: odom -> base transform not kept: {e}",
+                    self.topic(Input::Odom)
+                );
+                self.warn(Some(Input::Odom), e.kind(), now, text);
+            }
+        }
     }
 
     fn odometry_jumped(&mut self, moved: f64, turned: f64, now: f64) {
@@ -539,15 +698,55 @@ impl Controller {
         }
     }
 
-    /// A goal arrived at `now`: the navigator drives to it from the next cycle on. It is
-    /// refused, and a goal being driven to kept, when it is in another frame or not finite,
-    /// when no odometry has come to measure its distance, or when it lies farther than
-    /// `goal.max_distance_m`.
+    /// A goal arrived at `now`: the navigator drives to it from the next cycle on. A goal in
+    /// another frame than odom is placed in odom through TF at its stamp (by the latest
+    /// transforms when TF does not cover its stamp, as the log says); one in a frame above
+    /// odom (`map`) is placed again every cycle, so that the localisation's corrections move
+    /// it. It is refused, and a goal being driven to kept, when TF cannot place it or it is
+    /// not finite, when no odometry has come to measure its distance, or when it lies farther
+    /// than `goal.max_distance_m`.
     pub fn on_goal(&mut self, msg: &PoseStamped, now: f64) {
         self.clock(now);
-        let g = match convert::goal(msg, &self.params.frames.odom) {
-            Ok(g) => g,
-            Err(e) => return self.refuse_goal(e.kind(), now, e.to_string()),
+        let frame = frame_name(&msg.header.frame_id);
+        let odom = frame_name(&self.params.frames.odom).to_owned();
+        let mut held_in = None;
+        let mut placed = String::new();
+        let g = if frame.is_empty() || frame == odom {
+            match convert::goal(msg, &self.params.frames.odom) {
+                Ok(g) => g,
+                Err(e) => return self.refuse_goal(e.kind(), now, e.to_string()),
+            }
+        } else {
+            let p = &msg.pose.position;
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                let e = ConvertError::BadPose("goal position");
+                return self.refuse_goal(e.kind(), now, e.to_string());
+            }
+            let point = Point3::new(p.x, p.y, p.z);
+            let at_stamp = self.tf.lookup(&odom, frame, stamp_time(msg.header.stamp));
+            let t = match at_stamp {
+                Ok(t) => t,
+                Err(TfError::Extrapolation { .. }) => match self.tf.lookup(&odom, frame, None) {
+                    Ok(t) => {
+                        placed = " (placed by the latest transforms: TF does not cover its stamp)"
+                            .into();
+                        t
+                    }
+                    Err(e) => return self.refuse_goal("no transform", now, e.to_string()),
+                },
+                Err(e) => return self.refuse_goal("no transform", now, e.to_string()),
+            };
+            let q = t * point;
+            if self.tf.is_above(frame, &odom) {
+                held_in = Some((frame.to_owned(), point));
+            }
+            placed = format!(
+                " from ({:.2}, {:.2}) in {}{placed}",
+                p.x,
+                p.y,
+                convert::peer_text(frame)
+            );
+            Point2::new(q.x, q.y)
         };
         let Some((pose, _)) = self.odom else {
             let why = "no odometry yet to measure the goal's distance".to_string();
@@ -567,6 +766,7 @@ impl Controller {
             && old.at.distance(g) <= tolerance
         {
             old.at = g;
+            old.held_in = held_in;
             return;
         }
         if self.goal.is_some() {
@@ -574,15 +774,37 @@ impl Controller {
         }
         self.goal = Some(ActiveGoal {
             at: g,
+            held_in,
             best: d,
             best_at: now,
         });
         self.ended = None;
         let text = format!(
-            "goal ({:.2}, {:.2}) in {}, {d:.1} m away",
+            "goal ({:.2}, {:.2}) in {}{placed}, {d:.1} m away",
             g.x, g.y, self.params.frames.odom
         );
         self.event(Input::Goal, "accepted", now, text);
+    }
+
+    /// A goal held in a frame above odom, placed in odom by the latest transforms; where TF
+    /// no longer places it, it stays where it was last placed.
+    fn replace_goal(&mut self, now: f64) {
+        let Some(goal) = &self.goal else { return };
+        let Some((frame, point)) = &goal.held_in else {
+            return;
+        };
+        match self.tf.lookup(&self.params.frames.odom, frame, None) {
+            Ok(t) => {
+                let q = t * point;
+                if let Some(goal) = &mut self.goal {
+                    goal.at = Point2::new(q.x, q.y);
+                }
+            }
+            Err(e) => {
+                let text = format!("goal kept where it was last placed in odom: {e}");
+                self.warn(Some(Input::Goal), "goal not placed", now, text);
+            }
+        }
     }
 
     fn refuse_goal(&mut self, kind: &'static str, now: f64, why: String) {
@@ -692,6 +914,7 @@ impl Controller {
             self.points_rx.clear();
             self.odom_rx.clear();
             self.image_new = false;
+            self.tf.clear_dynamic();
             let text = format!(
                 "the node's clock went back by {:.3} s: every input waits for its next message",
                 last - now
@@ -724,6 +947,7 @@ impl Controller {
     /// `goal.progress_m` in `goal.timeout_s`.
     pub fn tick(&mut self, now: f64) -> Tick {
         self.clock(now);
+        self.replace_goal(now);
         let Some(goal) = &mut self.goal else {
             let why = self.ended.as_deref().unwrap_or("no goal");
             return self.stop(format!("idle: {why}"));
@@ -734,7 +958,7 @@ impl Controller {
             let why = format!("stopped: held by {}", self.topic(Input::Stop));
             return self.stop(why);
         }
-        let g = *goal;
+        let g = goal.clone();
         let limits = self.params.goal;
         if now - g.best_at > limits.timeout_s {
             let why = format!(
@@ -840,6 +1064,11 @@ impl Controller {
     }
 }
 
+/// A stamp as TF looks it up: zero asks for the latest transforms.
+fn stamp_time(stamp: Time) -> Option<f64> {
+    (!stamp.is_zero()).then(|| stamp.as_secs_f64())
+}
+
 fn describe(k: &PinholeIntrinsics) -> String {
     format!(
         "{}x{} px, fx {:.1}, fy {:.1}, cx {:.1}, cy {:.1}",
@@ -874,9 +1103,11 @@ mod tests {
     /// The node's clock in these tests: a wall-clock time.
     const T0: f64 = 1.8e9;
 
+    /// The defaults without a classifier, the camera placed by `navigator.camera`.
     fn params() -> Params {
         let mut p = Params::default();
         p.classifier.weights = None;
+        p.camera.mount_from_tf = false;
         p
     }
 
@@ -1087,14 +1318,265 @@ mod tests {
         assert!(t.status.contains("refused: 4 points"), "{}", t.status);
     }
 
+    /// One transform placing `child` in `parent` at (x, y, z), turned by `yaw`.
+    fn tf_msg(parent: &str, child: &str, at: [f64; 3], yaw: f64, stamp: Time) -> TfMessage {
+        TfMessage {
+            transforms: vec![crate::msg::TransformStamped {
+                header: Header {
+                    stamp,
+                    frame_id: parent.into(),
+                },
+                child_frame_id: child.into(),
+                transform: crate::msg::Transform {
+                    translation: crate::msg::Vector3 {
+                        x: at[0],
+                        y: at[1],
+                        z: at[2],
+                    },
+                    rotation: Quaternion::from_yaw(yaw),
+                },
+            }],
+        }
+    }
+
+    /// The ground cloud as a lidar 0.9 m above the body's origin gives it, in its own frame.
+    fn ground_in_lidar(stamp: Time) -> PointCloud2 {
+        let points: Vec<[f32; 3]> = ground_points()
+            .into_iter()
+            .map(|[x, y, z]| [x, y, z - 0.9])
+            .collect();
+        let mut msg = cloud_msg(&points, 16, stamp);
+        msg.header.frame_id = "velodyne".into();
+        msg
+    }
+
     #[test]
-    fn a_goal_in_another_frame_is_refused_and_the_old_one_kept() {
+    fn a_goal_in_a_frame_tf_does_not_know_is_refused_and_the_old_one_kept() {
         let mut c = driving();
         let mut map_goal = goal(1.0);
         map_goal.header.frame_id = "map".into();
         c.on_goal(&map_goal, T0);
         assert_eq!(c.goal(), Some(Point2::new(5.0, 0.0)));
         assert_eq!(c.refused().of(Input::Goal), 1);
+        let logs = c.take_logs();
+        assert!(
+            logs.iter()
+                .any(|l| l.text.contains("frame `map` is not in TF")),
+            "{logs:?}"
+        );
+    }
+
+    #[test]
+    fn a_goal_in_map_is_placed_through_tf_and_follows_the_localisation() {
+        let mut c = driving();
+        // map -> odom: odom's origin at (3, 1) in map, turned a quarter.
+        let turn = core::f64::consts::FRAC_PI_2;
+        c.on_tf(
+            &tf_msg("map", "odom", [3.0, 1.0, 0.0], turn, stamp(T0)),
+            false,
+            T0,
+        );
+        let mut g = goal(0.0);
+        g.header.frame_id = "map".into();
+        g.header.stamp = stamp(T0);
+        (g.pose.position.x, g.pose.position.y) = (3.0, 5.0);
+        c.on_goal(&g, T0);
+        // (3, 5) in map is (0, 4) from odom's origin, which along odom's axes is (4, 0).
+        let at = c.goal().unwrap();
+        assert!((at.x - 4.0).abs() < 1e-9 && at.y.abs() < 1e-9, "{at:?}");
+        // The localisation moves odom by 1 m along map's x: the goal moves in odom.
+        c.on_tf(
+            &tf_msg("map", "odom", [4.0, 1.0, 0.0], turn, stamp(T0 + 0.1)),
+            false,
+            T0 + 0.1,
+        );
+        cycle(&mut c, &ground(stamp(T0 + 0.1)), T0 + 0.1);
+        let at = c.goal().unwrap();
+        assert!(
+            (at.x - 4.0).abs() < 1e-9 && (at.y - 1.0).abs() < 1e-9,
+            "{at:?}"
+        );
+        // A goal stamped 60 s ago, which TF no longer covers, is placed by the latest
+        // transforms and said so.
+        g.header.stamp = stamp(T0 - 60.0);
+        (g.pose.position.x, g.pose.position.y) = (4.0, 2.0);
+        c.on_goal(&g, T0 + 2.0);
+        let at = c.goal().unwrap();
+        assert!((at.x - 1.0).abs() < 1e-9 && at.y.abs() < 1e-9, "{at:?}");
+        let logs = c.take_logs();
+        assert!(
+            logs.iter().any(|l| l.text.contains("latest transforms")),
+            "{logs:?}"
+        );
+    }
+
+    #[test]
+    fn a_goal_in_the_body_frame_is_placed_once() {
+        let mut c = driving();
+        c.on_tf(
+            &tf_msg("odom", "base_link", [1.0, 0.0, 0.0], 0.0, stamp(T0)),
+            false,
+            T0,
+        );
+        let mut g = goal(2.0);
+        g.header.frame_id = "base_link".into();
+        g.header.stamp = stamp(T0);
+        c.on_goal(&g, T0);
+        assert_eq!(c.goal(), Some(Point2::new(3.0, 0.0)));
+        // The body moves on; the goal stays where it was placed.
+        c.on_tf(
+            &tf_msg("odom", "base_link", [2.0, 0.0, 0.0], 0.0, stamp(T0 + 0.1)),
+            false,
+            T0 + 0.1,
+        );
+        cycle(&mut c, &ground(stamp(T0 + 0.1)), T0 + 0.1);
+        assert_eq!(c.goal(), Some(Point2::new(3.0, 0.0)));
+    }
+
+    #[test]
+    fn a_cloud_is_placed_by_tf_and_one_tf_cannot_place_stops_the_robot() {
+        let mut c = Controller::new(params()).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_goal(&goal(5.0), T0);
+        c.on_cloud(&ground_in_lidar(stamp(T0)), T0);
+        let t = c.tick(T0);
+        assert_eq!(t.command, Twist2::ZERO);
+        assert!(t.status.contains("refused: 1 points"), "{}", t.status);
+        let logs = c.take_logs();
+        assert!(
+            logs.iter()
+                .any(|l| l.text.contains("frame `velodyne` is not in TF")
+                    && l.text.contains("lidar.mount")),
+            "{logs:?}"
+        );
+        // The mount on /tf_static: the cloud levelled 0.9 m up, and the robot drives.
+        let t1 = T0 + 0.1;
+        c.on_tf(
+            &tf_msg(
+                "base_link",
+                "velodyne",
+                [0.0, 0.0, 0.9],
+                0.0,
+                Time::default(),
+            ),
+            true,
+            t1,
+        );
+        let t = cycle(&mut c, &ground_in_lidar(stamp(t1)), t1);
+        assert!(t.planned && t.command.vx > 0.0, "{t:?}");
+        // With the mount in the parameters, TF is not asked.
+        let mut p = params();
+        p.lidar.mount = Some(crate::params::Mount {
+            position: [0.0, 0.0, 0.9],
+            ..Default::default()
+        });
+        let mut c = Controller::new(p).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        c.on_goal(&goal(5.0), T0);
+        c.on_cloud(&ground_in_lidar(stamp(T0)), T0);
+        let t = c.tick(T0);
+        assert!(t.planned && t.command.vx > 0.0, "{t:?}");
+    }
+
+    #[test]
+    fn the_camera_is_placed_by_tf_and_an_image_tf_cannot_place_is_refused() {
+        let mut p = params();
+        p.camera.mount_from_tf = true;
+        let mut c = Controller::new(p).unwrap();
+        let image = Image {
+            header: Header {
+                stamp: stamp(T0),
+                frame_id: "camera_optical".into(),
+            },
+            width: 64,
+            height: 48,
+            encoding: "rgb8".into(),
+            step: 192,
+            data: vec![90; 192 * 48],
+            ..Default::default()
+        };
+        c.on_image(&image, T0);
+        assert_eq!(c.refused().of(Input::Image), 1);
+        // The optical frame 0.5 m ahead, 1.0 m up, looking forward: z along the body's x, x
+        // along its -y, y along its -z.
+        let optical = nalgebra::UnitQuaternion::from_matrix(&nalgebra::Matrix3::new(
+            0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0,
+        ));
+        let q = optical.quaternion();
+        let mut mount = tf_msg(
+            "base_link",
+            "camera_optical",
+            [0.5, 0.0, 1.0],
+            0.0,
+            Time::default(),
+        );
+        mount.transforms[0].transform.rotation = Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        };
+        c.on_tf(&mount, true, T0);
+        c.on_image(&image, T0);
+        assert_eq!(c.refused().of(Input::Image), 1);
+        let pose = *c.navigator().config().camera.pose();
+        assert!((pose.translation.vector - nalgebra::Vector3::new(0.5, 0.0, 1.0)).norm() < 1e-9);
+        assert!(pose.rotation.angle_to(&optical) < 1e-9);
+        let logs = c.take_logs();
+        assert!(
+            logs.iter().any(|l| l.text.contains("camera mount from TF")),
+            "{logs:?}"
+        );
+        // The same mount again recomputes nothing and logs nothing.
+        c.on_image(&image, T0 + 0.1);
+        assert!(c.take_logs().is_empty());
+        // An image without a frame cannot be placed.
+        let mut bare = image.clone();
+        bare.header.frame_id.clear();
+        c.on_image(&bare, T0 + 0.2);
+        assert_eq!(c.refused().of(Input::Image), 2);
+    }
+
+    #[test]
+    fn each_transform_of_a_message_is_checked_alone() {
+        let mut c = Controller::new(params()).unwrap();
+        let mut msg = tf_msg(
+            "base_link",
+            "velodyne",
+            [0.0, 0.0, 0.9],
+            0.0,
+            Time::default(),
+        );
+        let mut bad = msg.transforms[0].clone();
+        bad.child_frame_id = "camera".into();
+        bad.transform.translation.x = f64::NAN;
+        let mut looped = msg.transforms[0].clone();
+        (looped.header.frame_id, looped.child_frame_id) = ("velodyne".into(), "base_link".into());
+        msg.transforms.extend([bad, looped]);
+        c.on_tf(&msg, true, T0);
+        assert_eq!(c.refused().of(Input::TfStatic), 2);
+        assert!(c.tf().knows("velodyne") && !c.tf().knows("camera"));
+        // A /tf transform without a stamp is refused.
+        c.on_tf(
+            &tf_msg("odom", "base_link", [0.0; 3], 0.0, Time::default()),
+            false,
+            T0,
+        );
+        assert_eq!(c.refused().of(Input::Tf), 1);
+        let t = c.tick(T0);
+        assert!(t.status.contains("1 tf, 2 tf_static"), "{}", t.status);
+    }
+
+    #[test]
+    fn with_publish_odom_odometry_places_the_body_in_tf() {
+        let mut p = params();
+        p.tf.publish_odom = true;
+        let mut c = Controller::new(p).unwrap();
+        c.on_odom(&odom_at(2.0, stamp(T0)), T0);
+        let t = c.tf().lookup("odom", "base_link", None).unwrap();
+        assert!((t.translation.vector.x - 2.0).abs() < 1e-12);
+        let c = Controller::new(params()).unwrap();
+        assert!(c.tf().is_empty());
     }
 
     #[test]

@@ -200,6 +200,24 @@ class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
 
 
 @dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3
+    rotation: Quaternion
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header
+    child_frame_id: str
+    transform: Transform
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped]
+
+
+@dataclass
 class OccupancyGrid(IdlStruct, typename="nav_msgs::msg::dds_::OccupancyGrid_"):
     header: Header
     info: MapMetaData
@@ -210,6 +228,12 @@ FLOAT32 = 7
 # The body: Spot's 1.1 x 0.5 m, the lidar 0.9 m above the ground at its centre.
 BODY_LENGTH, BODY_WIDTH = 1.1, 0.5
 LIDAR_HEIGHT = 0.9
+# With TF, the lidar sits 0.15 m ahead of the body's centre, turned 1 rad to the left, which
+# only TF tells the node; without TF it sits at the centre facing forward, as the node's
+# lidar.mount says.
+TF_LIDAR_X, TF_LIDAR_YAW = 0.15, 1.0
+# map -> odom with --tf map: odom's origin at (3, -2) in map, turned 0.6 rad.
+MAP_X, MAP_Y, MAP_YAW = 3.0, -2.0, 0.6
 # A VLP-16: 16 rings from -15 to +15 degrees; 1 degree azimuth steps keep Python at 10 Hz.
 RINGS = [math.radians(-15 + 2 * i) for i in range(16)]
 AZIMUTHS = 360
@@ -255,10 +279,28 @@ def ray_box(ox, oy, dx, dy, box):
     return tmin
 
 
-def scan(pose, boxes, rng):
-    """One organised cloud (16 rings x AZIMUTHS, ring-major) in the lidar frame: x, y, z,
-    intensity; NaN where a ray returns nothing."""
-    px, py, yaw = pose
+def quaternion(yaw):
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def quaternion_product(a, b):
+    """a b, each (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+def scan(pose, boxes, rng, mount_x=0.0, mount_yaw=0.0):
+    """One organised cloud (16 rings x AZIMUTHS, ring-major) in the lidar frame (a lidar
+    `mount_x` ahead of the body's centre, turned `mount_yaw`): x, y, z, intensity; NaN where a
+    ray returns nothing."""
+    bx, by, byaw = pose
+    px = bx + mount_x * math.cos(byaw)
+    py = by + mount_x * math.sin(byaw)
+    yaw = byaw + mount_yaw
     # The boxes each azimuth's vertical plane meets: (horizontal distance, box height).
     hits = []
     for k in range(AZIMUTHS):
@@ -333,6 +375,11 @@ def main():
     ap.add_argument("--fault", default="none", choices=FAULTS)
     ap.add_argument("--fault-at", type=float, default=1.0, help="metres walked before the fault")
     ap.add_argument("--fault-s", type=float, default=3.0, help="seconds the fault lasts")
+    ap.add_argument("--tf", default="static", choices=["none", "static", "map"],
+                    help="none: no TF (the node's parameters place the sensors); static: the "
+                         "sensors' mounts on /tf_static; map: also map -> odom and odom -> "
+                         "base_link on /tf, and the goal in map")
+    ap.add_argument("--ns", default="", help="the robot's namespace (/robot1); /tf stays global")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     boxes, goal = world(args.world)
@@ -340,25 +387,58 @@ def main():
         goal = (1000.0, 0.0)
 
     dp = DomainParticipant(args.domain)
+    ns = args.ns.strip("/")
+
+    def rt(name):
+        return f"rt/{ns}/{name}" if ns else f"rt/{name}"
+
     sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
     reliable = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10))
-    points_w = DataWriter(dp, Topic(dp, "rt/points", PointCloud2), qos=sensor)
-    odom_w = DataWriter(dp, Topic(dp, "rt/odom", Odometry), qos=sensor)
-    goal_w = DataWriter(dp, Topic(dp, "rt/goal_pose", PoseStamped), qos=reliable)
-    cancel_w = DataWriter(dp, Topic(dp, "rt/vern/cancel", Empty), qos=reliable)
-    stop_w = DataWriter(dp, Topic(dp, "rt/vern/stop", Bool), qos=reliable)
-    cmd_r = DataReader(dp, Topic(dp, "rt/cmd_vel", Twist), qos=reliable)
-    status_r = DataReader(dp, Topic(dp, "rt/vern/status", String), qos=reliable)
-    image_w = DataWriter(dp, Topic(dp, "rt/image", Image), qos=sensor)
-    info_w = DataWriter(dp, Topic(dp, "rt/camera_info", CameraInfo), qos=sensor)
+    points_w = DataWriter(dp, Topic(dp, rt("points"), PointCloud2), qos=sensor)
+    odom_w = DataWriter(dp, Topic(dp, rt("odom"), Odometry), qos=sensor)
+    goal_w = DataWriter(dp, Topic(dp, rt("goal_pose"), PoseStamped), qos=reliable)
+    cancel_w = DataWriter(dp, Topic(dp, rt("vern/cancel"), Empty), qos=reliable)
+    stop_w = DataWriter(dp, Topic(dp, rt("vern/stop"), Bool), qos=reliable)
+    cmd_r = DataReader(dp, Topic(dp, rt("cmd_vel"), Twist), qos=reliable)
+    status_r = DataReader(dp, Topic(dp, rt("vern/status"), String), qos=reliable)
+    image_w = DataWriter(dp, Topic(dp, rt("image"), Image), qos=sensor)
+    info_w = DataWriter(dp, Topic(dp, rt("camera_info"), CameraInfo), qos=sensor)
     latched = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
                   Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
-    map_r = DataReader(dp, Topic(dp, "rt/vern/costmap", OccupancyGrid), qos=latched)
+    map_r = DataReader(dp, Topic(dp, rt("vern/costmap"), OccupancyGrid), qos=latched)
     # /rosout as rqt_console reads it: reliable, the writer's last line kept for late readers.
     logged = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
                  Policy.Durability.TransientLocal, Policy.History.KeepLast(100))
     rosout_r = DataReader(dp, Topic(dp, "rt/rosout", Log), qos=logged)
     rosout = []
+    tf_w = DataWriter(dp, Topic(dp, "rt/tf", TFMessage),
+                      qos=Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                              Policy.History.KeepLast(100)))
+    static_w = DataWriter(dp, Topic(dp, "rt/tf_static", TFMessage),
+                          qos=Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                                  Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    use_tf = args.tf != "none"
+    lidar_frame = "lidar_link" if use_tf else "lidar"
+    camera_frame = "camera_optical_frame" if use_tf else "camera"
+    mount_x, mount_yaw = (TF_LIDAR_X, TF_LIDAR_YAW) if use_tf else (0.0, 0.0)
+
+    def transform(parent, child, x, y, z, q, t):
+        return TransformStamped(header=Header(stamp=t, frame_id=parent), child_frame_id=child,
+                                transform=Transform(translation=Vector3(x=x, y=y, z=z), rotation=q))
+
+    if use_tf:
+        # The camera's optical frame (z forward, x right, y down) 0.4 m ahead and 0.85 m up,
+        # pitched 20 degrees down: the pitch about the body's y after the turn from body axes
+        # to optical ones.
+        h = math.radians(20.0) / 2
+        pitch = (math.cos(h), 0.0, math.sin(h), 0.0)
+        w, x, y, z = quaternion_product(pitch, (0.5, -0.5, 0.5, -0.5))
+        optical = Quaternion(x=x, y=y, z=z, w=w)
+        static_w.write(TFMessage(transforms=[
+            transform("base_link", lidar_frame, mount_x, 0.0, LIDAR_HEIGHT,
+                      quaternion(mount_yaw), Time(sec=0, nanosec=0)),
+            transform("base_link", camera_frame, 0.4, 0.0, 0.85, optical, Time(sec=0, nanosec=0)),
+        ]))
     # A small camera: 160 x 120 at 80 px focal length, rows padded to 488 bytes, bgr8.
     cam_w, cam_h, cam_step = 160, 120, 160 * 3 + 8
     pixels = bytes((30, 140, 50)[i % 3] for i in range(cam_step * cam_h))
@@ -491,8 +571,16 @@ def main():
         header = lambda frame, lag=0.0: Header(stamp=stamp(lag), frame_id=frame)
         if not goal_taken and now >= next_goal:
             q = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
-            goal_w.write(PoseStamped(header=header("odom"), pose=Pose(
-                position=Vector3(x=goal[0], y=goal[1], z=0.0), orientation=q)))
+            if args.tf == "map":
+                # The goal's true position in odom, given in map.
+                c, s_ = math.cos(MAP_YAW), math.sin(MAP_YAW)
+                gx = MAP_X + c * goal[0] - s_ * goal[1]
+                gy = MAP_Y + s_ * goal[0] + c * goal[1]
+                goal_w.write(PoseStamped(header=header("map"), pose=Pose(
+                    position=Vector3(x=gx, y=gy, z=0.0), orientation=q)))
+            else:
+                goal_w.write(PoseStamped(header=header("odom"), pose=Pose(
+                    position=Vector3(x=goal[0], y=goal[1], z=0.0), orientation=q)))
             next_goal = now + 0.5
         if now >= next_odom:
             half = pose[2] / 2
@@ -507,26 +595,33 @@ def main():
                     twist=Twist(linear=Vector3(x=cmd[0], y=cmd[1], z=0.0),
                                 angular=Vector3(x=0.0, y=0.0, z=cmd[2])),
                     covariance=[0.0] * 36)))
+            if args.tf == "map":
+                t = stamp()
+                tf_w.write(TFMessage(transforms=[
+                    transform("map", "odom", MAP_X, MAP_Y, 0.0, quaternion(MAP_YAW), t),
+                    transform("odom", "base_link", pose[0], pose[1], 0.0, quaternion(pose[2]), t),
+                ]))
             next_odom = now + 0.05
         if now >= next_image:
             focal = 84.0 if args.fault == "camera_info" and images % 2 == 1 else 80.0
             info = camera_info(focal)
-            info.header = header("camera")
+            info.header = header(camera_frame)
             info_w.write(info)
-            image_w.write(Image(header=header("camera"), height=cam_h, width=cam_w,
+            image_w.write(Image(header=header(camera_frame), height=cam_h, width=cam_w,
                                 encoding="bgr8", is_bigendian=0, step=cam_step, data=pixels))
             images += 1
             next_image = now + 0.5
         if now >= next_scan:
             lag = 2.0 if in_fault and args.fault == "lag" else 0.0
             if in_fault and args.fault == "empty":
-                cloud = PointCloud2(header=header("lidar"), height=len(RINGS), width=0, fields=fields,
+                cloud = PointCloud2(header=header(lidar_frame), height=len(RINGS), width=0, fields=fields,
                                     is_bigendian=False, point_step=16, row_step=0, data=b"",
                                     is_dense=False)
             else:
-                data = nan_data if in_fault and args.fault == "nan" else scan(pose, boxes, rng)
+                data = (nan_data if in_fault and args.fault == "nan"
+                        else scan(pose, boxes, rng, mount_x, mount_yaw))
                 cloud = PointCloud2(
-                    header=header("lidar", lag), height=len(RINGS), width=AZIMUTHS, fields=fields,
+                    header=header(lidar_frame, lag), height=len(RINGS), width=AZIMUTHS, fields=fields,
                     is_bigendian=False, point_step=16, row_step=16 * AZIMUTHS, data=bytes(data),
                     is_dense=False)
             points_w.write(cloud)
