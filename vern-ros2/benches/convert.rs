@@ -147,7 +147,11 @@ fn bench(c: &mut Criterion) {
         0.0,
     );
     controller.on_cloud(&cloud, 0.0);
-    assert_eq!(controller.refused().total(), 0, "TF places the bench's cloud");
+    assert_eq!(
+        controller.refused().total(),
+        0,
+        "TF places the bench's cloud"
+    );
     let mut goal = PoseStamped::default();
     goal.pose.position.x = 25.0;
     controller.on_odom(&Odometry::default(), 0.0);

@@ -28,6 +28,10 @@ struct Cli {
     /// Print every parameter (the defaults with --params laid over them) as YAML, and exit.
     #[arg(long)]
     print_params: bool,
+    /// With --print-params: in the layout of ROS parameter files (`/**: ros__parameters:`),
+    /// for `--ros-args --params-file` and launch files.
+    #[arg(long, requires = "print_params")]
+    ros_layout: bool,
     /// Stop after this many seconds (default: run until Ctrl-C or SIGTERM).
     #[arg(long, value_name = "SECONDS")]
     duration: Option<f64>,
@@ -52,7 +56,11 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let cli = Cli::from_arg_matches(&command.get_matches_from(ours))?;
     let params = ros.apply(cli.params.as_deref())?;
     if cli.print_params {
-        print!("{}", params.to_yaml());
+        if cli.ros_layout {
+            print!("{}", params.to_ros_yaml());
+        } else {
+            print!("{}", params.to_yaml());
+        }
         return Ok(());
     }
     let duration = match cli.duration {
@@ -63,20 +71,23 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     let domain = domain_id()?;
     let mut node = VernNode::new_with_log(params, domain, &mut log)?;
     let p = node.controller().params();
+    let t = p.resolved_topics();
     log(LogLine {
         level: Level::Info,
         text: format!(
-            "domain {domain}; in {} {} {} {} {} {} {}; out {} {} {}; {} Hz",
-            p.topics.points,
-            p.topics.image,
-            p.topics.camera_info,
-            p.topics.odom,
-            p.topics.goal,
-            p.topics.cancel,
-            p.topics.stop,
-            p.topics.cmd_vel,
-            p.topics.costmap,
-            p.topics.status,
+            "domain {domain}; in {} {} {} {} {} {} {} {} {}; out {} {} {}; {} Hz",
+            t.points,
+            t.image,
+            t.camera_info,
+            t.odom,
+            t.goal,
+            t.cancel,
+            t.stop,
+            t.tf,
+            t.tf_static,
+            t.cmd_vel,
+            t.costmap,
+            t.status,
             p.rates.control_hz
         ),
     });

@@ -674,6 +674,25 @@ impl Params {
         serde_yaml_ng::to_string(self).unwrap_or_default()
     }
 
+    /// Every parameter as a ROS parameters file: [`Params::to_yaml`] under `/**:
+    /// ros__parameters:`, which `--ros-args --params-file` and a launch file's `parameters`
+    /// take whatever the node is named.
+    ///
+    /// # Examples
+    /// ```
+    /// let text = vern_ros2::params::Params::default().to_ros_yaml();
+    /// assert!(text.starts_with("/**:\n  ros__parameters:\n    preset: vern\n"));
+    /// ```
+    pub fn to_ros_yaml(&self) -> String {
+        let mut out = String::from("/**:\n  ros__parameters:\n");
+        for line in self.to_yaml().lines() {
+            out.push_str("    ");
+            out.push_str(line);
+            out.push('\n');
+        }
+        out
+    }
+
     /// Checks the node's own fields (the navigator and planner check theirs when built).
     ///
     /// # Errors
@@ -932,6 +951,20 @@ mod tests {
     }
 
     /// The crate README's section "Parameters" lists every parameter: it must be what
+    /// colcon reads the package's version from package.xml: it is the crate's.
+    #[test]
+    fn package_xml_names_the_crate_and_its_version() {
+        let xml = include_str!("../package.xml");
+        let tag = |t: &str| {
+            let open = format!("<{t}>");
+            let start = xml.find(&open).unwrap() + open.len();
+            xml[start..start + xml[start..].find('<').unwrap()].to_owned()
+        };
+        assert_eq!(tag("name"), env!("CARGO_PKG_NAME"));
+        assert_eq!(tag("version"), env!("CARGO_PKG_VERSION"));
+        assert_eq!(tag("build_type"), "ament_cargo");
+    }
+
     /// `--print-params` prints, and its example file must load.
     #[test]
     fn readme_lists_the_defaults_and_its_example_loads() {

@@ -329,6 +329,31 @@ mod tests {
         }
     }
 
+    /// `params/vern.yaml` is `--print-params --ros-layout`, and loads as the defaults.
+    #[test]
+    fn the_shipped_parameter_file_lists_every_default_and_loads_as_them() {
+        let file = concat!(env!("CARGO_MANIFEST_DIR"), "/params/vern.yaml");
+        let text = std::fs::read_to_string(file).unwrap();
+        let body: String = text
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let defaults = Params::default();
+        assert_eq!(
+            body,
+            defaults.to_ros_yaml(),
+            "rerun vern-ros2 --print-params --ros-layout"
+        );
+        let (_, ros) = split(&["x", "--ros-args", "--params-file", file]).unwrap();
+        let mut p = ros.apply(None).unwrap();
+        // The camera's mount goes through roll, pitch and yaw: equal to rounding.
+        let (a, b) = (p.navigator.camera.pose(), defaults.navigator.camera.pose());
+        assert!(a.rotation.angle_to(&b.rotation) < 1e-12);
+        p.navigator.camera = defaults.navigator.camera;
+        assert_eq!(p, defaults);
+    }
+
     #[test]
     fn the_shipped_nav2_layout_file_loads() {
         let file = concat!(env!("CARGO_MANIFEST_DIR"), "/config/vern_params.yaml");
