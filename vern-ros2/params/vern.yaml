@@ -25,6 +25,7 @@
       status: vern/status
       tf: /tf
       tf_static: /tf_static
+      clock: /clock
     frames:
       odom: odom
       base: base_link

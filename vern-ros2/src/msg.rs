@@ -389,6 +389,14 @@ pub struct Bool {
 }
 ros_message!(Bool, "std_msgs", "Bool");
 
+/// `rosgraph_msgs/Clock`: a simulator's time on `/clock`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Clock {
+    /// The simulated time.
+    pub clock: Time,
+}
+ros_message!(Clock, "rosgraph_msgs", "Clock");
+
 /// `geometry_msgs/Transform`: where a child frame sits in its parent (the child's origin in
 /// the parent, and the rotation taking the child's axes to the parent's).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

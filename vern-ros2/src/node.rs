@@ -20,12 +20,12 @@ use serde::de::DeserializeOwned;
 
 use vern_nav::vern_core::Twist2;
 
-use crate::controller::{Controller, Input, Level, LogLine, NodeError};
+use crate::controller::{Controller, Input, Level, LogLine, NodeError, Tick};
 use crate::convert;
 use crate::gate::{CloseOnDrop, CommandGate, Watchdog, close_on_panic};
 use crate::msg::{
-    Bool, CameraInfo, Empty, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage,
-    StringMsg, TfMessage, Time, Twist,
+    Bool, CameraInfo, Clock, Empty, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped,
+    RosMessage, StringMsg, TfMessage, Time, Twist,
 };
 use crate::params::Params;
 
@@ -426,6 +426,60 @@ pub fn send<M: Serialize>(publisher: &Publisher<M>, msg: M, topic: &str) -> Resu
         .map_err(|e| NodeError::Middleware(format!("publish {topic}: {e}")))
 }
 
+/// `/clock`: best effort, keep the last 1, which matches a simulator's reliable or best-effort
+/// writer.
+pub const CLOCK_QOS: QosProfile =
+    QosProfile::subscription_default().history(History::KeepLast { depth: 1 });
+
+/// The node's clock with `use_sim_time`: the latest simulated time on `/clock`, and when (wall
+/// clock) it came. Between two messages the time stays, as rclcpp's does.
+///
+/// # Examples
+/// ```
+/// use std::time::{Duration, Instant};
+/// use vern_ros2::msg::Time;
+/// use vern_ros2::node::SimClock;
+/// let mut clock = SimClock::default();
+/// let t0 = Instant::now();
+/// assert!(clock.now(t0, 0.5).is_err());
+/// clock.take(Time::from_secs_f64(12.5), t0);
+/// assert_eq!(clock.now(t0 + Duration::from_millis(100), 0.5), Ok(12.5));
+/// assert!(clock.now(t0 + Duration::from_secs(1), 0.5).is_err());
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimClock {
+    latest: Option<(f64, Instant)>,
+}
+
+impl SimClock {
+    /// A `/clock` message with `time` came at `at`.
+    pub fn take(&mut self, time: Time, at: Instant) {
+        self.latest = Some((time.as_secs_f64(), at));
+    }
+
+    /// The simulated time at `at`, or why there is none to drive by: no `/clock` yet, or none
+    /// for longer than `silent_after_s` of wall time (a simulator stopped or paused).
+    ///
+    /// # Errors
+    /// The status text saying which.
+    pub fn now(&self, at: Instant, silent_after_s: f64) -> Result<f64, String> {
+        match self.latest {
+            None => Err("stopped: waiting for /clock (use_sim_time)".into()),
+            Some((t, came)) => {
+                let silent = at.saturating_duration_since(came).as_secs_f64();
+                if silent > silent_after_s {
+                    Err(format!(
+                        "stopped: no /clock for {silent:.2} s (use_sim_time); the simulator is \
+                         paused or gone"
+                    ))
+                } else {
+                    Ok(t)
+                }
+            }
+        }
+    }
+}
+
 /// The wall clock as a ROS stamp.
 pub fn now_stamp() -> Time {
     let t = SystemTime::now()
@@ -467,6 +521,9 @@ pub struct VernNode {
     tf_static: Subscription<TfMessage>,
     /// `odom` to the body, with `tf.publish_odom`.
     tf_out: Option<Publisher<TfMessage>>,
+    /// The simulator's clock, with `use_sim_time`.
+    clock: Option<Subscription<Clock>>,
+    sim_clock: SimClock,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
 }
@@ -572,6 +629,12 @@ impl VernNode {
             stop: subscribe(&mut node, &t.stop, RELIABLE_QOS)?,
             tf: subscribe(&mut node, &t.tf, TF_QOS)?,
             tf_static: subscribe(&mut node, &t.tf_static, TF_STATIC_QOS)?,
+            clock: if p.use_sim_time {
+                Some(subscribe(&mut node, &t.clock, CLOCK_QOS)?)
+            } else {
+                None
+            },
+            sim_clock: SimClock::default(),
             tf_out: if p.tf.publish_odom {
                 Some(advertise(&mut node, &t.tf, TF_QOS)?)
             } else {
@@ -722,10 +785,34 @@ impl VernNode {
             && duration.is_none_or(|d| start.elapsed() < d)
         {
             let cycle = Instant::now();
-            let now = now_secs();
-            let r = self.read_inputs(now);
-            sent(r, "tf", &topics.tf, log);
-            let tick = self.controller.tick(now);
+            let clock = match &self.clock {
+                Some(sub) => {
+                    each(
+                        sub,
+                        TF_PER_CYCLE,
+                        |c: Clock| self.sim_clock.take(c.clock, cycle),
+                        |_| {},
+                    );
+                    self.sim_clock.now(cycle, rates.stale_after_s)
+                }
+                None => Ok(now_secs()),
+            };
+            let tick = match &clock {
+                &Ok(now) => {
+                    let r = self.read_inputs(now);
+                    sent(r, "tf", &topics.tf, log);
+                    self.controller.tick(now)
+                }
+                // No simulated time to judge the inputs by: nothing is read, and zero goes out.
+                Err(why) => {
+                    self.controller.command_withheld();
+                    Tick {
+                        command: Twist2::ZERO,
+                        status: why.clone(),
+                        planned: false,
+                    }
+                }
+            };
             let command = if cycle.elapsed() > deadline {
                 overruns += 1;
                 self.controller.command_withheld();
@@ -760,8 +847,15 @@ impl VernNode {
                 last_status = status;
                 last_status_at = t;
             }
-            if t >= next_map {
-                let map = self.controller.costmap(now_stamp());
+            if let Ok(now) = clock
+                && t >= next_map
+            {
+                let stamp = if self.clock.is_some() {
+                    Time::from_secs_f64(now)
+                } else {
+                    now_stamp()
+                };
+                let map = self.controller.costmap(stamp);
                 let r = self.costmap.publish(map).map_err(|e| e.to_string());
                 sent(r, "costmap", &topics.costmap, log);
                 next_map = t + map_period;

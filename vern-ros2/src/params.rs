@@ -39,7 +39,7 @@ pub enum ParamsError {
 
 impl Topics {
     /// Every topic name, for a remap to rewrite.
-    pub fn all_mut(&mut self) -> [&mut String; 12] {
+    pub fn all_mut(&mut self) -> [&mut String; 13] {
         [
             &mut self.points,
             &mut self.image,
@@ -53,6 +53,7 @@ impl Topics {
             &mut self.status,
             &mut self.tf,
             &mut self.tf_static,
+            &mut self.clock,
         ]
     }
 }
@@ -91,6 +92,8 @@ pub struct Topics {
     /// `tf2_msgs/TFMessage` in (reliable, transient local): the transforms that never change,
     /// the sensors' mounts among them.
     pub tf_static: String,
+    /// `rosgraph_msgs/Clock` in, with `use_sim_time`: the simulator's time.
+    pub clock: String,
 }
 
 impl Default for Topics {
@@ -108,6 +111,7 @@ impl Default for Topics {
             status: "vern/status".into(),
             tf: "/tf".into(),
             tf_static: "/tf_static".into(),
+            clock: "/clock".into(),
         }
     }
 }
@@ -444,9 +448,11 @@ pub struct Params {
     /// without a leading `/` resolve in it.
     #[serde(default = "root_namespace")]
     pub namespace: String,
-    /// ROS's simulated time from `/clock`: taken so that a Nav2 parameters file, which sets
-    /// it for every node, loads; only `false` is accepted, since the node keeps its own
-    /// clock (default `false`).
+    /// ROS's simulated time: with `true`, the node's clock is the latest time on
+    /// `topics.clock` (a simulator's), against which stamps are judged and with which the
+    /// node stamps what it publishes; the robot is held at zero until a clock comes and
+    /// whenever none has come for `rates.stale_after_s` of wall time (default `false`: the
+    /// wall clock).
     #[serde(default)]
     pub use_sim_time: bool,
     /// The DDS participant's interfaces.
@@ -753,14 +759,6 @@ impl Params {
                 why: "must be finite",
             });
         }
-        if self.use_sim_time {
-            return Err(ParamsError::Invalid {
-                field: "use_sim_time",
-                value: "true".into(),
-                why: "simulated time from /clock is not supported yet: the node keeps its \
-                      own clock; set it false for this node",
-            });
-        }
         let ns = &self.namespace;
         let ns_ok = ns == "/"
             || (ns.starts_with('/')
@@ -790,6 +788,7 @@ impl Params {
             ("topics.status", &t.status),
             ("topics.tf", &t.tf),
             ("topics.tf_static", &t.tf_static),
+            ("topics.clock", &t.clock),
             ("frames.odom", &self.frames.odom),
             ("frames.base", &self.frames.base),
             ("node_name", &self.node_name),

@@ -420,12 +420,11 @@ mod tests {
         let (_, ros) = split(&["x", "--ros-args", "-p", "rates.contrl_hz:=3"]).unwrap();
         let e = ros.apply(None).unwrap_err();
         assert!(e.to_string().contains("contrl_hz"), "{e}");
-        // Nav2's files set use_sim_time for every node: false loads, true is refused by name.
+        // Nav2's files set use_sim_time for every node.
         let (_, ros) = split(&["x", "--ros-args", "-p", "use_sim_time:=false"]).unwrap();
         assert!(!ros.apply(None).unwrap().use_sim_time);
         let (_, ros) = split(&["x", "--ros-args", "-p", "use_sim_time:=true"]).unwrap();
-        let e = ros.apply(None).unwrap_err();
-        assert!(e.to_string().contains("use_sim_time"), "{e}");
+        assert!(ros.apply(None).unwrap().use_sim_time);
         // A preset named in any layer picks the defaults the rest is laid over.
         let (_, ros) = split(&["x", "--ros-args", "-p", "preset:=dwa_baseline"]).unwrap();
         let p = ros.apply(None).unwrap();

@@ -5,7 +5,8 @@
 //! the layout of the cost maps it receives; the node must warn of nothing. The sensors' mounts
 //! come from the peer's `/tf_static` (a lidar turned 1 rad that only TF tells of), except in
 //! the open scene, a robot without TF placed by the node's parameters; one gap scene runs the
-//! robot in namespace `/robot1` with `map -> odom` on `/tf` and the goal given in `map`.
+//! robot in namespace `/robot1` with `map -> odom` on `/tf` and the goal given in `map`, and
+//! two run on a simulator's `/clock` (`use_sim_time`), one of them pausing it mid-walk.
 //!
 //! The fault scenes inject, mid-walk, what a real robot meets: a lidar that goes empty, turns
 //! to NaN or lags by 2 s, a goal 1 km away, a cancel, the stop input, two camera_info
@@ -73,6 +74,9 @@ enum Setup {
     /// node started as `launch_ros` starts it, with `--ros-args -r __ns:=/robot1 -p ...
     /// --params-file` in the `ros__parameters` layout.
     MapInNamespace,
+    /// The peer stamps everything with a simulated time it publishes on `/clock`, and the node
+    /// runs with `-p use_sim_time:=true`.
+    SimTime,
 }
 
 /// The node's arguments for `setup`, its parameter file written into `dir`.
@@ -82,6 +86,10 @@ fn node_args(dir: &Path, setup: Setup) -> Vec<String> {
     let path = dir.join("params.yaml");
     let (text, args) = match setup {
         Setup::Tf => (common.to_owned(), vec!["--params"]),
+        Setup::SimTime => (
+            common.to_owned(),
+            vec!["--ros-args", "-p", "use_sim_time:=true", "--", "--params"],
+        ),
         Setup::NoTf => (
             format!(
                 "{common}lidar: {{mount: {{position: [0.0, 0.0, 0.9]}}}}\n\
@@ -160,6 +168,7 @@ fn drive_in(world: &str, fault: &str, domain: u16, setup: Setup) -> Scene {
             Setup::Tf => vec!["--tf", "static"],
             Setup::NoTf => vec!["--tf", "none"],
             Setup::MapInNamespace => vec!["--tf", "map", "--ns", "/robot1"],
+            Setup::SimTime => vec!["--tf", "static", "--sim-time"],
         })
         // Cyclone on the loopback interface only, finding the node by unicast.
         .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK)
@@ -232,7 +241,8 @@ fn reached(s: &serde_json::Value) {
 }
 
 /// The robot stopped within `limit` s of the fault (as the peer measured it on the
-/// commands it received) and sent nothing but zero from 0.5 s after it until it ended.
+/// commands it received) and sent nothing but zero from 0.5 s after it (0.8 s for a silent clock)
+/// until it ended.
 fn stopped_within(s: &serde_json::Value, limit: f64) -> f64 {
     let t = s["first_zero_s"]
         .as_f64()
@@ -312,6 +322,37 @@ fn a_goal_in_map_through_tf_in_a_namespace_passes_the_gap_to_its_true_position()
     // The logger is named in the namespace, as rcl names it.
     let on_rosout = s["rosout"].as_array().expect("the peer read /rosout");
     assert!(on_rosout.iter().any(|l| l["name"] == "robot1.vern"), "{s}");
+}
+
+#[test]
+fn with_use_sim_time_the_node_drives_by_the_simulators_clock() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive_in("open", "none", domain(11), Setup::SimTime);
+    assert!(!log.contains("WARN"), "the node warned:\n{log}");
+    reached(&s);
+    // Every stamp is the simulator's, which starts at 1000 s: the wall clock's stamps would
+    // have made every input 1.7e9 s stale, and the cost map is stamped in the same time.
+    let t = s["costmap_stamp_s"].as_f64().expect("cost maps came");
+    assert!((1000.0..1200.0).contains(&t), "{s}");
+}
+
+#[test]
+fn a_simulator_clock_that_stops_stops_the_robot_which_goes_on_when_it_returns() {
+    if !peer_available() {
+        return;
+    }
+    let Scene { summary: s, .. } = drive_in("open", "clock", domain(12), Setup::SimTime);
+    // No /clock for rates.stale_after_s (0.5 s) of wall time: zero, then a cycle.
+    let t = stopped_within(&s, 0.8);
+    assert!(
+        t >= 0.4,
+        "stopped before the clock could be called silent: {s}"
+    );
+    reached(&s);
 }
 
 #[test]

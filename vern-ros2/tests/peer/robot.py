@@ -20,6 +20,8 @@ the commands it receives, how long the node took to stop:
 - camera_info: two valid intrinsics alternate at the image rate for the whole walk;
 - sigterm: prints FAULT on its own line (the harness then sends the node SIGTERM) and ends
   3 s later; the last command must be zero (outcome "stopped").
+- clock (with --sim-time): /clock stops for --fault-s seconds, then goes on; the robot
+  must stop and reach the goal after.
 
     python3 robot.py --domain 42 --world gap --timeout 60 [--fault empty]
 """
@@ -200,6 +202,11 @@ class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
 
 
 @dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time
+
+
+@dataclass
 class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
     translation: Vector3
     rotation: Quaternion
@@ -256,8 +263,18 @@ def world(name):
     raise SystemExit(f"unknown world {name}")
 
 
+# With --sim-time, the robot's time is a simulator's: it starts at SIM_T0 s when the peer
+# starts and runs at the wall clock's rate, on /clock.
+SIM_T0 = 1000.0
+SIM_START = None
+
+
+def now_s():
+    return SIM_T0 + time.monotonic() - SIM_START if SIM_START is not None else time.time()
+
+
 def stamp(lag=0.0):
-    t = time.time() - lag
+    t = now_s() - lag
     return Time(sec=int(t), nanosec=int((t - int(t)) * 1e9))
 
 
@@ -363,7 +380,7 @@ def clearance(pose, boxes):
     return best
 
 
-FAULTS = ["none", "empty", "nan", "lag", "stop", "cancel", "far", "camera_info", "sigterm"]
+FAULTS = ["none", "empty", "nan", "lag", "stop", "cancel", "far", "camera_info", "sigterm", "clock"]
 
 
 def main():
@@ -380,7 +397,12 @@ def main():
                          "sensors' mounts on /tf_static; map: also map -> odom and odom -> "
                          "base_link on /tf, and the goal in map")
     ap.add_argument("--ns", default="", help="the robot's namespace (/robot1); /tf stays global")
+    ap.add_argument("--sim-time", action="store_true",
+                    help="stamp everything with a simulated time published on /clock")
     args = ap.parse_args()
+    global SIM_START
+    if args.sim_time:
+        SIM_START = time.monotonic()
     rng = random.Random(args.seed)
     boxes, goal = world(args.world)
     if args.fault == "far":
@@ -417,6 +439,11 @@ def main():
     static_w = DataWriter(dp, Topic(dp, "rt/tf_static", TFMessage),
                           qos=Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
                                   Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    clock_w = DataWriter(dp, Topic(dp, "rt/clock", Clock),
+                         qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
+    next_clock = time.monotonic()
+    # The newest stamp of the cost maps received, s.
+    costmap_stamp = None
     use_tf = args.tf != "none"
     lidar_frame = "lidar_link" if use_tf else "lidar"
     camera_frame = "camera_optical_frame" if use_tf else "camera"
@@ -475,7 +502,9 @@ def main():
     path = 0.0
     start = time.monotonic()
     last = start
-    next_odom = next_scan = next_goal = start
+    next_odom = next_scan = start
+    # The goal after the first odometry, which the node needs to measure its distance.
+    next_goal = start + 0.2
     outcome = "timeout"
     # The fault: when it began and ended, the first zero command after it began, and the
     # non-zero commands received from 0.5 s after it began until it ended.
@@ -516,7 +545,10 @@ def main():
             if fault_t is not None and (fault_end is None or now < fault_end):
                 if speed == 0.0 and first_zero_s is None:
                     first_zero_s = now - fault_t
-                if speed > 0.0 and now - fault_t > 0.5:
+                # A silent clock is only known as one after rates.stale_after_s (0.5 s) and a
+                # cycle; the other faults show in the message that brings them.
+                grace = 0.8 if args.fault == "clock" else 0.5
+                if speed > 0.0 and now - fault_t > grace:
                     moving_during += 1
         for m in map_r.take(N=5):
             if not isinstance(m, OccupancyGrid):
@@ -528,6 +560,7 @@ def main():
                            and m.header.frame_id == "base_link"
                            and all(v == -1 or 0 <= v <= 100 for v in m.data))
             lethal_cells = max(lethal_cells, sum(1 for v in m.data if v == 100))
+            costmap_stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
         for m in rosout_r.take(N=20):
             if isinstance(m, Log) and len(rosout) < 50:
                 rosout.append({"name": m.name, "level": m.level, "msg": m.msg[:120]})
@@ -547,7 +580,7 @@ def main():
             fault_t = now
             # A cloud fault starts with a cloud sent now.
             next_scan = now
-            if args.fault in ("empty", "nan", "lag", "stop"):
+            if args.fault in ("empty", "nan", "lag", "stop", "clock"):
                 fault_end = now + args.fault_s
             if args.fault == "stop":
                 stop_w.write(Bool(data=True))
@@ -569,6 +602,11 @@ def main():
             outcome = "stopped" if cmd == (0.0, 0.0, 0.0) else outcome
             break
         header = lambda frame, lag=0.0: Header(stamp=stamp(lag), frame_id=frame)
+        # The simulator's clock at 100 Hz; the clock fault pauses it.
+        if args.sim_time and now >= next_clock:
+            if not (in_fault and args.fault == "clock"):
+                clock_w.write(Clock(clock=stamp()))
+            next_clock = now + 0.01
         if not goal_taken and now >= next_goal:
             q = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
             if args.tf == "map":
@@ -648,6 +686,7 @@ def main():
         "moving_during_fault": moving_during,
         "moved_after_cancel_m": round(moved_after_cancel, 3),
         "rosout": rosout,
+        "costmap_stamp_s": costmap_stamp,
     }
     print(json.dumps(summary), flush=True)
     if args.fault in ("far", "cancel", "sigterm"):
