@@ -91,8 +91,8 @@
 mod navigator;
 
 pub use navigator::{
-    Addition, BumpConfig, CameraInput, Confidence, FrameDrop, Navigator, NavigatorConfig,
-    NavigatorError, NavigatorStats, PlanOn, SensorFrame, Status, StepOutput,
+    Addition, BumpConfig, CameraInput, Confidence, FrameDrop, MAX_PATH_POINTS, Navigator,
+    NavigatorConfig, NavigatorError, NavigatorStats, PlanOn, SensorFrame, Status, StepOutput,
 };
 #[cfg(feature = "classifier")]
 pub use vern_classify;

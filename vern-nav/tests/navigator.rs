@@ -107,6 +107,43 @@ fn reached_at_the_goal_and_moving_towards_it() {
     assert!(out.command.is_zero());
 }
 
+/// Walks `nav` in the open for 4 s towards `goal`, the commands integrated into the pose.
+fn walk_open(nav: &mut Navigator, goal: Point2<Odom>) -> Pose2<Odom> {
+    let mut pose = Pose2::default();
+    let mut velocity = Twist2::ZERO;
+    for k in 0..40 {
+        let mut f = frame(&[], CameraInput::None, pose, k as f64 * 0.1);
+        f.velocity = velocity;
+        let c = nav.step(&f, goal).unwrap().command;
+        velocity = c;
+        let (s, co) = pose.yaw.sin_cos();
+        pose = Pose2::new(
+            pose.x + 0.1 * (c.vx * co - c.vy * s),
+            pose.y + 0.1 * (c.vx * s + c.vy * co),
+            pose.yaw + 0.1 * c.wz,
+        );
+    }
+    pose
+}
+
+#[test]
+fn a_followed_path_leads_the_robot_its_way_and_not_straight_to_the_goal() {
+    // The goal lies ahead and to the left; the path goes round by the right.
+    let goal = Point2::new(4.0, 2.0);
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let straight = walk_open(&mut nav, goal);
+    assert!(straight.y > 0.3, "{straight:?}");
+    let mut nav = Navigator::standard(NavigatorConfig::default()).unwrap();
+    let path: Vec<Point2<Odom>> = [(0.0, 0.0), (2.0, -2.0), (4.0, -2.0), (4.0, 2.0)]
+        .iter()
+        .map(|&(x, y)| Point2::new(x, y))
+        .collect();
+    nav.follow_path(&path).unwrap();
+    let along = walk_open(&mut nav, goal);
+    assert!(along.y < -0.3, "{along:?}");
+    assert!(nav.remaining_path(along.position()).unwrap() < 8.5);
+}
+
 #[test]
 fn grass_tiles_clear_a_wall_that_stops_the_lidar_only_planner() {
     let cloud = wall(1.6);

@@ -244,6 +244,12 @@ impl Navigator {
         lethal_threshold: f32,
     ) -> Result<(Twist2, Status), NavigatorError> {
         let (costmap, regions) = self.stack.planning_map();
+        // Along a followed path, the guide heads for the path's carrot instead of the goal.
+        let lookahead = self.path_lookahead();
+        let goal = match &mut self.followed {
+            Some(p) => p.carrot(frame.pose.position(), lookahead),
+            None => goal,
+        };
         let target = match &mut self.carrot {
             Some(c) => c.target(
                 costmap,

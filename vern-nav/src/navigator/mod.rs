@@ -4,17 +4,19 @@ mod config;
 mod cycle;
 mod error;
 mod frame;
+mod path;
 mod preset;
 
 pub use config::{Confidence, NavigatorConfig};
 pub use error::NavigatorError;
 pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
+pub use path::MAX_PATH_POINTS;
 pub use preset::Addition;
 pub use vern_costmap::{BumpConfig, PlanOn};
 
 use vern_core::{
-    Grid, LocalPlanner, Phenomenon, Point2, RecoveryBehavior, TileClassification, TileClassifier,
-    Twist2,
+    Grid, LocalPlanner, Odom, Phenomenon, Point2, RecoveryBehavior, TileClassification,
+    TileClassifier, Twist2,
 };
 use vern_costmap::{
     Camera, CostmapStack, HiddenGround, ObstacleMemory, SliceStats, Slices, SolidLayer,
@@ -22,6 +24,9 @@ use vern_costmap::{
 };
 use vern_planner::{Carrot, DwaPlanner};
 use vern_recovery::RecoveryChain;
+
+/// The lookahead along a followed path without a guide config, m: the guide's default.
+const DEFAULT_PATH_LOOKAHEAD: f64 = 3.0;
 
 /// The [`Navigator`]: VERN's control cycle, composed from a tile classifier, the cost-map
 /// pipeline, a local planner and a recovery behaviour.
@@ -97,6 +102,8 @@ pub struct Navigator {
     last_command: Twist2,
     /// The guide path's carrot, when the config has a guide.
     carrot: Option<Carrot>,
+    /// A path given to follow ([`Navigator::follow_path`]).
+    followed: Option<path::FollowedPath>,
     stats: NavigatorStats,
     /// What this cycle reports beside its command.
     notes: CycleNotes,
@@ -174,6 +181,7 @@ impl Navigator {
             recovering: None,
             last_command: Twist2::ZERO,
             carrot,
+            followed: None,
             stats: NavigatorStats::default(),
             notes: CycleNotes::default(),
             config,
@@ -341,6 +349,55 @@ impl Navigator {
         self.carrot.as_ref().map_or(&[], |c| c.guide().path())
     }
 
+    /// Follows `path` (odom, from about the robot to the goal, as a global planner gives it)
+    /// until the goal ends: each cycle the navigator heads for the point a lookahead
+    /// ([`GuideConfig::lookahead`](vern_planner::GuideConfig::lookahead), 3 m without a guide)
+    /// along it past the robot, and the guide path, the Dynamic Window, `clear()` and the
+    /// recovery run as without a path, so the robot still goes round what the path's planner
+    /// did not see. Pass the path's end as [`Navigator::step`]'s goal. A new path replaces the
+    /// last one and keeps the rest of the navigator's state (a global planner's replan).
+    ///
+    /// # Errors
+    /// [`NavigatorError::BadInput`] for a path of no point, more than [`MAX_PATH_POINTS`], or
+    /// one that is not finite; the path followed before stays.
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_nav::vern_core::{Odom, Point2};
+    /// use vern_nav::{Navigator, NavigatorConfig};
+    /// let mut nav = Navigator::standard(NavigatorConfig::default())?;
+    /// let path: Vec<Point2<Odom>> = (0..=10).map(|i| Point2::new(0.5 * i as f64, 0.0)).collect();
+    /// nav.follow_path(&path)?;
+    /// assert_eq!(nav.followed_path().map(<[_]>::len), Some(11));
+    /// assert!(nav.follow_path(&[]).is_err());
+    /// nav.end_goal();
+    /// assert!(nav.followed_path().is_none());
+    /// # Ok::<(), vern_nav::NavigatorError>(())
+    /// ```
+    pub fn follow_path(&mut self, path: &[Point2<Odom>]) -> Result<(), NavigatorError> {
+        self.followed = Some(path::FollowedPath::new(path)?);
+        Ok(())
+    }
+
+    /// The path being followed, if one is.
+    pub fn followed_path(&self) -> Option<&[Point2<Odom>]> {
+        self.followed.as_ref().map(path::FollowedPath::points)
+    }
+
+    /// The length of the followed path left from the robot's nearest point to `from` to its
+    /// end, m; `None` without a path.
+    pub fn remaining_path(&self, from: Point2<Odom>) -> Option<f64> {
+        let lookahead = self.path_lookahead();
+        self.followed.as_ref().map(|p| p.remaining(from, lookahead))
+    }
+
+    fn path_lookahead(&self) -> f64 {
+        self.config
+            .guide
+            .as_ref()
+            .map_or(DEFAULT_PATH_LOOKAHEAD, |g| g.lookahead)
+    }
+
     /// The planner.
     pub fn planner(&self) -> &dyn LocalPlanner {
         self.planner.as_ref()
@@ -391,10 +448,11 @@ impl Navigator {
     }
 
     /// Ends the current goal (reached elsewhere, canceled, aborted): as
-    /// [`Navigator::hold`], and the guide path forgets its state, so that the next goal
-    /// starts afresh. What the navigator remembers of the world stays.
+    /// [`Navigator::hold`], the path followed is dropped, and the guide path forgets its
+    /// state, so that the next goal starts afresh. What the navigator remembers of the world stays.
     pub fn end_goal(&mut self) {
         self.hold();
+        self.followed = None;
         if let Some(c) = &mut self.carrot {
             c.reset();
         }
