@@ -12,6 +12,7 @@
     use_sim_time: false
     dds:
       only_networks: []
+      service_mapping: auto
     topics:
       points: points
       image: image
@@ -26,6 +27,7 @@
       tf: /tf
       tf_static: /tf_static
       clock: /clock
+      follow_path: follow_path
     frames:
       odom: odom
       base: base_link

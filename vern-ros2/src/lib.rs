@@ -8,11 +8,16 @@
 //! - [`convert`]: the conversions between them and VERN-rs's types, each checking its message;
 //! - [`params`]: the parameters file (topics, frames, rates, mounts, the classifier, the
 //!   navigator's and the planner's configs);
+//! - [`action`]: the `FollowPath` action server's goals, results and cancels, without the
+//!   middleware;
 //! - [`controller`]: the node's logic without the middleware (inputs in, a command a cycle out,
 //!   stale and bad inputs stop the robot, goals that end);
 //! - [`gate`]: the one way a command leaves, which sends zero on every way out, and its
 //!   watchdog;
-//! - [`node`]: the DDS topics, their QoS, the discovery range and the control loop.
+//! - [`tf`]: the transform buffer of `/tf` and `/tf_static`;
+//! - [`ros_args`]: ROS 2's command line (`--ros-args`);
+//! - [`node`]: the DDS topics, their QoS, the discovery range, the `FollowPath` action server
+//!   and the control loop.
 //!
 //! The binary `vern-ros2` runs it: `cargo run --release -p vern-ros2 -- --help`.
 //!
@@ -47,6 +52,7 @@
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
+pub mod action;
 pub mod controller;
 pub mod convert;
 pub mod gate;

@@ -389,6 +389,70 @@ pub struct Bool {
 }
 ros_message!(Bool, "std_msgs", "Bool");
 
+/// `nav_msgs/Path`: poses from the start to the goal, as a global planner gives them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// Stamp and the poses' frame.
+    pub header: Header,
+    /// The poses, in order.
+    pub poses: Vec<PoseStamped>,
+}
+ros_message!(Path, "nav_msgs", "Path");
+
+/// `nav2_msgs/action/FollowPath`'s goal, as ROS 2 Jazzy defines it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowPathGoal {
+    /// The path to follow.
+    pub path: Path,
+    /// The controller plugin to use (one here: taken and not used).
+    pub controller_id: String,
+    /// The goal checker plugin (taken and not used: `navigator.goal_tolerance` decides).
+    pub goal_checker_id: String,
+    /// The progress checker plugin (taken and not used: `goal.progress_m` and
+    /// `goal.timeout_s` decide).
+    pub progress_checker_id: String,
+}
+
+/// `nav2_msgs/action/FollowPath`'s result (Jazzy).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowPathResult {
+    /// Nothing.
+    pub result: Empty,
+    /// One of [`follow_path`]'s codes; 0 on success.
+    pub error_code: u16,
+    /// Why, when it did not succeed.
+    pub error_msg: String,
+}
+
+/// `nav2_msgs/action/FollowPath`'s feedback.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FollowPathFeedback {
+    /// The length of path left to the goal, m.
+    pub distance_to_goal: f32,
+    /// The robot's speed, m/s.
+    pub speed: f32,
+}
+
+impl ros2_client::Message for FollowPathGoal {}
+impl ros2_client::Message for FollowPathResult {}
+impl ros2_client::Message for FollowPathFeedback {}
+
+/// `nav2_msgs/action/FollowPath`'s error codes in ROS 2 Jazzy.
+pub mod follow_path {
+    /// Success.
+    pub const NONE: u16 = 0;
+    /// Anything else.
+    pub const UNKNOWN: u16 = 100;
+    /// TF could not place the path.
+    pub const TF_ERROR: u16 = 102;
+    /// No pose, or none the robot could follow.
+    pub const INVALID_PATH: u16 = 103;
+    /// No progress for too long.
+    pub const FAILED_TO_MAKE_PROGRESS: u16 = 105;
+    /// The robot could not move (the recovery failed).
+    pub const NO_VALID_CONTROL: u16 = 106;
+}
+
 /// `rosgraph_msgs/Clock`: a simulator's time on `/clock`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Clock {

@@ -20,14 +20,24 @@ use serde::de::DeserializeOwned;
 
 use vern_nav::vern_core::Twist2;
 
-use crate::controller::{Controller, Input, Level, LogLine, NodeError, Tick};
+use crate::action::{Goals, Reply};
+use crate::controller::{
+    AbortReason, Controller, GoalOutcome, Input, Level, LogLine, NodeError, PathRefusal, Tick,
+};
 use crate::convert;
 use crate::gate::{CloseOnDrop, CommandGate, Watchdog, close_on_panic};
 use crate::msg::{
-    Bool, CameraInfo, Clock, Empty, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped,
-    RosMessage, StringMsg, TfMessage, Time, Twist,
+    Bool, CameraInfo, Clock, Empty, FollowPathFeedback, FollowPathGoal, FollowPathResult, Image,
+    OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage, StringMsg, TfMessage, Time,
+    Twist,
 };
-use crate::params::Params;
+use crate::params::{Params, ServiceMappingChoice};
+use ros2_client::action::{
+    CancelGoalRequest, CancelGoalResponse, GoalId, GoalInfo, GoalStatusEnum,
+};
+use ros2_client::action_msgs::{CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
+use ros2_client::dds::{ActionServer, ServiceMapping};
+use ros2_client::{ActionTypeName, RmwRequestId};
 
 /// ROS 2's sensor-data profile: best effort, keep the last 5, volatile. A best-effort reader
 /// also matches a reliable writer.
@@ -63,6 +73,80 @@ pub const TF_STATIC_QOS: QosProfile = QosProfile::publisher_default()
 /// The most TF messages a topic hands the controller a cycle: a flood cannot hold the cycle,
 /// and what is left waits for the next one.
 const TF_PER_CYCLE: usize = 256;
+
+/// The action's services and feedback: reliable, volatile, keep the last 10 (rcl's defaults).
+pub const ACTION_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .history(History::KeepLast { depth: 10 });
+
+/// The action's status: reliable and transient local, keep the last 1 (rcl's default).
+pub const ACTION_STATUS_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .durability(Durability::TransientLocal)
+    .history(History::KeepLast { depth: 1 });
+
+/// The most action requests of each kind taken a cycle.
+const ACTION_PER_CYCLE: usize = 16;
+
+/// The `FollowPath` action: ros2-client's server of its services and topics, and the goals.
+struct FollowPathServer {
+    server: ActionServer<FollowPathGoal, FollowPathResult, FollowPathFeedback>,
+    goals: Goals<GoalId, RmwRequestId>,
+}
+
+/// The service mapping `choice` resolves to with `RMW_IMPLEMENTATION` set to `rmw`.
+pub fn service_mapping(choice: ServiceMappingChoice, rmw: Option<&str>) -> ServiceMapping {
+    match choice.resolve(rmw) {
+        ServiceMappingChoice::Cyclone => ServiceMapping::Cyclone,
+        _ => ServiceMapping::Enhanced,
+    }
+}
+
+/// The goal a cancel names, `None` for every goal. ros2-client keeps the request's fields
+/// to itself, so they are read back from its CDR form, the form they came in on the wire.
+fn cancel_target(req: &CancelGoalRequest) -> Result<Option<GoalId>, String> {
+    use ros2_client::dds::rustdds::RepresentationIdentifier;
+    use ros2_client::dds::rustdds::serialization::{
+        deserialize_from_cdr_with_rep_id, to_writer_with_rep_id,
+    };
+    #[derive(serde::Deserialize)]
+    struct Wire {
+        goal_id: GoalId,
+        _stamp: Time,
+    }
+    let mut bytes = Vec::new();
+    to_writer_with_rep_id(&mut bytes, req, RepresentationIdentifier::CDR_LE)
+        .map_err(|e| e.to_string())?;
+    let (wire, _) =
+        deserialize_from_cdr_with_rep_id::<Wire>(&bytes, RepresentationIdentifier::CDR_LE)
+            .map_err(|e| e.to_string())?;
+    Ok((wire.goal_id != GoalId::ZERO).then_some(wire.goal_id))
+}
+
+fn ros_time(seconds: f64) -> ros2_client::builtin_interfaces::Time {
+    let t = Time::from_secs_f64(seconds);
+    ros2_client::builtin_interfaces::Time::new(t.sec, t.nanosec)
+}
+
+fn goal_status(status: i8) -> GoalStatusEnum {
+    match status {
+        2 => GoalStatusEnum::Executing,
+        3 => GoalStatusEnum::Canceling,
+        4 => GoalStatusEnum::Succeeded,
+        5 => GoalStatusEnum::Canceled,
+        6 => GoalStatusEnum::Aborted,
+        _ => GoalStatusEnum::Unknown,
+    }
+}
+
+fn cancel_code(code: i8) -> CancelGoalResponseEnum {
+    match code {
+        0 => CancelGoalResponseEnum::None,
+        2 => CancelGoalResponseEnum::UnknownGoal,
+        3 => CancelGoalResponseEnum::GoalTerminated,
+        _ => CancelGoalResponseEnum::Rejected,
+    }
+}
 
 /// The map: reliable and transient local, so a late subscriber gets the last one.
 pub const MAP_QOS: QosProfile = QosProfile::publisher_default()
@@ -523,6 +607,7 @@ pub struct VernNode {
     tf_out: Option<Publisher<TfMessage>>,
     /// The simulator's clock, with `use_sim_time`.
     clock: Option<Subscription<Clock>>,
+    follow_path: FollowPathServer,
     sim_clock: SimClock,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
@@ -635,6 +720,26 @@ impl VernNode {
                 None
             },
             sim_clock: SimClock::default(),
+            follow_path: FollowPathServer {
+                server: node
+                    .create_action_server(
+                        service_mapping(
+                            p.dds.service_mapping,
+                            std::env::var("RMW_IMPLEMENTATION").ok().as_deref(),
+                        ),
+                        &topic_name(&t.follow_path)?,
+                        &ActionTypeName::new("nav2_msgs", "FollowPath"),
+                        ros2_client::action::ActionServerQosPolicies {
+                            goal_service: ACTION_QOS,
+                            result_service: ACTION_QOS,
+                            cancel_service: ACTION_QOS,
+                            feedback_publisher: ACTION_QOS,
+                            status_publisher: ACTION_STATUS_QOS,
+                        },
+                    )
+                    .map_err(|e| mw(&format!("action {}", t.follow_path), e))?,
+                goals: Goals::default(),
+            },
             tf_out: if p.tf.publish_odom {
                 Some(advertise(&mut node, &t.tf, TF_QOS)?)
             } else {
@@ -658,6 +763,163 @@ impl VernNode {
     /// out from then on.
     pub fn gate(&self) -> Arc<CommandGate> {
         Arc::clone(&self.gate)
+    }
+
+    /// Answers the `FollowPath` action's goal, cancel and result requests at `now`; a failed
+    /// reply is said in the result.
+    fn serve_requests(&mut self, now: f64) -> Result<(), String> {
+        let mut failed = Ok(());
+        let mut note = |r: Result<(), String>| {
+            if r.is_err() && failed.is_ok() {
+                failed = r;
+            }
+        };
+        for _ in 0..ACTION_PER_CYCLE {
+            let (req_id, req) = match self.follow_path.server.receive_goal() {
+                Ok(Some(r)) => r,
+                Ok(None) => break,
+                Err(e) => {
+                    note(Err(format!("goal request: {e:?}")));
+                    break;
+                }
+            };
+            let placed = self.controller.on_path(&req.goal.path, now);
+            // A goal this one replaced ends first.
+            let mut replies = self.report_ended();
+            replies.extend(match placed {
+                Ok(ticket) => self.follow_path.goals.accepted(req.goal_id, ticket, now),
+                Err(e) => {
+                    let code = match e {
+                        PathRefusal::Transform(_) => crate::msg::follow_path::TF_ERROR,
+                        PathRefusal::InvalidPath(_) => crate::msg::follow_path::INVALID_PATH,
+                        PathRefusal::NoOdometry => crate::msg::follow_path::UNKNOWN,
+                    };
+                    let goals = &mut self.follow_path.goals;
+                    goals.refused(req.goal_id, now, code, e.to_string())
+                }
+            });
+            let response = ros2_client::action::SendGoalResponse {
+                accepted: true,
+                stamp: ros_time(now),
+            };
+            let sent = self.follow_path.server.send_goal_response(req_id, response);
+            note(sent.map_err(|e| format!("goal response: {e:?}")));
+            note(self.send_replies(replies));
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let (req_id, req) = match self.follow_path.server.receive_cancel_request() {
+                Ok(Some(r)) => r,
+                Ok(None) => break,
+                Err(e) => {
+                    note(Err(format!("cancel request: {e:?}")));
+                    break;
+                }
+            };
+            let cancel = match cancel_target(&req) {
+                Ok(target) => self.follow_path.goals.cancel(target),
+                Err(e) => {
+                    note(Err(format!("cancel request: {e}")));
+                    continue;
+                }
+            };
+            if cancel.ticket.is_some() && cancel.ticket == self.controller.goal_ticket() {
+                self.controller.cancel();
+            }
+            let replies = self.report_ended();
+            let response = CancelGoalResponse {
+                return_code: cancel_code(cancel.code),
+                goals_canceling: cancel
+                    .canceling
+                    .iter()
+                    .map(|&(goal_id, at)| GoalInfo {
+                        goal_id,
+                        stamp: ros_time(at),
+                    })
+                    .collect(),
+            };
+            let sent = self
+                .follow_path
+                .server
+                .send_cancel_response(req_id, response);
+            note(sent.map_err(|e| format!("cancel response: {e:?}")));
+            note(self.send_replies(replies));
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let (req_id, req) = match self.follow_path.server.receive_result_request() {
+                Ok(Some(r)) => r,
+                Ok(None) => break,
+                Err(e) => {
+                    note(Err(format!("result request: {e:?}")));
+                    break;
+                }
+            };
+            if let Some(reply) = self.follow_path.goals.result_request(req.goal_id, req_id) {
+                note(self.send_replies(vec![reply]));
+            }
+        }
+        failed
+    }
+
+    /// The goals the controller ended since the last call, told to the action's goals: the
+    /// result replies due.
+    fn report_ended(&mut self) -> Vec<Reply<RmwRequestId>> {
+        let mut replies = Vec::new();
+        for (ticket, outcome) in self.controller.take_ended() {
+            replies.extend(self.follow_path.goals.on_outcome(ticket, &outcome));
+        }
+        replies
+    }
+
+    fn send_replies(&self, replies: Vec<Reply<RmwRequestId>>) -> Result<(), String> {
+        let mut failed = Ok(());
+        for (req_id, status, result) in replies {
+            let response = ros2_client::action::GetResultResponse {
+                status: goal_status(status),
+                result,
+            };
+            if let Err(e) = self.follow_path.server.send_result(req_id, response) {
+                failed = Err(format!("result response: {e:?}"));
+            }
+        }
+        failed
+    }
+
+    /// After a cycle: the results of the goals that ended, the executing goal's feedback,
+    /// and the goals' statuses when they changed.
+    fn serve_progress(&mut self) -> Result<(), String> {
+        let replies = self.report_ended();
+        let mut failed = self.send_replies(replies);
+        if let Some((goal_id, _)) = self.follow_path.goals.executing()
+            && let Some((left, speed)) = self.controller.progress()
+        {
+            let feedback = FollowPathFeedback {
+                distance_to_goal: left as f32,
+                speed: speed as f32,
+            };
+            if let Err(e) = self.follow_path.server.send_feedback(goal_id, feedback) {
+                failed = Err(format!("feedback: {e:?}"));
+            }
+        }
+        if self.follow_path.goals.take_changed() {
+            let status_list = self
+                .follow_path
+                .goals
+                .statuses()
+                .into_iter()
+                .map(|(goal_id, at, status)| GoalStatus {
+                    goal_info: GoalInfo {
+                        goal_id,
+                        stamp: ros_time(at),
+                    },
+                    status: goal_status(status),
+                })
+                .collect();
+            let statuses = GoalStatusArray { status_list };
+            if let Err(e) = self.follow_path.server.send_goal_statuses(statuses) {
+                failed = Err(format!("status: {e:?}"));
+            }
+        }
+        failed
     }
 
     /// Takes what arrived on every input and hands it to the controller; with
@@ -801,6 +1063,8 @@ impl VernNode {
                 &Ok(now) => {
                     let r = self.read_inputs(now);
                     sent(r, "tf", &topics.tf, log);
+                    let r = self.serve_requests(now);
+                    sent(r, "follow_path", &topics.follow_path, log);
                     self.controller.tick(now)
                 }
                 // No simulated time to judge the inputs by: nothing is read, and zero goes out.
@@ -835,6 +1099,8 @@ impl VernNode {
                 tick.command
             };
             sent(self.gate.send(command), "cmd_vel", &topics.cmd_vel, log);
+            let r = self.serve_progress();
+            sent(r, "follow_path", &topics.follow_path, log);
             let status = format!("{}{}", tick.status, self.node_suffix(overruns));
             // The status on every change, and once a second while it holds.
             let t = start.elapsed().as_secs_f64();
@@ -874,6 +1140,16 @@ impl VernNode {
         }
         let closed = self.gate.close();
         sent(closed, "cmd_vel", &topics.cmd_vel, log);
+        // A goal still executing is aborted, so that its client does not wait on.
+        if let Some((_, ticket)) = self.follow_path.goals.executing() {
+            let why = "the node is shutting down".to_owned();
+            let outcome = GoalOutcome::Aborted(AbortReason::NodeStopped, why);
+            let replies = self.follow_path.goals.on_outcome(ticket, &outcome);
+            let r = self
+                .send_replies(replies)
+                .and_then(|()| self.serve_progress());
+            sent(r, "follow_path", &topics.follow_path, log);
+        }
         for _ in 1..ZERO_REPEATS {
             std::thread::sleep(ZERO_SPACING);
             sent(

@@ -39,7 +39,7 @@ pub enum ParamsError {
 
 impl Topics {
     /// Every topic name, for a remap to rewrite.
-    pub fn all_mut(&mut self) -> [&mut String; 13] {
+    pub fn all_mut(&mut self) -> [&mut String; 14] {
         [
             &mut self.points,
             &mut self.image,
@@ -54,6 +54,7 @@ impl Topics {
             &mut self.tf,
             &mut self.tf_static,
             &mut self.clock,
+            &mut self.follow_path,
         ]
     }
 }
@@ -94,6 +95,9 @@ pub struct Topics {
     pub tf_static: String,
     /// `rosgraph_msgs/Clock` in, with `use_sim_time`: the simulator's time.
     pub clock: String,
+    /// The `nav2_msgs/action/FollowPath` action served (Nav2's `controller_server` serves
+    /// `follow_path`, which `bt_navigator` calls).
+    pub follow_path: String,
 }
 
 impl Default for Topics {
@@ -112,6 +116,7 @@ impl Default for Topics {
             tf: "/tf".into(),
             tf_static: "/tf_static".into(),
             clock: "/clock".into(),
+            follow_path: "follow_path".into(),
         }
     }
 }
@@ -419,6 +424,44 @@ pub struct Dds {
     /// The local interface addresses DDS discovers and sends on (`["127.0.0.1"]` keeps it on
     /// this machine); empty uses every interface (default). `ROS_DOMAIN_ID` picks the domain.
     pub only_networks: Vec<std::net::IpAddr>,
+    /// How the services of the `FollowPath` action carry a request's identity: as the ROS
+    /// middleware of the robot's other nodes does.
+    #[serde(default)]
+    pub service_mapping: ServiceMappingChoice,
+}
+
+/// How a service's request identity goes on the wire, which differs between ROS 2's DDS
+/// middlewares.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ServiceMappingChoice {
+    /// By `RMW_IMPLEMENTATION`, as every ROS node of the robot reads it: `cyclone` for
+    /// `rmw_cyclonedds_cpp`, else `enhanced` (`rmw_fastrtps_cpp`, ROS 2's default).
+    #[default]
+    Auto,
+    /// In the sample's metadata, as Fast DDS's middleware (`rmw_fastrtps_cpp`) does.
+    Enhanced,
+    /// In a 16-byte header before the request, as Cyclone DDS's (`rmw_cyclonedds_cpp`) does.
+    Cyclone,
+}
+
+impl ServiceMappingChoice {
+    /// `Auto` resolved by the value of `RMW_IMPLEMENTATION` (`None`: unset).
+    ///
+    /// # Examples
+    /// ```
+    /// use vern_ros2::params::ServiceMappingChoice as S;
+    /// assert_eq!(S::Auto.resolve(Some("rmw_cyclonedds_cpp")), S::Cyclone);
+    /// assert_eq!(S::Auto.resolve(None), S::Enhanced);
+    /// assert_eq!(S::Cyclone.resolve(Some("rmw_fastrtps_cpp")), S::Cyclone);
+    /// ```
+    pub fn resolve(self, rmw: Option<&str>) -> Self {
+        match self {
+            Self::Auto if rmw.is_some_and(|r| r.trim() == "rmw_cyclonedds_cpp") => Self::Cyclone,
+            Self::Auto => Self::Enhanced,
+            other => other,
+        }
+    }
 }
 
 /// Which navigator the node runs: the rest of a parameter file is laid over the preset's
@@ -789,6 +832,7 @@ impl Params {
             ("topics.tf", &t.tf),
             ("topics.tf_static", &t.tf_static),
             ("topics.clock", &t.clock),
+            ("topics.follow_path", &t.follow_path),
             ("frames.odom", &self.frames.odom),
             ("frames.base", &self.frames.base),
             ("node_name", &self.node_name),

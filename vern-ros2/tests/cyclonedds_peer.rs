@@ -77,6 +77,9 @@ enum Setup {
     /// The peer stamps everything with a simulated time it publishes on `/clock`, and the node
     /// runs with `-p use_sim_time:=true`.
     SimTime,
+    /// The peer sends its goal as a `FollowPath` action goal, as Nav2's `bt_navigator` does,
+    /// on rmw_cyclonedds's service mapping; the node is told so by `RMW_IMPLEMENTATION`.
+    FollowPath,
 }
 
 /// The node's arguments for `setup`, its parameter file written into `dir`.
@@ -85,7 +88,7 @@ fn node_args(dir: &Path, setup: Setup) -> Vec<String> {
     let common = "classifier: {weights: null}\ndds: {only_networks: [127.0.0.1]}\n";
     let path = dir.join("params.yaml");
     let (text, args) = match setup {
-        Setup::Tf => (common.to_owned(), vec!["--params"]),
+        Setup::Tf | Setup::FollowPath => (common.to_owned(), vec!["--params"]),
         Setup::SimTime => (
             common.to_owned(),
             vec!["--ros-args", "-p", "use_sim_time:=true", "--", "--params"],
@@ -143,6 +146,8 @@ fn drive_in(world: &str, fault: &str, domain: u16, setup: Setup) -> Scene {
         .args(["--duration", "150"])
         .args(node_args(&dir, setup))
         .env("ROS_DOMAIN_ID", domain.to_string())
+        // The peer speaks as rmw_cyclonedds does: the node picks its service mapping by this.
+        .env("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
         .env_remove("ROS_LOCALHOST_ONLY")
         .stdout(Stdio::null())
@@ -169,6 +174,7 @@ fn drive_in(world: &str, fault: &str, domain: u16, setup: Setup) -> Scene {
             Setup::NoTf => vec!["--tf", "none"],
             Setup::MapInNamespace => vec!["--tf", "map", "--ns", "/robot1"],
             Setup::SimTime => vec!["--tf", "static", "--sim-time"],
+            Setup::FollowPath => vec!["--tf", "static", "--follow-path"],
         })
         // Cyclone on the loopback interface only, finding the node by unicast.
         .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK)
@@ -353,6 +359,45 @@ fn a_simulator_clock_that_stops_stops_the_robot_which_goes_on_when_it_returns() 
         "stopped before the clock could be called silent: {s}"
     );
     reached(&s);
+}
+
+#[test]
+fn a_follow_path_goal_is_driven_through_the_gap_with_feedback_and_a_result() {
+    if !peer_available() {
+        return;
+    }
+    let Scene {
+        summary: s, log, ..
+    } = drive_in("gap", "none", domain(13), Setup::FollowPath);
+    assert!(!log.contains("WARN"), "the node warned:\n{log}");
+    reached(&s);
+    assert!(s["min_clearance_m"].as_f64().unwrap() > 0.0, "{s}");
+    let a = &s["action"];
+    assert_eq!(a["accepted"], true, "{s}");
+    // SUCCEEDED, no error code.
+    assert_eq!(a["result_status"], 4, "{s}");
+    assert_eq!(a["error_code"], 0, "{s}");
+    // Feedback came every cycle of the walk, the distance along the path shrinking to the
+    // goal tolerance.
+    assert!(a["feedback"].as_u64().unwrap() > 20, "{s}");
+    assert!(a["last_distance"].as_f64().unwrap() < 1.0, "{s}");
+    // The goal's status array ended with it succeeded.
+    assert_eq!(a["statuses"][0], 4, "{s}");
+    assert!(log.contains("path of"), "{log}");
+}
+
+#[test]
+fn a_follow_path_goal_canceled_through_the_action_stops_the_robot() {
+    if !peer_available() {
+        return;
+    }
+    let Scene { summary: s, .. } = drive_in("open", "cancel_action", domain(14), Setup::FollowPath);
+    stopped_within(&s, 0.25);
+    let a = &s["action"];
+    assert_eq!(a["cancel_code"], 0, "{s}");
+    assert_eq!(a["canceling"], 1, "{s}");
+    assert_eq!(a["result_status"], 5, "{s}");
+    assert!(s["moved_after_cancel_m"].as_f64().unwrap() < 0.05, "{s}");
 }
 
 #[test]

@@ -22,7 +22,8 @@ use vern_nav::{CameraInput, Navigator, NavigatorError, SensorFrame, Status};
 
 use crate::convert::{self, CloudLimits, ConvertError, RgbFrame};
 use crate::msg::{
-    Bool, CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, TfMessage, Time,
+    Bool, CameraInfo, Image, OccupancyGrid, Odometry, Path, PointCloud2, PoseStamped, TfMessage,
+    Time,
 };
 use crate::params::{Params, Topics};
 use crate::tf::{TfBuffer, TfError, frame_name};
@@ -174,9 +175,65 @@ pub struct Health {
     pub camera_info_replaced: usize,
 }
 
+/// The number the controller gives each goal it takes (from `goal_pose` or a path), in
+/// order, so that the node can tell which goal ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct GoalTicket(pub u64);
+
+/// Why a goal was aborted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AbortReason {
+    /// It came no nearer by `goal.progress_m` in `goal.timeout_s`.
+    NoProgress,
+    /// The recovery failed.
+    RecoveryFailed,
+    /// Odometry jumped, which reset every memory held in odom.
+    OdometryJump,
+    /// The node is shutting down.
+    NodeStopped,
+}
+
+/// How a goal ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum GoalOutcome {
+    /// The robot reached it.
+    Reached,
+    /// A cancel or [`Controller::cancel`] dropped it.
+    Canceled,
+    /// It was aborted, and why.
+    Aborted(AbortReason, String),
+    /// A new goal or path took its place while it was being driven to.
+    Replaced,
+}
+
+/// Why a path to follow was refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PathRefusal {
+    /// No pose, a pose that is not finite, too many, or none within `goal.max_distance_m`.
+    InvalidPath(String),
+    /// TF cannot place its frame in odom.
+    Transform(String),
+    /// No odometry yet to place the robot on it.
+    NoOdometry,
+}
+
+impl core::fmt::Display for PathRefusal {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            PathRefusal::InvalidPath(why) | PathRefusal::Transform(why) => f.write_str(why),
+            PathRefusal::NoOdometry => {
+                f.write_str("no odometry yet to place the robot on the path")
+            }
+        }
+    }
+}
+
 /// A goal being driven to, and the progress made.
 #[derive(Clone, Debug, PartialEq)]
 struct ActiveGoal {
+    ticket: GoalTicket,
+    /// Given as a path to follow (its end is `at`).
+    path: bool,
     at: Point2<Odom>,
     /// A goal given in a frame above odom (`map`): that frame and the goal in it, placed in
     /// odom again every cycle so that the localisation's corrections move it.
@@ -211,6 +268,9 @@ pub struct Controller {
     goal: Option<ActiveGoal>,
     /// Why the last goal ended, for the idle status.
     ended: Option<String>,
+    /// The goals that ended since [`Controller::take_ended`], at most `MAX_ENDED`.
+    ended_goals: Vec<(GoalTicket, GoalOutcome)>,
+    next_ticket: u64,
     /// Held at zero by the stop input.
     held: bool,
     /// The navigator's last command was not sent (the controller or the node held the robot
@@ -258,6 +318,9 @@ fn build_navigator(params: &Params) -> Result<Navigator, NodeError> {
     }
     Ok(nav)
 }
+
+/// The most ended goals kept between two [`Controller::take_ended`] calls.
+const MAX_ENDED: usize = 64;
 
 /// How long an operator event (a goal taken, canceled) waits before the same kind is logged
 /// again, s: a peer that floods goals cannot flood the log.
@@ -309,6 +372,8 @@ impl Controller {
             camera_placed: false,
             goal: None,
             ended: None,
+            ended_goals: Vec::new(),
+            next_ticket: 0,
             held: false,
             withheld: false,
             epoch: None,
@@ -333,6 +398,46 @@ impl Controller {
     /// The goal being driven to, if any, in odom.
     pub fn goal(&self) -> Option<Point2<Odom>> {
         self.goal.as_ref().map(|g| g.at)
+    }
+
+    /// The ticket of the goal being driven to, if any.
+    pub fn goal_ticket(&self) -> Option<GoalTicket> {
+        self.goal.as_ref().map(|g| g.ticket)
+    }
+
+    /// The goals that ended since the last call, in order, and how (at most 64 are kept
+    /// between calls; older ones go first).
+    pub fn take_ended(&mut self) -> Vec<(GoalTicket, GoalOutcome)> {
+        std::mem::take(&mut self.ended_goals)
+    }
+
+    /// The distance left to the goal (along the path, for a path), m, and the robot's speed
+    /// by odometry, m/s: a goal's feedback.
+    pub fn progress(&self) -> Option<(f64, f64)> {
+        let goal = self.goal.as_ref()?;
+        let (pose, twist) = self.odom?;
+        let left = if goal.path {
+            self.navigator
+                .remaining_path(pose.position())
+                .unwrap_or_else(|| pose.position().distance(goal.at))
+        } else {
+            pose.position().distance(goal.at)
+        };
+        Some((left, twist.vx.hypot(twist.vy)))
+    }
+
+    fn end(&mut self, outcome: GoalOutcome) {
+        if let Some(g) = self.goal.take() {
+            if self.ended_goals.len() >= MAX_ENDED {
+                self.ended_goals.remove(0);
+            }
+            self.ended_goals.push((g.ticket, outcome));
+        }
+    }
+
+    fn ticket(&mut self) -> GoalTicket {
+        self.next_ticket += 1;
+        GoalTicket(self.next_ticket)
     }
 
     /// The transforms taken from `/tf` and `/tf_static`.
@@ -691,7 +796,7 @@ impl Controller {
              held in odom was reset"
         );
         if self.goal.is_some() {
-            self.abort(why, now);
+            self.abort(AbortReason::OdometryJump, why, now);
         } else {
             let text = format!("{}: {why}", self.topic(Input::Odom));
             self.warn(Some(Input::Odom), "jump", now, text);
@@ -763,6 +868,7 @@ impl Controller {
         // The same goal again (RViz clicked twice, a peer that repeats it) goes on as it was.
         let tolerance = self.params.navigator.goal_tolerance;
         if let Some(old) = &mut self.goal
+            && !old.path
             && old.at.distance(g) <= tolerance
         {
             old.at = g;
@@ -770,9 +876,13 @@ impl Controller {
             return;
         }
         if self.goal.is_some() {
+            self.end(GoalOutcome::Replaced);
             self.navigator.end_goal();
         }
+        let ticket = self.ticket();
         self.goal = Some(ActiveGoal {
+            ticket,
+            path: false,
             at: g,
             held_in,
             best: d,
@@ -784,6 +894,148 @@ impl Controller {
             g.x, g.y, self.params.frames.odom
         );
         self.event(Input::Goal, "accepted", now, text);
+    }
+
+    /// A path to follow arrived at `now` (a `FollowPath` goal): its poses are placed in odom
+    /// through TF at its stamp (by the latest transforms when TF does not cover it) and the
+    /// navigator follows it to its last pose, the goal ([`Navigator::follow_path`]). A path
+    /// that comes while a goal is being driven to takes its place as a global planner's
+    /// replan does: the old goal ends [`GoalOutcome::Replaced`], every memory and the
+    /// recovery's state stay, and the no-progress clock only restarts when the new path
+    /// leaves less to go. A refused path leaves the goal being driven to as it was.
+    ///
+    /// # Errors
+    /// [`PathRefusal::InvalidPath`] for no pose, one that is not finite, more than
+    /// [`vern_nav::MAX_PATH_POINTS`], or none within `goal.max_distance_m` of the robot;
+    /// [`PathRefusal::Transform`] when TF cannot place its frame; [`PathRefusal::NoOdometry`]
+    /// before odometry.
+    pub fn on_path(&mut self, msg: &Path, now: f64) -> Result<GoalTicket, PathRefusal> {
+        self.clock(now);
+        let refused = self.place_path(msg);
+        let (points, placed) = match refused {
+            Ok(p) => p,
+            Err(e) => {
+                let kind = match &e {
+                    PathRefusal::InvalidPath(_) => "invalid path",
+                    PathRefusal::Transform(_) => "no transform",
+                    PathRefusal::NoOdometry => "no odometry",
+                };
+                self.refuse(Input::Goal, kind, now, &format_args!("path refused: {e}"));
+                return Err(e);
+            }
+        };
+        let Some((pose, _)) = self.odom else {
+            return Err(PathRefusal::NoOdometry);
+        };
+        let here = pose.position();
+        let near = points
+            .iter()
+            .map(|p| p.distance(here))
+            .fold(f64::INFINITY, f64::min);
+        let max = self.params.goal.max_distance_m;
+        if near > max {
+            let e = PathRefusal::InvalidPath(format!(
+                "the path's nearest pose is {near:.1} m from the robot, farther than \
+                 goal.max_distance_m = {max}"
+            ));
+            self.refuse(
+                Input::Goal,
+                "too far",
+                now,
+                &format_args!("path refused: {e}"),
+            );
+            return Err(e);
+        }
+        if let Err(e) = self.navigator.follow_path(&points) {
+            let e = PathRefusal::InvalidPath(e.to_string());
+            self.refuse(
+                Input::Goal,
+                "invalid path",
+                now,
+                &format_args!("path refused: {e}"),
+            );
+            return Err(e);
+        }
+        let end = points[points.len() - 1];
+        let left = self.navigator.remaining_path(here).unwrap_or(0.0);
+        let (best, best_at) = match &self.goal {
+            Some(old) if left >= old.best - self.params.goal.progress_m => (old.best, old.best_at),
+            _ => (left, now),
+        };
+        if self.goal.is_some() {
+            self.end(GoalOutcome::Replaced);
+        }
+        let ticket = self.ticket();
+        self.goal = Some(ActiveGoal {
+            ticket,
+            path: true,
+            at: end,
+            held_in: None,
+            best,
+            best_at,
+        });
+        self.ended = None;
+        let text = format!(
+            "path of {} poses to ({:.2}, {:.2}) in {}{placed}, {left:.1} m to go",
+            points.len(),
+            end.x,
+            end.y,
+            self.params.frames.odom
+        );
+        self.event(Input::Goal, "path", now, text);
+        Ok(ticket)
+    }
+
+    /// A path's poses in odom, and how they were placed for the log.
+    fn place_path(&self, msg: &Path) -> Result<(Vec<Point2<Odom>>, String), PathRefusal> {
+        let invalid = |why: String| Err(PathRefusal::InvalidPath(why));
+        if msg.poses.is_empty() {
+            return invalid("the path has no pose".into());
+        }
+        if msg.poses.len() > vern_nav::MAX_PATH_POINTS {
+            return invalid(format!(
+                "the path has {} poses, more than {}",
+                msg.poses.len(),
+                vern_nav::MAX_PATH_POINTS
+            ));
+        }
+        // Nav2 stamps a path's header; a pose's own frame stands in when it has none.
+        let header = if msg.header.frame_id.is_empty() {
+            &msg.poses[0].header
+        } else {
+            &msg.header
+        };
+        let frame = frame_name(&header.frame_id);
+        let odom = frame_name(&self.params.frames.odom);
+        let (t, placed) = if frame.is_empty() || frame == odom {
+            (Isometry3::identity(), String::new())
+        } else {
+            match self.tf.lookup(odom, frame, stamp_time(header.stamp)) {
+                Ok(t) => (t, format!(" from {}", convert::peer_text(frame))),
+                Err(TfError::Extrapolation { .. }) => match self.tf.lookup(odom, frame, None) {
+                    Ok(t) => (
+                        t,
+                        format!(
+                            " from {} (placed by the latest transforms: TF does not cover its \
+                             stamp)",
+                            convert::peer_text(frame)
+                        ),
+                    ),
+                    Err(e) => return Err(PathRefusal::Transform(e.to_string())),
+                },
+                Err(e) => return Err(PathRefusal::Transform(e.to_string())),
+            }
+        };
+        let mut points = Vec::with_capacity(msg.poses.len());
+        for (i, pose) in msg.poses.iter().enumerate() {
+            let p = &pose.pose.position;
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                return invalid(format!("pose {i} of the path is not finite"));
+            }
+            let q = t * Point3::new(p.x, p.y, p.z);
+            points.push(Point2::new(q.x, q.y));
+        }
+        Ok((points, placed))
     }
 
     /// A goal held in a frame above odom, placed in odom by the latest transforms; where TF
@@ -817,7 +1069,8 @@ impl Controller {
     /// A cancel arrived at `now`: the goal is dropped and the robot stops.
     pub fn on_cancel(&mut self, now: f64) {
         self.clock(now);
-        if self.goal.take().is_some() {
+        if self.goal.is_some() {
+            self.end(GoalOutcome::Canceled);
             self.navigator.end_goal();
             self.ended = Some("goal canceled".into());
             let text = format!("goal canceled by {}", self.topic(Input::Cancel));
@@ -841,14 +1094,15 @@ impl Controller {
 
     /// Drops the goal: the robot stops.
     pub fn cancel(&mut self) {
-        if self.goal.take().is_some() {
+        if self.goal.is_some() {
+            self.end(GoalOutcome::Canceled);
             self.navigator.end_goal();
             self.ended = Some("goal canceled".into());
         }
     }
 
-    fn abort(&mut self, why: String, now: f64) -> Tick {
-        self.goal = None;
+    fn abort(&mut self, reason: AbortReason, why: String, now: f64) -> Tick {
+        self.end(GoalOutcome::Aborted(reason, why.clone()));
         self.navigator.end_goal();
         self.health.goals_aborted += 1;
         self.ended = Some(format!("goal aborted: {why}"));
@@ -966,7 +1220,7 @@ impl Controller {
                  goal.timeout_s = {} s",
                 limits.progress_m, limits.timeout_s
             );
-            return self.abort(why, now);
+            return self.abort(AbortReason::NoProgress, why, now);
         }
         let stale = self.params.rates.stale_after_s;
         let (pose, velocity) = match (self.odom, self.odom_rx.check(now, stale)) {
@@ -979,7 +1233,13 @@ impl Controller {
         if let Err(age) = self.points_rx.check(now, stale) {
             return self.stop(stale_reason(self.topic(Input::Points), age));
         }
-        let d = pose.position().distance(g.at);
+        let d = if g.path {
+            self.navigator
+                .remaining_path(pose.position())
+                .unwrap_or_else(|| pose.position().distance(g.at))
+        } else {
+            pose.position().distance(g.at)
+        };
         if d < g.best - limits.progress_m
             && let Some(goal) = &mut self.goal
         {
@@ -1028,14 +1288,15 @@ impl Controller {
                 }
                 match out.status {
                     Status::Reached => {
-                        self.goal = None;
+                        self.end(GoalOutcome::Reached);
                         self.navigator.end_goal();
                         self.ended = Some("goal reached".into());
                         let text = format!("goal ({:.2}, {:.2}) reached", g.at.x, g.at.y);
                         self.event(Input::Goal, "reached", now, text);
                     }
                     Status::Failed(f) => {
-                        return self.abort(format!("recovery failed: {f:?}"), now);
+                        let why = format!("recovery failed: {f:?}");
+                        return self.abort(AbortReason::RecoveryFailed, why, now);
                     }
                     _ => {}
                 }
@@ -1577,6 +1838,91 @@ mod tests {
         assert!((t.translation.vector.x - 2.0).abs() < 1e-12);
         let c = Controller::new(params()).unwrap();
         assert!(c.tf().is_empty());
+    }
+
+    /// A path in `frame` through `points`.
+    fn path_msg(frame: &str, points: &[(f64, f64)]) -> Path {
+        let mut msg = Path::default();
+        msg.header.frame_id = frame.into();
+        for &(x, y) in points {
+            let mut p = PoseStamped::default();
+            (p.pose.position.x, p.pose.position.y) = (x, y);
+            msg.poses.push(p);
+        }
+        msg
+    }
+
+    #[test]
+    fn a_path_is_followed_to_its_end_and_a_new_one_takes_its_place() {
+        let mut c = Controller::new(params()).unwrap();
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        let first = c
+            .on_path(&path_msg("odom", &[(0.0, 0.0), (2.0, 1.0), (4.0, 1.0)]), T0)
+            .unwrap();
+        assert_eq!(c.goal(), Some(Point2::new(4.0, 1.0)));
+        assert_eq!(c.goal_ticket(), Some(first));
+        assert_eq!(c.navigator().followed_path().map(<[_]>::len), Some(3));
+        let t = cycle(&mut c, &ground(stamp(T0)), T0);
+        assert!(t.planned && t.command.vx > 0.0, "{t:?}");
+        let (left, _) = c.progress().unwrap();
+        assert!((left - (5f64.sqrt() + 2.0)).abs() < 0.05, "{left}");
+        // A replan: the old goal ends replaced, the new one is driven to.
+        let second = c
+            .on_path(&path_msg("odom", &[(0.0, 0.0), (4.0, 0.0)]), T0 + 0.1)
+            .unwrap();
+        assert_ne!(first, second);
+        assert_eq!(c.take_ended(), vec![(first, GoalOutcome::Replaced)]);
+        // Reached at its end (odometry moving there in steps, not one jump).
+        for x in [0.8, 1.6, 2.4, 3.2, 3.9] {
+            c.on_odom(&odom_at(x, stamp(T0 + 0.2)), T0 + 0.2);
+        }
+        c.on_cloud(&ground(stamp(T0 + 0.2)), T0 + 0.2);
+        c.tick(T0 + 0.2);
+        assert_eq!(c.take_ended(), vec![(second, GoalOutcome::Reached)]);
+        assert!(c.navigator().followed_path().is_none());
+    }
+
+    #[test]
+    fn a_path_that_cannot_be_followed_is_refused_and_the_goal_kept() {
+        let mut c = Controller::new(params()).unwrap();
+        let p = path_msg("odom", &[(1.0, 0.0)]);
+        assert_eq!(c.on_path(&p, T0), Err(PathRefusal::NoOdometry));
+        c.on_odom(&odom_at(0.0, stamp(T0)), T0);
+        let ticket = c.on_path(&p, T0).unwrap();
+        assert!(matches!(
+            c.on_path(&path_msg("odom", &[]), T0),
+            Err(PathRefusal::InvalidPath(_))
+        ));
+        assert!(matches!(
+            c.on_path(&path_msg("map", &[(1.0, 0.0)]), T0),
+            Err(PathRefusal::Transform(_))
+        ));
+        assert!(matches!(
+            c.on_path(&path_msg("odom", &[(100.0, 0.0)]), T0),
+            Err(PathRefusal::InvalidPath(_))
+        ));
+        let mut nan = path_msg("odom", &[(1.0, 0.0)]);
+        nan.poses[0].pose.position.y = f64::NAN;
+        assert!(matches!(
+            c.on_path(&nan, T0),
+            Err(PathRefusal::InvalidPath(_))
+        ));
+        assert_eq!(c.goal_ticket(), Some(ticket));
+        assert!(c.take_ended().is_empty());
+        // A path in map, placed through TF.
+        c.on_tf(
+            &tf_msg("map", "odom", [1.0, 0.0, 0.0], 0.0, stamp(T0)),
+            false,
+            T0,
+        );
+        c.on_path(&path_msg("map", &[(1.0, 0.0), (3.0, 0.0)]), T0)
+            .unwrap();
+        assert_eq!(c.goal(), Some(Point2::new(2.0, 0.0)));
+        // Canceled.
+        let now = c.goal_ticket().unwrap();
+        c.cancel();
+        let ended = c.take_ended();
+        assert_eq!(ended.last(), Some(&(now, GoalOutcome::Canceled)));
     }
 
     #[test]

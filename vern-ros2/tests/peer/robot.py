@@ -21,7 +21,13 @@ the commands it receives, how long the node took to stop:
 - sigterm: prints FAULT on its own line (the harness then sends the node SIGTERM) and ends
   3 s later; the last command must be zero (outcome "stopped").
 - clock (with --sim-time): /clock stops for --fault-s seconds, then goes on; the robot
-  must stop and reach the goal after.
+  must stop and reach the goal after;
+- cancel_action (with --follow-path): the FollowPath goal is canceled through the action; the
+  robot must stop and the result be CANCELED (outcome "canceled").
+
+With --follow-path the goal is a nav2_msgs/action/FollowPath goal, sent as Nav2's
+bt_navigator sends it (rmw_cyclonedds's request header before each request): a path through
+the gap; the peer asks for the result and reads the feedback and the goal statuses.
 
     python3 robot.py --domain 42 --world gap --timeout 60 [--fault empty]
 """
@@ -38,7 +44,8 @@ from dataclasses import dataclass
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint8, uint32
+from cyclonedds.idl.types import (array, float32, float64, int8, int32, int64, sequence, uint8, uint16,
+                                   uint32, uint64)
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
@@ -199,6 +206,109 @@ class MapMetaData(IdlStruct, typename="nav_msgs::msg::dds_::MapMetaData_"):
     width: uint32
     height: uint32
     origin: Pose
+
+
+@dataclass
+class UUID(IdlStruct, typename="unique_identifier_msgs::msg::dds_::UUID_"):
+    uuid: array[uint8, 16]
+
+
+@dataclass
+class PathMsg(IdlStruct, typename="nav_msgs::msg::dds_::Path_"):
+    header: Header
+    poses: sequence[PoseStamped]
+
+
+@dataclass
+class FollowPathGoal(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_Goal_"):
+    path: PathMsg
+    controller_id: str
+    goal_checker_id: str
+    progress_checker_id: str
+
+
+# Requests and replies as rmw_cyclonedds puts them on the wire: its 16-byte header (8 bytes of
+# the client's GUID, a 64-bit sequence number) before the service's own fields.
+@dataclass
+class SendGoalRequest(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_SendGoal_Request_"):
+    client: uint64
+    seq: int64
+    goal_id: UUID
+    goal: FollowPathGoal
+
+
+@dataclass
+class SendGoalResponse(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_SendGoal_Response_"):
+    client: uint64
+    seq: int64
+    accepted: bool
+    stamp: Time
+
+
+@dataclass
+class GetResultRequest(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_GetResult_Request_"):
+    client: uint64
+    seq: int64
+    goal_id: UUID
+
+
+@dataclass
+class FollowPathResult(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_Result_"):
+    result: Empty
+    error_code: uint16
+    error_msg: str
+
+
+@dataclass
+class GetResultResponse(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_GetResult_Response_"):
+    client: uint64
+    seq: int64
+    status: int8
+    result: FollowPathResult
+
+
+@dataclass
+class FollowPathFeedback(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_Feedback_"):
+    distance_to_goal: float32
+    speed: float32
+
+
+@dataclass
+class FeedbackMessage(IdlStruct, typename="nav2_msgs::action::dds_::FollowPath_FeedbackMessage_"):
+    goal_id: UUID
+    feedback: FollowPathFeedback
+
+
+@dataclass
+class GoalInfo(IdlStruct, typename="action_msgs::msg::dds_::GoalInfo_"):
+    goal_id: UUID
+    stamp: Time
+
+
+@dataclass
+class CancelGoalRequest(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Request_"):
+    client: uint64
+    seq: int64
+    goal_info: GoalInfo
+
+
+@dataclass
+class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Response_"):
+    client: uint64
+    seq: int64
+    return_code: int8
+    goals_canceling: sequence[GoalInfo]
+
+
+@dataclass
+class GoalStatus(IdlStruct, typename="action_msgs::msg::dds_::GoalStatus_"):
+    goal_info: GoalInfo
+    status: int8
+
+
+@dataclass
+class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArray_"):
+    status_list: sequence[GoalStatus]
 
 
 @dataclass
@@ -380,7 +490,8 @@ def clearance(pose, boxes):
     return best
 
 
-FAULTS = ["none", "empty", "nan", "lag", "stop", "cancel", "far", "camera_info", "sigterm", "clock"]
+FAULTS = ["none", "empty", "nan", "lag", "stop", "cancel", "far", "camera_info", "sigterm", "clock",
+          "cancel_action"]
 
 
 def main():
@@ -399,6 +510,9 @@ def main():
     ap.add_argument("--ns", default="", help="the robot's namespace (/robot1); /tf stays global")
     ap.add_argument("--sim-time", action="store_true",
                     help="stamp everything with a simulated time published on /clock")
+    ap.add_argument("--follow-path", action="store_true",
+                    help="send the goal as a nav2_msgs/action/FollowPath goal, a path through the "
+                         "world's gap, instead of on goal_pose")
     args = ap.parse_args()
     global SIM_START
     if args.sim_time:
@@ -439,6 +553,52 @@ def main():
     static_w = DataWriter(dp, Topic(dp, "rt/tf_static", TFMessage),
                           qos=Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
                                   Policy.Durability.TransientLocal, Policy.History.KeepLast(1)))
+    # The FollowPath action's client, as rmw_cyclonedds maps it.
+    def action_name(kind, name):
+        base = f"{ns}/follow_path/_action/{name}" if ns else f"follow_path/_action/{name}"
+        return f"{kind}/{base}"
+
+    act_qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10))
+    act_status_qos = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)),
+                         Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+    goal_rq = DataWriter(dp, Topic(dp, action_name("rq", "send_goalRequest"), SendGoalRequest), qos=act_qos)
+    goal_rr = DataReader(dp, Topic(dp, action_name("rr", "send_goalReply"), SendGoalResponse), qos=act_qos)
+    result_rq = DataWriter(dp, Topic(dp, action_name("rq", "get_resultRequest"), GetResultRequest), qos=act_qos)
+    result_rr = DataReader(dp, Topic(dp, action_name("rr", "get_resultReply"), GetResultResponse), qos=act_qos)
+    cancel_rq = DataWriter(dp, Topic(dp, action_name("rq", "cancel_goalRequest"), CancelGoalRequest), qos=act_qos)
+    cancel_rr = DataReader(dp, Topic(dp, action_name("rr", "cancel_goalReply"), CancelGoalResponse), qos=act_qos)
+    feedback_r = DataReader(dp, Topic(dp, action_name("rt", "feedback"), FeedbackMessage), qos=act_qos)
+    status_ar = DataReader(dp, Topic(dp, action_name("rt", "status"), GoalStatusArray), qos=act_status_qos)
+    client_id = rng.getrandbits(64)
+    request_seq = 0
+    action = {"accepted": None, "goals_sent": 0, "result_status": None, "error_code": None,
+              "error_msg": None, "feedback": 0, "last_distance": None, "cancel_code": None,
+              "canceling": None, "statuses": []}
+    goal_uuid = None
+    # Sent once the node is up (its status came) and again, with a new id, if unanswered.
+    goal_sent_at = None
+    result_asked = False
+
+    def new_request():
+        nonlocal request_seq
+        request_seq += 1
+        return request_seq
+
+    def gap_path():
+        # Through the middle of the gap (y 0.1 to 1.3 at x 2.5 to 2.7) to the goal.
+        points = [(0.0, 0.0), (1.5, 0.7), (3.7, 0.7), (5.0, 0.0)]
+        dense = []
+        for (x0, y0), (x1, y1) in zip(points, points[1:]):
+            n = max(1, int(math.hypot(x1 - x0, y1 - y0) / 0.1))
+            dense += [(x0 + (x1 - x0) * k / n, y0 + (y1 - y0) * k / n) for k in range(n)]
+        dense.append(points[-1])
+        q = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+        t = stamp()
+        return PathMsg(header=Header(stamp=t, frame_id="odom"), poses=[
+            PoseStamped(header=Header(stamp=t, frame_id="odom"),
+                        pose=Pose(position=Vector3(x=x, y=y, z=0.0), orientation=q))
+            for x, y in dense])
+
     clock_w = DataWriter(dp, Topic(dp, "rt/clock", Clock),
                          qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
     next_clock = time.monotonic()
@@ -525,7 +685,7 @@ def main():
         ny = y + (vx * math.sin(yaw) + vy * math.cos(yaw)) * dt
         step = math.hypot(nx - x, ny - y)
         path += step
-        if fault_t is not None and args.fault == "cancel":
+        if fault_t is not None and args.fault in ("cancel", "cancel_action"):
             moved_after_cancel += step if now - fault_t > 0.5 else 0.0
         pose = [nx, ny, math.atan2(math.sin(yaw + wz * dt), math.cos(yaw + wz * dt))]
         if boxes:
@@ -570,7 +730,8 @@ def main():
             status = s.data
             if not status.startswith("idle"):
                 goal_taken = True
-        if goal_taken and status.startswith("reached"):
+        # With the action, the result says when the goal was reached.
+        if not args.follow_path and goal_taken and status.startswith("reached"):
             outcome = "reached"
             break
         if now - start > args.timeout:
@@ -586,6 +747,10 @@ def main():
                 stop_w.write(Bool(data=True))
             if args.fault == "cancel":
                 cancel_w.write(Empty(structure_needs_at_least_one_member=0))
+            if args.fault == "cancel_action":
+                cancel_rq.write(CancelGoalRequest(client=client_id, seq=new_request(),
+                                                  goal_info=GoalInfo(goal_id=goal_uuid,
+                                                                     stamp=Time(sec=0, nanosec=0))))
             if args.fault == "sigterm":
                 print("FAULT", flush=True)
         in_fault = fault_t is not None and (fault_end is None or now < fault_end)
@@ -594,6 +759,10 @@ def main():
             released = True
         if args.fault == "far" and now - fault_t > 5.0:
             outcome = "refused" if path == 0.0 and max_speed == 0.0 and "refused" in status else outcome
+            break
+        if args.fault == "cancel_action" and fault_t is not None and now - fault_t > 3.0:
+            outcome = ("canceled" if action["result_status"] == 5 and action["cancel_code"] == 0
+                       and status.startswith("idle: goal canceled") else outcome)
             break
         if args.fault == "cancel" and fault_t is not None and now - fault_t > 3.0:
             outcome = "canceled" if status.startswith("idle: goal canceled") else outcome
@@ -607,7 +776,44 @@ def main():
             if not (in_fault and args.fault == "clock"):
                 clock_w.write(Clock(clock=stamp()))
             next_clock = now + 0.01
-        if not goal_taken and now >= next_goal:
+        if args.follow_path:
+            for r in goal_rr.take(N=5):
+                if isinstance(r, SendGoalResponse) and r.client == client_id:
+                    action["accepted"] = r.accepted
+                    if r.accepted and not result_asked:
+                        result_rq.write(GetResultRequest(client=client_id, seq=new_request(),
+                                                         goal_id=goal_uuid))
+                        result_asked = True
+            for r in result_rr.take(N=5):
+                if isinstance(r, GetResultResponse) and r.client == client_id:
+                    action["result_status"] = r.status
+                    action["error_code"] = r.result.error_code
+                    action["error_msg"] = r.result.error_msg
+            for f in feedback_r.take(N=20):
+                if (isinstance(f, FeedbackMessage) and goal_uuid is not None
+                        and list(f.goal_id.uuid) == list(goal_uuid.uuid)):
+                    action["feedback"] += 1
+                    action["last_distance"] = round(f.feedback.distance_to_goal, 3)
+            for r in cancel_rr.take(N=5):
+                if isinstance(r, CancelGoalResponse) and r.client == client_id:
+                    action["cancel_code"] = r.return_code
+                    action["canceling"] = len(r.goals_canceling)
+            for a in status_ar.take(N=5):
+                if isinstance(a, GoalStatusArray):
+                    action["statuses"] = [g.status for g in a.status_list][:8]
+            if action["result_status"] == 4 and status.startswith("reached"):
+                outcome = "reached"
+                break
+            unanswered = goal_sent_at is not None and action["accepted"] is None and now - goal_sent_at > 2.0
+            if status and now >= next_goal and (goal_sent_at is None or unanswered):
+                goal_uuid = UUID(uuid=[rng.getrandbits(8) for _ in range(16)])
+                goal_rq.write(SendGoalRequest(client=client_id, seq=new_request(), goal_id=goal_uuid,
+                                              goal=FollowPathGoal(path=gap_path(), controller_id="",
+                                                                  goal_checker_id="",
+                                                                  progress_checker_id="")))
+                goal_sent_at = now
+                action["goals_sent"] += 1
+        if not args.follow_path and not goal_taken and now >= next_goal:
             q = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
             if args.tf == "map":
                 # The goal's true position in odom, given in map.
@@ -687,10 +893,12 @@ def main():
         "moved_after_cancel_m": round(moved_after_cancel, 3),
         "rosout": rosout,
         "costmap_stamp_s": costmap_stamp,
+        "action": action if args.follow_path else None,
     }
     print(json.dumps(summary), flush=True)
-    if args.fault in ("far", "cancel", "sigterm"):
-        wanted = {"far": "refused", "cancel": "canceled", "sigterm": "stopped"}[args.fault]
+    if args.fault in ("far", "cancel", "sigterm", "cancel_action"):
+        wanted = {"far": "refused", "cancel": "canceled", "sigterm": "stopped",
+                  "cancel_action": "canceled"}[args.fault]
         return 0 if outcome == wanted else 1
     return 0 if outcome == "reached" and to_goal < 0.6 and costmaps > 0 and costmap_ok else 1
 
