@@ -167,7 +167,17 @@ mod controller {
         r
     }
 
-    pub const TICK: [u8; 2] = [9, 0];
+    pub const TICK: [u8; 2] = [10, 0];
+
+    /// A path in odom through `points`.
+    pub fn path(points: &[(f32, f32)]) -> Vec<u8> {
+        let mut r = vec![9, 0, points.len() as u8, 0];
+        for &(x, y) in points {
+            r.extend(x.to_le_bytes());
+            r.extend(y.to_le_bytes());
+        }
+        r
+    }
     pub const CANCEL: [u8; 2] = [5, 0];
 
     pub fn stop(hold: bool) -> Vec<u8> {
@@ -262,6 +272,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     tf.extend(k::transform(0, 1, [2.0, 0.0, 0.0], 0.5, false));
     tf.extend([k::cloud_in_lidar(), k::odom(0.0), k::TICK.to_vec()].concat());
     write(&dir("controller"), "tf-lidar-map-goal", &tf)?;
+    // A path round to the left, then a replan straight ahead.
+    let path = [
+        k::odom(0.0),
+        k::path(&[(0.0, 0.0), (1.0, 1.0), (3.0, 1.0), (4.0, 0.0)]),
+        k::walk(3),
+        k::path(&[(0.0, 0.0), (4.0, 0.0)]),
+        k::walk(2),
+    ]
+    .concat();
+    write(&dir("controller"), "follow-path-replan", &path)?;
     let far = [k::odom(0.0), k::goal(1000.0), k::walk(3)].concat();
     write(&dir("controller"), "refused-far-goal", &far)?;
     Ok(())

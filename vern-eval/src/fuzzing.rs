@@ -303,7 +303,8 @@ pub fn camera_image(mut data: &[u8]) -> bool {
 /// - `5` cancel; `6` stop: `[hold u8]`; `7` a message that did not decode: `[input u8]`;
 /// - `8` a transform: `[parent u8][child u8: map, odom, base_link, lidar, unnamed]
 ///   [x, y, z, yaw f32][static u8]`, a dynamic one stamped with the clock;
-/// - `9` a control cycle.
+/// - `9` a path to follow: `[poses u8 % 9][frame u8][x, y f32 a pose]`;
+/// - `10` a control cycle.
 ///
 /// Other stamps are zero, so every input is dated by its arrival (and placed by the latest
 /// transforms). After every record: the log
@@ -314,7 +315,7 @@ pub fn camera_image(mut data: &[u8]) -> bool {
 pub fn controller(mut data: &[u8]) -> bool {
     use vern_ros2::controller::{Controller, Input, MAX_TEXT};
     use vern_ros2::msg::{
-        Bool, CameraInfo, Header, Image, Odometry, PointCloud2, PointField, PoseStamped,
+        Bool, CameraInfo, Header, Image, Odometry, Path, PointCloud2, PointField, PoseStamped,
         Quaternion, TfMessage, Time, Transform, TransformStamped, Vector3,
     };
     use vern_ros2::params::Params;
@@ -351,7 +352,7 @@ pub fn controller(mut data: &[u8]) -> bool {
             cloud_at = None;
             odom_at = None;
         }
-        match op % 10 {
+        match op % 11 {
             0 => {
                 let Some([h, w0, w1, step, ox, oy, oz, big, fill, short, cloud_frame]) =
                     take::<11>(&mut data)
@@ -499,6 +500,28 @@ pub fn controller(mut data: &[u8]) -> bool {
                     Input::Points => cloud_at = None,
                     Input::Odom => odom_at = None,
                     _ => {}
+                }
+            }
+            9 => {
+                let Some([n, f]) = take::<2>(&mut data) else {
+                    break;
+                };
+                let mut msg = Path::default();
+                msg.header.frame_id = frame(f);
+                for _ in 0..n % 9 {
+                    let Some(b) = take::<8>(&mut data) else {
+                        break;
+                    };
+                    let mut pose = PoseStamped::default();
+                    pose.pose.position.x = f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+                    pose.pose.position.y = f64::from(f32::from_le_bytes([b[4], b[5], b[6], b[7]]));
+                    msg.poses.push(pose);
+                }
+                // Accepted or refused, the controller says which, and a refusal keeps the goal.
+                let before = c.goal_ticket();
+                match c.on_path(&msg, now) {
+                    Ok(t) => assert_eq!(c.goal_ticket(), Some(t)),
+                    Err(_) => assert_eq!(c.goal_ticket(), before),
                 }
             }
             8 => {
