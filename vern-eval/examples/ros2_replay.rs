@@ -12,7 +12,10 @@
 //! It publishes TF as a robot does: `odom -> base_link` on `/tf` every cycle, and the camera's
 //! mount `base_link -> camera_optical_frame` on `/tf_static` (the cloud is in `base_link`
 //! already), so RViz with the fixed frame `odom` follows the robot and a `vern-ros2` node
-//! places the camera by TF. With `--sensors-only` it publishes the robot's side alone (the
+//! places the camera by TF; with `--sim-time`, the trial's own clock on `/clock` and every
+//! stamp in it. Beside the cost map it publishes what the node shows RViz, by the node's
+//! builders (`vern_ros2::viz`): `/vern/guide_path`, `/vern/rollout`, `/vern/markers` and
+//! `/vern/tiles/image`; `vern-ros2/rviz/vern.rviz` shows them all. With `--sensors-only` it publishes the robot's side alone (the
 //! sensors, odometry, TF and goal of the recorded run), to feed a `vern-ros2` node what a
 //! rosbag would: the node's commands then drive nothing.
 
@@ -25,10 +28,12 @@ use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed};
 use vern_ros2::controller::status_text;
 use vern_ros2::convert;
+use vern_ros2::convert::RgbFrame;
 use vern_ros2::msg::{
-    CameraInfo, Image, OccupancyGrid, Odometry, PointCloud2, PoseStamped, StringMsg, TfMessage,
-    Twist,
+    CameraInfo, Clock, Image, MarkerArray, OccupancyGrid, Odometry, Path, PointCloud2, PoseStamped,
+    StringMsg, TfMessage, Time, Twist,
 };
+use vern_ros2::viz;
 #[path = "shared/trial_args.rs"]
 mod trial_args;
 use trial_args::TrialArgs;
@@ -55,6 +60,11 @@ struct Args {
     /// Seconds to wait before the run, for subscribers to discover the topics.
     #[arg(long, value_name = "S", default_value_t = 2.0, value_parser = cli::parse_seconds)]
     wait: f64,
+    /// Stamp everything with the trial's simulated time and publish it on /clock, for
+    /// subscribers with `use_sim_time` (RViz follows `--speed` then); without it, stamps are
+    /// the wall clock's.
+    #[arg(long)]
+    sim_time: bool,
 }
 
 fn main() -> ExitCode {
@@ -73,6 +83,11 @@ struct Topics {
     status: Publisher<StringMsg>,
     tf: Publisher<TfMessage>,
     tf_static: Publisher<TfMessage>,
+    clock: Publisher<Clock>,
+    guide_path: Publisher<Path>,
+    rollout: Publisher<Path>,
+    markers: Publisher<MarkerArray>,
+    tiles_image: Publisher<Image>,
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
@@ -103,6 +118,11 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         status: advertise(&mut node, "/vern/status", RELIABLE_QOS)?,
         tf: advertise(&mut node, "/tf", TF_QOS)?,
         tf_static: advertise(&mut node, "/tf_static", TF_STATIC_QOS)?,
+        clock: advertise(&mut node, "/clock", RELIABLE_QOS)?,
+        guide_path: advertise(&mut node, "/vern/guide_path", RELIABLE_QOS)?,
+        rollout: advertise(&mut node, "/vern/rollout", RELIABLE_QOS)?,
+        markers: advertise(&mut node, "/vern/markers", RELIABLE_QOS)?,
+        tiles_image: advertise(&mut node, "/vern/tiles/image", SENSOR_QOS)?,
     };
     eprintln!(
         "domain {domain}: {} trial {} of {:?}, waiting {:.1} s for subscribers",
@@ -123,11 +143,19 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         if let Some(wait) = due.checked_sub(start.elapsed()) {
             std::thread::sleep(wait);
         }
-        let stamp = now_stamp();
+        // The simulated clock starts at 1 s: a zero stamp means "the latest" to TF.
+        let stamp = if args.sim_time {
+            Time::from_secs_f64(1.0 + c.time)
+        } else {
+            now_stamp()
+        };
         let nav = c.navigator;
         let mut publish = || -> Result<(), Box<dyn std::error::Error>> {
             let cloud = convert::point_cloud(c.cloud, c.rings.max(1), "base_link", stamp)?;
             send(&t.points, cloud, "/points")?;
+            if args.sim_time {
+                send(&t.clock, Clock { clock: stamp }, "/clock")?;
+            }
             if !mounts_sent {
                 let mount = nav.config().camera.pose();
                 let mounts = TfMessage {
@@ -178,6 +206,29 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
                     stamp,
                 );
                 send(&t.costmap, map, "/vern/costmap")?;
+                // What the node shows RViz, by the node's own builders.
+                send(
+                    &t.guide_path,
+                    viz::guide_path(nav, "base_link", stamp),
+                    "/vern/guide_path",
+                )?;
+                send(
+                    &t.rollout,
+                    viz::rollout(nav, "base_link", stamp),
+                    "/vern/rollout",
+                )?;
+                let markers = viz::markers(nav, "base_link", "odom", stamp);
+                send(&t.markers, markers, "/vern/markers")?;
+                if let Some(img) = c.image {
+                    let frame = RgbFrame {
+                        width: img.width,
+                        height: img.height,
+                        data: img.rgb.to_vec(),
+                    };
+                    if let Some(msg) = viz::tiles_image(nav, &frame, CAMERA_FRAME, stamp) {
+                        send(&t.tiles_image, msg, "/vern/tiles/image")?;
+                    }
+                }
                 last_map = c.time;
             }
             Ok(())

@@ -5,7 +5,9 @@
 //! (blue), the tiles' outlines, the hidden ground's outline (cyan), the low solids'
 //! (red-orange) and the doubted cells' (yellow: classed bush or tree, but taller than a bush
 //! and without a detector's surface), and on top the closed cells (magenta: unsafe spots and remembered solid
-//! surfaces), each with a legend and a 1 m scale bar, and the camera image; at the end,
+//! surfaces), each with a legend and a 1 m scale bar, the camera image, and the camera image
+//! with the tiles as the ROS node draws them on `/vern/tiles/image` (`tiles_*.png`, and beside
+//! the cost map in `view_*.png`); at the end,
 //! `trial.png`: the world from above with the path, the recovery's stretches, where each
 //! freeze began, the bumps and the collision.
 //!
@@ -26,7 +28,7 @@ use vern_classify::VegetationClassifier;
 use vern_costmap::{ColorScale, Picture};
 use vern_eval::cli;
 use vern_eval::eval::{EvalConfig, TrialCycle, run_trial_observed, trial_figure};
-use vern_eval::figure::{LegendEntry, Swatch, framed};
+use vern_eval::figure::{LegendEntry, Swatch, framed, side_by_side};
 
 #[path = "shared/trial_args.rs"]
 mod trial_args;
@@ -96,6 +98,16 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         LegendEntry::new("doubted cells", Swatch::Outline(DOUBTED)),
         LegendEntry::new("closed cells", Swatch::Dot(CLOSED)),
     ]);
+    // The tiles image: each tile outlined in its class's colour, its confidence the length of
+    // the bar along its top.
+    let mut tiles_legend: Vec<LegendEntry> = vern_nav::vern_core::VegetationClass::ALL
+        .iter()
+        .map(|&k| LegendEntry::new(k.name(), Swatch::Outline(vern_ros2::viz::class_color(k))))
+        .collect();
+    tiles_legend.push(LegendEntry::new(
+        "bar: confidence",
+        Swatch::Fill([120, 120, 120]),
+    ));
     let mut cycle = 0usize;
     let mut failure: Option<String> = None;
     let mut observe = |c: &TrialCycle<'_>| {
@@ -180,6 +192,30 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
                 let name = out.join(format!("camera_{cycle:04}.png"));
                 if let Err(e) = img.save_png(&name) {
                     failure.get_or_insert(format!("{}: {e}", name.display()));
+                }
+                // What the ROS node publishes on /vern/tiles/image, by its own builder, beside
+                // the cost map: the pair RViz shows with rviz/vern.rviz.
+                let frame = vern_ros2::convert::RgbFrame {
+                    width: img.width,
+                    height: img.height,
+                    data: img.rgb.to_vec(),
+                };
+                let stamp = vern_ros2::msg::Time::default();
+                if let Some(msg) = vern_ros2::viz::tiles_image(nav, &frame, "camera", stamp)
+                    && let Some(rgb) = image::RgbImage::from_raw(msg.width, msg.height, msg.data)
+                {
+                    let heading = format!(
+                        "the tiles as vern-ros2 draws them\n(/vern/tiles/image), t {:.1} s",
+                        c.time
+                    );
+                    let tiles = framed(&rgb, &heading, f64::NAN, &tiles_legend);
+                    let view = side_by_side(&[figure.clone(), tiles.clone()], 16);
+                    for (kind, pic) in [("tiles", &tiles), ("view", &view)] {
+                        let name = out.join(format!("{kind}_{cycle:04}.png"));
+                        if let Err(e) = pic.save(&name) {
+                            failure.get_or_insert(format!("{}: {e}", name.display()));
+                        }
+                    }
                 }
             }
         }

@@ -28,6 +28,10 @@
       tf_static: /tf_static
       clock: /clock
       follow_path: follow_path
+      guide_path: vern/guide_path
+      rollout: vern/rollout
+      markers: vern/markers
+      tiles_image: vern/tiles/image
     frames:
       odom: odom
       base: base_link
@@ -52,6 +56,9 @@
       cache_s: 10.0
       tolerance_s: 0.2
       publish_odom: false
+    viz:
+      enabled: true
+      tiles_image: true
     lidar:
       mount: null
       min_points: 100

@@ -15,6 +15,7 @@
 //! - [`gate`]: the one way a command leaves, which sends zero on every way out, and its
 //!   watchdog;
 //! - [`tf`]: the transform buffer of `/tf` and `/tf_static`;
+//! - [`viz`]: what RViz is shown: the guide path, the rollout, markers, the tiles image;
 //! - [`ros_args`]: ROS 2's command line (`--ros-args`);
 //! - [`node`]: the DDS topics, their QoS, the discovery range, the `FollowPath` action server
 //!   and the control loop.
@@ -61,3 +62,4 @@ pub mod node;
 pub mod params;
 pub mod ros_args;
 pub mod tf;
+pub mod viz;

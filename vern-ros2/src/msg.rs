@@ -453,6 +453,125 @@ pub mod follow_path {
     pub const NO_VALID_CONTROL: u16 = 106;
 }
 
+/// `builtin_interfaces/Duration`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Duration {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds.
+    pub nanosec: u32,
+}
+
+/// `std_msgs/ColorRGBA`, each channel in `[0, 1]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ColorRgba {
+    /// Red.
+    pub r: f32,
+    /// Green.
+    pub g: f32,
+    /// Blue.
+    pub b: f32,
+    /// Opacity.
+    pub a: f32,
+}
+
+/// `sensor_msgs/CompressedImage` (a marker's texture; the node sends none).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Stamp and frame.
+    pub header: Header,
+    /// `jpeg` or `png`.
+    pub format: String,
+    /// The compressed bytes.
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/UVCoordinate`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UvCoordinate {
+    /// u.
+    pub u: f32,
+    /// v.
+    pub v: f32,
+}
+
+/// `visualization_msgs/MeshFile` (the node sends none).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeshFile {
+    /// The file's name.
+    pub filename: String,
+    /// Its bytes.
+    pub data: Vec<u8>,
+}
+
+/// `visualization_msgs/Marker`, as ROS 2 has it since Humble (with the texture and mesh
+/// fields).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Marker {
+    /// Stamp and frame.
+    pub header: Header,
+    /// With `id`, names the marker.
+    pub ns: String,
+    /// With `ns`, names the marker.
+    pub id: i32,
+    /// One of [`Marker::CYLINDER`], [`Marker::POINTS`], [`Marker::TEXT_VIEW_FACING`], ...
+    #[serde(rename = "type")]
+    pub kind: i32,
+    /// [`Marker::ADD`] or [`Marker::DELETE_ALL`].
+    pub action: i32,
+    /// Where, in the header's frame.
+    pub pose: Pose,
+    /// Its size, m (for points: each point's width and height).
+    pub scale: Vector3,
+    /// Its colour.
+    pub color: ColorRgba,
+    /// How long it lasts; zero: until replaced.
+    pub lifetime: Duration,
+    /// Placed again in its frame every frame RViz draws.
+    pub frame_locked: bool,
+    /// The points of a points, line or list marker.
+    pub points: Vec<Vector3>,
+    /// A colour a point, or none.
+    pub colors: Vec<ColorRgba>,
+    /// A texture's URI (none).
+    pub texture_resource: String,
+    /// An embedded texture (none).
+    pub texture: CompressedImage,
+    /// Texture coordinates (none).
+    pub uv_coordinates: Vec<UvCoordinate>,
+    /// A text marker's text.
+    pub text: String,
+    /// A mesh's URI (none).
+    pub mesh_resource: String,
+    /// An embedded mesh (none).
+    pub mesh_file: MeshFile,
+    /// Use the mesh's own materials.
+    pub mesh_use_embedded_materials: bool,
+}
+
+impl Marker {
+    /// An upright cylinder.
+    pub const CYLINDER: i32 = 3;
+    /// A line through `points`.
+    pub const LINE_STRIP: i32 = 4;
+    /// Squares at `points`.
+    pub const POINTS: i32 = 8;
+    /// Text that faces the view.
+    pub const TEXT_VIEW_FACING: i32 = 9;
+    /// Adds or replaces the marker.
+    pub const ADD: i32 = 0;
+    /// Deletes every marker (of its namespace, when it names one).
+    pub const DELETE_ALL: i32 = 3;
+}
+
+/// `visualization_msgs/MarkerArray`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MarkerArray {
+    /// The markers.
+    pub markers: Vec<Marker>,
+}
+ros_message!(MarkerArray, "visualization_msgs", "MarkerArray");
+
 /// `rosgraph_msgs/Clock`: a simulator's time on `/clock`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Clock {

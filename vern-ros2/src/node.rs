@@ -28,8 +28,8 @@ use crate::convert;
 use crate::gate::{CloseOnDrop, CommandGate, Watchdog, close_on_panic};
 use crate::msg::{
     Bool, CameraInfo, Clock, Empty, FollowPathFeedback, FollowPathGoal, FollowPathResult, Image,
-    OccupancyGrid, Odometry, PointCloud2, PoseStamped, RosMessage, StringMsg, TfMessage, Time,
-    Twist,
+    MarkerArray, OccupancyGrid, Odometry, Path, PointCloud2, PoseStamped, RosMessage, StringMsg,
+    TfMessage, Time, Twist,
 };
 use crate::params::{Params, ServiceMappingChoice};
 use ros2_client::action::{
@@ -611,6 +611,15 @@ pub struct VernNode {
     sim_clock: SimClock,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
+    viz: Option<Viz>,
+    tiles_image: Option<Publisher<Image>>,
+}
+
+/// The publishers of what RViz is shown.
+struct Viz {
+    guide_path: Publisher<Path>,
+    rollout: Publisher<Path>,
+    markers: Publisher<MarkerArray>,
 }
 
 impl core::fmt::Debug for VernNode {
@@ -746,6 +755,20 @@ impl VernNode {
                 None
             },
             costmap: advertise(&mut node, &t.costmap, MAP_QOS)?,
+            viz: if p.viz.enabled {
+                Some(Viz {
+                    guide_path: advertise(&mut node, &t.guide_path, RELIABLE_QOS)?,
+                    rollout: advertise(&mut node, &t.rollout, RELIABLE_QOS)?,
+                    markers: advertise(&mut node, &t.markers, RELIABLE_QOS)?,
+                })
+            } else {
+                None
+            },
+            tiles_image: if p.viz.tiles_image {
+                Some(advertise(&mut node, &t.tiles_image, SENSOR_QOS)?)
+            } else {
+                None
+            },
             status: advertise(&mut node, &t.status, RELIABLE_QOS)?,
             gate,
             controller,
@@ -917,6 +940,40 @@ impl VernNode {
             let statuses = GoalStatusArray { status_list };
             if let Err(e) = self.follow_path.server.send_goal_statuses(statuses) {
                 failed = Err(format!("status: {e:?}"));
+            }
+        }
+        failed
+    }
+
+    /// The guide path, the rollout, the markers and the tiles image, each as enabled, stamped
+    /// with the last cloud's stamp (`fallback` before any).
+    fn publish_viz(&self, fallback: Time) -> Result<(), String> {
+        let c = &self.controller;
+        let stamp = if c.cloud_stamp().is_zero() {
+            fallback
+        } else {
+            c.cloud_stamp()
+        };
+        let frames = &c.params().frames;
+        let nav = c.navigator();
+        let mut failed = Ok(());
+        let mut note = |r: Result<(), String>| {
+            if r.is_err() && failed.is_ok() {
+                failed = r;
+            }
+        };
+        if let Some(v) = &self.viz {
+            let guide = crate::viz::guide_path(nav, &frames.base, stamp);
+            note(v.guide_path.publish(guide).map_err(|e| e.to_string()));
+            let rollout = crate::viz::rollout(nav, &frames.base, stamp);
+            note(v.rollout.publish(rollout).map_err(|e| e.to_string()));
+            let markers = crate::viz::markers(nav, &frames.base, &frames.odom, stamp);
+            note(v.markers.publish(markers).map_err(|e| e.to_string()));
+        }
+        if let Some(p) = &self.tiles_image {
+            let (image, frame) = c.image();
+            if let Some(img) = crate::viz::tiles_image(nav, image, frame, stamp) {
+                note(p.publish(img).map_err(|e| e.to_string()));
             }
         }
         failed
@@ -1124,6 +1181,8 @@ impl VernNode {
                 let map = self.controller.costmap(stamp);
                 let r = self.costmap.publish(map).map_err(|e| e.to_string());
                 sent(r, "costmap", &topics.costmap, log);
+                let r = self.publish_viz(stamp);
+                sent(r, "viz", &topics.markers, log);
                 next_map = t + map_period;
             }
             for line in self.controller.take_logs() {

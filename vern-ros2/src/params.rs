@@ -39,7 +39,7 @@ pub enum ParamsError {
 
 impl Topics {
     /// Every topic name, for a remap to rewrite.
-    pub fn all_mut(&mut self) -> [&mut String; 14] {
+    pub fn all_mut(&mut self) -> [&mut String; 18] {
         [
             &mut self.points,
             &mut self.image,
@@ -55,6 +55,10 @@ impl Topics {
             &mut self.tf_static,
             &mut self.clock,
             &mut self.follow_path,
+            &mut self.guide_path,
+            &mut self.rollout,
+            &mut self.markers,
+            &mut self.tiles_image,
         ]
     }
 }
@@ -98,6 +102,15 @@ pub struct Topics {
     /// The `nav2_msgs/action/FollowPath` action served (Nav2's `controller_server` serves
     /// `follow_path`, which `bt_navigator` calls).
     pub follow_path: String,
+    /// `nav_msgs/Path` out, with `viz.enabled`: the guide path, in the body frame.
+    pub guide_path: String,
+    /// `nav_msgs/Path` out, with `viz.enabled`: the rollout of the command chosen.
+    pub rollout: String,
+    /// `visualization_msgs/MarkerArray` out, with `viz.enabled`: the tiles' footprints by
+    /// class, the solids, the bumps and the unsafe spots.
+    pub markers: String,
+    /// `sensor_msgs/Image` out, with `viz.tiles_image`: the camera image with the tiles drawn.
+    pub tiles_image: String,
 }
 
 impl Default for Topics {
@@ -117,6 +130,10 @@ impl Default for Topics {
             tf_static: "/tf_static".into(),
             clock: "/clock".into(),
             follow_path: "follow_path".into(),
+            guide_path: "vern/guide_path".into(),
+            rollout: "vern/rollout".into(),
+            markers: "vern/markers".into(),
+            tiles_image: "vern/tiles/image".into(),
         }
     }
 }
@@ -350,6 +367,26 @@ impl Default for CameraParams {
     }
 }
 
+/// What RViz is shown, at `rates.costmap_hz`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VizParams {
+    /// Publish the guide path, the rollout and the markers.
+    pub enabled: bool,
+    /// Publish the camera image with the tiles drawn (an uncompressed image: mind a slow
+    /// link).
+    pub tiles_image: bool,
+}
+
+impl Default for VizParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            tiles_image: true,
+        }
+    }
+}
+
 /// The transform buffer of `/tf` and `/tf_static`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -514,6 +551,8 @@ pub struct Params {
     pub logs: LogParams,
     /// The transform buffer.
     pub tf: TfParams,
+    /// What RViz is shown.
+    pub viz: VizParams,
     /// The lidar's mount and point limits.
     pub lidar: Lidar,
     /// The camera's intrinsics source.
@@ -588,6 +627,7 @@ impl Params {
             odom: OdomParams::default(),
             logs: LogParams::default(),
             tf: TfParams::default(),
+            viz: VizParams::default(),
             lidar: Lidar::default(),
             camera: CameraParams::default(),
             classifier,
@@ -833,6 +873,10 @@ impl Params {
             ("topics.tf_static", &t.tf_static),
             ("topics.clock", &t.clock),
             ("topics.follow_path", &t.follow_path),
+            ("topics.guide_path", &t.guide_path),
+            ("topics.rollout", &t.rollout),
+            ("topics.markers", &t.markers),
+            ("topics.tiles_image", &t.tiles_image),
             ("frames.odom", &self.frames.odom),
             ("frames.base", &self.frames.base),
             ("node_name", &self.node_name),

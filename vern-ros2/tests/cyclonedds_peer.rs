@@ -383,6 +383,14 @@ fn a_follow_path_goal_is_driven_through_the_gap_with_feedback_and_a_result() {
     assert!(a["last_distance"].as_f64().unwrap() < 1.0, "{s}");
     // The goal's status array ended with it succeeded.
     assert_eq!(a["statuses"][0], 4, "{s}");
+    // What RViz would show came: the guide path and the rollout in the body frame, and
+    // marker arrays, each starting with a delete-all, with the wall's solids among them.
+    let v = &s["viz"];
+    assert!(v["marker_arrays"].as_u64().unwrap() > 5, "{s}");
+    assert_eq!(v["starts_with_delete_all"], true, "{s}");
+    assert!(v["guide_poses"].as_u64().unwrap() > 5, "{s}");
+    assert!(v["rollout_poses"].as_u64().unwrap() > 5, "{s}");
+    assert_eq!(v["frames"], serde_json::json!(["base_link"]), "{s}");
     assert!(log.contains("path of"), "{log}");
 }
 

@@ -254,6 +254,10 @@ pub struct Controller {
     tf: TfBuffer,
     limits: CloudLimits,
     cloud: Vec<[f32; 3]>,
+    /// The stamp of the last cloud taken.
+    cloud_stamp: Time,
+    /// The frame of the last image taken.
+    image_frame: String,
     /// The cloud's rings when it is organised.
     cloud_rings: Option<usize>,
     points_rx: Received,
@@ -361,6 +365,8 @@ impl Controller {
             tf,
             limits,
             cloud: Vec::new(),
+            cloud_stamp: Time::default(),
+            image_frame: String::new(),
             cloud_rings: None,
             points_rx: Received::default(),
             image: RgbFrame::default(),
@@ -398,6 +404,17 @@ impl Controller {
     /// The goal being driven to, if any, in odom.
     pub fn goal(&self) -> Option<Point2<Odom>> {
         self.goal.as_ref().map(|g| g.at)
+    }
+
+    /// The stamp of the last cloud taken (zero before the first): what is drawn from a cycle
+    /// is stamped with it.
+    pub fn cloud_stamp(&self) -> Time {
+        self.cloud_stamp
+    }
+
+    /// The last camera image taken, as packed RGB, and its frame.
+    pub fn image(&self) -> (&RgbFrame, &str) {
+        (&self.image, &self.image_frame)
     }
 
     /// The ticket of the goal being driven to, if any.
@@ -554,6 +571,7 @@ impl Controller {
         match convert::cloud_points(msg, mount.as_ref(), self.limits, &mut self.cloud) {
             Ok(read) => {
                 self.cloud_rings = read.rings();
+                self.cloud_stamp = msg.header.stamp;
                 self.points_rx
                     .take(msg.header.stamp, now, &self.params.rates);
             }
@@ -589,6 +607,7 @@ impl Controller {
             Ok(()) => {
                 self.image_rx
                     .take(msg.header.stamp, now, &self.params.rates);
+                self.image_frame.clone_from(&msg.header.frame_id);
                 self.image_new = true;
             }
             Err(e) => self.refuse(Input::Image, e.kind(), now, &e),

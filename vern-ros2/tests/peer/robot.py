@@ -312,6 +312,67 @@ class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArr
 
 
 @dataclass
+class Duration(IdlStruct, typename="builtin_interfaces::msg::dds_::Duration_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class ColorRGBA(IdlStruct, typename="std_msgs::msg::dds_::ColorRGBA_"):
+    r: float32
+    g: float32
+    b: float32
+    a: float32
+
+
+@dataclass
+class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
+    header: Header
+    format: str
+    data: sequence[uint8]
+
+
+@dataclass
+class UVCoordinate(IdlStruct, typename="visualization_msgs::msg::dds_::UVCoordinate_"):
+    u: float32
+    v: float32
+
+
+@dataclass
+class MeshFile(IdlStruct, typename="visualization_msgs::msg::dds_::MeshFile_"):
+    filename: str
+    data: sequence[uint8]
+
+
+@dataclass
+class Marker(IdlStruct, typename="visualization_msgs::msg::dds_::Marker_"):
+    header: Header
+    ns: str
+    id: int32
+    type: int32
+    action: int32
+    pose: Pose
+    scale: Vector3
+    color: ColorRGBA
+    lifetime: Duration
+    frame_locked: bool
+    points: sequence[Vector3]
+    colors: sequence[ColorRGBA]
+    texture_resource: str
+    texture: CompressedImage
+    uv_coordinates: sequence[UVCoordinate]
+    text: str
+    mesh_resource: str
+    mesh_file: MeshFile
+    mesh_use_embedded_materials: bool
+
+
+@dataclass
+class MarkerArray(IdlStruct, typename="visualization_msgs::msg::dds_::MarkerArray_"):
+    markers: sequence[Marker]
+
+
+@dataclass
 class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
     clock: Time
 
@@ -599,6 +660,13 @@ def main():
                         pose=Pose(position=Vector3(x=x, y=y, z=0.0), orientation=q))
             for x, y in dense])
 
+    # What RViz would be shown.
+    markers_r = DataReader(dp, Topic(dp, rt("vern/markers"), MarkerArray), qos=reliable)
+    guide_r = DataReader(dp, Topic(dp, rt("vern/guide_path"), PathMsg), qos=reliable)
+    rollout_r = DataReader(dp, Topic(dp, rt("vern/rollout"), PathMsg), qos=reliable)
+    viz = {"marker_arrays": 0, "solid_markers": 0, "starts_with_delete_all": True,
+           "guide_poses": 0, "rollout_poses": 0, "frames": []}
+
     clock_w = DataWriter(dp, Topic(dp, "rt/clock", Clock),
                          qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
     next_clock = time.monotonic()
@@ -721,6 +789,18 @@ def main():
                            and all(v == -1 or 0 <= v <= 100 for v in m.data))
             lethal_cells = max(lethal_cells, sum(1 for v in m.data if v == 100))
             costmap_stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        for m in markers_r.take(N=5):
+            if isinstance(m, MarkerArray):
+                viz["marker_arrays"] += 1
+                viz["starts_with_delete_all"] &= bool(m.markers) and m.markers[0].action == 3
+                viz["solid_markers"] = max(viz["solid_markers"],
+                                           sum(1 for k in m.markers if k.ns == "solids"))
+        for reader, key in ((guide_r, "guide_poses"), (rollout_r, "rollout_poses")):
+            for p_ in reader.take(N=5):
+                if isinstance(p_, PathMsg):
+                    viz[key] = max(viz[key], len(p_.poses))
+                    if p_.header.frame_id not in viz["frames"]:
+                        viz["frames"].append(p_.header.frame_id)
         for m in rosout_r.take(N=20):
             if isinstance(m, Log) and len(rosout) < 50:
                 rosout.append({"name": m.name, "level": m.level, "msg": m.msg[:120]})
@@ -894,6 +974,7 @@ def main():
         "rosout": rosout,
         "costmap_stamp_s": costmap_stamp,
         "action": action if args.follow_path else None,
+        "viz": viz,
     }
     print(json.dumps(summary), flush=True)
     if args.fault in ("far", "cancel", "sigterm", "cancel_action"):
