@@ -169,5 +169,34 @@ fn bench(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench);
+/// What the node builds for RViz and `ros2 param` at their rates, on a navigator that has
+/// planned once: the markers and the rollout, and every parameter flattened.
+fn bench_viz(c: &mut Criterion) {
+    use vern_nav::vern_core::{Point2, Pose2, TileClassification, Twist2, VegetationClass};
+    use vern_nav::{CameraInput, Navigator, NavigatorConfig, SensorFrame};
+    let mut nav = Navigator::standard(NavigatorConfig::default()).expect("a navigator");
+    let tiles = [TileClassification::certain(VegetationClass::DenseGrass); 4];
+    let frame = SensorFrame {
+        cloud: &[],
+        rings: None,
+        camera: CameraInput::Tiles(&tiles),
+        pose: Pose2::default(),
+        velocity: Twist2::ZERO,
+        time: 0.0,
+        collided: false,
+    };
+    nav.step(&frame, Point2::new(5.0, 0.0)).expect("a cycle");
+    c.bench_function("viz_markers_four_tiles", |b| {
+        b.iter(|| vern_ros2::viz::markers(black_box(&nav), "base_link", "odom", Time::default()))
+    });
+    c.bench_function("viz_rollout", |b| {
+        b.iter(|| vern_ros2::viz::rollout(black_box(&nav), "base_link", Time::default()))
+    });
+    let params = Params::default();
+    c.bench_function("param_server_flatten_defaults", |b| {
+        b.iter(|| vern_ros2::param_server::flatten(black_box(&params)))
+    });
+}
+
+criterion_group!(benches, bench, bench_viz);
 criterion_main!(benches);

@@ -14,6 +14,7 @@
 //!   stale and bad inputs stop the robot, goals that end);
 //! - [`gate`]: the one way a command leaves, which sends zero on every way out, and its
 //!   watchdog;
+//! - [`param_server`]: the parameters as `ros2 param` sees them, and those that may change;
 //! - [`tf`]: the transform buffer of `/tf` and `/tf_static`;
 //! - [`viz`]: what RViz is shown: the guide path, the rollout, markers, the tiles image;
 //! - [`ros_args`]: ROS 2's command line (`--ros-args`);
@@ -59,6 +60,7 @@ pub mod convert;
 pub mod gate;
 pub mod msg;
 pub mod node;
+pub mod param_server;
 pub mod params;
 pub mod ros_args;
 pub mod tf;

@@ -36,7 +36,9 @@ use ros2_client::action::{
     CancelGoalRequest, CancelGoalResponse, GoalId, GoalInfo, GoalStatusEnum,
 };
 use ros2_client::action_msgs::{CancelGoalResponseEnum, GoalStatus, GoalStatusArray};
-use ros2_client::dds::{ActionServer, ServiceMapping};
+use ros2_client::dds::{ActionServer, Server, ServiceMapping};
+use ros2_client::parameters::raw as rcl_raw;
+use ros2_client::rcl_interfaces as rcl;
 use ros2_client::{ActionTypeName, RmwRequestId};
 
 /// ROS 2's sensor-data profile: best effort, keep the last 5, volatile. A best-effort reader
@@ -146,6 +148,94 @@ fn cancel_code(code: i8) -> CancelGoalResponseEnum {
         3 => CancelGoalResponseEnum::GoalTerminated,
         _ => CancelGoalResponseEnum::Rejected,
     }
+}
+
+/// The parameter services (`ros2 param`): ros2-client's servers of rcl_interfaces' services.
+struct ParamServices {
+    list: Server<rcl::ListParametersRequest, rcl::ListParametersResponse>,
+    get: Server<rcl::GetParametersRequest, rcl::GetParametersResponse>,
+    get_types: Server<rcl::GetParameterTypesRequest, rcl::GetParameterTypesResponse>,
+    set: Server<rcl::SetParametersRequest, rcl::SetParametersResponse>,
+    set_atomically: Server<rcl::SetParametersRequest, rcl::SetParametersAtomicallyResponse>,
+    describe: Server<rcl::DescribeParametersRequest, rcl::DescribeParametersResponse>,
+}
+
+impl ParamServices {
+    fn new(node: &mut Node, mapping: ServiceMapping, fqn: &str) -> Result<Self, NodeError> {
+        fn server<Req, Resp>(
+            node: &mut Node,
+            mapping: ServiceMapping,
+            fqn: &str,
+            name: &str,
+            kind: &str,
+        ) -> Result<Server<Req, Resp>, NodeError>
+        where
+            Req: ros2_client::Message + Clone + 'static,
+            Resp: ros2_client::Message + 'static,
+        {
+            let service = Name::new(fqn, name).map_err(|e| mw(&format!("service {name}"), e))?;
+            node.create_server(
+                mapping,
+                &service,
+                &ros2_client::ServiceTypeName::new("rcl_interfaces", kind),
+                ACTION_QOS,
+                ACTION_QOS,
+            )
+            .map_err(|e| mw(&format!("service {fqn}/{name}"), e))
+        }
+        Ok(Self {
+            list: server(node, mapping, fqn, "list_parameters", "ListParameters")?,
+            get: server(node, mapping, fqn, "get_parameters", "GetParameters")?,
+            get_types: server(
+                node,
+                mapping,
+                fqn,
+                "get_parameter_types",
+                "GetParameterTypes",
+            )?,
+            set: server(node, mapping, fqn, "set_parameters", "SetParameters")?,
+            set_atomically: server(
+                node,
+                mapping,
+                fqn,
+                "set_parameters_atomically",
+                "SetParametersAtomically",
+            )?,
+            describe: server(
+                node,
+                mapping,
+                fqn,
+                "describe_parameters",
+                "DescribeParameters",
+            )?,
+        })
+    }
+}
+
+/// Each parameter of `parameters` set in turn on `params`: the results, and the parameters
+/// after those that were set.
+fn set_each(
+    params: &Params,
+    parameters: &[rcl_raw::Parameter],
+) -> (Vec<rcl_raw::SetParametersResult>, Params) {
+    let mut now = params.clone();
+    let results = parameters
+        .iter()
+        .map(|p| match crate::param_server::set(&now, p) {
+            Ok(next) => {
+                now = next;
+                rcl_raw::SetParametersResult {
+                    successful: true,
+                    reason: String::new(),
+                }
+            }
+            Err(reason) => rcl_raw::SetParametersResult {
+                successful: false,
+                reason,
+            },
+        })
+        .collect();
+    (results, now)
 }
 
 /// The map: reliable and transient local, so a late subscriber gets the last one.
@@ -608,6 +698,7 @@ pub struct VernNode {
     /// The simulator's clock, with `use_sim_time`.
     clock: Option<Subscription<Clock>>,
     follow_path: FollowPathServer,
+    param_services: ParamServices,
     sim_clock: SimClock,
     costmap: Publisher<OccupancyGrid>,
     status: Publisher<StringMsg>,
@@ -711,6 +802,11 @@ impl VernNode {
         let r = p.rates;
         let offered = Duration::from_secs_f64(r.stale_after_s + 2.0 / r.control_hz);
         let cmd_vel: Publisher<Twist> = advertise(&mut node, &t.cmd_vel, command_qos(offered))?;
+        let mapping = service_mapping(
+            p.dds.service_mapping,
+            std::env::var("RMW_IMPLEMENTATION").ok().as_deref(),
+        );
+        let fqn = node.fully_qualified_name();
         let gate = CommandGate::new(Box::new(cmd_vel));
         close_on_panic(&gate);
         Ok(Self {
@@ -729,13 +825,11 @@ impl VernNode {
                 None
             },
             sim_clock: SimClock::default(),
+            param_services: ParamServices::new(&mut node, mapping, &fqn)?,
             follow_path: FollowPathServer {
                 server: node
                     .create_action_server(
-                        service_mapping(
-                            p.dds.service_mapping,
-                            std::env::var("RMW_IMPLEMENTATION").ok().as_deref(),
-                        ),
+                        mapping,
                         &topic_name(&t.follow_path)?,
                         &ActionTypeName::new("nav2_msgs", "FollowPath"),
                         ros2_client::action::ActionServerQosPolicies {
@@ -879,6 +973,115 @@ impl VernNode {
             if let Some(reply) = self.follow_path.goals.result_request(req.goal_id, req_id) {
                 note(self.send_replies(vec![reply]));
             }
+        }
+        failed
+    }
+
+    /// Answers the parameter services' requests (`ros2 param list/get/set/describe`); a set
+    /// that succeeds reaches the controller at once, and is logged.
+    fn serve_params(&mut self) -> Result<(), String> {
+        use crate::param_server as ps;
+        let s = &self.param_services;
+        let c = &mut self.controller;
+        let mut failed = Ok(());
+        let mut note = |r: Result<(), ()>, what: &str| {
+            if r.is_err() && failed.is_ok() {
+                failed = Err(format!("{what} response"));
+            }
+        };
+        let flat = || ps::flatten(c.params());
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.list.receive_request() else {
+                break;
+            };
+            let (names, prefixes) = ps::list(&flat(), &req.prefixes, req.depth);
+            let result = rcl::ListParametersResult { names, prefixes };
+            let r = s
+                .list
+                .send_response(id, rcl::ListParametersResponse { result });
+            note(r.map_err(|_| ()), "list_parameters");
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.get.receive_request() else {
+                break;
+            };
+            let values = ps::get(&flat(), &req.names);
+            let r = s
+                .get
+                .send_response(id, rcl::GetParametersResponse { values });
+            note(r.map_err(|_| ()), "get_parameters");
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.get_types.receive_request() else {
+                break;
+            };
+            let values = ps::get(&flat(), &req.names)
+                .iter()
+                .map(|v| v.ptype)
+                .collect();
+            let r = s
+                .get_types
+                .send_response(id, rcl::GetParameterTypesResponse { values });
+            note(r.map_err(|_| ()), "get_parameter_types");
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.describe.receive_request() else {
+                break;
+            };
+            let values = ps::describe(&flat(), &req.names);
+            let r = s
+                .describe
+                .send_response(id, rcl::DescribeParametersResponse { values });
+            note(r.map_err(|_| ()), "describe_parameters");
+        }
+        let mut changed: Vec<String> = Vec::new();
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.set.receive_request() else {
+                break;
+            };
+            let (results, next) = set_each(c.params(), &req.parameter);
+            for (p, r) in req.parameter.iter().zip(&results) {
+                if r.successful {
+                    changed.push(p.name.clone());
+                }
+            }
+            c.set_runtime_params(&next);
+            let r = s
+                .set
+                .send_response(id, rcl::SetParametersResponse { results });
+            note(r.map_err(|_| ()), "set_parameters");
+        }
+        for _ in 0..ACTION_PER_CYCLE {
+            let Ok(Some((id, req))) = s.set_atomically.receive_request() else {
+                break;
+            };
+            let (results, next) = set_each(c.params(), &req.parameter);
+            let refused: Vec<String> = results
+                .iter()
+                .zip(&req.parameter)
+                .filter(|(r, _)| !r.successful)
+                .map(|(r, p)| format!("{}: {}", p.name, r.reason))
+                .collect();
+            let result = if refused.is_empty() {
+                c.set_runtime_params(&next);
+                changed.extend(req.parameter.iter().map(|p| p.name.clone()));
+                rcl_raw::SetParametersResult {
+                    successful: true,
+                    reason: String::new(),
+                }
+            } else {
+                rcl_raw::SetParametersResult {
+                    successful: false,
+                    reason: refused.join("; "),
+                }
+            };
+            let r = s
+                .set_atomically
+                .send_response(id, rcl::SetParametersAtomicallyResponse { result });
+            note(r.map_err(|_| ()), "set_parameters_atomically");
+        }
+        if !changed.is_empty() {
+            c.note_params_set(&changed);
         }
         failed
     }
@@ -1122,6 +1325,8 @@ impl VernNode {
                     sent(r, "tf", &topics.tf, log);
                     let r = self.serve_requests(now);
                     sent(r, "follow_path", &topics.follow_path, log);
+                    let r = self.serve_params();
+                    sent(r, "parameters", "parameter services", log);
                     self.controller.tick(now)
                 }
                 // No simulated time to judge the inputs by: nothing is read, and zero goes out.

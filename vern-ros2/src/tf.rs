@@ -194,6 +194,15 @@ impl TfBuffer {
         }
     }
 
+    /// Sets the tolerance of [`TfBuffer::new`].
+    pub fn set_tolerance(&mut self, tolerance_s: f64) {
+        self.tolerance_s = if tolerance_s.is_finite() {
+            tolerance_s.max(0.0)
+        } else {
+            0.0
+        };
+    }
+
     /// The number of frames that have a parent.
     pub fn len(&self) -> usize {
         self.links.len()

@@ -68,7 +68,8 @@ enum Setup {
     /// The peer's sensor mounts on `/tf_static`, the node at its defaults (`--params`).
     Tf,
     /// A robot without TF: the node's parameters place the lidar (0.9 m above the body's
-    /// centre, as the peer's sits then) and keep `navigator.camera`'s pose.
+    /// centre, as the peer's sits then) and keep `navigator.camera`'s pose. The peer also
+    /// calls the node's parameter services as `ros2 param` does.
     NoTf,
     /// The robot in namespace `/robot1` with `map -> odom` on `/tf` and its goal in `map`; the
     /// node started as `launch_ros` starts it, with `--ros-args -r __ns:=/robot1 -p ...
@@ -171,7 +172,7 @@ fn drive_in(world: &str, fault: &str, domain: u16, setup: Setup) -> Scene {
         .args(["--timeout", "90", "--fault", fault])
         .args(match setup {
             Setup::Tf => vec!["--tf", "static"],
-            Setup::NoTf => vec!["--tf", "none"],
+            Setup::NoTf => vec!["--tf", "none", "--params-check"],
             Setup::MapInNamespace => vec!["--tf", "map", "--ns", "/robot1"],
             Setup::SimTime => vec!["--tf", "static", "--sim-time"],
             Setup::FollowPath => vec!["--tf", "static", "--follow-path"],
@@ -283,6 +284,26 @@ fn node_drives_cyclonedds_robot_to_a_goal_in_the_open() {
     );
     assert_eq!(s["most_lethal_cells"], 0, "nothing stands in the open: {s}");
     reached(&s);
+    // ros2 param list/get/set over rmw_cyclonedds's service mapping: the goal's parameters
+    // listed, a value got (an unknown name NOT_SET), a runtime parameter set and read back, and
+    // one that is set at start only refused with its reason.
+    let p = &s["params_check"];
+    assert_eq!(
+        p["listed"],
+        serde_json::json!(["goal.max_distance_m", "goal.progress_m", "goal.timeout_s"]),
+        "{s}"
+    );
+    assert_eq!(p["got"], serde_json::json!([[3, 30.0], [0, 0.0]]), "{s}");
+    assert_eq!(p["set"][0][0], true, "{s}");
+    assert_eq!(p["set"][1][0], false, "{s}");
+    assert!(
+        p["set"][1][1]
+            .as_str()
+            .is_some_and(|r| r.contains("start only")),
+        "{s}"
+    );
+    assert_eq!(p["got_after"], serde_json::json!([[3, 45.0]]), "{s}");
+    assert!(log.contains("parameters set: goal.timeout_s"), "{log}");
     // Driven, not teleported: the path is about the 5 m to the goal.
     let path = s["path_m"].as_f64().unwrap();
     assert!((4.3..7.0).contains(&path), "{s}");

@@ -396,6 +396,32 @@ impl Controller {
         &self.params
     }
 
+    /// Logs that the parameters `names` were set through the parameter services.
+    pub fn note_params_set(&mut self, names: &[String]) {
+        let shown: Vec<String> = names
+            .iter()
+            .take(8)
+            .map(|n| convert::peer_text(n))
+            .collect();
+        self.logs
+            .push(Level::Info, format!("parameters set: {}", shown.join(", ")));
+    }
+
+    /// Takes, from `new`, the parameters that may change while the node runs
+    /// ([`crate::param_server::RUNTIME`]: the goal's, odometry's and the logs' limits, the
+    /// image's staleness, the camera-info latch and TF's tolerance); the others stay as they
+    /// were.
+    pub fn set_runtime_params(&mut self, new: &Params) {
+        self.params.goal = new.goal;
+        self.params.odom = new.odom;
+        self.params.logs.repeat_s = new.logs.repeat_s;
+        self.params.rates.image_stale_after_s = new.rates.image_stale_after_s;
+        self.params.camera.info_tolerance = new.camera.info_tolerance;
+        self.params.camera.info_settle_s = new.camera.info_settle_s;
+        self.params.tf.tolerance_s = new.tf.tolerance_s;
+        self.tf.set_tolerance(new.tf.tolerance_s);
+    }
+
     /// The navigator.
     pub fn navigator(&self) -> &Navigator {
         &self.navigator

@@ -312,6 +312,87 @@ class GoalStatusArray(IdlStruct, typename="action_msgs::msg::dds_::GoalStatusArr
 
 
 @dataclass
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: uint8
+    bool_value: bool
+    integer_value: int64
+    double_value: float64
+    string_value: str
+    byte_array_value: sequence[uint8]
+    bool_array_value: sequence[bool]
+    integer_array_value: sequence[int64]
+    double_array_value: sequence[float64]
+    string_array_value: sequence[str]
+
+
+@dataclass
+class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    name: str
+    value: ParameterValue
+
+
+@dataclass
+class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    successful: bool
+    reason: str
+
+
+@dataclass
+class ListParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::ListParametersResult_"):
+    names: sequence[str]
+    prefixes: sequence[str]
+
+
+@dataclass
+class ListParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Request_"):
+    client: uint64
+    seq: int64
+    prefixes: sequence[str]
+    depth: uint64
+
+
+@dataclass
+class ListParametersResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::ListParameters_Response_"):
+    client: uint64
+    seq: int64
+    result: ListParametersResult
+
+
+@dataclass
+class GetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+    client: uint64
+    seq: int64
+    names: sequence[str]
+
+
+@dataclass
+class GetParametersResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
+    client: uint64
+    seq: int64
+    values: sequence[ParameterValue]
+
+
+@dataclass
+class SetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
+    client: uint64
+    seq: int64
+    parameters: sequence[Parameter]
+
+
+@dataclass
+class SetParametersResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
+    client: uint64
+    seq: int64
+    results: sequence[SetParametersResult]
+
+
+def double_value(x):
+    return ParameterValue(type=3, bool_value=False, integer_value=0, double_value=x, string_value="",
+                          byte_array_value=[], bool_array_value=[], integer_array_value=[],
+                          double_array_value=[], string_array_value=[])
+
+
+@dataclass
 class Duration(IdlStruct, typename="builtin_interfaces::msg::dds_::Duration_"):
     sec: int32
     nanosec: uint32
@@ -571,6 +652,9 @@ def main():
     ap.add_argument("--ns", default="", help="the robot's namespace (/robot1); /tf stays global")
     ap.add_argument("--sim-time", action="store_true",
                     help="stamp everything with a simulated time published on /clock")
+    ap.add_argument("--params-check", action="store_true",
+                    help="once the node is up, list, get and set its parameters through ROS 2's "
+                         "parameter services, as ros2 param does")
     ap.add_argument("--follow-path", action="store_true",
                     help="send the goal as a nav2_msgs/action/FollowPath goal, a path through the "
                          "world's gap, instead of on goal_pose")
@@ -659,6 +743,18 @@ def main():
             PoseStamped(header=Header(stamp=t, frame_id="odom"),
                         pose=Pose(position=Vector3(x=x, y=y, z=0.0), orientation=q))
             for x, y in dense])
+
+    # ros2 param's calls on the node /vern (rmw_cyclonedds's mapping).
+    def param_service(name, req_t, resp_t):
+        base = f"{ns}/vern/{name}" if ns else f"vern/{name}"
+        return (DataWriter(dp, Topic(dp, f"rq/{base}Request", req_t), qos=act_qos),
+                DataReader(dp, Topic(dp, f"rr/{base}Reply", resp_t), qos=act_qos))
+
+    list_w, list_r = param_service("list_parameters", ListParametersRequest, ListParametersResponse)
+    get_w, get_r = param_service("get_parameters", GetParametersRequest, GetParametersResponse)
+    set_w, set_r = param_service("set_parameters", SetParametersRequest, SetParametersResponse)
+    params_check = {"listed": None, "got": None, "set": None, "got_after": None}
+    params_asked_at = None
 
     # What RViz would be shown.
     markers_r = DataReader(dp, Topic(dp, rt("vern/markers"), MarkerArray), qos=reliable)
@@ -789,6 +885,29 @@ def main():
                            and all(v == -1 or 0 <= v <= 100 for v in m.data))
             lethal_cells = max(lethal_cells, sum(1 for v in m.data if v == 100))
             costmap_stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+        if args.params_check:
+            if status and params_asked_at is None:
+                params_asked_at = now
+                list_w.write(ListParametersRequest(client=client_id, seq=new_request(),
+                                                   prefixes=["goal"], depth=1))
+                get_w.write(GetParametersRequest(client=client_id, seq=new_request(),
+                                                 names=["goal.timeout_s", "no.such"]))
+                set_w.write(SetParametersRequest(client=client_id, seq=new_request(), parameters=[
+                    Parameter(name="goal.timeout_s", value=double_value(45.0)),
+                    Parameter(name="rates.control_hz", value=double_value(20.0))]))
+            for r in list_r.take(N=5):
+                if isinstance(r, ListParametersResponse) and r.client == client_id:
+                    params_check["listed"] = list(r.result.names)
+            for r in get_r.take(N=5):
+                if isinstance(r, GetParametersResponse) and r.client == client_id:
+                    got = [[v.type, v.double_value] for v in r.values]
+                    key = "got" if params_check["got"] is None else "got_after"
+                    params_check[key] = got
+            for r in set_r.take(N=5):
+                if isinstance(r, SetParametersResponse) and r.client == client_id:
+                    params_check["set"] = [[x.successful, x.reason[:60]] for x in r.results]
+                    get_w.write(GetParametersRequest(client=client_id, seq=new_request(),
+                                                     names=["goal.timeout_s"]))
         for m in markers_r.take(N=5):
             if isinstance(m, MarkerArray):
                 viz["marker_arrays"] += 1
@@ -975,6 +1094,7 @@ def main():
         "costmap_stamp_s": costmap_stamp,
         "action": action if args.follow_path else None,
         "viz": viz,
+        "params_check": params_check if args.params_check else None,
     }
     print(json.dumps(summary), flush=True)
     if args.fault in ("far", "cancel", "sigterm", "cancel_action"):
