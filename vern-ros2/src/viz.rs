@@ -12,15 +12,11 @@ use crate::msg::{
     ColorRgba, Header, Image, Marker, MarkerArray, Path, Pose, PoseStamped, Time, Vector3,
 };
 
-/// A class's colour: sparse grass light green, dense grass dark green, bush orange, tree
-/// red; the same in the markers and the tiles image.
+/// A class's colour, in the markers and the tiles image as in the classifier's reports
+/// ([`vern_classify::report::class_color`](vern_nav::vern_classify::report::class_color):
+/// sparse grass light green, dense grass dark green, bush orange, tree brown).
 pub fn class_color(class: VegetationClass) -> [u8; 3] {
-    match class {
-        VegetationClass::SparseGrass => [150, 230, 100],
-        VegetationClass::DenseGrass => [30, 140, 40],
-        VegetationClass::Bush => [240, 140, 20],
-        VegetationClass::Tree => [200, 30, 30],
-    }
+    vern_nav::vern_classify::report::class_color(class)
 }
 
 fn rgba([r, g, b]: [u8; 3], a: f32) -> ColorRgba {
