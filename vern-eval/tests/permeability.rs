@@ -37,6 +37,7 @@ fn world(overlap: bool, person: bool) -> World {
         objects,
         look_seed: 3,
         sway: World::DEFAULT_SWAY,
+        season: vern_sim::Season::Summer,
     }
 }
 

@@ -683,6 +683,10 @@ fn shade(
     index: &AngularIndex,
 ) -> (Rgb, Surface) {
     let seed = world.look_seed;
+    let look = match world.season {
+        crate::Season::Summer => &SUMMER,
+        crate::Season::Autumn => &AUTUMN,
+    };
     match *seen {
         Seen::Sky => (sky_color(d[2].max(0.0), light), Surface::Sky),
         Seen::Ground(t) => {
@@ -690,7 +694,7 @@ fn shade(
             let surface = ground_surface(world, x, y, index, o);
             let n = fbm2(x * 1.7, y * 1.7, seed ^ 0xA1);
             let fine = noise2(x * 14.0, y * 14.0, seed ^ 0xA2);
-            let mut c = lerp3(SOIL, LITTER, n);
+            let mut c = lerp3(SOIL, look.litter, n);
             if surface != Surface::Ground {
                 // Short green under the blades.
                 c = lerp3(c, [0.26, 0.34, 0.15], 0.5);
@@ -708,9 +712,10 @@ fn shade(
                 return ([0.0; 3], Surface::Ground);
             };
             let oseed = object_seed(world, object);
-            let dry = unit(mix(oseed ^ 0xD)) * 0.9 + 0.2 * (unit(mix(hash ^ 21)) - 0.5);
-            let green = from_palette(&GRASS_GREEN, mix(oseed ^ hash.rotate_left(7)));
-            let straw = from_palette(&GRASS_DRY, mix(hash ^ 22));
+            let dry =
+                unit(mix(oseed ^ 0xD)) * 0.9 + 0.2 * (unit(mix(hash ^ 21)) - 0.5) + look.dryness;
+            let green = from_palette(look.grass_green, mix(oseed ^ hash.rotate_left(7)));
+            let straw = from_palette(look.grass_dry, mix(hash ^ 22));
             let mut c = lerp3(green, straw, dry.clamp(0.0, 1.0));
             c = jitter(c, mix(hash ^ 23), 0.18);
             let ao = match g.density {
@@ -731,8 +736,8 @@ fn shade(
             let p = [o[0] + h.t * d[0], o[1] + h.t * d[1], o[2] + h.t * d[2]];
             let diffuse = dot(h.normal, sun).max(0.0);
             let c = match (h.part, obj) {
-                (Part::Bush, _) => foliage(p, 0.05, &BUSH, oseed),
-                (Part::Canopy, _) => foliage(p, 0.09, &CANOPY, oseed),
+                (Part::Bush, _) => foliage(p, 0.05, look.bush, oseed),
+                (Part::Canopy, _) => foliage(p, 0.09, look.canopy, oseed),
                 (Part::Trunk, Object::Tree(t)) => {
                     let ang = (p[1] - t.at[1]).atan2(p[0] - t.at[0]);
                     let s = ang * t.trunk_radius;

@@ -118,6 +118,7 @@ impl Family {
                 objects: Vec::new(),
                 look_seed: rng.next_u64(),
                 sway: World::DEFAULT_SWAY,
+                season: crate::Season::Summer,
             },
             rng,
         };

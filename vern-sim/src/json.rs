@@ -182,6 +182,7 @@ impl World {
                 "objects",
                 "look_seed",
                 "sway",
+                "season",
             ],
             "",
         )?;
@@ -221,6 +222,16 @@ impl World {
                 }
             },
         };
+        let season = match root.get("season") {
+            None => crate::Season::Summer,
+            Some(Value::String(s)) => s.parse().map_err(|e: String| top.err("season", e))?,
+            Some(v) => {
+                return Err(top.err(
+                    "season",
+                    format!("must be a string (summer, autumn), got {}", type_of(v)),
+                ));
+            }
+        };
         let list = match root.get("objects") {
             Some(Value::Array(a)) => a,
             Some(v) => {
@@ -245,6 +256,7 @@ impl World {
             objects,
             look_seed,
             sway,
+            season,
         };
         check_consistency(&world)?;
         Ok(world)
@@ -261,6 +273,7 @@ impl World {
             "goal": [self.goal.x, self.goal.y],
             "look_seed": self.look_seed,
             "sway": self.sway,
+            "season": self.season.name(),
             "objects": objects,
         });
         // Serialising a Value built of finite numbers and strings cannot fail.

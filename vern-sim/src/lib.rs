@@ -65,6 +65,7 @@
 //! | `goal` | `[x, y]` |
 //! | `look_seed` | optional: a non-negative integer that varies the objects' textures and where the grass's blades stand (default 0) |
 //! | `sway` | optional: how far the wind leans the grass's tips, m, in `[0, 0.2]` (default 0.03) |
+//! | `season` | optional: `summer` or `autumn`, the vegetation's colours (default `summer`; the shapes are the same) |
 //! | `objects` | an array of objects, each with a `kind` |
 //!
 //! | kind | fields |
@@ -112,5 +113,5 @@ pub use rng::SimRng;
 pub use robot::{Collision, Robot, RobotConfig, StepReport};
 pub use scenario::{ParseScenarioError, Scenario};
 pub use world::{
-    Bush, Grass, GrassCover, GrassDensity, Object, Person, Surface, Tree, World, WorldFrame,
+    Bush, Grass, GrassCover, GrassDensity, Object, Person, Season, Surface, Tree, World, WorldFrame,
 };

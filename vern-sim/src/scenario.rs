@@ -87,6 +87,7 @@ impl Scenario {
                 objects: Vec::new(),
                 look_seed: rng.next_u64(),
                 sway: World::DEFAULT_SWAY,
+                season: crate::Season::Summer,
             },
             rng,
         };

@@ -88,6 +88,56 @@ pub(crate) fn jitter(c: Rgb, h: u64, amount: f64) -> Rgb {
     [c[0] * k * r, c[1] * k, c[2] * k * b]
 }
 
+/// How a season colours the vegetation: the grass's green and dry palettes and how much of
+/// each blade is dry, the bushes' and the canopies' leaves, and the litter on the ground.
+pub(crate) struct Palettes {
+    pub grass_green: &'static [Rgb],
+    pub grass_dry: &'static [Rgb],
+    /// Added to each tuft's dry share, in `[0, 1]`.
+    pub dryness: f64,
+    pub bush: &'static [Rgb],
+    pub canopy: &'static [Rgb],
+    pub litter: Rgb,
+}
+
+/// Summer: the look every committed weight was trained on.
+pub(crate) const SUMMER: Palettes = Palettes {
+    grass_green: &GRASS_GREEN,
+    grass_dry: &GRASS_DRY,
+    dryness: 0.0,
+    bush: &BUSH,
+    canopy: &CANOPY,
+    litter: LITTER,
+};
+
+/// Autumn: grass gone to straw and rust, leaves turned yellow, orange and red, the ground
+/// under fallen leaves.
+pub(crate) const AUTUMN: Palettes = Palettes {
+    grass_green: &[
+        [0.42, 0.40, 0.16],
+        [0.50, 0.44, 0.20],
+        [0.36, 0.34, 0.14],
+        [0.46, 0.36, 0.18],
+    ],
+    grass_dry: &[[0.70, 0.55, 0.30], [0.62, 0.44, 0.24], [0.74, 0.62, 0.40]],
+    dryness: 0.35,
+    bush: &[
+        [0.62, 0.30, 0.10],
+        [0.48, 0.16, 0.08],
+        [0.70, 0.52, 0.14],
+        [0.40, 0.30, 0.12],
+        [0.55, 0.40, 0.18],
+        [0.35, 0.22, 0.14],
+    ],
+    canopy: &[
+        [0.72, 0.50, 0.12],
+        [0.60, 0.26, 0.08],
+        [0.50, 0.42, 0.14],
+        [0.66, 0.36, 0.12],
+    ],
+    litter: [0.46, 0.30, 0.16],
+};
+
 /// Grass blades, from green to straw.
 pub(crate) const GRASS_GREEN: [Rgb; 4] = [
     [0.25, 0.42, 0.13],

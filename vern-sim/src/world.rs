@@ -259,6 +259,52 @@ pub struct World {
     /// at its own point of a swing of up to this much. Optional in files; default
     /// [`World::DEFAULT_SWAY`].
     pub sway: f64,
+    /// How the vegetation looks to the camera; the shapes, and so the lidar, are the same in
+    /// every season. Optional in files; default [`Season::Summer`].
+    pub season: Season,
+}
+
+/// The look of a world's vegetation through the year: the grass's and the leaves' colours
+/// change, the classes' shapes do not. The committed classifier weights were trained on
+/// summer only, so another season is a field that looks like nothing they saw.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Season {
+    /// Green grass with some straw, green leaves: the look of every dataset so far.
+    #[default]
+    Summer,
+    /// Grass gone to straw and rust, leaves yellow, orange and red, fallen leaves on the
+    /// ground.
+    Autumn,
+}
+
+impl Season {
+    /// Every season.
+    pub const ALL: [Season; 2] = [Season::Summer, Season::Autumn];
+
+    /// Its name in world files and on command lines.
+    pub fn name(self) -> &'static str {
+        match self {
+            Season::Summer => "summer",
+            Season::Autumn => "autumn",
+        }
+    }
+}
+
+impl core::fmt::Display for Season {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl core::str::FromStr for Season {
+    type Err = String;
+
+    fn from_str(s: &str) -> core::result::Result<Self, String> {
+        Season::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("{s:?} is no season (summer, autumn)"))
+    }
 }
 
 impl World {
@@ -271,6 +317,7 @@ impl World {
             objects: Vec::new(),
             look_seed: 0,
             sway: Self::DEFAULT_SWAY,
+            season: Season::Summer,
         }
     }
 
