@@ -7,12 +7,13 @@
 //! collided), `camera_N_raw.png` (the camera's view from the start, as a classifier gets it)
 //! and `camera_N.png` (the same with its 2 x 2 tiles and
 //! their true classes, green for grass, red for bush or tree, grey for bare ground), and
-//! `overview.png`, the four top views with their camera views below; and prints one line a
+//! `overview.png`, the four top views with their camera views below, `seasons.png`, each
+//! scenario's camera view in every season (a row a season); and prints one line a
 //! scenario: how the walk ended, how long it took,
 //! how often dense grass caught the robot, and how many lidar returns came from grass.
 //!
 //! ```text
-//! cargo run --release -p vern-eval --example sim_scenarios [-- --seed S --out DIR]
+//! cargo run --release -p vern-eval --example sim_scenarios [-- --seed S --out DIR --season autumn]
 //! ```
 
 use std::path::PathBuf;
@@ -40,6 +41,10 @@ struct Args {
     /// Where the pictures go.
     #[arg(long, value_name = "DIR", default_value = "out/sim_scenarios")]
     out: PathBuf,
+    /// The season the worlds are seen in (summer, autumn): colours only, the shapes and the
+    /// walks are the same.
+    #[arg(long, value_name = "SEASON", default_value = "summer")]
+    season: vern_sim::Season,
 }
 
 fn main() -> ExitCode {
@@ -52,9 +57,12 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut lidar = Lidar::new(LidarConfig::default())?;
     let mut camera = Camera::new(CameraConfig::default().resized(320, 240))?;
     let mut panels = Vec::new();
+    // The camera's view from the start in every season, a column a scenario.
+    let mut seasons: Vec<Vec<RgbImage>> = Vec::new();
     for scenario in Scenario::ALL {
         let n = scenario.number();
-        let world = scenario.generate(seed);
+        let mut world = scenario.generate(seed);
+        world.season = args.season;
         let mut rng = SimRng::stream(seed, n as u64);
 
         // The lidar from the start, in the world frame.
@@ -121,6 +129,19 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         let light = Light::default();
         let frame = camera.render(&world, world.start, &light, &mut rng);
         frame.save_png(out.join(format!("camera_{n}_raw.png")))?;
+        let mut column = Vec::new();
+        for season in vern_sim::Season::ALL {
+            let mut w = world.clone();
+            w.season = season;
+            let f = camera.render(
+                &w,
+                w.start,
+                &light,
+                &mut SimRng::stream(seed, 100 + n as u64),
+            );
+            column.push(f.to_image());
+        }
+        seasons.push(column);
         let mut img = frame.to_image();
         let truths = frame.tile_truth(&TileGrid::QUADRANTS)?;
         for (i, truth) in truths.iter().enumerate() {
@@ -171,6 +192,27 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         image::imageops::replace(&mut overview, &cam, x, top_h as i64 + 10);
     }
     overview.save(out.join("overview.png"))?;
+    // The seasons: a row a season, named at its left.
+    let (cw, ch) = (seasons[0][0].width(), seasons[0][0].height());
+    let label_w = 90;
+    let rows = vern_sim::Season::ALL.len() as u32;
+    let mut strip = RgbImage::from_pixel(
+        label_w + 4 * (cw + 10),
+        rows * (ch + 10),
+        Rgb([255, 255, 255]),
+    );
+    for (r, season) in vern_sim::Season::ALL.iter().enumerate() {
+        let y = r as u32 * (ch + 10);
+        vern_eval::figure::draw_label(&mut strip, 6, y + ch / 2 - 8, season.name());
+        for (c, column) in seasons.iter().enumerate() {
+            let x = label_w + c as u32 * (cw + 10);
+            image::imageops::replace(&mut strip, &column[r], x as i64, y as i64);
+        }
+    }
+    // Half size: the textures keep a PNG of the full one at a megabyte.
+    let (w, h) = (strip.width() / 2, strip.height() / 2);
+    image::imageops::resize(&strip, w, h, image::imageops::FilterType::Triangle)
+        .save(out.join("seasons.png"))?;
     println!("pictures in {}", out.display());
     Ok(())
 }

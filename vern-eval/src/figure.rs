@@ -129,6 +129,11 @@ pub fn framed(picture: &RgbImage, title: &str, px_per_m: f64, legend: &[LegendEn
     img
 }
 
+/// `text` in the figures' ink and font, its top-left corner at (`x`, `y`).
+pub fn draw_label(img: &mut RgbImage, x: u32, y: u32, text: &str) {
+    draw_text(img, x, y, text, FONT, INK, None);
+}
+
 /// Pictures side by side, `gap` pixels apart, on white, their tops aligned.
 ///
 /// # Examples
