@@ -76,6 +76,10 @@ struct Args {
     /// the training worlds among the development seeds.
     #[arg(long, value_name = "LO..HI", value_parser = parse_range)]
     world_seeds: Option<(u64, u64)>,
+    /// The season the worlds are seen in (summer, autumn); the committed weights were trained
+    /// on summer.
+    #[arg(long, value_name = "SEASON", default_value = "summer")]
+    season: vern_sim::Season,
 }
 
 fn parse_range(s: &str) -> Result<(u64, u64), String> {
@@ -103,6 +107,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
             .family
             .map_or(WorldSource::Scenarios, WorldSource::Family),
         world_seeds: args.world_seeds,
+        season: args.season,
         ..DatasetConfig::default()
     };
     let mut generator = DatasetGenerator::new(config)?;

@@ -68,6 +68,9 @@ pub struct DatasetConfig {
     /// The world seeds drawn from, `[lo, hi)`; `None` draws any 64-bit seed (default). A range
     /// of development seeds (below 10000) keeps the training worlds out of the reported ones.
     pub world_seeds: Option<(u64, u64)>,
+    /// The season every world is seen in (default [`crate::Season::Summer`], the look of the
+    /// committed weights' training).
+    pub season: crate::Season,
 }
 
 impl Default for DatasetConfig {
@@ -81,6 +84,7 @@ impl Default for DatasetConfig {
             robot_views: 0.0,
             source: WorldSource::Scenarios,
             world_seeds: None,
+            season: crate::Season::Summer,
         }
     }
 }
@@ -200,6 +204,7 @@ impl DatasetGenerator {
                     WorldSource::Family(f) => f.generate(self.world_seed()),
                 };
                 w.look_seed = self.rng.next_u64();
+                w.season = self.config.season;
                 self.worlds.push(w);
                 if self.worlds.len() > 64 {
                     self.worlds.remove(0);
