@@ -15,7 +15,10 @@
 //! use ros2_client::parameters::raw::{Parameter, ParameterType};
 //! let p = Params::default();
 //! let flat = flatten(&p);
-//! let (_, v) = flat.iter().find(|(n, _)| n == "goal.timeout_s").unwrap();
+//! let (_, v) = flat
+//!     .iter()
+//!     .find(|(n, _)| n == "goal.timeout_s")
+//!     .ok_or("no goal.timeout_s")?;
 //! assert_eq!((v.ptype, v.double_value), (ParameterType::DOUBLE, 30.0));
 //! let mut value = v.clone();
 //! value.double_value = 45.0;

@@ -393,23 +393,25 @@ impl TfBuffer {
         if target == source {
             return Ok(Isometry3::identity());
         }
-        for f in [source, target] {
-            if !self.knows(f) {
-                return Err(TfError::UnknownFrame(crate::convert::peer_text(f)));
-            }
-        }
-        // Each frame's chain, itself first, up to its root.
-        let up = |f: &'_ str| -> Vec<String> {
-            std::iter::once(f.to_owned())
-                .chain(self.ancestors(f).map(str::to_owned))
-                .collect()
-        };
-        let (from_source, from_target) = (up(source), up(target));
+        // Each frame's chain, itself first, up to its root: borrowed, as this runs for every
+        // cloud and image.
+        let from_source: Vec<&str> = std::iter::once(source)
+            .chain(self.ancestors(source))
+            .collect();
+        let from_target: Vec<&str> = std::iter::once(target)
+            .chain(self.ancestors(target))
+            .collect();
         let Some((si, ti)) = from_source
             .iter()
             .enumerate()
             .find_map(|(i, f)| from_target.iter().position(|g| g == f).map(|j| (i, j)))
         else {
+            // Only on the way out: which frame TF has never heard of, if one.
+            for f in [source, target] {
+                if !self.knows(f) {
+                    return Err(TfError::UnknownFrame(crate::convert::peer_text(f)));
+                }
+            }
             return Err(TfError::NotConnected {
                 target: crate::convert::peer_text(target),
                 from: crate::convert::peer_text(source),
@@ -420,7 +422,7 @@ impl TfBuffer {
             None => from_source[..si]
                 .iter()
                 .chain(&from_target[..ti])
-                .filter_map(|f| match &self.links[f.as_str()].at {
+                .filter_map(|f| match &self.links[*f].at {
                     Placement::Dynamic(s) => s.back().map(|s| s.0),
                     Placement::Static(_) => None,
                 })
@@ -428,7 +430,7 @@ impl TfBuffer {
                 .unwrap_or(0.0),
         };
         // The common ancestor's pose of each, by composing child-in-parent links.
-        let to_common = |chain: &[String]| -> Result<Isometry3<f64>, TfError> {
+        let to_common = |chain: &[&str]| -> Result<Isometry3<f64>, TfError> {
             let mut iso = Isometry3::identity();
             for f in chain {
                 iso = self.at(f, at)? * iso;

@@ -873,17 +873,11 @@ impl Controller {
                 return self.refuse_goal(e.kind(), now, e.to_string());
             }
             let point = Point3::new(p.x, p.y, p.z);
-            let at_stamp = self.tf.lookup(&odom, frame, stamp_time(msg.header.stamp));
-            let t = match at_stamp {
-                Ok(t) => t,
-                Err(TfError::Extrapolation { .. }) => match self.tf.lookup(&odom, frame, None) {
-                    Ok(t) => {
-                        placed = " (placed by the latest transforms: TF does not cover its stamp)"
-                            .into();
-                        t
-                    }
-                    Err(e) => return self.refuse_goal("no transform", now, e.to_string()),
-                },
+            let t = match self.odom_from(frame, msg.header.stamp) {
+                Ok((t, latest)) => {
+                    placed = latest.into();
+                    t
+                }
                 Err(e) => return self.refuse_goal("no transform", now, e.to_string()),
             };
             let q = t * point;
@@ -1031,6 +1025,26 @@ impl Controller {
         Ok(ticket)
     }
 
+    /// The transform from `frame` into odom at `stamp`, or by the latest transforms when TF
+    /// does not cover the stamp; with the log's note of the latter ("" for the former).
+    fn odom_from(
+        &self,
+        frame: &str,
+        stamp: Time,
+    ) -> Result<(Isometry3<f64>, &'static str), TfError> {
+        let odom = frame_name(&self.params.frames.odom);
+        match self.tf.lookup(odom, frame, stamp_time(stamp)) {
+            Ok(t) => Ok((t, "")),
+            Err(TfError::Extrapolation { .. }) => self.tf.lookup(odom, frame, None).map(|t| {
+                (
+                    t,
+                    " (placed by the latest transforms: TF does not cover its stamp)",
+                )
+            }),
+            Err(e) => Err(e),
+        }
+    }
+
     /// A path's poses in odom, and how they were placed for the log.
     fn place_path(&self, msg: &Path) -> Result<(Vec<Point2<Odom>>, String), PathRefusal> {
         let invalid = |why: String| Err(PathRefusal::InvalidPath(why));
@@ -1055,19 +1069,8 @@ impl Controller {
         let (t, placed) = if frame.is_empty() || frame == odom {
             (Isometry3::identity(), String::new())
         } else {
-            match self.tf.lookup(odom, frame, stamp_time(header.stamp)) {
-                Ok(t) => (t, format!(" from {}", convert::peer_text(frame))),
-                Err(TfError::Extrapolation { .. }) => match self.tf.lookup(odom, frame, None) {
-                    Ok(t) => (
-                        t,
-                        format!(
-                            " from {} (placed by the latest transforms: TF does not cover its \
-                             stamp)",
-                            convert::peer_text(frame)
-                        ),
-                    ),
-                    Err(e) => return Err(PathRefusal::Transform(e.to_string())),
-                },
+            match self.odom_from(frame, header.stamp) {
+                Ok((t, latest)) => (t, format!(" from {}{latest}", convert::peer_text(frame))),
                 Err(e) => return Err(PathRefusal::Transform(e.to_string())),
             }
         };
