@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use serde_json::Value;
 use vern_core::{RgbImageView, TileClassification, TileClassifier, TileGrid, VegetationClass};
 
+use crate::adapt::Adaptation;
 use crate::calibrate::{Calibration, CalibrationConfig, ColourRange, TileColour};
 use crate::data::{ImageSet, preprocess_into};
 use crate::embed::EmbeddingNet;
@@ -21,9 +22,9 @@ use crate::spec::{CalibrationSpec, ClassifierSpec};
 /// Reference embeddings with their classes: several images a class, embedded once.
 #[derive(Clone, Debug)]
 pub struct ReferenceSet {
-    embeddings: Tensor,
-    labels: Vec<VegetationClass>,
-    sources: Vec<String>,
+    pub(crate) embeddings: Tensor,
+    pub(crate) labels: Vec<VegetationClass>,
+    pub(crate) sources: Vec<String>,
 }
 
 impl ReferenceSet {
@@ -153,10 +154,14 @@ fn nearest_of_row(row: &[f32; VegetationClass::COUNT]) -> (VegetationClass, f32)
 pub struct VegetationClassifier {
     ps: ParamStore,
     net: EmbeddingNet,
-    refs: ReferenceSet,
+    pub(crate) refs: ReferenceSet,
     alpha: f32,
-    calibration: Option<Calibration>,
+    pub(crate) calibration: Option<Calibration>,
     buf: Vec<f32>,
+    /// The last classified tiles' features ([`TileClassifier::features`]).
+    features: Vec<f32>,
+    /// What the classifier was built with, while it is adapted.
+    pub(crate) adaptation: Option<Box<Adaptation>>,
 }
 
 /// The default confidence sharpness `alpha` of `kappa = exp(-alpha d)`.
@@ -176,6 +181,8 @@ impl VegetationClassifier {
             alpha,
             calibration: None,
             buf: Vec::new(),
+            features: Vec::new(),
+            adaptation: None,
         })
     }
 
@@ -243,7 +250,8 @@ impl VegetationClassifier {
     ///
     /// The calibration maps distances to the old references into confidences, so it is
     /// removed; fit a new one with [`VegetationClassifier::calibrate`] on labelled tiles
-    /// that are not among the references.
+    /// that are not among the references. An adaptation ([`VegetationClassifier::adapt`]) is
+    /// dropped with the old references.
     ///
     /// # Errors
     /// [`ClassifyError::References`] when `set` lacks a class, [`ClassifyError::Input`]
@@ -267,6 +275,7 @@ impl VegetationClassifier {
         self.refs = ReferenceSet::new(Tensor::cat(&parts, 0)?, set.labels.clone())?
             .with_sources(sources)?;
         self.calibration = None;
+        self.adaptation = None;
         Ok(())
     }
 
@@ -371,15 +380,12 @@ impl VegetationClassifier {
         let e = self.embed_tiles(image, tiles)?;
         let s = self.net.config().input_size;
         let per = 3 * s * s;
-        // A tile's colour matters only to a calibration with colour bounds.
-        let colours: Vec<Option<TileColour>> = match &self.calibration {
-            Some(c) if c.colour_range().is_some() => self
-                .buf
-                .par_chunks(per.max(1))
-                .map(|px| TileColour::of_preprocessed(px, s))
-                .collect(),
-            _ => Vec::new(),
-        };
+        let colours: Vec<Option<TileColour>> = self
+            .buf
+            .par_chunks(per.max(1))
+            .map(|px| TileColour::of_preprocessed(px, s))
+            .collect();
+        crate::adapt::features_into(&e, &colours, &mut self.features)?;
         self.refs
             .nearest(&e)?
             .into_iter()
@@ -423,6 +429,7 @@ impl VegetationClassifier {
         spec.calibration = self.calibration.as_ref().map(CalibrationSpec::from);
         spec.reference_files = (!self.refs.sources.is_empty()).then(|| self.refs.sources.clone());
         spec.weights_digest = Some(weights_digest(&bytes));
+        spec.adaptation = self.adaptation.as_ref().map(|a| a.spec());
         let meta = serde_json::to_value(&spec).map_err(|e| ClassifyError::Checkpoint {
             path: dir.join("classifier.json"),
             reason: e.to_string(),
@@ -557,8 +564,15 @@ impl VegetationClassifier {
             (_, Some(f)) => return Err(f),
             (net, None) => net?,
         };
+        let adaptation = match &spec.adaptation {
+            None => None,
+            Some(a) => Some(Box::new(
+                Adaptation::from_spec(a, &refs).map_err(|e| bad(format!("adaptation: {e}")))?,
+            )),
+        };
         let mut c = Self::new(ps, net, refs, alpha)?;
         c.calibration = calibration;
+        c.adaptation = adaptation;
         Ok(c)
     }
 }
@@ -715,5 +729,26 @@ impl TileClassifier for VegetationClassifier {
             .map_err(vern_core::Error::component)?;
         out.extend(r);
         Ok(())
+    }
+
+    fn features(&self) -> Option<vern_core::TileFeatures<'_>> {
+        (!self.features.is_empty()).then(|| vern_core::TileFeatures {
+            rows: &self.features,
+            dim: self.feature_dim(),
+        })
+    }
+
+    fn adapt(
+        &mut self,
+        references: &[vern_core::ExperiencedTile<'_>],
+        held_out: &[vern_core::ExperiencedTile<'_>],
+    ) -> vern_core::Result<bool> {
+        VegetationClassifier::adapt(self, references, held_out)
+            .map(|_| true)
+            .map_err(vern_core::Error::component)
+    }
+
+    fn reset_adaptation(&mut self) {
+        VegetationClassifier::reset_adaptation(self);
     }
 }

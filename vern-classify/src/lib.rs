@@ -60,6 +60,7 @@
 #![deny(missing_docs)]
 #![deny(clippy::print_stdout, clippy::print_stderr)]
 
+mod adapt;
 mod arch;
 mod augment;
 mod calibrate;
@@ -82,6 +83,7 @@ mod rng;
 mod spec;
 mod train;
 
+pub use adapt::{ADAPT_MIN_HELD_OUT, AdaptationSummary};
 pub use arch::{Arch, BlockSpec, Layout, make_divisible};
 pub use augment::Augment;
 pub use calibrate::{

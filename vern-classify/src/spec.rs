@@ -83,6 +83,19 @@ pub(crate) struct ClassifierSpec {
     pub reference_files: Option<Vec<String>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_digest: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<AdaptationSpec>,
+}
+
+/// An adapted classifier's record of what it was built with: the first
+/// `original_references` references are its own, and `original_calibration` its calibration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct AdaptationSpec {
+    pub original_references: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub original_calibration: Option<CalibrationSpec>,
+    pub held_out: usize,
 }
 
 impl ClassifierSpec {
@@ -99,6 +112,7 @@ impl ClassifierSpec {
             calibration: None,
             reference_files: None,
             weights_digest: None,
+            adaptation: None,
         }
     }
 

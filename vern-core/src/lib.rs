@@ -70,8 +70,9 @@ pub use frame::{Costmap, Frame, Odom, Point2, Pose2, Transform2, wrap_angle};
 pub use grid::{Cell, Grid, GridGeometry, OccupancyValue};
 pub use image::RgbImageView;
 pub use seam::{
-    Command, Frozen, LocalPlanner, Observation, Phenomenon, Plan, PlanRequest, RecoveryBehavior,
-    RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier, UnsafeSpot,
+    Command, ExperiencedTile, Frozen, LocalPlanner, Observation, Phenomenon, Plan, PlanRequest,
+    RecoveryBehavior, RecoveryFailure, RecoveryRequest, RecoveryStep, TileClassifier, TileFeatures,
+    UnsafeSpot,
 };
 pub use speed::SpeedLimit;
 pub use tile::{PixelRect, TileClassification, TileGrid, TileRegion};

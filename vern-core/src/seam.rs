@@ -8,6 +8,7 @@
 //! admissible velocity returns `Ok(Plan::Frozen(..))`; `Err` is kept for malformed input.
 
 use crate::body::Body;
+use crate::class::VegetationClass;
 use crate::distance::DistanceField;
 use crate::error::Result;
 use crate::frame::{Costmap, Odom, Point2, Pose2};
@@ -69,6 +70,74 @@ pub trait TileClassifier: Send {
         self.classify_into(image, tiles, &mut out)?;
         Ok(out)
     }
+
+    /// What the classifier would learn from in each tile of its last
+    /// [`TileClassifier::classify_into`], one row of [`TileFeatures::dim`] floats a tile in
+    /// tile order, or `None` for a classifier that cannot learn from experience (the
+    /// default). The rows are opaque to the caller: it keeps some and hands them back to
+    /// [`TileClassifier::adapt`] with the class the robot's legs gave them.
+    fn features(&self) -> Option<TileFeatures<'_>> {
+        None
+    }
+
+    /// Learns from the robot's experience: `references` are tiles to classify by from now
+    /// on, `held_out` tiles to judge the confidence by, each a row of
+    /// [`TileClassifier::features`] with its class. Each call replaces the last one's
+    /// experience; what the classifier was built with stays. Returns whether the classifier
+    /// adapted (the default, for a classifier that cannot, is `Ok(false)` and changes
+    /// nothing).
+    ///
+    /// # Errors
+    /// The classifier's own, for rows it cannot use; the classifier is unchanged then.
+    fn adapt(
+        &mut self,
+        references: &[ExperiencedTile<'_>],
+        held_out: &[ExperiencedTile<'_>],
+    ) -> Result<bool> {
+        let _ = (references, held_out);
+        Ok(false)
+    }
+
+    /// Forgets every adaptation: the classifier classifies as it was built again. The
+    /// default does nothing.
+    fn reset_adaptation(&mut self) {}
+}
+
+/// The rows of [`TileClassifier::features`]: `rows.len() == tiles * dim`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TileFeatures<'a> {
+    /// One row a tile, in tile order.
+    pub rows: &'a [f32],
+    /// Floats a row.
+    pub dim: usize,
+}
+
+impl<'a> TileFeatures<'a> {
+    /// The row of tile `i`, if there is one.
+    pub fn row(&self, i: usize) -> Option<&'a [f32]> {
+        let start = i.checked_mul(self.dim)?;
+        self.rows.get(start..start.checked_add(self.dim)?)
+    }
+
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.rows.len().checked_div(self.dim).unwrap_or(0)
+    }
+
+    /// `true` without a row.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A tile the robot experienced: its [`TileClassifier::features`] row and the class the
+/// robot's legs gave it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExperiencedTile<'a> {
+    /// The tile's row of features.
+    pub features: &'a [f32],
+    /// The class the legs gave it.
+    pub class: VegetationClass,
 }
 
 /// What a local planner is given each control cycle.
