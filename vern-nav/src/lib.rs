@@ -48,6 +48,9 @@
 //! - [`Addition::StepAside`], [`Addition::StalledReturnStep`], [`Addition::ReturnRetry`],
 //!   [`Addition::OtherFallbacks`]: steps aside, a more persistent return, and the fallbacks
 //!   after it.
+//! - [`Addition::Experience`] (off by default): camera tiles labelled by what the body met
+//!   on their ground later (crossed freely or slowed, bumped), and the classifier adapted
+//!   to them.
 //!
 //! # Examples
 //! A navigator with the standard parts and no camera, driving towards a goal 5 m ahead over
@@ -91,8 +94,9 @@
 mod navigator;
 
 pub use navigator::{
-    Addition, BumpConfig, CameraInput, Confidence, FrameDrop, MAX_PATH_POINTS, Navigator,
-    NavigatorConfig, NavigatorError, NavigatorStats, PlanOn, SensorFrame, Status, StepOutput,
+    Addition, BumpConfig, CameraInput, Confidence, Evidence, Experience, ExperienceConfig,
+    ExperienceStats, Experienced, FrameDrop, MAX_PATH_POINTS, Navigator, NavigatorConfig,
+    NavigatorError, NavigatorStats, PlanOn, SensorFrame, Status, StepOutput,
 };
 #[cfg(feature = "classifier")]
 pub use vern_classify;

@@ -9,6 +9,7 @@ use vern_planner::{DwaConfig, GuideConfig};
 use vern_recovery::RecoveryConfig;
 
 use super::NavigatorError;
+use super::experience::ExperienceConfig;
 
 /// Where a tile's confidence `kappa` comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -108,6 +109,11 @@ pub struct NavigatorConfig {
     /// builds; `None` runs without one (the paper's "without recovery" ablation: a frozen
     /// robot stays frozen) (default: [`RecoveryConfig::standard`]).
     pub recovery: Option<RecoveryConfig>,
+    /// Experience: camera tiles labelled by what the body met on their ground (crossed
+    /// freely, slowed or caught, bumped), and the classifier adapted to them; `None` learns
+    /// nothing (default: `None`).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub experience: Option<ExperienceConfig>,
 }
 
 impl Default for NavigatorConfig {
@@ -132,6 +138,7 @@ impl Default for NavigatorConfig {
             bumps: Some(BumpConfig::default()),
             planner: DwaConfig::spot(),
             recovery: Some(RecoveryConfig::standard()),
+            experience: None,
         }
     }
 }
@@ -170,7 +177,7 @@ impl NavigatorConfig {
     /// `alpha` that is not finite and positive, a `classify_period` that is negative or not
     /// finite, a `goal_tolerance` that is not finite
     /// and positive, or bumps with a radius that is negative or not finite, a fade that is not
-    /// finite and positive or no capacity.
+    /// finite and positive or no capacity; an experience as [`ExperienceConfig::validate`].
     pub fn validate(&self) -> Result<(), NavigatorError> {
         self.body.validate()?;
         if let Confidence::Distance { alpha } = self.confidence {
@@ -180,6 +187,9 @@ impl NavigatorConfig {
         vern_core::require_positive("goal_tolerance", self.goal_tolerance)?;
         if let Some(b) = self.bumps {
             b.validate()?;
+        }
+        if let Some(e) = &self.experience {
+            e.validate()?;
         }
         Ok(())
     }

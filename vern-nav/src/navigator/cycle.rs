@@ -7,6 +7,8 @@ use vern_core::{
 };
 use vern_costmap::StackInput;
 
+use super::experience::{BodyNow, SeenFrame};
+
 use super::{
     CameraInput, Confidence, FrameDrop, Navigator, NavigatorError, SensorFrame, Status, StepOutput,
 };
@@ -65,7 +67,8 @@ impl Navigator {
         }
         self.sense(frame)?;
         let classified = self.perceive(frame)?;
-        self.map(frame, classified)?;
+        let bumped = self.map(frame, classified)?;
+        self.learn(frame, classified, bumped);
         // Grass costs less than this and bushes and trees at least this, whatever the
         // confidence: the planner, the guide path and the recovery all judge by it.
         let lethal_threshold = self.config.vegetation.weights.lethal_threshold();
@@ -219,7 +222,7 @@ impl Navigator {
 
     /// The stack's layers above the slices: solids, bumps, `C_VA` from the tiles, hidden
     /// ground and the recovery's unsafe spots.
-    fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<(), NavigatorError> {
+    fn map(&mut self, frame: &SensorFrame<'_>, classified: bool) -> Result<bool, NavigatorError> {
         let fresh = classified || self.stack.vegetation().memory().is_none();
         let tiles = (self.perception.valid && fresh).then_some(self.perception.tiles.as_slice());
         let keep_out = self.recovery.as_ref().map_or(&[][..], |r| r.unsafe_spots());
@@ -233,7 +236,54 @@ impl Navigator {
             keep_out,
         })?;
         self.stats.bumps += usize::from(bumped);
-        Ok(())
+        Ok(bumped)
+    }
+
+    /// Experience: this cycle's fresh tiles wait for the body, the body labels the tiles
+    /// whose ground it met, and the classifier adapts when its period has passed.
+    fn learn(&mut self, frame: &SensorFrame<'_>, classified: bool, bumped: bool) {
+        let Some(exp) = &mut self.experience else {
+            return;
+        };
+        let footprints = self.stack.vegetation().footprints();
+        let geometry = &self.config.grid;
+        if classified
+            && matches!(frame.camera, CameraInput::Image(_))
+            && let Some(features) = self.classifier.as_ref().and_then(|c| c.features())
+        {
+            exp.seen(&SeenFrame {
+                features,
+                called: &self.perception.tiles,
+                footprints,
+                slices: self.stack.slices(),
+                bands: &self.config.slices,
+                pose: frame.pose,
+                time: frame.time,
+            });
+        }
+        let body = BodyNow {
+            pose: frame.pose,
+            time: frame.time,
+            command: self.last_command,
+            velocity: frame.velocity,
+            caught: self.recovering == Some(Phenomenon::Entrapment),
+            collided: frame.collided,
+            bump: bumped
+                .then(|| self.stack.bumped().last().map(|&(spot, _)| spot))
+                .flatten(),
+            trunks: self.stack.solids().vertical_spots(),
+            solids: self.stack.solids().spots(),
+            bumps: self.stack.bumped(),
+            footprints,
+        };
+        exp.observe(&body, geometry);
+        if exp.due(frame.time)
+            && let Some(c) = &mut self.classifier
+        {
+            let (refs, held) = exp.selection();
+            let ok = c.adapt(&refs, &held).unwrap_or(false);
+            exp.mark_adapted(frame.time, ok);
+        }
     }
 
     /// Plans over the planner's map towards the guide path's carrot (or the goal).

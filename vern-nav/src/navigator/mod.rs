@@ -3,12 +3,14 @@
 mod config;
 mod cycle;
 mod error;
+mod experience;
 mod frame;
 mod path;
 mod preset;
 
 pub use config::{Confidence, NavigatorConfig};
 pub use error::NavigatorError;
+pub use experience::{Evidence, Experience, ExperienceConfig, ExperienceStats, Experienced};
 pub use frame::{CameraInput, FrameDrop, NavigatorStats, SensorFrame, Status, StepOutput};
 pub use path::MAX_PATH_POINTS;
 pub use preset::Addition;
@@ -56,6 +58,14 @@ const DEFAULT_PATH_LOOKAHEAD: f64 = 3.0;
 ///    and every recovery command keeps, or [`Status::Frozen`] when no velocity is admissible;
 /// 6. the recovery behaviour watches the cycle ([`RecoveryBehavior::observe`]) and, when it
 ///    sees freezing, entrapment or a collision, takes over from the next command on.
+///
+/// With [`NavigatorConfig::experience`], each cycle also learns from the body, between
+/// mapping and planning: each fresh tile waits with its features
+/// ([`TileClassifier::features`]) for the body to reach its ground footprint; a tile most of
+/// the body crossed becomes sparse or dense grass by the speed the grass took, one on whose
+/// ground the robot bumped into a solid a bush or a tree; and the classifier adapts to the
+/// kept tiles at its own period ([`TileClassifier::adapt`]). The solid layers and the bumps
+/// still apply whatever the adapted classifier says.
 ///
 /// Every part is a trait object of vern-core's seams, so a stack swaps any of them: its own
 /// classifier ([`TileClassifier`]), planner ([`LocalPlanner`]) or recovery
@@ -105,6 +115,8 @@ pub struct Navigator {
     /// A path given to follow ([`Navigator::follow_path`]).
     followed: Option<path::FollowedPath>,
     stats: NavigatorStats,
+    /// Tiles labelled by the body, when the config gathers them.
+    experience: Option<experience::Experience>,
     /// What this cycle reports beside its command.
     notes: CycleNotes,
 }
@@ -166,7 +178,12 @@ impl Navigator {
         )?;
         let stack = CostmapStack::new(config.stack(), footprints)?;
         let carrot = config.guide.map(Carrot::new).transpose()?;
+        let experience = config
+            .experience
+            .map(|e| experience::Experience::new(e, &config.body.footprint))
+            .transpose()?;
         Ok(Self {
+            experience,
             classifier,
             planner,
             recovery,
@@ -206,9 +223,13 @@ impl Navigator {
         Self::new(config, None, Box::new(planner), recovery)
     }
 
-    /// Replaces the classifier (builder style).
+    /// Replaces the classifier (builder style). With an experience, the new classifier
+    /// adapts to it at the next chance.
     pub fn with_classifier(mut self, classifier: Box<dyn TileClassifier>) -> Self {
         self.classifier = Some(classifier);
+        if let Some(e) = &mut self.experience {
+            e.mark_changed();
+        }
         self
     }
 
@@ -408,6 +429,23 @@ impl Navigator {
         self.recovery.as_deref()
     }
 
+    /// The tiles labelled by the body and the ones waiting for it; `None` when
+    /// [`NavigatorConfig::experience`] is off.
+    pub fn experience(&self) -> Option<&Experience> {
+        self.experience.as_ref()
+    }
+
+    /// Forgets every experienced tile and the classifier's adaptation to them: the
+    /// classifier classifies as it was built again ([`TileClassifier::reset_adaptation`]).
+    pub fn reset_experience(&mut self) {
+        if let Some(e) = &mut self.experience {
+            e.clear();
+        }
+        if let Some(c) = &mut self.classifier {
+            c.reset_adaptation();
+        }
+    }
+
     /// Counts over the navigator's life.
     pub fn stats(&self) -> NavigatorStats {
         self.stats
@@ -425,10 +463,14 @@ impl Navigator {
 
     /// Forgets everything carried between cycles (class memory, remembered solids, last
     /// tiles, guide path, planner and recovery state, the recovery's safe points), the clock
-    /// and the counts, for a new run.
+    /// and the counts, for a new run. The experience's labelled tiles and the classifier's
+    /// adaptation to them stay ([`Navigator::reset_experience`] forgets them).
     pub fn reset(&mut self) {
         self.reset_odom();
         self.last_time = None;
+        if let Some(e) = &mut self.experience {
+            e.restart_clock();
+        }
         self.stats = NavigatorStats::default();
     }
 
@@ -439,6 +481,9 @@ impl Navigator {
     /// stay, so the next cycle goes on from the last one's time.
     pub fn reset_odom(&mut self) {
         self.stack.forget_odom();
+        if let Some(e) = &mut self.experience {
+            e.forget_odom();
+        }
         self.perception.valid = false;
         self.perception.classified_at = None;
         if let Some(r) = &mut self.recovery {
@@ -489,6 +534,10 @@ impl Navigator {
         )?;
         self.stack.set_footprints(footprints)?;
         self.config.camera = camera;
+        // Pending tiles were seen through the old footprints.
+        if let Some(e) = &mut self.experience {
+            e.forget_odom();
+        }
         Ok(())
     }
 }

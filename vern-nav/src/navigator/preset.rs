@@ -75,11 +75,14 @@ pub enum Addition {
     /// Fallbacks beyond the return: back off a bump, back up, wait
     /// ([`FallbackConfig`]).
     OtherFallbacks,
+    /// Camera tiles labelled by what the body met on their ground, and the classifier
+    /// adapted to them ([`NavigatorConfig::experience`]).
+    Experience,
 }
 
 impl Addition {
     /// Every addition, in the order of the list above.
-    pub const ALL: [Addition; 22] = [
+    pub const ALL: [Addition; 23] = [
         Addition::ClassMemory,
         Addition::BodyHeightTile,
         Addition::VerticalSurfaces,
@@ -102,6 +105,7 @@ impl Addition {
         Addition::StalledReturnStep,
         Addition::ReturnRetry,
         Addition::OtherFallbacks,
+        Addition::Experience,
     ];
 }
 
@@ -232,6 +236,7 @@ impl NavigatorConfig {
                         | FallbackConfig::Wait { .. }
                 )
             }),
+            Addition::Experience => self.experience.is_some(),
         }
     }
 }
@@ -258,8 +263,8 @@ mod tests {
     }
 
     /// Each addition is read off its own setting: turned on alone over the paper's preset, it
-    /// is the one addition listed. The impermeable cells are the one addition the default
-    /// leaves off.
+    /// is the one addition listed. The impermeable cells and the experience are the
+    /// additions the default leaves off.
     #[test]
     fn each_addition_is_read_off_its_own_setting() {
         let vern = NavigatorConfig::default();
@@ -268,7 +273,7 @@ mod tests {
             .into_iter()
             .filter(|a| !on.contains(a))
             .collect();
-        assert_eq!(off, [Addition::ImpermeableCells]);
+        assert_eq!(off, [Addition::ImpermeableCells, Addition::Experience]);
         let paper = NavigatorConfig::paper;
         let alone = |a: Addition| -> NavigatorConfig {
             let mut c = paper();
@@ -324,6 +329,7 @@ mod tests {
                 Addition::OtherFallbacks => {
                     rec.fallbacks.push(FallbackConfig::Wait { seconds: 2.0 })
                 }
+                Addition::Experience => c.experience = Some(crate::ExperienceConfig::default()),
             }
             c
         };
