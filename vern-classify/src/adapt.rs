@@ -15,6 +15,12 @@ use crate::spec::{AdaptationSpec, CalibrationSpec};
 /// bin. With fewer, the calibration the classifier was built with stays.
 pub const ADAPT_MIN_HELD_OUT: usize = 40;
 
+/// How much farther than its distance an experienced reference counts, by default
+/// ([`VegetationClassifier::set_experience_margin`]): a label from the robot's legs is
+/// evidence, not truth, so a tile goes to an experienced reference's class only when that
+/// reference is nearer than every reference the classifier was built with by this much.
+pub const DEFAULT_EXPERIENCE_MARGIN: f32 = 0.02;
+
 /// How far an experienced embedding's length may be from 1 (f32 rounding).
 const UNIT_TOLERANCE: f32 = 1e-3;
 
@@ -24,6 +30,7 @@ pub(crate) struct Adaptation {
     refs: ReferenceSet,
     calibration: Option<Calibration>,
     held_out: usize,
+    margin: f32,
 }
 
 impl Adaptation {
@@ -33,6 +40,7 @@ impl Adaptation {
             original_references: self.refs.labels.len(),
             original_calibration: self.calibration.as_ref().map(CalibrationSpec::from),
             held_out: self.held_out,
+            margin: self.margin,
         }
     }
 
@@ -59,6 +67,7 @@ impl Adaptation {
             refs: original,
             calibration,
             held_out: spec.held_out,
+            margin: spec.margin,
         })
     }
 }
@@ -170,7 +179,8 @@ impl VegetationClassifier {
             let all = Tensor::cat(&[&base_refs.embeddings, &embedding(references)?], 0)?;
             let mut labels = base_refs.labels.clone();
             labels.extend(references.iter().map(|t| t.class));
-            let set = ReferenceSet::new(all, labels)?;
+            let mut set = ReferenceSet::new(all, labels)?;
+            set.experienced = Some((base_refs.labels.len(), self.experience_margin));
             if base_refs.sources.is_empty() {
                 set
             } else {
@@ -211,10 +221,12 @@ impl VegetationClassifier {
                 refs: self.refs.clone(),
                 calibration: self.calibration.clone(),
                 held_out: 0,
+                margin: self.experience_margin,
             }));
         }
         if let Some(a) = &mut self.adaptation {
             a.held_out = held_out.len();
+            a.margin = self.experience_margin;
         }
         self.refs = refs;
         self.calibration = calibration;
@@ -244,6 +256,31 @@ impl VegetationClassifier {
             experienced,
             held_out: a.held_out,
         })
+    }
+
+    /// How much farther an experienced reference counts than its distance
+    /// ([`DEFAULT_EXPERIENCE_MARGIN`] unless set); it applies from the next
+    /// [`VegetationClassifier::adapt`].
+    pub fn experience_margin(&self) -> f32 {
+        self.experience_margin
+    }
+
+    /// Sets [`VegetationClassifier::experience_margin`].
+    ///
+    /// # Errors
+    /// [`ClassifyError::InvalidConfig`] for a margin that is negative or not finite.
+    pub fn set_experience_margin(&mut self, margin: f32) -> Result<()> {
+        if !(margin.is_finite() && margin >= 0.0) {
+            return Err(ClassifyError::InvalidConfig(
+                vern_core::ConfigViolation::new(
+                    "experience_margin",
+                    f64::from(margin),
+                    "must be finite and >= 0",
+                ),
+            ));
+        }
+        self.experience_margin = margin;
+        Ok(())
     }
 
     /// The references the classifier was built with (its references while unadapted).

@@ -25,6 +25,8 @@ pub struct ReferenceSet {
     pub(crate) embeddings: Tensor,
     pub(crate) labels: Vec<VegetationClass>,
     pub(crate) sources: Vec<String>,
+    /// References from this index on came from experience, and count as this much farther.
+    pub(crate) experienced: Option<(usize, f32)>,
 }
 
 impl ReferenceSet {
@@ -52,6 +54,7 @@ impl ReferenceSet {
             embeddings,
             labels,
             sources: Vec::new(),
+            experienced: None,
         })
     }
 
@@ -88,7 +91,8 @@ impl ReferenceSet {
     }
 
     /// `V[i][j] = min over references r of class j of ||q_i - r|| / 2`, in `[0, 1]`, for unit
-    /// queries `q` (`[T, D]`).
+    /// queries `q` (`[T, D]`); a reference from experience
+    /// ([`VegetationClassifier::adapt`]) counts as its margin farther.
     ///
     /// # Errors
     /// [`ClassifyError::References`] for queries of another dimension.
@@ -103,9 +107,11 @@ impl ReferenceSet {
         // Unit vectors: ||q - r||^2 = 2 - 2 q.r.
         let cos = queries.matmul(&self.embeddings.t()?)?.to_vec2::<f32>()?;
         let mut out = vec![[f32::INFINITY; 4]; t];
+        let (from, margin) = self.experienced.unwrap_or((usize::MAX, 0.0));
         for (row, o) in cos.iter().zip(out.iter_mut()) {
-            for (c, label) in row.iter().zip(&self.labels) {
-                let dist = (2.0 - 2.0 * c).max(0.0).sqrt() / 2.0;
+            for (k, (c, label)) in row.iter().zip(&self.labels).enumerate() {
+                let extra = if k >= from { margin } else { 0.0 };
+                let dist = (2.0 - 2.0 * c).max(0.0).sqrt() / 2.0 + extra;
                 let slot = &mut o[label.index()];
                 *slot = slot.min(dist.min(1.0));
             }
@@ -162,6 +168,8 @@ pub struct VegetationClassifier {
     features: Vec<f32>,
     /// What the classifier was built with, while it is adapted.
     pub(crate) adaptation: Option<Box<Adaptation>>,
+    /// How much farther an experienced reference counts.
+    pub(crate) experience_margin: f32,
 }
 
 /// The default confidence sharpness `alpha` of `kappa = exp(-alpha d)`.
@@ -183,6 +191,7 @@ impl VegetationClassifier {
             buf: Vec::new(),
             features: Vec::new(),
             adaptation: None,
+            experience_margin: crate::adapt::DEFAULT_EXPERIENCE_MARGIN,
         })
     }
 
@@ -570,9 +579,16 @@ impl VegetationClassifier {
                 Adaptation::from_spec(a, &refs).map_err(|e| bad(format!("adaptation: {e}")))?,
             )),
         };
+        let mut refs = refs;
+        if let Some(a) = &spec.adaptation {
+            refs.experienced = Some((a.original_references, a.margin));
+        }
         let mut c = Self::new(ps, net, refs, alpha)?;
         c.calibration = calibration;
         c.adaptation = adaptation;
+        if let Some(a) = &spec.adaptation {
+            c.experience_margin = a.margin;
+        }
         Ok(c)
     }
 }

@@ -83,7 +83,7 @@ mod rng;
 mod spec;
 mod train;
 
-pub use adapt::{ADAPT_MIN_HELD_OUT, AdaptationSummary};
+pub use adapt::{ADAPT_MIN_HELD_OUT, AdaptationSummary, DEFAULT_EXPERIENCE_MARGIN};
 pub use arch::{Arch, BlockSpec, Layout, make_divisible};
 pub use augment::Augment;
 pub use calibrate::{

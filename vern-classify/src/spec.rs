@@ -96,6 +96,8 @@ pub(crate) struct AdaptationSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub original_calibration: Option<CalibrationSpec>,
     pub held_out: usize,
+    #[serde(default)]
+    pub margin: f32,
 }
 
 impl ClassifierSpec {

@@ -49,6 +49,8 @@ fn bits(c: &VegetationClassifier) -> (Vec<Vec<f32>>, Vec<VegetationClass>, Optio
 #[test]
 fn an_experienced_tile_is_classified_by_its_legs_label_until_reset() {
     let mut c = committed();
+    assert_eq!(c.experience_margin(), DEFAULT_EXPERIENCE_MARGIN);
+    c.set_experience_margin(0.0).unwrap();
     let before = bits(&c);
     let rows = rows(&mut c, 1);
     let px = image(1);
@@ -78,6 +80,20 @@ fn an_experienced_tile_is_classified_by_its_legs_label_until_reset() {
         assert_eq!(t.class, *want);
         assert!(t.distance < 1e-3, "{}", t.distance);
     }
+    // With a margin an experienced reference counts that much farther: the tiles are as
+    // far from their own embeddings as the margin, or keep the class they were built with.
+    c.set_experience_margin(0.5).unwrap();
+    c.adapt(&tiles, &[]).unwrap();
+    let far = c.classify(view, TileGrid::QUADRANTS).unwrap();
+    for ((t, w), taught) in far.iter().zip(&was).zip(&taught) {
+        if t.class == *taught {
+            assert!((t.distance - 0.5).abs() < 1e-3, "{}", t.distance);
+        } else {
+            assert_eq!(t.class, w.class);
+        }
+    }
+    assert!(far.iter().zip(&was).any(|(t, w)| t.class == w.class));
+    assert!(c.set_experience_margin(-1.0).is_err());
     c.reset_adaptation();
     assert!(c.adaptation().is_none());
     assert_eq!(bits(&c), before);
