@@ -300,3 +300,4 @@
           clearance: 0.3
         - !wait
           seconds: 2.0
+      experience: null

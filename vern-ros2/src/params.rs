@@ -925,6 +925,19 @@ mod tests {
     }
 
     #[test]
+    fn experience_is_off_until_a_file_names_it_and_its_fields_override_the_defaults() {
+        assert!(Params::default().navigator.experience.is_none());
+        let p = Params::from_yaml("navigator: {experience: {}}").unwrap();
+        assert_eq!(
+            p.navigator.experience,
+            Some(vern_nav::ExperienceConfig::default())
+        );
+        let p = Params::from_yaml("navigator: {experience: {adapt_period: 5.0}}").unwrap();
+        assert_eq!(p.navigator.experience.map(|e| e.adapt_period), Some(5.0));
+        assert!(Params::from_yaml("navigator: {experience: {adapt_every: 5.0}}").is_err());
+    }
+
+    #[test]
     fn a_preset_sets_the_defaults_the_file_is_laid_over() {
         let p = Params::from_yaml("preset: paper\nnavigator: {goal_tolerance: 0.3}").unwrap();
         assert_eq!(p.preset, Preset::Paper);
