@@ -5,6 +5,9 @@
 //!   the Spot DWA (11 x 21 samples, 25 states) and the recovery monitor, the classifier not due;
 //! - `navigator/cycle_classify`: the same plus the classifier on the image's four tiles
 //!   (the committed MobileNetV3-Small 0.5 at 64 x 64), as on every fifth cycle at 10 Hz;
+//! - `navigator/cycle_experience`: the classify cycle with the experience on
+//!   (`NavigatorConfig::experience`): the four tiles kept pending with their features, and
+//!   the body followed over the footprints of the 120 tiles of the last 30 s;
 //! - `navigator/cycle_holonomic`: the memory cycle with the holonomic DWA (7 x 15 x 7);
 //! - `navigator/cycle_paper`: the memory cycle of the paper's method alone (`vern_paper`: no
 //!   solid detectors, guide path, occlusion layer or bump memory), for what those cost.
@@ -23,8 +26,8 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group};
 use vern_classify::{VegetationClassifier, candle_core::Device};
 use vern_core::{Point2, Pose2, Twist2};
-use vern_eval::eval::{EvalConfig, Method, navigator_for};
-use vern_nav::{CameraInput, SensorFrame};
+use vern_eval::eval::{EvalConfig, Method, navigator_config_for, navigator_for};
+use vern_nav::{CameraInput, ExperienceConfig, Navigator, SensorFrame};
 use vern_sim::{Camera, CameraConfig, Lidar, LidarConfig, Light, Scenario, SimRng};
 
 fn navigator_bench(c: &mut Criterion) {
@@ -45,13 +48,22 @@ fn navigator_bench(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("navigator");
     g.sample_size(30);
-    for (name, method, classify) in [
-        ("cycle_memory", Method::Vern, false),
-        ("cycle_classify", Method::Vern, true),
-        ("cycle_holonomic", Method::VernHolonomic, false),
-        ("cycle_paper", Method::VernPaper, false),
+    for (name, method, classify, experience) in [
+        ("cycle_memory", Method::Vern, false, false),
+        ("cycle_classify", Method::Vern, true, false),
+        ("cycle_experience", Method::Vern, true, true),
+        ("cycle_holonomic", Method::VernHolonomic, false, false),
+        ("cycle_paper", Method::VernPaper, false, false),
     ] {
-        let mut nav = navigator_for(method, Some(&classifier), &cfg).unwrap();
+        let mut nav = if experience {
+            let mut config = navigator_config_for(method, &cfg);
+            config.experience = Some(ExperienceConfig::default());
+            Navigator::standard(config)
+                .unwrap()
+                .with_classifier(Box::new(classifier.clone()))
+        } else {
+            navigator_for(method, Some(&classifier), &cfg).unwrap()
+        };
         let mut time = 0.0;
         g.bench_function(name, |b| {
             b.iter(|| {

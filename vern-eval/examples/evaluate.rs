@@ -40,6 +40,7 @@
 //! - `--out DIR` [`out/evaluate`], `--json PATH` [`DIR/results.json`];
 //! - `--time-limit S` [90];
 //! - `--tiles RxC` [2x2]: the tile grid; `--camera WxH` [192x144]: the rendered image;
+//! - `--season NAME` [each world's own]: every world seen in `summer` or `autumn`;
 //! - `--threads N` [the machine's cores]: trials run in parallel;
 //! - `--shard K/N` [1/1]: only the K-th of N disjoint parts of the run (a Slurm job array's
 //!   `--shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT`), without pictures;
@@ -128,6 +129,10 @@ struct Args {
     /// The rendered camera image, width x height in pixels.
     #[arg(long, value_name = "WxH", default_value = "192x144", value_parser = cli::parse_pair)]
     camera: (u32, u32),
+    /// Show every world in this season (summer, autumn): colours only, the shapes are the
+    /// same [default: each world's own; generated worlds are summer].
+    #[arg(long, value_name = "SEASON")]
+    season: Option<vern_sim::Season>,
     /// Trials run in parallel on this many threads [default: the machine's cores].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=1024))]
     threads: Option<u64>,
@@ -173,6 +178,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         time_limit: args.time_limit,
         tiles: args.tiles,
         camera_size: args.camera,
+        season: args.season,
         ..EvalConfig::default()
     };
     let methods = args.methods;
@@ -374,6 +380,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
         "time_limit": (!merged).then_some(cfg.time_limit),
         "tiles": (!merged).then(|| format!("{}x{}", cfg.tiles.rows(), cfg.tiles.cols())),
         "camera": (!merged).then_some([cfg.camera_size.0, cfg.camera_size.1]),
+        "season": (!merged).then(|| cfg.season.map(|s| s.to_string())),
         // The rule that gives a tile the true class the classifier is scored against.
         "label_rule": (!merged).then(|| serde_json::json!({
             "min_purity": cfg.label.min_purity,

@@ -16,7 +16,8 @@
 //! a family, worlds S, S+1, ... of `--seed S` [0]; the seeds must stay below 10000 (the
 //! development range: the worlds evaluated on are never trained on); `--every N` [1]: keep
 //! the tiles of every N-th camera frame; `--per-class N` [5000]: at most this many tiles a
-//! class; `--method ID` [vern_oracle]; `--weights DIR` for a method that runs the classifier.
+//! class; `--method ID` [vern_oracle]; `--weights DIR` for a method that runs the classifier;
+//! `--season NAME` [summer]: the worlds seen in `summer` or `autumn`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -64,6 +65,9 @@ struct Args {
     /// The classifier folder, for a method that runs it.
     #[arg(long, value_name = "DIR", default_value = vern_eval::DEFAULT_WEIGHTS)]
     weights: PathBuf,
+    /// The season the worlds are seen in (summer, autumn).
+    #[arg(long, value_name = "SEASON", default_value = "summer")]
+    season: vern_sim::Season,
     /// Where the network runs, for a method that runs it: cpu, cuda or cuda:N.
     #[arg(long, value_name = "DEVICE", default_value = "cpu")]
     device: DeviceChoice,
@@ -85,6 +89,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     }
     let cfg = EvalConfig {
         seed: args.seed,
+        season: Some(args.season),
         ..EvalConfig::default()
     };
     let classifier = if args.method.uses_classifier() {

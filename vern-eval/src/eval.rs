@@ -371,7 +371,7 @@ impl Target {
         }
     }
 
-    /// The world of trial `trial` under `seed`.
+    /// The world of trial `trial` under `seed`, in its own season.
     pub fn world(&self, seed: u64, trial: usize) -> World {
         match self {
             Target::Scenario(s) => s.generate(self.trial_seed(seed, trial)),
@@ -423,6 +423,9 @@ pub struct EvalConfig {
     /// Which tiles the classifier is scored on, and their true class: the rule `make_dataset`
     /// labels its tiles by (default [`LabelRule::default`]).
     pub label: LabelRule,
+    /// The season every world is shown in; `None` keeps each world's own (a generated world
+    /// is summer) (default: `None`).
+    pub season: Option<vern_sim::Season>,
 }
 
 impl Default for EvalConfig {
@@ -440,6 +443,7 @@ impl Default for EvalConfig {
             lidar_azimuths: 900,
             tiles: TileGrid::QUADRANTS,
             label: LabelRule::default(),
+            season: None,
         }
     }
 }
@@ -1301,11 +1305,34 @@ pub fn run_trial_observed(
     classifier: Option<&VegetationClassifier>,
     observe: &mut dyn FnMut(&TrialCycle<'_>),
 ) -> Result<TrialResult, EvalError> {
-    cfg.validate()?;
-    let seed = target.trial_seed(cfg.seed, trial);
-    let world = target.world(cfg.seed, trial);
-    let family = target.family();
     let mut nav = navigator_for(method, classifier, cfg)?;
+    run_trial_with(target, method, trial, cfg, &mut nav, observe)
+}
+
+/// As [`run_trial_observed`], driven by `nav` (which must be `method`'s navigator, run on
+/// `cfg`'s clock and tiles: [`navigator_for`]'s, or one that drove earlier trials). The
+/// navigator is [`Navigator::reset`] first, so it starts the trial with no memory of odom,
+/// but what it keeps across resets (its experience) it brings along: a robot that walks one
+/// world after another.
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn run_trial_with(
+    target: &Target,
+    method: Method,
+    trial: usize,
+    cfg: &EvalConfig,
+    nav: &mut Navigator,
+    observe: &mut dyn FnMut(&TrialCycle<'_>),
+) -> Result<TrialResult, EvalError> {
+    cfg.validate()?;
+    nav.reset();
+    let seed = target.trial_seed(cfg.seed, trial);
+    let mut world = target.world(cfg.seed, trial);
+    if let Some(season) = cfg.season {
+        world.season = season;
+    }
+    let family = target.family();
     let mut robot = Robot::new(RobotConfig::default(), world.start, seed)?;
     let (mut lidar, mut camera) = sensors(cfg)?;
     let mut lidar_rng = SimRng::stream(seed, 1);
@@ -1412,7 +1439,7 @@ pub fn run_trial_observed(
             cloud: &scan.points,
             rings: scan.rings,
             world: &world,
-            navigator: &nav,
+            navigator: nav,
             output: out,
             truth: &truth,
             image: render.then_some(&image),

@@ -11,7 +11,9 @@
 //! - [`pythonrobotics`]: the facts of PythonRobotics' DWA scenario, the planner's peer;
 //! - [`scenes`]: small hand-made worlds for the examples, benches and tests of one part;
 //! - [`soak`]: one navigator driven goal after goal for as many cycles as asked, its memories
-//!   sampled.
+//!   sampled;
+//! - [`tour`]: one navigator walking world after world, its classifier adapting to a season
+//!   it was not trained on.
 //!
 //! # Examples
 //! ```
@@ -32,6 +34,7 @@ pub mod fuzzing;
 pub mod pythonrobotics;
 pub mod scenes;
 pub mod soak;
+pub mod tour;
 
 pub use vern_classify::progress;
 
