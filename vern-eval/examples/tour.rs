@@ -101,6 +101,10 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     if (30_000..).contains(&args.seed.saturating_add(args.worlds)) {
         return Err("seeds from 30000 are reserved: the tour stops below them".into());
     }
+    if let Some(from) = &args.from {
+        std::fs::create_dir_all(&args.out)?;
+        return replot(&args, from);
+    }
     let mut classifier = VegetationClassifier::load(&args.weights, &args.device.open()?)?;
     if let Some(m) = args.margin {
         classifier.set_experience_margin(m)?;
@@ -126,9 +130,6 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let mut modes = args.modes.clone();
     modes.dedup();
     std::fs::create_dir_all(&args.out)?;
-    if let Some(from) = &args.from {
-        return replot(&args, from);
-    }
     let bar = Mutex::new(ProgressBar::new(
         "worlds",
         modes.len() * args.worlds as usize,
@@ -339,20 +340,9 @@ fn print_experience(worlds: &[TourWorld]) {
         unscored += w.legs_unscored;
     }
     println!(
-        "the legs' labels (rows: the label rule's class; columns: the legs'), {unscored} tiles the rule gives no class:"
+        "the legs' labels against the label rule (predicted: the legs' class), {unscored} tiles the rule gives no class:"
     );
-    println!("| true \\ legs | sparse_grass | dense_grass | bush | tree |");
-    println!("| --- | --- | --- | --- | --- |");
-    for (c, row) in vern_core::VegetationClass::ALL.iter().zip(legs) {
-        println!(
-            "| {} | {} | {} | {} | {} |",
-            c.name(),
-            row[0],
-            row[1],
-            row[2],
-            row[3]
-        );
-    }
+    print!("{}", vern_classify::Metrics::from_confusion(legs));
     if let Some(s) = worlds.last().and_then(|w| w.experience) {
         println!(
             "experience: {} tiles seen, {} never reached, {} crossed too slowly to judge, {} crossed freely but called dense, {} crossed beside a solid, {} bumps that labelled nothing, {} adaptations ({} refused)",

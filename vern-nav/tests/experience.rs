@@ -153,9 +153,12 @@ fn ground_the_body_crossed_freely_is_sparse_grass_and_slowly_dense() {
             assert!(t.time > t.seen_at);
             assert_eq!(t.features[1] as usize, t.tile);
         }
-        // Every third tile of a class is held out.
+        // Every third tile of a class is held out, each kind bounded by per_class.
+        let per_class = ExperienceConfig::default().per_class;
+        let labelled = exp.stats().labelled[class.index()];
         let held = exp.tiles().filter(|t| t.held_out).count();
-        assert_eq!(held, exp.len() / 3);
+        assert_eq!(held, (labelled / 3).min(per_class));
+        assert_eq!(exp.len() - held, (labelled - labelled / 3).min(per_class));
         // 20 s with a 10 s period: it adapted, and at most twice.
         let adapts = learnt.lock().unwrap().adapts.clone();
         assert!((1..=2).contains(&adapts.len()), "{adapts:?}");
