@@ -272,6 +272,9 @@ pub fn run_tour(
             let now = e.stats().labelled;
             for class in VegetationClass::ALL {
                 let new = now[class.index()] - before[class.index()];
+                if new == 0 {
+                    continue;
+                }
                 let of_class: Vec<_> = e.tiles().filter(|t| t.class == class).collect();
                 for t in &of_class[of_class.len().saturating_sub(new)..] {
                     let label = truth

@@ -15,8 +15,8 @@
 use std::collections::VecDeque;
 
 use vern_core::{
-    Cell, ExperiencedTile, Footprint, GridGeometry, Odom, Point2, Pose2, TileClassification,
-    TileFeatures, Twist2, UnsafeSpot, VegetationClass,
+    Cell, Costmap, ExperiencedTile, Footprint, GridGeometry, Odom, Point2, Pose2,
+    TileClassification, TileFeatures, Transform2, Twist2, UnsafeSpot, VegetationClass,
 };
 use vern_costmap::{SliceConfig, Slices, TileFootprints};
 
@@ -175,7 +175,8 @@ struct Pending {
     called: VegetationClass,
     /// The grass's height by the lidar's bands when it was seen, m.
     grass_height: f64,
-    seen_from: Pose2<Odom>,
+    /// Odom into the egocentric frame it was seen in.
+    to_seen: Transform2<Odom, Costmap>,
     seen_at: f64,
     /// The body has been on its footprint.
     crossed: bool,
@@ -192,12 +193,13 @@ pub struct Experience {
     pending: VecDeque<Pending>,
     /// Kept tiles a class, oldest first.
     kept: [VecDeque<Experienced>; VegetationClass::COUNT],
-    /// Tiles ever labelled a class: which are held out.
-    labelled: [usize; VegetationClass::COUNT],
     /// Bumps that labelled a tile, odom: one tile a solid.
     solids: VecDeque<Point2<Odom>>,
     /// The body's outline as sample points, robot frame.
     body: Vec<(f64, f64)>,
+    /// This cycle's body points in odom, and the pending tiles the body left.
+    points: Vec<Point2<Odom>>,
+    done: Vec<usize>,
     /// Experience grew since the classifier last adapted.
     changed: bool,
     adapted_at: Option<f64>,
@@ -271,14 +273,15 @@ fn grass_height(slices: &Slices, bands: &SliceConfig, cells: &[u32]) -> f64 {
     }
 }
 
-/// The tile whose ground footprint, seen from `from`, holds the odom point `p`.
+/// The tile whose ground footprint, seen through `to_seen` (odom into the egocentric frame
+/// the tile was seen in), holds the odom point `p`.
 fn tile_at(
     footprints: &TileFootprints,
     geometry: &GridGeometry,
-    from: Pose2<Odom>,
+    to_seen: &Transform2<Odom, Costmap>,
     p: Point2<Odom>,
 ) -> Option<usize> {
-    let q = from.frame_to_costmap().apply(p);
+    let q = to_seen.apply(p);
     let cell: Cell = geometry.cell_of(q.coords())?;
     footprints.tile_of(cell)
 }
@@ -328,9 +331,10 @@ impl Experience {
             config,
             pending: VecDeque::with_capacity(config.pending),
             kept: Default::default(),
-            labelled: [0; VegetationClass::COUNT],
             solids: VecDeque::new(),
             body: body_points(footprint),
+            points: Vec::new(),
+            done: Vec::new(),
             changed: false,
             adapted_at: None,
             in_contact: false,
@@ -389,7 +393,6 @@ impl Experience {
     pub fn clear(&mut self) {
         self.forget_odom();
         self.kept = Default::default();
-        self.labelled = [0; VegetationClass::COUNT];
         self.changed = false;
         self.adapted_at = None;
         self.stats = ExperienceStats::default();
@@ -436,7 +439,7 @@ impl Experience {
                 tile,
                 called: c.class,
                 grass_height: grass_height(slices, bands, footprints.cell_indices(tile)),
-                seen_from: pose,
+                to_seen: pose.frame_to_costmap(),
                 seen_at: time,
                 crossed: false,
                 commanded: 0.0,
@@ -455,18 +458,21 @@ impl Experience {
         }
         self.in_contact = now.collided;
         let to_odom = now.pose.costmap_to_frame();
-        let points: Vec<Point2<Odom>> = self
-            .body
-            .iter()
-            .map(|&(x, y)| to_odom.apply(Point2::new(x, y)))
-            .collect();
+        let mut points = std::mem::take(&mut self.points);
+        points.clear();
+        points.extend(
+            self.body
+                .iter()
+                .map(|&(x, y)| to_odom.apply(Point2::new(x, y))),
+        );
         let command = now.command.speed();
         let judged = command >= c.min_command;
-        let mut done = Vec::new();
+        let mut done = std::mem::take(&mut self.done);
+        done.clear();
         for (k, p) in self.pending.iter_mut().enumerate() {
             let on = points
                 .iter()
-                .filter(|&&q| tile_at(now.footprints, geometry, p.seen_from, q) == Some(p.tile))
+                .filter(|&&q| tile_at(now.footprints, geometry, &p.to_seen, q) == Some(p.tile))
                 .count();
             let inside = !points.is_empty() && on as f64 >= c.body_share * points.len() as f64;
             if inside {
@@ -480,13 +486,13 @@ impl Experience {
                 done.push(k);
             }
         }
-        for k in done.into_iter().rev() {
+        for &k in done.iter().rev() {
             let Some(p) = self.pending.remove(k) else {
                 continue;
             };
             // Ground the body crossed beside a solid is not all pliable.
             let on_footprint = |at: Point2<Odom>| {
-                tile_at(now.footprints, geometry, p.seen_from, at) == Some(p.tile)
+                tile_at(now.footprints, geometry, &p.to_seen, at) == Some(p.tile)
             };
             let solid = now.solids.iter().any(|s| on_footprint(s.at))
                 || now.bumps.iter().any(|(s, _)| on_footprint(s.at));
@@ -500,6 +506,9 @@ impl Experience {
         self.pending
             .retain(|p| p.crossed || now.time - p.seen_at <= c.pending_for);
         self.stats.unreached += before - self.pending.len();
+        // Kept for the next cycle's use: the control cycle does not allocate them again.
+        self.points = points;
+        self.done = done;
     }
 
     /// A pending tile the body crossed and left.
@@ -535,7 +544,7 @@ impl Experience {
         let newest = self
             .pending
             .iter()
-            .rposition(|p| tile_at(now.footprints, geometry, p.seen_from, spot.at) == Some(p.tile));
+            .rposition(|p| tile_at(now.footprints, geometry, &p.to_seen, spot.at) == Some(p.tile));
         let (false, Some(k)) = (same, newest) else {
             self.stats.bumps_unused += 1;
             return;
@@ -561,8 +570,8 @@ impl Experience {
 
     fn keep(&mut self, p: Pending, class: VegetationClass, evidence: Evidence, time: f64) {
         let i = class.index();
-        let n = self.labelled[i];
-        self.labelled[i] += 1;
+        // The count of tiles ever labelled this class decides which are held out.
+        let n = self.stats.labelled[i];
         self.stats.labelled[i] += 1;
         let held_out = n % self.config.held_out_every == self.config.held_out_every - 1;
         let kept = &mut self.kept[i];
