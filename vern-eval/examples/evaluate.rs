@@ -7,7 +7,7 @@
 //! ```
 //!
 //! With no flags: the families `paper` (the four scenarios in turn), `mixed` and `occluded`,
-//! 20 worlds each from the report seeds 10000-10019 (one trial a world), the methods `dwa`,
+//! 20 worlds each from the report seeds 20100-20119 (one trial a world), the methods `dwa`,
 //! `vern_paper` and `vern`; under 10 minutes on 2 cores. It prints the table in
 //! markdown with both rules side by side (the paper's: success without any contact with a
 //! bush, tree or person, freezing as the trials that ended short of the goal, collision as any
@@ -25,8 +25,9 @@
 //!
 //! Flags:
 //! - `--family NAME` (repeatable or `a,b`) [paper,mixed,occluded]; `--worlds N` [20];
-//!   `--seed S` [10000: world k of a family is seed S + k; seeds below 10000 are for
-//!   development];
+//!   `--seed S` [20100: world k of a family is seed S + k; seeds below 10000 are for
+//!   development, 10000-19999 are spent, 20000-29999 are the report range, from 30000
+//!   reserved];
 //! - `--scenarios 1,2,..`: the paper's scenarios instead, `--trials N` [10] each, trial k of
 //!   seed S [1] on world 1000 S + k (the paper's Table I);
 //! - `--world FILE` (repeatable): a world file instead, `--trials N` times;
@@ -61,8 +62,12 @@ use vern_eval::eval::{
 };
 use vern_eval::progress::ProgressBar;
 
-/// The first report seed: seeds below it are for development and tuning.
+/// The first spent report seed: seeds below it are for development and tuning.
 const REPORT_SEED: u64 = 10_000;
+
+/// The first world of the headline table's block of report seeds (20100-20149). The block
+/// 20000-20099 holds the tour's worlds, so that no report world is run by two evaluations.
+const DEFAULT_SEED: u64 = 20_100;
 
 /// VERN against the paper's method and DWA on generated worlds of three families (or the
 /// paper's four scenarios, or world files), one seeded trial a world, in parallel; prints the
@@ -94,8 +99,8 @@ struct Args {
     #[arg(long, value_name = "N", default_value_t = 10,
           value_parser = clap::value_parser!(u64).range(1..=100_000))]
     trials: u64,
-    /// The first world's seed [default: 10000, the first report seed, for the families; 1 for
-    /// scenarios and world files, whose trial k runs seed 1000 S + k].
+    /// The first world's seed [default: 20100, the headline table's report block, for the
+    /// families; 1 for scenarios and world files, whose trial k runs seed 1000 S + k].
     #[arg(long, value_name = "S")]
     seed: Option<u64>,
     /// Which methods, by id.
@@ -167,7 +172,7 @@ fn main() -> ExitCode {
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let families = args.scenarios.is_empty() && args.world.is_empty();
-    let seed = args.seed.unwrap_or(if families { REPORT_SEED } else { 1 });
+    let seed = args.seed.unwrap_or(if families { DEFAULT_SEED } else { 1 });
     let cfg = EvalConfig {
         trials: if families {
             args.worlds as usize
