@@ -171,6 +171,8 @@ fn main() -> ExitCode {
 }
 
 fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
+    // Read before the run: edits made to the tree while it runs are not what it ran.
+    let commit = commit();
     let families = args.scenarios.is_empty() && args.world.is_empty();
     let seed = args.seed.unwrap_or(if families { DEFAULT_SEED } else { 1 });
     let cfg = EvalConfig {
@@ -370,7 +372,7 @@ fn run(args: Args) -> Result<(), Box<dyn std::error::Error>> {
     let digest = |name: &str| file_sha256(&weights.join(name)).ok();
     let run = serde_json::json!({
         "command": std::env::args().collect::<Vec<String>>(),
-        "commit": commit(),
+        "commit": commit,
         "weights": classifier.as_ref().map(|_| serde_json::json!({
             "dir": weights.display().to_string(),
             "classifier.safetensors": digest("classifier.safetensors"),

@@ -29,7 +29,7 @@ struct Args {
     /// A world of a family: mixed or occluded.
     #[arg(long, value_name = "NAME")]
     family: Option<Family>,
-    /// The seed it is generated from (below 10000 for development, 10000 and up for reported
+    /// The seed it is generated from (below 10000 for development, 20000-29999 for reported
     /// figures).
     #[arg(long, value_name = "S", default_value_t = 1)]
     seed: u64,
