@@ -288,6 +288,46 @@ impl VegetationClassifier {
         Ok(())
     }
 
+    /// Adds the images of `set` to the references, embedded by the network, each with its
+    /// file name as its source; the classifier's own references stay. A class may have no
+    /// image in `set`. This teaches a trained classifier a field's look beside what it was
+    /// built with, where [`VegetationClassifier::set_reference_images`] replaces it.
+    ///
+    /// The calibration is removed, as there, and any adaptation is dropped (the added
+    /// references are the classifier's own from now on).
+    ///
+    /// # Errors
+    /// [`ClassifyError::References`] when `set` is empty, [`ClassifyError::Input`] when its
+    /// images are not of the network's input size; candle's otherwise. On an error the
+    /// classifier is unchanged.
+    ///
+    pub fn add_reference_images(&mut self, set: &ImageSet) -> Result<()> {
+        self.check_size(set)?;
+        if set.is_empty() {
+            return Err(ClassifyError::References("no image to add".into()));
+        }
+        let own = self.original_references().clone();
+        let mut parts = vec![own.embeddings.clone()];
+        let idx: Vec<usize> = (0..set.len()).collect();
+        for chunk in idx.chunks(32) {
+            let x = set.batch(chunk, &[], self.ps.device())?;
+            let net = &self.net;
+            parts.push(rayon::scope(|_| net.embed(&x, false))?);
+        }
+        let mut labels = own.labels.clone();
+        labels.extend_from_slice(&set.labels);
+        let mut sources = if own.sources.len() == own.labels.len() {
+            own.sources.clone()
+        } else {
+            vec![String::new(); own.labels.len()]
+        };
+        sources.extend((0..set.len()).map(|i| set.file_name(i)));
+        self.refs = ReferenceSet::new(Tensor::cat(&parts, 0)?, labels)?.with_sources(sources)?;
+        self.calibration = None;
+        self.adaptation = None;
+        Ok(())
+    }
+
     fn check_size(&self, set: &ImageSet) -> Result<()> {
         let s = self.net.config().input_size;
         if set.size != s {

@@ -322,9 +322,13 @@ pub struct RefsArgs {
     #[arg(long, value_name = "DIR")]
     pub weights: PathBuf,
     /// The new reference images: REFS/sparse_grass, dense_grass, bush, tree (at least one
-    /// a class; a few to a few dozen).
+    /// a class, unless --keep; a few to a few dozen).
     #[arg(long, value_name = "DIR")]
     pub refs: PathBuf,
+    /// Keep the classifier's own references and add the new images to them (a class may
+    /// then have none), rather than replace them.
+    #[arg(long)]
+    pub keep: bool,
     /// Labelled images, not among the references, to calibrate the confidence on; without
     /// it the classifier is written uncalibrated (kappa = exp(-alpha d)).
     #[arg(long, value_name = "DIR")]
@@ -413,6 +417,11 @@ fn write_json(path: &Path, value: &Value) -> CliResult {
 /// A labelled folder, loaded at `size` px; the files that could not be read are said.
 fn load_folder(dir: &Path, size: usize, log: &mut dyn Write) -> CliResult<ImageSet> {
     let set = ImageSet::load(FolderDataset::open(dir)?.files(), size);
+    Ok(loaded(dir, set, log))
+}
+
+/// `set`, read from `dir`, after saying how many of its images were skipped.
+fn loaded(dir: &Path, set: ImageSet, log: &mut dyn Write) -> ImageSet {
     if !set.skipped.is_empty() {
         say!(
             log,
@@ -423,7 +432,7 @@ fn load_folder(dir: &Path, size: usize, log: &mut dyn Write) -> CliResult<ImageS
             set.skipped[0].1
         );
     }
-    Ok(set)
+    set
 }
 
 fn load_classifier(dir: &Path, compute: &Compute) -> CliResult<VegetationClassifier> {
@@ -708,8 +717,20 @@ pub fn refs(args: &RefsArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliRes
     }
     let mut classifier = load_classifier(&args.weights, &args.compute)?;
     let size = classifier.net().config().input_size;
-    let ref_set = load_folder(&args.refs, size, log)?;
-    classifier.set_reference_images(&ref_set)?;
+    let ref_set = if args.keep {
+        loaded(
+            &args.refs,
+            ImageSet::load(FolderDataset::open_some(&args.refs)?.files(), size),
+            log,
+        )
+    } else {
+        load_folder(&args.refs, size, log)?
+    };
+    if args.keep {
+        classifier.add_reference_images(&ref_set)?;
+    } else {
+        classifier.set_reference_images(&ref_set)?;
+    }
     let counts: serde_json::Map<String, Value> = ref_set
         .by_class()
         .iter()
@@ -718,16 +739,25 @@ pub fn refs(args: &RefsArgs, out: &mut dyn Write, log: &mut dyn Write) -> CliRes
         .collect();
     say!(
         log,
-        "{} reference images from {} ({})",
+        "{} reference images from {}{} ({})",
         ref_set.len(),
         args.refs.display(),
+        if args.keep {
+            ", beside the classifier's own"
+        } else {
+            ""
+        },
         counts
             .iter()
             .map(|(k, v)| format!("{k} {v}"))
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let mut rep = json!({ "references_from": args.refs, "references": counts });
+    let mut rep = json!({
+        "references_from": args.refs,
+        "references": counts,
+        "kept_own": args.keep,
+    });
     let cal_set = args
         .data
         .as_ref()

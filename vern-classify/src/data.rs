@@ -224,10 +224,34 @@ impl FolderDataset {
     /// # Errors
     /// [`ClassifyError::Dataset`] when a class folder is missing or holds no image.
     pub fn open(root: impl AsRef<Path>) -> Result<Self> {
-        let root = root.as_ref().to_owned();
+        Self::list(root.as_ref(), true)
+    }
+
+    /// Lists the images under `root`, where a class folder may be missing or empty (images
+    /// to add to a classifier's references, for some classes only).
+    ///
+    /// # Errors
+    /// [`ClassifyError::Dataset`] when no class folder holds an image, or one that is there
+    /// cannot be read.
+    pub fn open_some(root: impl AsRef<Path>) -> Result<Self> {
+        let set = Self::list(root.as_ref(), false)?;
+        if set.files.is_empty() {
+            return Err(ClassifyError::Dataset {
+                root: set.root,
+                reason: "no class folder holds a PNG, JPEG, WebP or BMP image".into(),
+            });
+        }
+        Ok(set)
+    }
+
+    fn list(root: &Path, every_class: bool) -> Result<Self> {
+        let root = root.to_owned();
         let mut files = Vec::new();
         for class in VegetationClass::ALL {
             let dir = root.join(class.name());
+            if !every_class && !dir.exists() {
+                continue;
+            }
             let entries = std::fs::read_dir(&dir).map_err(|e| ClassifyError::Dataset {
                 root: root.clone(),
                 reason: format!("class folder {}: {e}", dir.display()),
@@ -240,7 +264,7 @@ impl FolderDataset {
                     })
                 })
                 .collect();
-            if found.is_empty() {
+            if found.is_empty() && every_class {
                 return Err(ClassifyError::Dataset {
                     root: root.clone(),
                     reason: format!(

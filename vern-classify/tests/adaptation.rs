@@ -197,3 +197,58 @@ fn an_adapted_classifier_saves_and_loads_with_its_way_back() {
         committed().references().sources()
     );
 }
+
+/// Writes image `k`'s top-left 64 x 64 as a PNG under `dir`.
+fn tile_png(dir: &std::path::Path, k: u32) -> PathBuf {
+    let px = image(k);
+    let tile = image::RgbImage::from_fn(64, 64, |x, y| {
+        let i = 3 * (y as usize * 192 + x as usize);
+        image::Rgb([px[i], px[i + 1], px[i + 2]])
+    });
+    let path = dir.join(format!("tile_{k}.png"));
+    tile.save(&path).unwrap();
+    path
+}
+
+#[test]
+fn added_reference_images_join_the_classifiers_own() {
+    let dir = std::env::temp_dir().join(format!("vern-add-refs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut c = committed();
+    let own = bits(&c);
+    let files: Vec<(VegetationClass, PathBuf)> = [3, 4]
+        .into_iter()
+        .map(|k| (VegetationClass::Bush, tile_png(&dir, k)))
+        .collect();
+    let set = ImageSet::load(&files, 64);
+    assert_eq!(set.len(), 2);
+    c.add_reference_images(&set).unwrap();
+    let after = bits(&c);
+    // The own references stay first and unchanged; the new ones follow with their class.
+    assert_eq!(after.0.len(), own.0.len() + 2);
+    assert_eq!(after.0[..own.0.len()], own.0[..]);
+    assert_eq!(after.1[..own.1.len()], own.1[..]);
+    assert_eq!(after.1[own.1.len()..], [VegetationClass::Bush; 2]);
+    assert!(
+        after.2.is_none(),
+        "the old calibration belonged to the old references"
+    );
+    assert!(c.adaptation().is_none());
+    let sources = c.references().sources();
+    assert!(sources[own.1.len()].ends_with("tile_3.png"), "{sources:?}");
+    // Each added image is now its own nearest reference.
+    for (class, d) in c.nearest_of_set(&set).unwrap() {
+        assert_eq!(class, VegetationClass::Bush);
+        assert!(d < 1e-3, "distance {d} to itself");
+    }
+    // An empty set and images of another size are refused, and change nothing.
+    let empty = ImageSet::load(&[], 64);
+    assert!(c.add_reference_images(&empty).is_err());
+    let small = ImageSet::load(&files, 32);
+    assert!(matches!(
+        c.add_reference_images(&small),
+        Err(ClassifyError::Input(_))
+    ));
+    assert_eq!(bits(&c).0.len(), own.0.len() + 2);
+    std::fs::remove_dir_all(&dir).ok();
+}

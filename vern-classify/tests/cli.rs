@@ -197,6 +197,46 @@ fn a_tiny_classifier_trains_from_jpegs_and_every_subcommand_reads_it() {
     assert_eq!(rep["references"]["bush"], 3);
     unit(&rep["calibrated"]["ece"]);
 
+    // refs --keep: one class's images added beside the swapped classifier's twelve.
+    let some = root.join("some");
+    std::fs::create_dir_all(some.join("dense_grass")).unwrap();
+    for e in std::fs::read_dir(refs.join("dense_grass")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, some.join("dense_grass").join(p.file_name().unwrap())).unwrap();
+    }
+    let kept = root.join("kept");
+    run(&[
+        "refs",
+        "--weights",
+        &sw,
+        "--refs",
+        &s(&some),
+        "--keep",
+        "--out",
+        &s(&kept),
+    ]);
+    let meta = json(&kept.join("classifier.json"));
+    let files = meta["reference_files"].as_array().unwrap();
+    assert_eq!(files.len(), 15);
+    let rep = json(&kept.join("report.json"));
+    assert_eq!(rep["kept_own"], true);
+    assert_eq!(rep["references"]["dense_grass"], 3);
+    assert_eq!(rep["references"]["bush"], 0);
+    // Without --keep the same folder lacks classes and is refused.
+    let out = bin()
+        .args([
+            "refs",
+            "--weights",
+            &sw,
+            "--refs",
+            &s(&some),
+            "--out",
+            &s(&kept),
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+
     // calibrate: the swapped classifier on the held-out folder.
     let calibrated = root.join("calibrated");
     let c = s(&calibrated);
