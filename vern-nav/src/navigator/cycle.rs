@@ -257,6 +257,8 @@ impl Navigator {
                 footprints,
                 slices: self.stack.slices(),
                 bands: &self.config.slices,
+                cloud: frame.cloud,
+                geometry,
                 pose: frame.pose,
                 time: frame.time,
             });

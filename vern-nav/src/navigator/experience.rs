@@ -49,9 +49,12 @@ pub struct ExperienceConfig {
     pub body_share: f64,
     /// The grass resisted, and is dense, when the robot lost more than this share of the
     /// commanded speed over its tile per metre of the grass's height; sparse grass resists
-    /// less (default 0.25). The height is the top of the highest lidar band the returns on
-    /// the tile's footprint reach when it was seen ([`SliceConfig`]'s low or mid band):
-    /// taller grass slows any robot more, so the same loss means sparser grass there.
+    /// less (default 0.3). The height is the top of the grass on the tile's footprint by the
+    /// lidar when it was seen: an upper quantile of each cell's highest return below
+    /// [`SliceConfig`]'s high band, or the top of the highest band the returns reach where
+    /// too few cells hold one. Taller grass slows any robot more, so the same loss means
+    /// sparser grass there. Calibrate it on the robot's own grass: it lies between the
+    /// speed a metre of height of sparse grass takes and that of dense grass.
     ///
     /// [`SliceConfig`]: vern_costmap::SliceConfig
     pub drag_above: f64,
@@ -79,7 +82,7 @@ impl Default for ExperienceConfig {
             pending: 256,
             pending_for: 30.0,
             body_share: 0.5,
-            drag_above: 0.25,
+            drag_above: 0.3,
             min_command: 0.2,
             adapt_period: 10.0,
             same_solid: 0.6,
@@ -173,7 +176,7 @@ struct Pending {
     tile: usize,
     /// The classifier's class for it.
     called: VegetationClass,
-    /// The grass's height by the lidar's bands when it was seen, m.
+    /// The grass's height by the lidar when it was seen, m.
     grass_height: f64,
     /// Odom into the egocentric frame it was seen in.
     to_seen: Transform2<Odom, Costmap>,
@@ -200,6 +203,8 @@ pub struct Experience {
     /// This cycle's body points in odom, and the pending tiles the body left.
     points: Vec<Point2<Odom>>,
     done: Vec<usize>,
+    /// The grass's tops by the lidar, for the tiles seen this cycle.
+    tops: Tops,
     /// Experience grew since the classifier last adapted.
     changed: bool,
     adapted_at: Option<f64>,
@@ -254,9 +259,10 @@ fn body_points(footprint: &Footprint) -> Vec<(f64, f64)> {
     out
 }
 
-/// The height of the grass on a footprint's cells by the lidar: the top of the mid band
-/// when at least a quarter of the cells with returns reach it, else the low band's.
-fn grass_height(slices: &Slices, bands: &SliceConfig, cells: &[u32]) -> f64 {
+/// The height of the grass on a footprint's cells by the lidar's bands: the top of the mid
+/// band when at least a quarter of the cells with returns reach it, else the low band's. The
+/// fallback where too few of its cells hold a return below the high band to measure the tops.
+fn band_height(slices: &Slices, bands: &SliceConfig, cells: &[u32]) -> f64 {
     let (low, mid) = (slices.low.data(), slices.mid.data());
     let (mut with_low, mut with_mid) = (0usize, 0usize);
     for &i in cells {
@@ -270,6 +276,76 @@ fn grass_height(slices: &Slices, bands: &SliceConfig, cells: &[u32]) -> f64 {
         f64::from(bands.mid.z_max)
     } else {
         f64::from(bands.low.z_max)
+    }
+}
+
+/// Cells of a footprint whose highest return must be known to measure the grass's tops.
+const MIN_TOP_CELLS: usize = 8;
+
+/// The share of a footprint's cells with returns whose highest return lies below the
+/// grass's measured top: blades end at many heights, and a ray meets a blade anywhere along
+/// it, so the top is an upper quantile of the cells' highest returns rather than their mean.
+const TOP_QUANTILE: f64 = 0.75;
+
+/// The highest lidar return of each grid cell, between the low band's
+/// floor (below it, ground) and the high band's (above it, only trees, people and walls),
+/// as the cloud showed it this cycle; 0 where none.
+#[derive(Clone, Debug, Default)]
+struct Tops {
+    /// Per cell, row-major.
+    top: Vec<f32>,
+    /// Cells set this cycle, to clear before the next.
+    touched: Vec<u32>,
+    /// One footprint's values, for the quantile.
+    values: Vec<f32>,
+}
+
+impl Tops {
+    /// Fills the tops from `cloud` (robot frame, the egocentric grid's axes).
+    fn fill(&mut self, cloud: &[[f32; 3]], geometry: &GridGeometry, bands: &SliceConfig) {
+        for &i in &self.touched {
+            if let Some(t) = self.top.get_mut(i as usize) {
+                *t = 0.0;
+            }
+        }
+        self.touched.clear();
+        self.top.resize(geometry.len(), 0.0);
+        let (floor, ceiling) = (bands.low.z_min, bands.high.z_min);
+        for &[x, y, z] in cloud {
+            // NaN fails both comparisons and is skipped.
+            if !(z >= floor && z < ceiling) {
+                continue;
+            }
+            let at = Point2::<Costmap>::new(f64::from(x), f64::from(y)).coords();
+            let Some(i) = geometry.index_of(at) else {
+                continue;
+            };
+            let Some(t) = self.top.get_mut(i) else {
+                continue;
+            };
+            if *t == 0.0 {
+                self.touched.push(i as u32);
+            }
+            *t = t.max(z);
+        }
+    }
+
+    /// The grass's top over `cells`, m: the [`TOP_QUANTILE`] of their highest returns;
+    /// `None` with fewer than [`MIN_TOP_CELLS`] cells holding one.
+    fn height(&mut self, cells: &[u32]) -> Option<f64> {
+        self.values.clear();
+        self.values.extend(
+            cells
+                .iter()
+                .filter_map(|&i| self.top.get(i as usize).copied())
+                .filter(|&t| t > 0.0),
+        );
+        if self.values.len() < MIN_TOP_CELLS {
+            return None;
+        }
+        let k = ((self.values.len() - 1) as f64 * TOP_QUANTILE).round() as usize;
+        let (_, top, _) = self.values.select_nth_unstable_by(k, f32::total_cmp);
+        Some(f64::from(*top))
     }
 }
 
@@ -296,6 +372,9 @@ pub(crate) struct SeenFrame<'a> {
     /// This cycle's lidar slices and their bands.
     pub slices: &'a Slices,
     pub bands: &'a SliceConfig,
+    /// This cycle's cloud, robot frame, and the egocentric grid it falls on.
+    pub cloud: &'a [[f32; 3]],
+    pub geometry: &'a GridGeometry,
     /// Where the robot was, and when.
     pub pose: Pose2<Odom>,
     pub time: f64,
@@ -335,6 +414,7 @@ impl Experience {
             body: body_points(footprint),
             points: Vec::new(),
             done: Vec::new(),
+            tops: Tops::default(),
             changed: false,
             adapted_at: None,
             in_contact: false,
@@ -419,9 +499,12 @@ impl Experience {
             footprints,
             slices,
             bands,
+            cloud,
+            geometry,
             pose,
             time,
         } = *frame;
+        self.tops.fill(cloud, geometry, bands);
         for tile in 0..features.len().min(footprints.tiles().len()) {
             let (Some(row), Some(c), false) = (
                 features.row(tile),
@@ -438,7 +521,10 @@ impl Experience {
                 features: row.to_vec(),
                 tile,
                 called: c.class,
-                grass_height: grass_height(slices, bands, footprints.cell_indices(tile)),
+                grass_height: self
+                    .tops
+                    .height(footprints.cell_indices(tile))
+                    .unwrap_or_else(|| band_height(slices, bands, footprints.cell_indices(tile))),
                 to_seen: pose.frame_to_costmap(),
                 seen_at: time,
                 crossed: false,
@@ -617,5 +703,48 @@ impl Experience {
         } else {
             self.stats.adapt_failures += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2 m x 2 m grid at 10 cm, centred on the robot.
+    fn geometry() -> GridGeometry {
+        GridGeometry::centered(20, 20, 0.1).unwrap()
+    }
+
+    #[test]
+    fn the_grass_top_is_an_upper_quantile_of_the_cells_highest_returns() {
+        let g = geometry();
+        let bands = SliceConfig::default();
+        // Ten cells along x, each with a low blade return and its highest at 0.6 + 0.1 k m.
+        let mut cloud = Vec::new();
+        for k in 0..10 {
+            let x = -0.95 + 0.1 * k as f32;
+            cloud.push([x, 0.05, 0.2]);
+            cloud.push([x, 0.05, 0.6 + 0.1 * k as f32]);
+        }
+        // Ground, a tree's crown above the high band's floor and a NaN point are not grass.
+        cloud.push([-0.95, 0.05, 0.01]);
+        cloud.push([-0.85, 0.05, 2.5]);
+        cloud.push([f32::NAN, 0.05, 1.0]);
+        let mut tops = Tops::default();
+        tops.fill(&cloud, &g, &bands);
+        let cells: Vec<u32> = (0..10)
+            .map(|k| {
+                let at = Point2::<Costmap>::new(-0.95 + 0.1 * k as f64, 0.05).coords();
+                g.index_of(at).unwrap() as u32
+            })
+            .collect();
+        // The 0.75 quantile of 0.6 .. 1.5 m: the seventh of ten (index round(9 * 0.75) = 7).
+        let h = tops.height(&cells).unwrap();
+        assert!((h - 1.3).abs() < 1e-6, "{h}");
+        // Too few cells with a return to measure a top.
+        assert_eq!(tops.height(&cells[..MIN_TOP_CELLS - 1]), None);
+        // The next cloud starts from nothing: an empty one leaves no top.
+        tops.fill(&[], &g, &bands);
+        assert_eq!(tops.height(&cells), None);
     }
 }
