@@ -102,6 +102,16 @@ fn drive(
     made: f64,
     collided: impl Fn(usize) -> bool,
 ) -> Pose2<Odom> {
+    drive_made(nav, seconds, |_| made, collided)
+}
+
+/// As [`drive`], the share of the command made on cycle `k` being `made(k)`.
+fn drive_made(
+    nav: &mut Navigator,
+    seconds: f64,
+    made: impl Fn(usize) -> f64,
+    collided: impl Fn(usize) -> bool,
+) -> Pose2<Odom> {
     let px = vec![90u8; 64 * 48 * 3];
     let image = RgbImageView::new(64, 48, &px).unwrap();
     let mut pose = Pose2::default();
@@ -122,7 +132,7 @@ fn drive(
                 Point2::new(100.0, 0.0),
             )
             .unwrap();
-        let c = out.command.scaled(made);
+        let c = out.command.scaled(made(k));
         velocity = c;
         if !touching {
             let (s, co) = pose.yaw.sin_cos();
@@ -216,6 +226,37 @@ fn a_bump_labels_one_tile_a_solid_however_long_the_contact() {
     assert_eq!(solids[0].class, VegetationClass::Bush);
     assert_eq!(exp.stats().labelled[VegetationClass::Bush.index()], 1);
     assert_eq!(exp.stats().bumps_unused, 0);
+}
+
+#[test]
+fn ground_the_body_was_caught_on_is_dense_grass() {
+    let (mut nav, _) = navigator(ExperienceConfig::default());
+    // Walking freely, then held where it stands from 6 s to 9 s (commands without motion:
+    // an entrapment, and its recovery), then free again.
+    drive_made(
+        &mut nav,
+        20.0,
+        |k| if (60..90).contains(&k) { 0.0 } else { 1.0 },
+        |_| false,
+    );
+    assert!(nav.stats().recoveries >= 1, "{:?}", nav.stats());
+    let exp = nav.experience().unwrap();
+    let caught: Vec<_> = exp
+        .tiles()
+        .filter(|t| t.evidence == Evidence::Caught)
+        .collect();
+    assert!(!caught.is_empty(), "{:?}", exp.stats());
+    for t in &caught {
+        assert_eq!(t.class, VegetationClass::DenseGrass);
+        // The body left the tile after it was held there.
+        assert!(t.time > 7.0, "{}", t.time);
+    }
+    // The ground crossed before the robot was held is what it was: sparse, crossed freely.
+    assert!(
+        exp.tiles()
+            .filter(|t| t.time < 6.0)
+            .all(|t| t.evidence == Evidence::Free && t.class == VegetationClass::SparseGrass)
+    );
 }
 
 #[test]
