@@ -19,7 +19,7 @@ pub const ADAPT_MIN_HELD_OUT: usize = 40;
 /// ([`VegetationClassifier::set_experience_margin`]): a label from the robot's legs is
 /// evidence, not truth, so a tile goes to an experienced reference's class only when that
 /// reference is nearer than every reference the classifier was built with by this much.
-pub const DEFAULT_EXPERIENCE_MARGIN: f32 = 0.02;
+pub const DEFAULT_EXPERIENCE_MARGIN: f32 = 0.05;
 
 /// How far an experienced embedding's length may be from 1 (f32 rounding).
 const UNIT_TOLERANCE: f32 = 1e-3;
@@ -124,7 +124,11 @@ impl VegetationClassifier {
     /// the calibration is refitted on how often those are classified right. The refitted
     /// calibration's out-of-distribution distance and colour range are never narrower than
     /// the original's: experience covers the ground the robot walked, not every class. Each
-    /// call replaces the last one's experience.
+    /// call replaces the last one's experience. An experienced bush or tree teaches its
+    /// class; experienced grass teaches that a tile like it is grass, of the kind the
+    /// classifier's own references find nearer ([`ReferenceSet::distances`]).
+    ///
+    /// [`ReferenceSet::distances`]: crate::ReferenceSet::distances
     ///
     /// # Errors
     /// [`ClassifyError::References`] for a row of another length than

@@ -91,8 +91,10 @@ impl ReferenceSet {
     }
 
     /// `V[i][j] = min over references r of class j of ||q_i - r|| / 2`, in `[0, 1]`, for unit
-    /// queries `q` (`[T, D]`); a reference from experience
-    /// ([`VegetationClassifier::adapt`]) counts as its margin farther.
+    /// queries `q` (`[T, D]`). A reference from experience ([`VegetationClassifier::adapt`])
+    /// counts as its margin farther, and an experienced grass reference, sparse or dense,
+    /// counts for the grass class the classifier's own references find nearer: the legs
+    /// tell grass from a solid far better than sparse grass from dense.
     ///
     /// # Errors
     /// [`ClassifyError::References`] for queries of another dimension.
@@ -108,13 +110,26 @@ impl ReferenceSet {
         let cos = queries.matmul(&self.embeddings.t()?)?.to_vec2::<f32>()?;
         let mut out = vec![[f32::INFINITY; 4]; t];
         let (from, margin) = self.experienced.unwrap_or((usize::MAX, 0.0));
+        let (sparse, dense) = (
+            VegetationClass::SparseGrass.index(),
+            VegetationClass::DenseGrass.index(),
+        );
         for (row, o) in cos.iter().zip(out.iter_mut()) {
+            // Experienced grass, of either kind, counts as grass; which grass, the
+            // classifier's own references say.
+            let mut grass = f32::INFINITY;
             for (k, (c, label)) in row.iter().zip(&self.labels).enumerate() {
+                let dist = ((2.0 - 2.0 * c).max(0.0).sqrt() / 2.0).min(1.0);
+                if k >= from && label.is_pliable() {
+                    grass = grass.min((dist + margin).min(1.0));
+                    continue;
+                }
                 let extra = if k >= from { margin } else { 0.0 };
-                let dist = (2.0 - 2.0 * c).max(0.0).sqrt() / 2.0 + extra;
                 let slot = &mut o[label.index()];
-                *slot = slot.min(dist.min(1.0));
+                *slot = slot.min((dist + extra).min(1.0));
             }
+            let own = if o[sparse] <= o[dense] { sparse } else { dense };
+            o[own] = o[own].min(grass);
         }
         Ok(out)
     }

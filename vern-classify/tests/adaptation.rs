@@ -75,9 +75,32 @@ fn an_experienced_tile_is_classified_by_its_legs_label_until_reset() {
     assert_eq!(c.references().labels().len(), before.1.len() + 4);
     // Fewer held-out tiles than a bin: the calibration is the one it was built with.
     assert_eq!(c.calibration(), before.2.as_ref());
+    // The classifier's own references, unadapted, say which grass a grass tile is.
+    let own = committed();
+    let dim = c.feature_dim() - 2;
+    let own_grass = |i: usize| {
+        let q = candle_core::Tensor::from_slice(&rows[i][..dim], (1, dim), &Device::Cpu).unwrap();
+        let d = own.references().distances(&q).unwrap();
+        let (s, g) = (
+            d[0][VegetationClass::SparseGrass.index()],
+            d[0][VegetationClass::DenseGrass.index()],
+        );
+        if s <= g {
+            VegetationClass::SparseGrass
+        } else {
+            VegetationClass::DenseGrass
+        }
+    };
     let now = c.classify(view, TileGrid::QUADRANTS).unwrap();
-    for (t, want) in now.iter().zip(&taught) {
-        assert_eq!(t.class, *want);
+    for (i, (t, want)) in now.iter().zip(&taught).enumerate() {
+        // A solid is taught as it is; experienced grass makes a tile grass, of the kind the
+        // own references are nearer.
+        let want = if want.is_pliable() {
+            own_grass(i)
+        } else {
+            *want
+        };
+        assert_eq!(t.class, want, "tile {i}");
         assert!(t.distance < 1e-3, "{}", t.distance);
     }
     // With a margin an experienced reference counts that much farther: the tiles are as
@@ -86,7 +109,7 @@ fn an_experienced_tile_is_classified_by_its_legs_label_until_reset() {
     c.adapt(&tiles, &[]).unwrap();
     let far = c.classify(view, TileGrid::QUADRANTS).unwrap();
     for ((t, w), taught) in far.iter().zip(&was).zip(&taught) {
-        if t.class == *taught {
+        if t.class.is_pliable() == taught.is_pliable() {
             assert!((t.distance - 0.5).abs() < 1e-3, "{}", t.distance);
         } else {
             assert_eq!(t.class, w.class);
