@@ -14,8 +14,8 @@
 //! (the classifier adapted to the `on` tour's last experience, as `vern-classify` and
 //! `Navigator::with_weights` load it).
 //!
-//! Flags: `--family NAME` [mixed]; `--worlds N` [30]; `--block N` [5]; `--seed S` [20000,
-//! the report range; development runs take seeds below 10000]; `--season NAME` [autumn];
+//! Flags: `--family NAME` [mixed]; `--worlds N` [30]; `--block N` [5]; `--seed S` [20030,
+//! the published tour's block of the report range; development runs take seeds below 10000]; `--season NAME` [autumn];
 //! `--modes a,b` [trained,off,on]; `--weights DIR`; `--device DEVICE` [cpu];
 //! `--time-limit S` [90]; `--drag-above SHARE`, `--per-class N` [the experience's defaults]; `--margin D` [the
 //! classifier's experience margin]; `--from FILE`: run nothing, print the tables and draw the
@@ -49,8 +49,9 @@ struct Args {
     #[arg(long, value_name = "N", default_value_t = 5,
           value_parser = clap::value_parser!(u64).range(1..=10_000))]
     block: u64,
-    /// The first world's seed (20000 and up: the report range; below 10000: development).
-    #[arg(long, value_name = "S", default_value_t = 20_000)]
+    /// The first world's seed (20000-20099: the tours' block of the report range, 20030 the
+    /// published tour's first world; below 10000: development).
+    #[arg(long, value_name = "S", default_value_t = 20_030)]
     seed: u64,
     /// The tour's season (summer, autumn); the committed classifier was trained in summer.
     #[arg(long, value_name = "SEASON", default_value = "autumn")]
