@@ -15,11 +15,11 @@
 //! `Navigator::with_weights` load it).
 //!
 //! Flags: `--family NAME` [mixed]; `--worlds N` [30]; `--block N` [5]; `--seed S` [20030,
-//! the published tour's block of the report range; development runs take seeds below 10000]; `--season NAME` [autumn];
-//! `--modes a,b` [trained,off,on]; `--weights DIR`; `--device DEVICE` [cpu];
-//! `--time-limit S` [90]; `--drag-above SHARE`, `--per-class N` [the experience's defaults]; `--margin D` [the
-//! classifier's experience margin]; `--from FILE`: run nothing, print the tables and draw the
-//! plot again from a `tour.jsonl`.
+//! the published tour's first world in the report range; development runs take seeds below
+//! 10000]; `--season NAME` [autumn]; `--modes a,b` [trained,off,on]; `--weights DIR`;
+//! `--device DEVICE` [cpu]; `--time-limit S` [90]; `--drag-above SHARE`, `--per-class N`
+//! [the experience's defaults]; `--margin D` [the classifier's experience margin];
+//! `--from FILE`: run nothing, print the tables and draw the plot again from a `tour.jsonl`.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
